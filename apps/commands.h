@@ -1,0 +1,24 @@
+// Subcommands of the `cannula` executable. Each adds itself to the CLI11 app
+// and sets `run` to what executes it once the command line is parsed.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <Eigen/Core>
+#include <functional>
+#include <string>
+
+namespace cannula::app {
+
+using Run = std::function<int()>;
+
+void addPlanCommand(CLI::App& app, Run& run);
+
+/// Parses "X,Y,Z" (three finite numbers); throws InputError naming `option`.
+Eigen::Vector3d parseVector3(const std::string& text, const std::string& option);
+
+/// Exit codes (CONTRACT section 5).
+constexpr int kExitOk = 0;
+constexpr int kExitBadInput = 2;
+constexpr int kExitNoPlan = 3;
+
+}  // namespace cannula::app

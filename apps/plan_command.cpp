@@ -1,0 +1,127 @@
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <sstream>
+
+#include "cannula/core/error.h"
+#include "cannula/io/plan_io.h"
+#include "cannula/planner/problem.h"
+#include "commands.h"
+
+namespace cannula::app {
+
+namespace {
+
+struct PlanArgs {
+  std::string scene;
+  std::string target;
+  std::string output;
+  long long seed = -1;
+  bool quiet = false;
+};
+
+std::string fixed(double v, int digits) {
+  if (!std::isfinite(v)) return "none";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+  return buf;
+}
+
+void printSummary(const planner::Problem& problem, const planner::PlanResult& plan,
+                  const std::string& output) {
+  const io::Scene& scene = problem.scene;
+  const std::string& u = scene.units;
+  std::ostream& out = std::cerr;
+  out << "cannula: " << scene.name << ": " << (plan.success() ? "success" : "FAILED") << " in "
+      << fixed(plan.time_s, 3) << " s (" << plan.method << " method, " << plan.valid_restarts
+      << " of " << plan.restarts << " restarts valid)\n";
+  if (!plan.success()) out << "  reason: " << plan.reason << "\n";
+  if (plan.hasAttempt()) {
+    out << "  tip error " << fixed(plan.tip_error, 4) << " " << u << " (tolerance "
+        << scene.planner.tolerance << "), min clearance " << fixed(plan.min_clearance, 3) << " "
+        << u;
+    if (!plan.closest_obstacle.empty()) out << " (from " << plan.closest_obstacle << ")";
+    out << ", cost " << plan.cost << "\n";
+    for (std::size_t i = 0; i < problem.model.tubeCount(); ++i)
+      out << "  " << problem.model.tube(i).name << ": length " << fixed(plan.q[2 * i], 3) << " "
+          << u << ", rotation " << fixed(plan.q[2 * i + 1] * 180.0 / M_PI, 1) << " deg\n";
+  }
+  if (!output.empty()) out << "  plan written to " << output << "\n";
+}
+
+int runPlan(const PlanArgs& args) {
+  std::unique_ptr<planner::Problem> problem;
+  Eigen::Vector3d target;
+  std::optional<Eigen::Vector3d> given;
+  if (!args.target.empty()) given = parseVector3(args.target, "--target");
+  problem = planner::loadProblem(args.scene);
+  if (given) {
+    target = *given;
+  } else if (problem->scene.target) {
+    target = *problem->scene.target;
+  } else {
+    throwInputError(args.scene, "target",
+                    problem->scene.targets.empty()
+                        ? "missing (give `target` in the scene or --target X,Y,Z)"
+                        : "missing (the scene lists `targets`: use `cannula batch`, or --target X,Y,Z)");
+  }
+  planner::PlannerOptions options = problem->planner.options();
+  if (args.seed >= 0) {
+    options.seed = static_cast<std::uint64_t>(args.seed);
+  }
+  const planner::Planner planner(problem->model, problem->obstacles, problem->scene.clearance, options);
+  const planner::PlanResult plan = planner.plan(target);
+  const std::string json = io::planToJson(plan, args.scene) + "\n";
+  if (args.output.empty() || args.output == "-") {
+    std::cout << json << std::flush;
+  } else {
+    io::writeFileAtomically(args.output, json);
+  }
+  if (!args.quiet) printSummary(*problem, plan, args.output == "-" ? "" : args.output);
+  return plan.success() ? kExitOk : kExitNoPlan;
+}
+
+}  // namespace
+
+Eigen::Vector3d parseVector3(const std::string& text, const std::string& option) {
+  Eigen::Vector3d v;
+  std::stringstream in(text);
+  std::string part;
+  int n = 0;
+  while (std::getline(in, part, ',')) {
+    if (n == 3) throwInputError("", option, "expected X,Y,Z, got \"" + text + "\"");
+    std::size_t used = 0;
+    double value = 0;
+    try {
+      value = std::stod(part, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    while (used < part.size() && std::isspace(static_cast<unsigned char>(part[used]))) ++used;
+    if (used == 0 || used != part.size() || !std::isfinite(value))
+      throwInputError("", option, "expected three finite numbers X,Y,Z, got \"" + text + "\"");
+    v[n++] = value;
+  }
+  if (n != 3) throwInputError("", option, "expected X,Y,Z, got \"" + text + "\"");
+  return v;
+}
+
+void addPlanCommand(CLI::App& app, Run& run) {
+  auto args = std::make_shared<PlanArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "plan",
+      "Plan tube lengths and rotations for the scene's target (or --target). "
+      "Exit 0: valid plan; 3: no valid plan found (the plan file still holds the best attempt); "
+      "2: bad input.");
+  cmd->add_option("scene", args->scene, "Scene file (JSON, CONTRACT section 3)")->required();
+  cmd->add_option("--target", args->target,
+                  "Target X,Y,Z in scene units, replacing the scene's `target` "
+                  "(write --target=X,Y,Z when X is negative)");
+  cmd->add_option("-o,--output", args->output,
+                  "Write the plan JSON here (atomically) instead of standard output");
+  cmd->add_option("--seed", args->seed, "Restart seed, replacing planner.seed")->check(CLI::NonNegativeNumber);
+  cmd->add_flag("-q,--quiet", args->quiet, "No human summary on standard error");
+  cmd->callback([args, &run] { run = [args] { return runPlan(*args); }; });
+}
+
+}  // namespace cannula::app

@@ -1,0 +1,21 @@
+/// @file
+/// Builds obstacles from checked scene specs.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "cannula/geometry/obstacle.h"
+#include "cannula/geometry/obstacle_set.h"
+#include "cannula/geometry/obstacle_spec.h"
+
+namespace cannula::geometry {
+
+/// Builds one obstacle. Throws cannula::InputError naming the scene file and
+/// key (or the obstacle's own file and line) for a file that cannot be used.
+std::shared_ptr<const Obstacle> loadObstacle(const ObstacleSpec& spec);
+
+/// Builds every obstacle, in order.
+ObstacleSet loadObstacles(const std::vector<ObstacleSpec>& specs);
+
+}  // namespace cannula::geometry

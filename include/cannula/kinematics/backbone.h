@@ -1,0 +1,62 @@
+/// @file
+/// The backbone curve of a configuration: a chain of circular arcs, one per
+/// tube, each bending toward its start frame's local +x.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <vector>
+
+namespace cannula::kinematics {
+
+/// One circular arc (or straight segment when curvature is 0). Its start frame
+/// S is given in world W; the arc bends toward +x_S, starts tangent to +z_S.
+struct Arc {
+  Eigen::Matrix3d R_WS = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d p_WS = Eigen::Vector3d::Zero();
+  double curvature = 0.0;  ///< 1/scene unit, >= 0
+  double length = 0.0;     ///< scene units, >= 0
+
+  /// Point at arc length t in [0, length] from the arc's start, in world.
+  Eigen::Vector3d point(double t) const;
+  /// Frame at arc length t: R_WS * Ry(curvature * t). Column 2 is the tangent.
+  Eigen::Matrix3d frame(double t) const;
+};
+
+/// A point sampled along the backbone, with the arc it lies on and the share
+/// of the backbone's length it stands for (trapezoidal weights, summing to the
+/// total length; all 1 when the backbone has zero length).
+struct BackbonePoint {
+  Eigen::Vector3d p_W;
+  std::size_t arc = 0;
+  double weight = 0.0;
+};
+
+/// The backbone h(q, s): arcs in order from the base (tube 1) to the tip (tube N).
+class Backbone {
+ public:
+  Backbone() = default;
+  Backbone(std::vector<Arc> arcs, const Eigen::Matrix3d& R_W_tip, const Eigen::Vector3d& p_W_tip);
+
+  const std::vector<Arc>& arcs() const { return arcs_; }
+  double totalLength() const { return total_length_; }
+  /// f(q): the tip position, world frame.
+  const Eigen::Vector3d& tip() const { return p_W_tip_; }
+  const Eigen::Matrix3d& tipFrame() const { return R_W_tip_; }
+
+  /// h(q, s) for s in [0, 1] (clamped): the point at arc length s * totalLength().
+  Eigen::Vector3d pointAt(double s) const;
+
+  /// Points at most `spacing` apart along every arc, every arc end included
+  /// (each arc of length L is cut into ceil(L / spacing) equal pieces; shared
+  /// ends appear once; zero-length arcs add nothing). Always holds the start.
+  std::vector<BackbonePoint> sample(double spacing) const;
+
+ private:
+  std::vector<Arc> arcs_;
+  double total_length_ = 0.0;
+  Eigen::Matrix3d R_W_tip_ = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d p_W_tip_ = Eigen::Vector3d::Zero();
+};
+
+}  // namespace cannula::kinematics

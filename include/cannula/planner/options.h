@@ -1,0 +1,83 @@
+/// @file
+/// Planner options. In-class defaults are the paper's values in centimetres;
+/// forUnits() converts them to a scene's units. Plain data, no dependencies.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+namespace cannula::planner {
+
+struct PlannerOptions {
+  /// "paper": the seed paper's penalty method exactly as published (numeric
+  /// gradient, gradient descent, Armijo rule, mu schedule). The reference.
+  std::string method = "paper";
+
+  // --- Problem (CONTRACT section 2) ---
+  /// Tip-to-target distance a valid plan must reach (paper's delta, 0.3 cm).
+  double tolerance = 0.3;
+  /// Largest distance between cost sample points along the backbone (paper's a, 0.5 cm).
+  double spacing = 0.5;
+
+  // --- Restarts ---
+  int restarts = 10;
+  std::uint64_t seed = 1;
+  /// Initial length range of a straight tube without max_length (cm): the
+  /// paper draws l_i in [0, r_i], which a straight tube does not have.
+  double straight_initial_length = 10.0;
+
+  // --- Penalty method ---
+  /// Initial penalty weight. Units: cost per length, i.e. 1/length^3, so that
+  /// a scene in mm poses the same problem as one in cm (1e4 /cm^3 = 10 /mm^3).
+  double mu0 = 1e4;
+  /// Growth of mu per penalty iteration, and the cap as a multiple of mu0.
+  double beta = 10.0;
+  double mu_max_factor = 1000.0;
+  /// Penalty iterations (gradient descent solves) per restart; once mu reaches
+  /// its cap the remaining iterations run at the cap.
+  int max_penalty_iterations = 8;
+
+  // --- Gradient descent with Armijo's rule ---
+  /// Initial movement distance along the normalised steepest-descent
+  /// direction, in q-space (the paper's epsilon = 1e-4).
+  double initial_step = 1e-4;
+  /// Sufficient-decrease constant of Armijo's rule.
+  double armijo_sigma = 1e-4;
+  /// Iterations per gradient descent solve.
+  int max_iterations = 500;
+  /// A solve stops when an iteration improves the objective by less than
+  /// function_tolerance * (1 + |objective|).
+  double function_tolerance = 1e-10;
+  /// Central-difference steps of the numeric gradient: lengths (cm), rotations (rad).
+  double gradient_step = 1e-6;
+  double gradient_step_rotation = 1e-6;
+
+  // --- Cost barrier ---
+  /// Below this signed distance 1/d^2 is continued by its tangent line, so a
+  /// point on or inside an obstacle costs a large finite amount that still
+  /// grows with penetration (cm).
+  double barrier_distance = 0.01;
+
+  // --- Validation ---
+  /// Accuracy to which min_clearance is computed (cm; or 0.1 % of its value
+  /// where larger); validity itself is certified exactly, not to this accuracy.
+  double validation_tolerance = 1e-3;
+
+  /// The paper's defaults converted to a scene whose unit is `unit_in_cm` cm.
+  static PlannerOptions forUnits(double unit_in_cm);
+};
+
+inline PlannerOptions PlannerOptions::forUnits(double unit_in_cm) {
+  PlannerOptions o;
+  const double s = 1.0 / unit_in_cm;  // scene units per cm
+  o.tolerance *= s;
+  o.spacing *= s;
+  o.straight_initial_length *= s;
+  o.mu0 *= unit_in_cm * unit_in_cm * unit_in_cm;
+  o.gradient_step *= s;
+  o.barrier_distance *= s;
+  o.validation_tolerance *= s;
+  return o;
+}
+
+}  // namespace cannula::planner

@@ -1,0 +1,53 @@
+/// @file
+/// The outcome of planning for one target (CONTRACT section 4). Plain data.
+#pragma once
+
+#include <Eigen/Core>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace cannula::planner {
+
+enum class PlanStatus { kSuccess, kFailed };
+
+/// What one restart ended with (the paper lets the user choose among them).
+struct RestartOutcome {
+  Eigen::VectorXd q;
+  bool valid = false;
+  double cost = 0.0;
+  double tip_error = 0.0;
+  double min_clearance = 0.0;
+};
+
+struct PlanResult {
+  /// kSuccess only for a plan valid per CONTRACT section 2, certified along
+  /// the whole backbone (see validation.h).
+  PlanStatus status = PlanStatus::kFailed;
+  /// Why the plan failed; empty on success.
+  std::string reason;
+  /// The plan, or the best attempt on failure; empty (size 0) when none was made.
+  Eigen::VectorXd q;
+  Eigen::Vector3d target = Eigen::Vector3d::Zero();
+  Eigen::Vector3d tip = Eigen::Vector3d::Zero();
+  double tip_error = std::numeric_limits<double>::quiet_NaN();
+  double cost = std::numeric_limits<double>::quiet_NaN();
+  /// Smallest signed distance from the backbone to any obstacle minus the
+  /// required clearance (> 0 for a valid plan); +inf without obstacles.
+  double min_clearance = std::numeric_limits<double>::quiet_NaN();
+  /// Obstacle closest to violating, by name (empty without obstacles).
+  std::string closest_obstacle;
+  double time_s = 0.0;
+
+  // Diagnostics.
+  std::string method;
+  int restarts = 0;        ///< restarts run
+  int valid_restarts = 0;  ///< restarts that ended in a valid plan
+  long evaluations = 0;    ///< objective evaluations, all restarts
+  std::vector<RestartOutcome> outcomes;  ///< one per restart, in order
+
+  bool success() const { return status == PlanStatus::kSuccess; }
+  bool hasAttempt() const { return q.size() > 0; }
+};
+
+}  // namespace cannula::planner

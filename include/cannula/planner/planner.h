@@ -1,0 +1,45 @@
+/// @file
+/// Plans each tube's length and rotation so that the tip reaches a target and
+/// the backbone keeps clear of every obstacle.
+#pragma once
+
+#include <Eigen/Core>
+
+#include "cannula/geometry/obstacle_set.h"
+#include "cannula/kinematics/kinematic_model.h"
+#include "cannula/planner/options.h"
+#include "cannula/planner/plan_result.h"
+
+namespace cannula::planner {
+
+/// Everything a plan depends on but the target. Holds references: the model
+/// and obstacles must outlive the planner. plan() is const and thread safe, so
+/// one Planner serves many targets from many threads.
+class Planner {
+ public:
+  /// `clearance`: the scene's clearance beyond each tube's outer radius.
+  /// Options are taken as given (scene units); see PlannerOptions::forUnits.
+  Planner(const kinematics::KinematicModel& model, const geometry::ObstacleSet& obstacles,
+          double clearance, PlannerOptions options);
+
+  /// Plans for `target_W`. Never throws for numerical reasons: failing to
+  /// find a valid plan is a status with a reason.
+  PlanResult plan(const Eigen::Vector3d& target_W) const;
+
+  const PlannerOptions& options() const { return options_; }
+
+ private:
+  const kinematics::KinematicModel& model_;
+  const geometry::ObstacleSet& obstacles_;
+  double clearance_;
+  PlannerOptions options_;
+};
+
+/// The restart's initial configuration: l_i uniform in [0, r_i] clamped to
+/// the tube's bounds (straight tubes: [0, min(max_length,
+/// straight_initial_length)]), theta_i uniform in [0, 2pi). Restart k of a
+/// seed is the same whatever the target.
+Eigen::VectorXd initialConfiguration(const kinematics::KinematicModel& model,
+                                     const PlannerOptions& options, int restart);
+
+}  // namespace cannula::planner

@@ -1,0 +1,32 @@
+/// @file
+/// A scene made ready to plan: its kinematic model, loaded obstacles, required
+/// clearance and planner options.
+#pragma once
+
+#include <memory>
+
+#include "cannula/geometry/obstacle_set.h"
+#include "cannula/io/scene.h"
+#include "cannula/kinematics/kinematic_model.h"
+#include "cannula/planner/planner.h"
+
+namespace cannula::planner {
+
+/// Owns what a Planner refers to. Not copyable or movable (the planner holds
+/// references into it); hand it around by unique_ptr.
+struct Problem {
+  io::Scene scene;
+  kinematics::CircularArcModel model;
+  geometry::ObstacleSet obstacles;
+  Planner planner;
+
+  explicit Problem(io::Scene scene);
+  Problem(const Problem&) = delete;
+  Problem& operator=(const Problem&) = delete;
+};
+
+/// Loads the scene at `path` and every obstacle it names. Throws
+/// cannula::InputError on bad input.
+std::unique_ptr<Problem> loadProblem(const std::string& path);
+
+}  // namespace cannula::planner

@@ -1,0 +1,117 @@
+#include "cannula/io/plan_io.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <unistd.h>
+
+#include "cannula/core/error.h"
+#include "json_reader.h"
+
+namespace cannula::io {
+
+namespace {
+
+using detail::Json;
+using detail::JsonReader;
+using Ordered = nlohmann::ordered_json;
+
+Ordered finiteOrNull(double v) { return std::isfinite(v) ? Ordered(v) : Ordered(nullptr); }
+
+Ordered vec(const Eigen::Vector3d& v) { return Ordered::array({v.x(), v.y(), v.z()}); }
+
+}  // namespace
+
+std::string planToJson(const planner::PlanResult& plan, const std::string& scene) {
+  Ordered j;
+  j["scene"] = scene;
+  j["target"] = vec(plan.target);
+  j["status"] = plan.success() ? "success" : "failed";
+  if (plan.hasAttempt()) {
+    Ordered tubes = Ordered::array();
+    for (Eigen::Index i = 0; i + 1 < plan.q.size(); i += 2)
+      tubes.push_back({{"length", plan.q[i]}, {"rotation", plan.q[i + 1]}});
+    j["tubes"] = tubes;
+    j["tip"] = vec(plan.tip);
+    j["tip_error"] = finiteOrNull(plan.tip_error);
+    j["cost"] = finiteOrNull(plan.cost);
+    j["min_clearance"] = finiteOrNull(plan.min_clearance);
+  }
+  j["time_s"] = plan.time_s;
+  if (!plan.success()) j["reason"] = plan.reason;
+  if (!plan.closest_obstacle.empty()) j["closest_obstacle"] = plan.closest_obstacle;
+  if (!plan.method.empty()) j["method"] = plan.method;
+  j["restarts"] = plan.restarts;
+  j["valid_restarts"] = plan.valid_restarts;
+  j["evaluations"] = plan.evaluations;
+  return j.dump();
+}
+
+planner::PlanResult loadPlan(const std::string& path) {
+  const JsonReader r(path);
+  const Json root = r.parse(readFile(path));
+  r.object(root, "");
+  planner::PlanResult plan;
+  const std::string status = r.string(r.require(root, "status", ""), "status");
+  if (status == "success") {
+    plan.status = planner::PlanStatus::kSuccess;
+  } else if (status == "failed") {
+    plan.status = planner::PlanStatus::kFailed;
+  } else {
+    r.fail("status", "expected \"success\" or \"failed\", got \"" + status + "\"");
+  }
+  if (const Json* v = r.find(root, "target")) plan.target = r.vec3(*v, "target");
+  if (const Json* v = r.find(root, "tubes")) {
+    r.array(*v, "tubes");
+    plan.q.resize(static_cast<Eigen::Index>(2 * v->size()));
+    for (std::size_t i = 0; i < v->size(); ++i) {
+      const std::string where = JsonReader::element("tubes", i);
+      const Json& tube = r.object((*v)[i], where);
+      plan.q[static_cast<Eigen::Index>(2 * i)] =
+          r.number(r.require(tube, "length", where), JsonReader::child(where, "length"));
+      plan.q[static_cast<Eigen::Index>(2 * i + 1)] =
+          r.number(r.require(tube, "rotation", where), JsonReader::child(where, "rotation"));
+    }
+  }
+  if (const Json* v = r.find(root, "tip")) plan.tip = r.vec3(*v, "tip");
+  if (const Json* v = r.find(root, "tip_error")) plan.tip_error = r.number(*v, "tip_error");
+  if (const Json* v = r.find(root, "cost")) plan.cost = r.number(*v, "cost");
+  if (const Json* v = r.find(root, "min_clearance")) plan.min_clearance = r.number(*v, "min_clearance");
+  if (const Json* v = r.find(root, "time_s")) plan.time_s = r.number(*v, "time_s");
+  if (const Json* v = r.find(root, "reason")) plan.reason = r.string(*v, "reason");
+  if (const Json* v = r.find(root, "method")) plan.method = r.string(*v, "method");
+  return plan;
+}
+
+std::string readFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throwInputError(path, "", std::string("cannot read file: ") + std::strerror(errno));
+  std::ostringstream s;
+  s << in.rdbuf();
+  if (in.bad()) throwInputError(path, "", "error while reading the file");
+  return s.str();
+}
+
+void writeFileAtomically(const std::string& path, const std::string& content) {
+  const std::string temp = path + ".tmp-" + std::to_string(::getpid());
+  {
+    std::ofstream out(temp, std::ios::binary | std::ios::trunc);
+    if (!out) throwInputError(path, "", std::string("cannot write file: ") + std::strerror(errno));
+    out << content;
+    out.flush();
+    if (!out) {
+      std::remove(temp.c_str());
+      throwInputError(path, "", "error while writing the file");
+    }
+  }
+  if (std::rename(temp.c_str(), path.c_str()) != 0) {
+    const int err = errno;
+    std::remove(temp.c_str());
+    throwInputError(path, "", std::string("cannot write file: ") + std::strerror(err));
+  }
+}
+
+}  // namespace cannula::io

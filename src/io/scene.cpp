@@ -1,0 +1,223 @@
+#include "cannula/io/scene.h"
+
+#include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+#include "cannula/core/error.h"
+#include "cannula/core/units.h"
+#include "cannula/io/plan_io.h"
+#include "json_reader.h"
+
+namespace cannula::io {
+
+namespace {
+
+using detail::describe;
+using detail::Json;
+using detail::JsonReader;
+
+std::string unitsOf(const JsonReader& r, const Json& j, const std::string& where, double& in_cm) {
+  const std::string units = r.string(j, where);
+  const auto cm = unitInCentimetres(units);
+  if (!cm) r.fail(where, "unknown units \"" + units + "\" (expected \"mm\", \"cm\" or \"m\")");
+  in_cm = *cm;
+  return units;
+}
+
+kinematics::Tube parseTube(const JsonReader& r, const Json& j, const std::string& where,
+                           std::size_t index) {
+  r.object(j, where);
+  r.warnUnknown(j, where, {"name", "radius_of_curvature", "min_length", "max_length",
+                           "outer_diameter"});
+  kinematics::Tube tube;
+  tube.name = "tube " + std::to_string(index + 1);
+  if (const Json* v = r.find(j, "name")) tube.name = r.string(*v, JsonReader::child(where, "name"));
+  if (const Json* v = r.find(j, "radius_of_curvature")) {
+    const std::string key = JsonReader::child(where, "radius_of_curvature");
+    const double radius = r.nonNegative(*v, key);
+    // 0, like null or absence, means straight (as the contract's reference checker reads it).
+    tube.curvature = radius > 0.0 ? 1.0 / radius : 0.0;
+  }
+  if (const Json* v = r.find(j, "min_length"))
+    tube.min_length = r.nonNegative(*v, JsonReader::child(where, "min_length"));
+  if (const Json* v = r.find(j, "max_length")) {
+    const std::string key = JsonReader::child(where, "max_length");
+    tube.max_length = r.nonNegative(*v, key);
+    if (tube.max_length < tube.min_length)
+      r.fail(key, "max_length " + describe(*v) + " is below min_length");
+  }
+  if (const Json* v = r.find(j, "outer_diameter"))
+    tube.outer_diameter = r.nonNegative(*v, JsonReader::child(where, "outer_diameter"));
+  return tube;
+}
+
+Eigen::Matrix4d parseTransform(const JsonReader& r, const Json& j, const std::string& where) {
+  Eigen::Matrix4d X;
+  const bool nested = j.is_array() && j.size() == 4 &&
+                      std::all_of(j.begin(), j.end(), [](const Json& row) { return row.is_array(); });
+  const bool flat = j.is_array() && j.size() == 16;
+  if (!nested && !flat)
+    r.fail(where, "expected a 4x4 row-major matrix (4 rows of 4, or 16 numbers), got " + describe(j));
+  for (int row = 0; row < 4; ++row) {
+    if (nested && j[row].size() != 4)
+      r.fail(JsonReader::element(where, row), "expected a row of 4 numbers, got " + describe(j[row]));
+    for (int col = 0; col < 4; ++col) {
+      const Json& v = nested ? j[row][col] : j[row * 4 + col];
+      X(row, col) = r.number(v, nested ? JsonReader::element(JsonReader::element(where, row), col)
+                                       : JsonReader::element(where, row * 4 + col));
+    }
+  }
+  if (X.row(3) != Eigen::RowVector4d(0, 0, 0, 1))
+    r.fail(where, "the last row must be [0, 0, 0, 1] (an affine transform)");
+  if (std::abs(X.topLeftCorner<3, 3>().determinant()) < 1e-12)
+    r.fail(where, "the transform is singular");
+  return X;
+}
+
+geometry::ObstacleSpec parseObstacle(const JsonReader& r, const Json& j, const std::string& where,
+                                     std::size_t index, double scene_unit_in_cm,
+                                     const std::filesystem::path& folder) {
+  r.object(j, where);
+  geometry::ObstacleSpec spec;
+  spec.scene_file = r.file();
+  spec.key = where;
+  spec.type = r.string(r.require(j, "type", where), JsonReader::child(where, "type"));
+  spec.name = spec.type + " #" + std::to_string(index + 1);
+  if (const Json* v = r.find(j, "name")) spec.name = r.string(*v, JsonReader::child(where, "name"));
+  if (spec.type == "sphere") {
+    r.warnUnknown(j, where, {"type", "name", "center", "radius"});
+    spec.center = r.vec3(r.require(j, "center", where), JsonReader::child(where, "center"));
+    spec.radius = r.positive(r.require(j, "radius", where), JsonReader::child(where, "radius"));
+  } else if (spec.type == "mesh" || spec.type == "tetmesh" || spec.type == "octomap") {
+    r.warnUnknown(j, where, {"type", "name", "file", "units", "transform"});
+    const std::string file_key = JsonReader::child(where, "file");
+    spec.file_key_value = r.string(r.require(j, "file", where), file_key);
+    if (spec.file_key_value.empty()) r.fail(file_key, "empty path");
+    const std::filesystem::path p(spec.file_key_value);
+    spec.file = (p.is_absolute() ? p : folder / p).lexically_normal().string();
+    double file_unit_in_cm = scene_unit_in_cm;
+    if (const Json* v = r.find(j, "units"))
+      unitsOf(r, *v, JsonReader::child(where, "units"), file_unit_in_cm);
+    spec.file_scale = file_unit_in_cm / scene_unit_in_cm;
+    if (const Json* v = r.find(j, "transform"))
+      spec.transform = parseTransform(r, *v, JsonReader::child(where, "transform"));
+  } else {
+    r.fail(JsonReader::child(where, "type"),
+           "unknown obstacle type \"" + spec.type + "\" (expected sphere, mesh, tetmesh or octomap)");
+  }
+  return spec;
+}
+
+void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o) {
+  const std::string where = "planner";
+  r.object(j, where);
+  r.warnUnknown(j, where,
+                {"method", "tolerance", "spacing", "restarts", "seed", "straight_initial_length",
+                 "mu0", "beta", "mu_max_factor", "max_penalty_iterations", "initial_step",
+                 "armijo_sigma", "max_iterations", "function_tolerance", "gradient_step",
+                 "gradient_step_rotation", "barrier_distance", "validation_tolerance"});
+  auto key = [&](const char* k) { return JsonReader::child(where, k); };
+  auto positive = [&](const char* k, double& out) {
+    if (const Json* v = r.find(j, k)) out = r.positive(*v, key(k));
+  };
+  auto count = [&](const char* k, int& out, long long min) {
+    if (const Json* v = r.find(j, k)) out = static_cast<int>(r.integer(*v, key(k), min, 1000000));
+  };
+  if (const Json* v = r.find(j, "method")) {
+    o.method = r.string(*v, key("method"));
+    if (o.method != "paper") r.fail(key("method"), "unknown method \"" + o.method + "\" (expected \"paper\")");
+  }
+  positive("tolerance", o.tolerance);
+  positive("spacing", o.spacing);
+  count("restarts", o.restarts, 1);
+  if (const Json* v = r.find(j, "seed"))
+    o.seed = static_cast<std::uint64_t>(r.integer(*v, key("seed"), 0, std::numeric_limits<long long>::max()));
+  positive("straight_initial_length", o.straight_initial_length);
+  positive("mu0", o.mu0);
+  positive("beta", o.beta);
+  positive("mu_max_factor", o.mu_max_factor);
+  if (o.beta < 1.0) r.fail(key("beta"), "expected a number >= 1");
+  if (o.mu_max_factor < 1.0) r.fail(key("mu_max_factor"), "expected a number >= 1");
+  count("max_penalty_iterations", o.max_penalty_iterations, 1);
+  positive("initial_step", o.initial_step);
+  positive("armijo_sigma", o.armijo_sigma);
+  if (o.armijo_sigma >= 1.0) r.fail(key("armijo_sigma"), "expected a number in (0, 1)");
+  count("max_iterations", o.max_iterations, 1);
+  if (const Json* v = r.find(j, "function_tolerance"))
+    o.function_tolerance = r.nonNegative(*v, key("function_tolerance"));
+  positive("gradient_step", o.gradient_step);
+  positive("gradient_step_rotation", o.gradient_step_rotation);
+  positive("barrier_distance", o.barrier_distance);
+  positive("validation_tolerance", o.validation_tolerance);
+}
+
+}  // namespace
+
+Scene parseScene(const std::string& text, const std::string& path) {
+  const JsonReader r(path);
+  const Json root = r.parse(text);
+  if (!root.is_object()) r.fail("", "expected a JSON object at the top level, got " + describe(root));
+  r.warnUnknown(root, "", {"name", "units", "robot", "start", "clearance", "obstacles", "target",
+                           "targets", "planner"});
+  Scene scene;
+  scene.file = path;
+  scene.name = std::filesystem::path(path).stem().string();
+  if (const Json* v = r.find(root, "name")) scene.name = r.string(*v, "name");
+  if (const Json* v = r.find(root, "units")) scene.units = unitsOf(r, *v, "units", scene.unit_in_cm);
+
+  const Json& robot = r.object(r.require(root, "robot", ""), "robot");
+  r.warnUnknown(robot, "robot", {"tubes"});
+  const Json& tubes = r.array(r.require(robot, "tubes", "robot"), "robot.tubes");
+  if (tubes.empty()) r.fail("robot.tubes", "expected at least one tube, got none");
+  for (std::size_t i = 0; i < tubes.size(); ++i)
+    scene.tubes.push_back(parseTube(r, tubes[i], JsonReader::element("robot.tubes", i), i));
+
+  const Json& start = r.object(r.require(root, "start", ""), "start");
+  r.warnUnknown(start, "start", {"position", "direction", "reference"});
+  const Eigen::Vector3d position = r.vec3(r.require(start, "position", "start"), "start.position");
+  const Eigen::Vector3d direction = r.vec3(r.require(start, "direction", "start"), "start.direction");
+  if (!(direction.norm() > 1e-12)) r.fail("start.direction", "the direction is zero");
+  if (const Json* v = r.find(start, "reference")) {
+    const Eigen::Vector3d reference = r.vec3(*v, "start.reference");
+    const Eigen::Vector3d z = direction.normalized();
+    if (!((reference - reference.dot(z) * z).norm() > 1e-9 * std::max(1.0, reference.norm())))
+      r.fail("start.reference", reference.norm() > 0.0 ? "the reference is parallel to the direction"
+                                                        : "the reference is zero");
+    scene.base = kinematics::BasePose::fromDirection(position, direction, &reference);
+  } else {
+    scene.base = kinematics::BasePose::fromDirection(position, direction);
+  }
+
+  if (const Json* v = r.find(root, "clearance")) scene.clearance = r.nonNegative(*v, "clearance");
+
+  const std::filesystem::path folder = std::filesystem::path(path).parent_path();
+  if (const Json* v = r.find(root, "obstacles")) {
+    r.array(*v, "obstacles");
+    for (std::size_t i = 0; i < v->size(); ++i)
+      scene.obstacles.push_back(parseObstacle(r, (*v)[i], JsonReader::element("obstacles", i), i,
+                                              scene.unit_in_cm, folder));
+  }
+
+  if (const Json* v = r.find(root, "target")) scene.target = r.vec3(*v, "target");
+  if (const Json* v = r.find(root, "targets")) {
+    r.array(*v, "targets");
+    for (std::size_t i = 0; i < v->size(); ++i)
+      scene.targets.push_back(r.vec3((*v)[i], JsonReader::element("targets", i)));
+  }
+
+  scene.planner = planner::PlannerOptions::forUnits(scene.unit_in_cm);
+  if (const Json* v = r.find(root, "planner")) parsePlanner(r, *v, scene.planner);
+  return scene;
+}
+
+Scene loadScene(const std::string& path) { return parseScene(readFile(path), path); }
+
+std::vector<Eigen::Vector3d> batchTargets(const Scene& scene) {
+  if (!scene.targets.empty()) return scene.targets;
+  if (scene.target) return {*scene.target};
+  return {};
+}
+
+}  // namespace cannula::io

@@ -1,0 +1,61 @@
+#include "cannula/kinematics/backbone.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace cannula::kinematics {
+
+Eigen::Vector3d Arc::point(double t) const {
+  if (curvature == 0.0) return p_WS + R_WS.col(2) * t;
+  const double a = curvature * t;
+  // (1 - cos a) / k written as 2 sin^2(a/2) / k: no cancellation for small a.
+  const double h = std::sin(0.5 * a);
+  const Eigen::Vector3d local(2.0 * h * h / curvature, 0.0, std::sin(a) / curvature);
+  return p_WS + R_WS * local;
+}
+
+Eigen::Matrix3d Arc::frame(double t) const {
+  const double a = curvature * t;
+  const double c = std::cos(a), s = std::sin(a);
+  Eigen::Matrix3d Ry;
+  Ry << c, 0, s, 0, 1, 0, -s, 0, c;
+  return R_WS * Ry;
+}
+
+Backbone::Backbone(std::vector<Arc> arcs, const Eigen::Matrix3d& R_W_tip,
+                   const Eigen::Vector3d& p_W_tip)
+    : arcs_(std::move(arcs)), R_W_tip_(R_W_tip), p_W_tip_(p_W_tip) {
+  for (const Arc& arc : arcs_) total_length_ += arc.length;
+}
+
+Eigen::Vector3d Backbone::pointAt(double s) const {
+  if (arcs_.empty()) return p_W_tip_;
+  double remaining = std::clamp(s, 0.0, 1.0) * total_length_;
+  for (const Arc& arc : arcs_) {
+    if (remaining <= arc.length) return arc.point(remaining);
+    remaining -= arc.length;
+  }
+  return p_W_tip_;
+}
+
+std::vector<BackbonePoint> Backbone::sample(double spacing) const {
+  std::vector<BackbonePoint> points;
+  const Eigen::Vector3d start = arcs_.empty() ? p_W_tip_ : arcs_.front().p_WS;
+  points.push_back({start, 0, 0.0});
+  for (std::size_t i = 0; i < arcs_.size(); ++i) {
+    const Arc& arc = arcs_[i];
+    if (!(arc.length > 0.0)) continue;
+    const auto pieces =
+        static_cast<std::size_t>(std::max(1.0, std::ceil(arc.length / spacing - 1e-12)));
+    const double h = arc.length / static_cast<double>(pieces);
+    points.back().weight += 0.5 * h;
+    for (std::size_t j = 1; j <= pieces; ++j) {
+      const double w = j == pieces ? 0.5 * h : h;
+      points.push_back({arc.point(h * static_cast<double>(j)), i, w});
+    }
+  }
+  if (points.size() == 1) points.front().weight = 1.0;
+  return points;
+}
+
+}  // namespace cannula::kinematics

@@ -1,0 +1,31 @@
+#include "cannula/kinematics/tube_set.h"
+
+#include <Eigen/Geometry>
+#include <cmath>
+
+namespace cannula::kinematics {
+
+BasePose BasePose::fromDirection(const Eigen::Vector3d& position, const Eigen::Vector3d& direction,
+                                 const Eigen::Vector3d* reference) {
+  const Eigen::Vector3d z = direction.normalized();
+  Eigen::Vector3d ref;
+  if (reference != nullptr) {
+    ref = *reference;
+  } else {
+    // Smallest |dot| with z; strict '<' keeps the first of equal candidates (x, y, z).
+    int best = 0;
+    for (int axis = 1; axis < 3; ++axis)
+      if (std::abs(z[axis]) < std::abs(z[best])) best = axis;
+    ref = Eigen::Vector3d::Unit(best);
+  }
+  const Eigen::Vector3d x = (ref - ref.dot(z) * z).normalized();
+  const Eigen::Vector3d y = z.cross(x);
+  BasePose pose;
+  pose.p_WB = position;
+  pose.R_WB.col(0) = x;
+  pose.R_WB.col(1) = y;
+  pose.R_WB.col(2) = z;
+  return pose;
+}
+
+}  // namespace cannula::kinematics

@@ -1,0 +1,34 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# One executable per layer, mirroring include/cannula/.
+function(cannula_add_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main Threads::Threads)
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_options(${name} PRIVATE ${CANNULA_WARNINGS})
+  target_compile_definitions(${name} PRIVATE
+    CANNULA_ASSETS_DIR="${PROJECT_SOURCE_DIR}/assets"
+    CANNULA_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+    CANNULA_EXECUTABLE="$<TARGET_FILE:cannula>")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+cannula_add_test(test_kinematics
+  SOURCES kinematics/test_backbone.cpp
+  LIBS cannula_kinematics)
+cannula_add_test(test_geometry
+  SOURCES geometry/test_sphere.cpp
+  LIBS cannula_geometry)
+cannula_add_test(test_io
+  SOURCES io/test_scene.cpp io/test_plan_io.cpp
+  LIBS cannula_kinematics nlohmann_json::nlohmann_json)
+cannula_add_test(test_planner
+  SOURCES planner/test_cost.cpp planner/test_gradient_descent.cpp planner/test_validation.cpp
+          planner/test_planner.cpp
+  LIBS cannula_planner)
+cannula_add_test(test_cli
+  SOURCES apps/test_cli.cpp
+  LIBS cannula_kinematics nlohmann_json::nlohmann_json)
+add_dependencies(test_cli cannula)

@@ -1,0 +1,128 @@
+// End-to-end tests of the `cannula` executable: exit codes, output files and
+// one-line errors (CONTRACT section 5).
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <sys/wait.h>
+
+#include "test_util.h"
+
+namespace {
+
+struct Outcome {
+  int code = -1;
+  std::string out;  // stdout
+  std::string err;  // stderr
+};
+
+Outcome runCli(const std::string& args) {
+  cannula::test::TempDir dir;
+  const std::string err_file = dir.file("stderr");
+  const std::string cmd = std::string(CANNULA_EXECUTABLE) + " " + args + " 2>" + err_file;
+  Outcome r;
+  FILE* pipe = popen(cmd.c_str(), "r");
+  std::array<char, 4096> buf{};
+  std::size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) r.out.append(buf.data(), n);
+  const int status = pclose(pipe);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.err = cannula::test::readText(err_file);
+  return r;
+}
+
+const std::string kExample = std::string(CANNULA_ASSETS_DIR) + "/example/example.json";
+
+int lines(const std::string& s) {
+  int n = 0;
+  for (char c : s) n += c == '\n';
+  return n;
+}
+
+TEST(Cli, PlansTheExample) {
+  cannula::test::TempDir dir;
+  const std::string plan = dir.file("plan.json");
+  const Outcome r = runCli("plan " + kExample + " -o " + plan);
+  EXPECT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(cannula::test::readText(plan));
+  EXPECT_EQ(j["status"], "success");
+  EXPECT_EQ(j["tubes"].size(), 3u);
+  EXPECT_LE(j["tip_error"].get<double>(), 0.3);
+  EXPECT_GT(j["min_clearance"].get<double>(), 0.0);
+  EXPECT_NE(r.err.find("success"), std::string::npos);
+}
+
+TEST(Cli, PlanToStdoutIsOneJsonLine) {
+  const Outcome r = runCli("plan " + kExample + " --quiet");
+  EXPECT_EQ(r.code, 0);
+  EXPECT_EQ(lines(r.out), 1);
+  EXPECT_EQ(nlohmann::json::parse(r.out)["scene"], kExample);
+  EXPECT_TRUE(r.err.empty()) << r.err;
+}
+
+TEST(Cli, TargetOptionWithEqualsAndNegativeCoordinates) {
+  // An unreachable target behind the start: a failed plan, still written, exit 3.
+  cannula::test::TempDir dir;
+  const std::string plan = dir.file("plan.json");
+  const Outcome r = runCli("plan " + kExample + " --target=-30,10,-40 -o " + plan + " --quiet");
+  EXPECT_EQ(r.code, 3) << r.err;
+  const auto j = nlohmann::json::parse(cannula::test::readText(plan));
+  EXPECT_EQ(j["status"], "failed");
+  EXPECT_EQ(j["target"], nlohmann::json::parse("[-30.0, 10.0, -40.0]"));
+  EXPECT_FALSE(j["reason"].get<std::string>().empty());
+}
+
+TEST(Cli, TargetOptionWithSpace) {
+  const Outcome r = runCli("plan " + kExample + " --target 9,11,13 --quiet");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(r.out)["target"], nlohmann::json::parse("[9.0, 11.0, 13.0]"));
+}
+
+void expectBadInput(const std::string& args, const std::string& fragment,
+                    const std::string& output = "") {
+  const Outcome r = runCli(args);
+  EXPECT_EQ(r.code, 2) << args << "\n" << r.err;
+  EXPECT_EQ(lines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find(fragment), std::string::npos) << r.err;
+  EXPECT_TRUE(r.out.empty()) << r.out;
+  if (!output.empty()) {
+    EXPECT_FALSE(std::filesystem::exists(output)) << output;
+  }
+}
+
+TEST(Cli, BadInputIsOneLineExitTwoAndNoOutput) {
+  cannula::test::TempDir dir;
+  const std::string out = dir.file("plan.json");
+  expectBadInput("plan /nonexistent.json -o " + out, "/nonexistent.json: cannot read file", out);
+  const std::string bad = dir.write("bad.json", "{\"units\": \"cm\",,}");
+  expectBadInput("plan " + bad + " -o " + out, bad + ":1:", out);
+  auto scene = nlohmann::json::parse(cannula::test::readText(kExample));
+  scene.erase("target");
+  scene.erase("targets");
+  const std::string no_target = dir.write("nt.json", scene.dump());
+  expectBadInput("plan " + no_target + " -o " + out, no_target + ": target: missing", out);
+  expectBadInput("plan " + kExample + " --target=1,2 -o " + out, "--target", out);
+  expectBadInput("plan " + kExample + " --target=1,x,3 -o " + out, "--target", out);
+  expectBadInput("plan " + kExample + " --target=1,2,nan -o " + out, "--target", out);
+  expectBadInput("frobnicate", "frobnicate");
+}
+
+TEST(Cli, FileObstacleNotSupportedYetIsBadInput) {
+  cannula::test::TempDir dir;
+  auto scene = nlohmann::json::parse(cannula::test::readText(kExample));
+  scene["obstacles"].push_back({{"type", "octomap"}, {"file", "map.bt"}});
+  const std::string path = dir.write("s.json", scene.dump());
+  const Outcome r = runCli("plan " + path + " --quiet");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find(path + ": obstacles[6]"), std::string::npos) << r.err;
+}
+
+TEST(Cli, HelpDocumentsEveryPlanFlag) {
+  const Outcome r = runCli("plan --help");
+  EXPECT_EQ(r.code, 0);
+  for (const char* flag : {"--target", "--output", "--seed", "--quiet"})
+    EXPECT_NE(r.out.find(flag), std::string::npos) << flag;
+}
+
+}  // namespace

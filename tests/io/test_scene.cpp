@@ -1,0 +1,232 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <nlohmann/json.hpp>
+
+#include "cannula/core/error.h"
+#include "cannula/io/scene.h"
+#include "test_util.h"
+
+namespace cannula::io {
+namespace {
+
+using nlohmann::json;
+
+json validScene() {
+  return json::parse(R"({
+    "name": "t", "units": "cm",
+    "robot": {"tubes": [
+      {"name": "outer", "radius_of_curvature": 10.0, "max_length": 20.0, "outer_diameter": 0.2},
+      {"name": "middle", "radius_of_curvature": 5.0, "max_length": 20.0},
+      {"radius_of_curvature": null, "min_length": 1.0, "max_length": 4.0}
+    ]},
+    "start": {"position": [10, 10, 0], "direction": [0, 0, 2], "reference": [1, 0, 1]},
+    "clearance": 0.1,
+    "obstacles": [{"type": "sphere", "center": [10, 12, 8], "radius": 2.0, "name": "vessel"},
+                  {"type": "mesh", "file": "meshes/a.stl", "units": "mm",
+                   "transform": [[1,0,0,1],[0,1,0,2],[0,0,1,3],[0,0,0,1]]}],
+    "target": [11, 9, 14],
+    "targets": [[11, 9, 14], [9, 11, 13]],
+    "planner": {"tolerance": 0.2, "seed": 7}
+  })");
+}
+
+Scene parse(const json& j, const std::string& path = "/data/scenes/s.json") {
+  return parseScene(j.dump(), path);
+}
+
+TEST(Scene, ReadsEveryKey) {
+  const Scene s = parse(validScene());
+  EXPECT_EQ(s.name, "t");
+  EXPECT_EQ(s.units, "cm");
+  ASSERT_EQ(s.tubes.size(), 3u);
+  EXPECT_NEAR(s.tubes[0].curvature, 0.1, 1e-15);
+  EXPECT_NEAR(s.tubes[0].outer_diameter, 0.2, 1e-15);
+  EXPECT_EQ(s.tubes[2].curvature, 0.0);
+  EXPECT_EQ(s.tubes[2].name, "tube 3");
+  EXPECT_EQ(s.tubes[2].min_length, 1.0);
+  EXPECT_EQ(s.tubes[1].min_length, 0.0);
+  EXPECT_NEAR((s.base.R_WB.col(2) - Eigen::Vector3d(0, 0, 1)).norm(), 0.0, 1e-15);
+  EXPECT_NEAR((s.base.R_WB.col(0) - Eigen::Vector3d(1, 0, 0)).norm(), 0.0, 1e-15);
+  EXPECT_NEAR(s.clearance, 0.1, 1e-15);
+  ASSERT_EQ(s.obstacles.size(), 2u);
+  EXPECT_EQ(s.obstacles[0].name, "vessel");
+  EXPECT_EQ(s.obstacles[1].name, "mesh #2");
+  EXPECT_EQ(s.obstacles[1].file, "/data/scenes/meshes/a.stl");
+  EXPECT_NEAR(s.obstacles[1].file_scale, 0.1, 1e-15);
+  EXPECT_EQ(s.obstacles[1].transform(1, 3), 2.0);
+  ASSERT_TRUE(s.target.has_value());
+  EXPECT_EQ(s.targets.size(), 2u);
+  EXPECT_NEAR(s.planner.tolerance, 0.2, 1e-15);
+  EXPECT_EQ(s.planner.seed, 7u);
+  EXPECT_NEAR(s.planner.spacing, 0.5, 1e-15);  // paper default, already in cm
+}
+
+TEST(Scene, PaperDefaultsConvertToSceneUnits) {
+  json j = validScene();
+  j["units"] = "mm";
+  j.erase("planner");
+  const Scene mm = parse(j);
+  EXPECT_NEAR(mm.planner.tolerance, 3.0, 1e-12);
+  EXPECT_NEAR(mm.planner.spacing, 5.0, 1e-12);
+  EXPECT_NEAR(mm.planner.mu0, 10.0, 1e-9);
+  EXPECT_EQ(mm.planner.restarts, 10);
+  EXPECT_EQ(mm.planner.method, "paper");
+  j["units"] = "m";
+  const Scene m = parse(j);
+  EXPECT_NEAR(m.planner.tolerance, 0.003, 1e-15);
+  EXPECT_NEAR(m.planner.mu0, 1e10, 1e-3);
+  j.erase("units");
+  EXPECT_EQ(parse(j).units, "mm");  // the contract's default
+}
+
+TEST(Scene, BatchTargetsPreferTheList) {
+  json j = validScene();
+  EXPECT_EQ(batchTargets(parse(j)).size(), 2u);
+  j.erase("targets");
+  EXPECT_EQ(batchTargets(parse(j)).size(), 1u);
+  j.erase("target");
+  EXPECT_TRUE(batchTargets(parse(j)).empty());
+}
+
+// Every bad input is one line naming the file and the key.
+void expectError(const json& j, const std::string& key, const std::string& fragment) {
+  try {
+    parse(j);
+    FAIL() << "no error for " << key;
+  } catch (const InputError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("/data/scenes/s.json: " + key + ":"), std::string::npos) << what;
+    EXPECT_NE(what.find(fragment), std::string::npos) << what;
+    EXPECT_EQ(what.find('\n'), std::string::npos) << what;
+  }
+}
+
+TEST(SceneErrors, MissingKeys) {
+  for (const char* key : {"robot", "start"}) {
+    json j = validScene();
+    j.erase(key);
+    expectError(j, key, "missing");
+  }
+  json j = validScene();
+  j["start"].erase("direction");
+  expectError(j, "start.direction", "missing");
+  j = validScene();
+  j["obstacles"][0].erase("radius");
+  expectError(j, "obstacles[0].radius", "missing");
+}
+
+TEST(SceneErrors, WrongTypes) {
+  json j = validScene();
+  j["robot"]["tubes"][1]["radius_of_curvature"] = "five";
+  expectError(j, "robot.tubes[1].radius_of_curvature", "expected a number");
+  j = validScene();
+  j["target"] = {1, 2};
+  expectError(j, "target", "expected [x, y, z]");
+  j = validScene();
+  j["robot"]["tubes"] = json::object();
+  expectError(j, "robot.tubes", "expected an array");
+  j = validScene();
+  j["planner"]["restarts"] = 2.5;
+  expectError(j, "planner.restarts", "whole number");
+}
+
+TEST(SceneErrors, BadNumbers) {
+  json j = validScene();
+  j["robot"]["tubes"][0]["radius_of_curvature"] = -3.0;
+  expectError(j, "robot.tubes[0].radius_of_curvature", ">= 0");
+  j = validScene();
+  j["obstacles"][0]["radius"] = -1.0;
+  expectError(j, "obstacles[0].radius", "positive");
+  // JSON has no NaN or infinity: such literals are invalid JSON, with a position.
+  auto replaced = [](const std::string& with) {
+    std::string t = validScene().dump();
+    const std::string from = "\"radius\":2.0";
+    return t.replace(t.find(from), from.size(), "\"radius\":" + with);
+  };
+  for (const std::string& bad : {std::string("NaN"), std::string("1e999")}) {
+    try {
+      parseScene(replaced(bad), "/data/scenes/s.json");
+      FAIL() << bad;
+    } catch (const InputError& e) {
+      const std::string what = e.what();
+      EXPECT_EQ(what.rfind("/data/scenes/s.json", 0), 0u) << what;
+      EXPECT_NE(what.find("invalid JSON"), std::string::npos) << what;
+    }
+  }
+  j = validScene();
+  j["robot"]["tubes"][2]["max_length"] = 0.5;  // below min_length 1.0
+  expectError(j, "robot.tubes[2].max_length", "below min_length");
+}
+
+TEST(SceneErrors, DegenerateStart) {
+  json j = validScene();
+  j["start"]["direction"] = {0, 0, 0};
+  expectError(j, "start.direction", "zero");
+  j = validScene();
+  j["start"]["reference"] = {0, 0, -3};
+  expectError(j, "start.reference", "parallel");
+}
+
+TEST(SceneErrors, ZeroTubes) {
+  json j = validScene();
+  j["robot"]["tubes"] = json::array();
+  expectError(j, "robot.tubes", "at least one tube");
+}
+
+TEST(SceneErrors, UnknownNames) {
+  json j = validScene();
+  j["obstacles"][0]["type"] = "cube";
+  expectError(j, "obstacles[0].type", "unknown obstacle type");
+  j = validScene();
+  j["units"] = "inch";
+  expectError(j, "units", "unknown units");
+  j = validScene();
+  j["obstacles"][1]["units"] = "furlong";
+  expectError(j, "obstacles[1].units", "unknown units");
+  j = validScene();
+  j["planner"]["method"] = "magic";
+  expectError(j, "planner.method", "unknown method");
+}
+
+TEST(SceneErrors, BadTransform) {
+  json j = validScene();
+  j["obstacles"][1]["transform"] = {1, 2, 3};
+  expectError(j, "obstacles[1].transform", "4x4");
+  j["obstacles"][1]["transform"] = {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 1, 1}};
+  expectError(j, "obstacles[1].transform", "affine");
+}
+
+TEST(SceneErrors, InvalidJsonNamesLineAndColumn) {
+  try {
+    parseScene("{\n  \"units\": \"cm\",\n  \"robot\": [1, 2,, 3]\n}", "/x/s.json");
+    FAIL();
+  } catch (const InputError& e) {
+    const std::string what = e.what();
+    EXPECT_EQ(what.rfind("/x/s.json:3:", 0), 0u) << what;
+    EXPECT_NE(what.find("invalid JSON"), std::string::npos) << what;
+  }
+}
+
+TEST(SceneErrors, MissingFile) {
+  try {
+    loadScene("/nonexistent/scene.json");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/scene.json: cannot read file"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(SceneErrors, TopLevelMustBeAnObject) {
+  try {
+    parseScene("[1, 2]", "/x/s.json");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("top level"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace cannula::io

@@ -1,0 +1,93 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "cannula/geometry/sphere.h"
+#include "cannula/planner/problem.h"
+#include "cannula/planner/validation.h"
+
+namespace cannula::planner {
+namespace {
+
+const std::string kExample = std::string(CANNULA_ASSETS_DIR) + "/example/example.json";
+
+TEST(Planner, PlansTheExampleAndThePlanIsValid) {
+  const auto problem = loadProblem(kExample);
+  const Eigen::Vector3d target = *problem->scene.target;
+  const PlanResult plan = problem->planner.plan(target);
+  ASSERT_TRUE(plan.success()) << plan.reason;
+  EXPECT_EQ(plan.method, "paper");
+  EXPECT_EQ(plan.restarts, 10);
+  EXPECT_GE(plan.valid_restarts, 1);
+  // Re-check independently of what the planner reports.
+  ValidationOptions o;
+  o.tolerance = problem->scene.planner.tolerance;
+  o.spacing = 0.05;
+  const auto report = validate(problem->model, problem->obstacles, plan.q, target, o);
+  EXPECT_TRUE(report.valid) << report.reason;
+  EXPECT_NEAR(report.tip_error, plan.tip_error, 1e-12);
+  EXPECT_NEAR(report.min_clearance, plan.min_clearance, 1e-3);
+  EXPECT_NEAR((problem->model.tip(plan.q) - plan.tip).norm(), 0.0, 1e-12);
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_GE(plan.q[2 * i], 0.0);
+    EXPECT_LE(plan.q[2 * i], 20.0);
+    EXPECT_GE(plan.q[2 * i + 1], 0.0);
+    EXPECT_LT(plan.q[2 * i + 1], 2 * M_PI);
+  }
+}
+
+TEST(Planner, SameSeedSamePlan) {
+  const auto problem = loadProblem(kExample);
+  const Eigen::Vector3d target(9, 11, 13);
+  const PlanResult a = problem->planner.plan(target);
+  const PlanResult b = problem->planner.plan(target);
+  ASSERT_EQ(a.q.size(), b.q.size());
+  EXPECT_EQ(a.q, b.q);  // bit for bit
+  EXPECT_EQ(a.cost, b.cost);
+}
+
+TEST(Planner, ValidPlanOfLowestCostWins) {
+  const auto problem = loadProblem(kExample);
+  const PlanResult best = problem->planner.plan(*problem->scene.target);
+  ASSERT_TRUE(best.success());
+  ASSERT_EQ(best.outcomes.size(), 10u);
+  int valid = 0;
+  for (const RestartOutcome& o : best.outcomes) {
+    if (!o.valid) continue;
+    ++valid;
+    EXPECT_GE(o.cost, best.cost);
+  }
+  EXPECT_EQ(valid, best.valid_restarts);
+}
+
+TEST(Planner, InitialConfigurationsFollowThePaper) {
+  const auto problem = loadProblem(kExample);
+  for (int r = 0; r < 200; ++r) {
+    const Eigen::VectorXd q = initialConfiguration(problem->model, problem->scene.planner, r);
+    for (std::size_t i = 0; i < 3; ++i) {
+      EXPECT_GE(q[2 * i], 0.0);
+      EXPECT_LE(q[2 * i], problem->model.tube(i).radiusOfCurvature());
+      EXPECT_GE(q[2 * i + 1], 0.0);
+      EXPECT_LT(q[2 * i + 1], 2 * M_PI);
+    }
+  }
+}
+
+TEST(Planner, UnreachableTargetFailsWithReason) {
+  const auto problem = loadProblem(kExample);
+  const PlanResult plan = problem->planner.plan({10, 10, -30});
+  EXPECT_FALSE(plan.success());
+  EXPECT_NE(plan.reason.find("from the target"), std::string::npos) << plan.reason;
+  EXPECT_TRUE(plan.hasAttempt());
+  EXPECT_GT(plan.tip_error, 0.3);
+}
+
+TEST(Planner, TargetInsideAnObstacleFails) {
+  const auto problem = loadProblem(kExample);
+  const PlanResult plan = problem->planner.plan({10.0, 10.5, 6.0});  // centre of "vessel"
+  EXPECT_FALSE(plan.success());
+  EXPECT_LE(plan.min_clearance, 0.0);
+}
+
+}  // namespace
+}  // namespace cannula::planner
