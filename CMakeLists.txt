@@ -48,6 +48,7 @@ target_compile_options(cannula_geometry PRIVATE ${CANNULA_WARNINGS})
 add_library(cannula_planner
   planner/cost.cpp
   planner/gradient_descent.cpp
+  planner/paper_solver.cpp
   planner/validation.cpp
   planner/planner.cpp
   planner/problem.cpp)

@@ -4,10 +4,10 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <sstream>
 
-#include "cannula/planner/cost.h"
-#include "cannula/planner/gradient_descent.h"
 #include "cannula/planner/validation.h"
+#include "solvers.h"
 
 namespace cannula::planner {
 
@@ -19,18 +19,10 @@ constexpr double kTwoPi = 6.283185307179586476925286766559;
 // unlike std::uniform_real_distribution.
 double uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
 
-Bounds configurationBounds(const kinematics::KinematicModel& model) {
-  const auto n = static_cast<Eigen::Index>(model.dof());
-  Bounds b{Eigen::VectorXd(n), Eigen::VectorXd(n), Eigen::Matrix<bool, Eigen::Dynamic, 1>(n)};
-  for (std::size_t i = 0; i < model.tubeCount(); ++i) {
-    b.lower[2 * i] = model.tube(i).min_length;
-    b.upper[2 * i] = model.tube(i).max_length;
-    b.periodic[2 * i] = false;
-    b.lower[2 * i + 1] = 0.0;
-    b.upper[2 * i + 1] = kTwoPi;
-    b.periodic[2 * i + 1] = true;
-  }
-  return b;
+std::string formatSeconds(double s) {
+  std::ostringstream out;
+  out << s;
+  return out.str();
 }
 
 struct Attempt {
@@ -45,37 +37,6 @@ bool betterFailure(const Attempt& a, const Attempt& b) {
   if (a.report.tip_ok != b.report.tip_ok) return a.report.tip_ok;
   if (a.report.tip_ok) return a.report.min_clearance > b.report.min_clearance;
   return a.report.tip_error < b.report.tip_error;
-}
-
-// The paper's penalty method for one restart: gradient descent on
-// c(q) + mu |f(q) - target| for mu = mu0, beta mu0, ... (capped), until the tip
-// is within tolerance.
-Eigen::VectorXd paperSolve(const kinematics::KinematicModel& model, const CostFunction& cost,
-                           const Bounds& bounds, const Eigen::Vector3d& target,
-                           const PlannerOptions& options, Eigen::VectorXd q, long& evaluations) {
-  GradientDescentOptions gd;
-  gd.initial_step = options.initial_step;
-  gd.armijo_sigma = options.armijo_sigma;
-  gd.max_iterations = options.max_iterations;
-  gd.function_tolerance = options.function_tolerance;
-  gd.gradient_step.resize(q.size());
-  for (std::size_t i = 0; i < model.tubeCount(); ++i) {
-    gd.gradient_step[2 * i] = options.gradient_step;       // length, scene units
-    gd.gradient_step[2 * i + 1] = options.gradient_step_rotation;  // radians
-  }
-  double mu = options.mu0;
-  const double mu_max = options.mu0 * options.mu_max_factor;
-  for (int k = 0; k < options.max_penalty_iterations; ++k) {
-    auto objective = [&](const Eigen::VectorXd& x) {
-      const kinematics::Backbone backbone = model.backbone(x);
-      return cost.cost(backbone) + mu * (backbone.tip() - target).norm();
-    };
-    const GradientDescentSummary summary = gradientDescent(objective, bounds, q, gd);
-    evaluations += summary.evaluations;
-    if ((model.tip(q) - target).norm() <= options.tolerance) break;
-    mu = std::min(mu * options.beta, mu_max);
-  }
-  return q;
 }
 
 }  // namespace
@@ -112,7 +73,11 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   result.target = target_W;
 
   const CostFunction cost(model_, obstacles_, options_.spacing, options_.barrier_distance);
-  const Bounds bounds = configurationBounds(model_);
+  const Bounds bounds = detail::configurationBounds(model_);
+  detail::SolveContext context{model_, cost, bounds, target_W, options_, std::nullopt};
+  if (options_.time_limit > 0.0)
+    context.deadline = started + std::chrono::duration_cast<detail::Clock::duration>(
+                                     std::chrono::duration<double>(options_.time_limit));
   ValidationOptions vopts;
   vopts.tolerance = options_.tolerance;
   vopts.clearance = clearance_;
@@ -121,10 +86,13 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
 
   bool have_valid = false, have_attempt = false;
   Attempt best_valid, best_failed;
-  for (int r = 0; r < options_.restarts; ++r) {
+  bool timed_out = false;
+  for (int r = 0; r < options_.restarts && !timed_out; ++r) {
     Attempt attempt;
-    attempt.q = paperSolve(model_, cost, bounds, target_W, options_,
-                           initialConfiguration(model_, options_, r), result.evaluations);
+    detail::SolveOutcome solved = detail::paperSolve(context, initialConfiguration(model_, options_, r));
+    result.evaluations += solved.evaluations;
+    timed_out = solved.timed_out || context.pastDeadline();
+    attempt.q = std::move(solved.q);
     attempt.report = validate(model_, obstacles_, attempt.q, target_W, vopts);
     attempt.cost = cost.cost(attempt.q);
     ++result.restarts;
@@ -153,10 +121,12 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
     result.status = PlanStatus::kSuccess;
   } else {
     result.status = PlanStatus::kFailed;
-    result.reason = chosen == nullptr
-                        ? "no restarts were run (planner.restarts is 0)"
-                        : "no valid plan in " + std::to_string(result.restarts) +
-                              " restarts; best attempt: " + chosen->report.reason;
+    const std::string ran = timed_out ? "time limit of " + formatSeconds(options_.time_limit) +
+                                            " s reached after " + std::to_string(result.restarts) +
+                                            " of " + std::to_string(options_.restarts) + " restarts"
+                                      : "no valid plan in " + std::to_string(result.restarts) +
+                                            " restarts";
+    result.reason = chosen == nullptr ? ran : ran + "; best attempt: " + chosen->report.reason;
   }
   result.time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();

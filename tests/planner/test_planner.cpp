@@ -91,3 +91,21 @@ TEST(Planner, TargetInsideAnObstacleFails) {
 
 }  // namespace
 }  // namespace cannula::planner
+
+namespace cannula::planner {
+namespace {
+
+TEST(Planner, TimeLimitStopsRestartsAndSaysSo) {
+  const auto problem = loadProblem(kExample);
+  PlannerOptions options = problem->scene.planner;
+  options.time_limit = 0.02;
+  const Planner planner(problem->model, problem->obstacles, problem->scene.clearance, options);
+  const PlanResult plan = planner.plan({10, 10, -30});  // unreachable: every restart runs long
+  EXPECT_FALSE(plan.success());
+  EXPECT_LT(plan.restarts, 10);
+  EXPECT_NE(plan.reason.find("time limit of 0.02 s reached"), std::string::npos) << plan.reason;
+  EXPECT_LT(plan.time_s, 2.0);  // generous: the limit is checked between iterations
+}
+
+}  // namespace
+}  // namespace cannula::planner

@@ -3,7 +3,10 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <optional>
 #include <string>
+
+#include "cannula/geometry/triangle_mesh.h"
 
 namespace cannula::geometry {
 
@@ -46,6 +49,11 @@ class Obstacle {
 
   /// A box containing the obstacle.
   virtual Aabb bounds() const = 0;
+
+  /// The obstacle's boundary as triangles in world coordinates, for export
+  /// and drawing, where it has one as loaded (meshes, tetrahedral meshes'
+  /// boundaries); nothing for analytic shapes, which exporters tessellate.
+  virtual std::optional<TriangleMesh> boundaryMesh() const { return std::nullopt; }
 
   /// The scene's type name ("sphere", "mesh", ...).
   virtual std::string type() const = 0;

@@ -19,6 +19,11 @@ struct PlannerOptions {
   /// Largest distance between cost sample points along the backbone (paper's a, 0.5 cm).
   double spacing = 0.5;
 
+  /// Wall-clock limit for one target in seconds; 0 means none. When it runs
+  /// out, restarts stop and the plan is judged on what was found so far (a
+  /// valid plan found in time is still a success).
+  double time_limit = 0.0;
+
   // --- Restarts ---
   int restarts = 10;
   std::uint64_t seed = 1;
