@@ -27,6 +27,7 @@ add_library(cannula_kinematics
   src/kinematics/tube_set.cpp
   src/kinematics/backbone.cpp
   src/kinematics/kinematic_model.cpp
+  src/kinematics/jacobian.cpp
   src/io/json_reader.cpp
   src/io/scene.cpp
   src/io/plan_io.cpp)

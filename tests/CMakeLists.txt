@@ -16,7 +16,7 @@ function(cannula_add_test name)
 endfunction()
 
 cannula_add_test(test_kinematics
-  SOURCES kinematics/test_backbone.cpp
+  SOURCES kinematics/test_backbone.cpp kinematics/test_jacobian.cpp
   LIBS cannula_kinematics)
 cannula_add_test(test_geometry
   SOURCES geometry/test_sphere.cpp

@@ -1,0 +1,97 @@
+#include "cannula/kinematics/jacobian.h"
+
+#include <algorithm>
+#include <Eigen/Geometry>
+#include <cassert>
+
+namespace cannula::kinematics {
+
+BackboneJacobian::BackboneJacobian(const Backbone& backbone) : tip_(backbone.tip()) {
+  arcs_.reserve(backbone.arcs().size());
+  for (const Arc& arc : backbone.arcs()) {
+    ArcFrames f;
+    f.arc = arc;
+    f.e = arc.point(arc.length);
+    f.t = arc.frame(arc.length).col(2);
+    arcs_.push_back(f);
+  }
+}
+
+void BackboneJacobian::proximalColumns(std::size_t m, const Eigen::Vector3d& P,
+                                       PointJacobian& J) const {
+  for (std::size_t i = 0; i <= m; ++i) {
+    const Arc& arc = arcs_[i].arc;
+    Eigen::Vector3d col = arc.R_WS.col(2).cross(P - arc.p_WS);
+    if (i < m) {
+      const Arc& next = arcs_[i + 1].arc;
+      col -= next.R_WS.col(2).cross(P - next.p_WS);
+      J.col(2 * i) = arcs_[i].t + arc.curvature * arc.R_WS.col(1).cross(P - arcs_[i].e);
+    }
+    J.col(2 * i + 1) = col;
+  }
+}
+
+PointJacobian BackboneJacobian::point(std::size_t arc, double fraction) const {
+  assert(arc < arcs_.size());
+  PointJacobian J = PointJacobian::Zero(3, static_cast<Eigen::Index>(dof()));
+  const Arc& a = arcs_[arc].arc;
+  const double t = fraction * a.length;
+  proximalColumns(arc, a.point(t), J);
+  J.col(2 * arc) = fraction * a.frame(t).col(2);
+  return J;
+}
+
+PointJacobian BackboneJacobian::tip() const {
+  PointJacobian J = PointJacobian::Zero(3, static_cast<Eigen::Index>(dof()));
+  if (arcs_.empty()) return J;
+  const std::size_t m = arcs_.size() - 1;
+  proximalColumns(m, tip_, J);
+  J.col(2 * m) = arcs_[m].t;
+  return J;
+}
+
+void BackboneJacobian::addGradient(std::size_t m, double fraction, const Eigen::Vector3d& g,
+                                   Eigen::Ref<Eigen::VectorXd> out) const {
+  assert(m < arcs_.size() && static_cast<std::size_t>(out.size()) == dof());
+  const Arc& a = arcs_[m].arc;
+  const double t = fraction * a.length;
+  const Eigen::Vector3d P = a.point(t);
+  // g . (z x r) = z . (r x g); g . (y x r) = y . (r x g).
+  for (std::size_t i = 0; i <= m; ++i) {
+    const Arc& arc = arcs_[i].arc;
+    double d_theta = arc.R_WS.col(2).dot((P - arc.p_WS).cross(g));
+    if (i < m) {
+      const Arc& next = arcs_[i + 1].arc;
+      d_theta -= next.R_WS.col(2).dot((P - next.p_WS).cross(g));
+      out[2 * i] += g.dot(arcs_[i].t) +
+                    arc.curvature * arc.R_WS.col(1).dot((P - arcs_[i].e).cross(g));
+    }
+    out[2 * i + 1] += d_theta;
+  }
+  out[2 * m] += fraction * g.dot(a.frame(t).col(2));
+}
+
+PointJacobian BackboneJacobian::pointAt(double s) const {
+  PointJacobian J = PointJacobian::Zero(3, static_cast<Eigen::Index>(dof()));
+  if (arcs_.empty()) return J;
+  s = std::clamp(s, 0.0, 1.0);
+  double total = 0.0;
+  for (const ArcFrames& f : arcs_) total += f.arc.length;
+  // The same arc Backbone::pointAt picks: the first whose end reaches s * total.
+  double remaining = s * total;
+  std::size_t m = 0;
+  for (; m + 1 < arcs_.size(); ++m) {
+    if (remaining <= arcs_[m].arc.length) break;
+    remaining -= arcs_[m].arc.length;
+  }
+  const Arc& a = arcs_[m].arc;
+  const double t = std::min(remaining, a.length);
+  proximalColumns(m, a.point(t), J);
+  // t = s * total - (l_1 + ... + l_(m-1)): dt/dl_j = s - 1 before arc m, s from arc m on.
+  const Eigen::Vector3d tangent = a.frame(t).col(2);
+  for (std::size_t j = 0; j < arcs_.size(); ++j)
+    J.col(2 * j) += (j < m ? s - 1.0 : s) * tangent;
+  return J;
+}
+
+}  // namespace cannula::kinematics
