@@ -40,9 +40,16 @@ target_compile_options(cannula_kinematics PRIVATE ${CANNULA_WARNINGS})
 add_library(cannula_geometry
   geometry/sphere.cpp
   geometry/obstacle_set.cpp
-  geometry/loader.cpp)
+  geometry/loader.cpp
+  geometry/mesh_obstacle.cpp
+  geometry/mesh_file.cpp
+  geometry/tetmesh_file.cpp)
 add_library(cannula::geometry ALIAS cannula_geometry)
 target_link_libraries(cannula_geometry PUBLIC cannula_kinematics)
+find_package(fcl REQUIRED)
+# Triangle meshes (mesh_file.cpp) through assimp.
+find_package(assimp REQUIRED)
+target_link_libraries(cannula_geometry PRIVATE fcl assimp::assimp)
 target_compile_options(cannula_geometry PRIVATE ${CANNULA_WARNINGS})
 
 # --- planner -----------------------------------------------------------------

@@ -1,7 +1,9 @@
 #include "cannula/geometry/loader.h"
 
 #include "cannula/core/error.h"
+#include "cannula/geometry/mesh_file.h"
 #include "cannula/geometry/sphere.h"
+#include "cannula/geometry/tetmesh_file.h"
 
 namespace cannula::geometry {
 
@@ -9,6 +11,10 @@ std::shared_ptr<const Obstacle> loadObstacle(const ObstacleSpec& spec) {
   std::shared_ptr<Obstacle> obstacle;
   if (spec.type == "sphere") {
     obstacle = std::make_shared<Sphere>(spec.center, spec.radius);
+  } else if (spec.type == "mesh") {
+    obstacle = loadMeshObstacle(spec);
+  } else if (spec.type == "tetmesh") {
+    obstacle = loadTetMeshObstacle(spec);
   } else {
     throwInputError(spec.scene_file, spec.key + ".type",
                     "obstacle type '" + spec.type + "' is not supported yet");

@@ -20,6 +20,8 @@ cannula_add_test(test_kinematics
   LIBS cannula_kinematics)
 cannula_add_test(test_geometry
   SOURCES geometry/test_sphere.cpp
+          geometry/test_mesh.cpp
+          geometry/test_tetmesh.cpp
   LIBS cannula_geometry)
 cannula_add_test(test_io
   SOURCES io/test_scene.cpp io/test_plan_io.cpp

@@ -1,0 +1,35 @@
+/// @file
+/// Triangle-mesh files (through assimp) and the `mesh` obstacle.
+#pragma once
+
+#include <Eigen/Core>
+#include <memory>
+#include <string>
+
+#include "cannula/geometry/mesh_obstacle.h"
+#include "cannula/geometry/obstacle_spec.h"
+#include "cannula/geometry/triangle_mesh.h"
+
+namespace cannula::geometry {
+
+/// Reads every triangle of a mesh file in the file's own coordinates, through
+/// assimp (STL ASCII and binary, OBJ, PLY, OFF and whatever else assimp
+/// reads). Normals, texture coordinates and colours are dropped before
+/// identical vertices are joined (so STL facets weld), polygons are
+/// triangulated, points and lines and degenerate triangles dropped, and node
+/// transforms applied. Throws cannula::InputError naming `path` when the file
+/// is missing, unreadable, malformed, without triangles or with a non-finite
+/// vertex.
+TriangleMesh readMeshFile(const std::string& path);
+
+/// p <- X_SF * (scale * p) for every vertex: file units to scene units, then
+/// the obstacle's `transform` (scene units).
+void transformMesh(TriangleMesh& mesh, double scale, const Eigen::Matrix4d& X_SF);
+
+/// The `mesh` obstacle of a scene (CONTRACT section 3): reads spec.file,
+/// applies spec.file_scale then spec.transform, builds the MeshObstacle.
+/// A mesh that is not closed is a surface with unsigned distance, and a
+/// warning saying so goes to stderr once per load. Throws cannula::InputError.
+std::shared_ptr<MeshObstacle> loadMeshObstacle(const ObstacleSpec& spec);
+
+}  // namespace cannula::geometry
