@@ -41,15 +41,20 @@ add_library(cannula_geometry
   geometry/sphere.cpp
   geometry/obstacle_set.cpp
   geometry/loader.cpp
+  geometry/octree_obstacle.cpp
   geometry/mesh_obstacle.cpp
   geometry/mesh_file.cpp
   geometry/tetmesh_file.cpp)
 add_library(cannula::geometry ALIAS cannula_geometry)
 target_link_libraries(cannula_geometry PUBLIC cannula_kinematics)
+# OctoMap occupancy grids (octree_obstacle.cpp); its config defines plain variables.
+find_package(octomap REQUIRED)
 find_package(fcl REQUIRED)
+target_include_directories(cannula_geometry SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
+target_link_libraries(cannula_geometry PRIVATE fcl ${OCTOMAP_LIBRARIES})
 # Triangle meshes (mesh_file.cpp) through assimp.
 find_package(assimp REQUIRED)
-target_link_libraries(cannula_geometry PRIVATE fcl assimp::assimp)
+target_link_libraries(cannula_geometry PRIVATE assimp::assimp)
 target_compile_options(cannula_geometry PRIVATE ${CANNULA_WARNINGS})
 
 # --- planner -----------------------------------------------------------------

@@ -2,6 +2,7 @@
 
 #include "cannula/core/error.h"
 #include "cannula/geometry/mesh_file.h"
+#include "cannula/geometry/octree_obstacle.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/geometry/tetmesh_file.h"
 
@@ -15,6 +16,8 @@ std::shared_ptr<const Obstacle> loadObstacle(const ObstacleSpec& spec) {
     obstacle = loadMeshObstacle(spec);
   } else if (spec.type == "tetmesh") {
     obstacle = loadTetMeshObstacle(spec);
+  } else if (spec.type == "octomap") {
+    obstacle = std::make_shared<OctreeObstacle>(spec);
   } else {
     throwInputError(spec.scene_file, spec.key + ".type",
                     "obstacle type '" + spec.type + "' is not supported yet");

@@ -20,9 +20,12 @@ cannula_add_test(test_kinematics
   LIBS cannula_kinematics)
 cannula_add_test(test_geometry
   SOURCES geometry/test_sphere.cpp
+          geometry/test_octree.cpp
           geometry/test_mesh.cpp
           geometry/test_tetmesh.cpp
-  LIBS cannula_geometry)
+  LIBS cannula_geometry fcl ${OCTOMAP_LIBRARIES})
+# The octree tests build their maps with the OctoMap API.
+target_include_directories(test_geometry SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 cannula_add_test(test_io
   SOURCES io/test_scene.cpp io/test_plan_io.cpp
   LIBS cannula_kinematics nlohmann_json::nlohmann_json)

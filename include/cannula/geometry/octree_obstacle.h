@@ -1,0 +1,72 @@
+/// @file
+/// OctoMap occupancy grid obstacle (.bt and .ot files).
+#pragma once
+
+#include <cstddef>
+#include <memory>
+
+#include "cannula/geometry/obstacle.h"
+#include "cannula/geometry/obstacle_spec.h"
+
+namespace cannula::geometry {
+
+/// The occupied cells of an OctoMap OcTree, loaded once from a file.
+///
+/// What counts as the obstacle: the union of the occupied leaf cubes, a leaf
+/// being occupied when its log-odds are >= the tree's occupancy threshold
+/// (octomap's default, probability 0.5; the same test FCL's octree applies).
+/// Free and unknown space (cells the map never observed, and everything
+/// outside the tree's cube) both count as free.
+///
+/// Signed distance (scene units): outside, the Euclidean distance to the
+/// nearest occupied cube; inside an occupied cube, minus the distance to the
+/// nearest free or unknown point (a real penetration depth, where FCL's
+/// octree answers -1). Both come from a branch and bound over the octree's
+/// cubes, exact up to rounding (tested against FCL's octree distance and
+/// analytic box distances). This is the exact signed distance of the voxel
+/// set, so it is 1-Lipschitz and continuous across the boundary.
+/// It is not the distance to the surface the voxels approximate: for a map
+/// whose cells are occupied when their centre is inside, the two differ by up
+/// to half a cell diagonal, resolution * sqrt(3) / 2.
+///
+/// Frames and units: the file's coordinates p_M are in the spec's file units;
+/// a scene point is p_W = X * (file_scale * p_M), X the spec's transform.
+/// Rigid motions with a uniform scale (and reflections) are exact: queries are
+/// mapped into the map frame and distances scaled back. Any other linear part
+/// (non-uniform scale, shear) is rejected when loading.
+///
+/// Thread safety: immutable after construction; every query is const and safe
+/// from several threads at once.
+class OctreeObstacle final : public Obstacle {
+ public:
+  /// Loads spec.file (.bt or .ot, recognised by its first line) with
+  /// spec.file_scale and spec.transform. Throws cannula::InputError naming
+  /// the file (unreadable, not an OctoMap, another tree type than OcTree,
+  /// corrupt or truncated data, no occupied cell) or spec.key + ".transform"
+  /// (not a rigid motion with uniform scale).
+  explicit OctreeObstacle(const ObstacleSpec& spec);
+  ~OctreeObstacle() override;
+  OctreeObstacle(const OctreeObstacle&) = delete;
+  OctreeObstacle& operator=(const OctreeObstacle&) = delete;
+
+  /// Signed distance of p_W (world, scene units), negative inside an occupied cell.
+  double signedDistance(const Eigen::Vector3d& p_W) const override;
+  /// Also the nearest point (outside: on the nearest occupied cube; inside:
+  /// the nearest free or unknown point) and the gradient, unit length
+  /// except where the point lies on the boundary (zero there).
+  DistanceResult distance(const Eigen::Vector3d& p_W) const override;
+  /// A box containing every occupied cell (world, scene units).
+  Aabb bounds() const override;
+  std::string type() const override { return "octomap"; }
+
+  /// Leaf edge length of the finest cells, in scene units.
+  double resolution() const;
+  /// Occupied leaves in the tree (a pruned leaf stands for up to 8^k cells).
+  std::size_t occupiedLeafCount() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<const Impl> impl_;
+};
+
+}  // namespace cannula::geometry
