@@ -1,0 +1,479 @@
+#!/usr/bin/python3
+"""Builds cannula planning scenes from real segmented anatomy (Debian packages).
+
+Run with Debian's Python (/usr/bin/python3), which sees python3-nibabel,
+python3-skimage, python3-scipy and python3-numpy. `build.sh` beside this file
+installs what is missing and runs it; see README.md for what each scene holds.
+
+    /usr/bin/python3 build_scenes.py [--out DIR] [--scenes DIR]
+
+Writes the obstacle files into DIR (default: generated/ beside this script)
+and the scene files (*.json, small, committed) into the scenes folder
+(default: this script's folder). Deterministic: the same packages give the
+same files (targets are drawn by a seeded generator).
+
+Geometry comes from library tools only: skimage.measure.marching_cubes for
+surfaces, tetgen for the tetrahedral mesh, octomap-tools' binvox2bt for the
+octree; this script only converts between array and file formats.
+"""
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import tarfile
+import tempfile
+
+import numpy as np
+
+try:
+    import nibabel as nib
+    from scipy import ndimage
+    from skimage import measure, morphology
+except ImportError as e:  # pragma: no cover - depends on the machine
+    sys.exit("build_scenes.py: %s (run assets/anatomy/build.sh, or use /usr/bin/python3 "
+             "with python3-nibabel python3-skimage python3-scipy installed)" % e)
+
+MRICRON = "/usr/share/mricron/templates"
+CRANIUM = "/usr/share/doc/invesalius-examples/examples/Cranium.inv3"
+SEED = 20090  # target sampling; changing it changes the committed scenes
+
+# Three tubes in mm, outermost first: straight outer cannula, two pre-curved
+# nitinol tubes (radii of the order of published neurosurgical designs).
+TUBES = [
+    {"name": "outer", "max_length": 75.0, "outer_diameter": 2.0},
+    {"name": "middle", "radius_of_curvature": 80.0, "max_length": 40.0, "outer_diameter": 1.5},
+    {"name": "inner", "radius_of_curvature": 30.0, "max_length": 30.0, "outer_diameter": 1.0},
+]
+CLEARANCE = 0.5  # mm, beyond each tube's radius
+PLANNER = {"method": "paper", "tolerance": 1.0, "spacing": 2.0, "restarts": 10, "seed": 1}
+
+
+def log(msg):
+    print("anatomy: " + msg, flush=True)
+
+
+def need(path):
+    if not os.path.exists(path):
+        sys.exit("build_scenes.py: %s is missing (install mricron-data and invesalius-examples: "
+                 "assets/anatomy/build.sh does it)" % path)
+    return path
+
+
+# ---------------------------------------------------------------- geometry io
+
+def orient_outward(verts, faces):
+    """Flips the winding if the enclosed signed volume is negative (a flipped affine)."""
+    v0, v1, v2 = verts[faces[:, 0]], verts[faces[:, 1]], verts[faces[:, 2]]
+    volume = np.einsum("ij,ij->i", v0, np.cross(v1, v2)).sum() / 6.0
+    if volume < 0:
+        faces = faces[:, ::-1].copy()
+        volume = -volume
+    return faces, volume
+
+
+def surface(field, level, affine, pad_value):
+    """Marching cubes of `field` at `level`, vertices mapped to world by the 4x4
+    voxel-index-to-world `affine`; the field is padded so every surface closes."""
+    padded = np.pad(field, 2, mode="constant", constant_values=pad_value)
+    verts, faces, _, _ = measure.marching_cubes(padded, level=level, allow_degenerate=False,
+                                                method="lewiner")
+    verts = verts - 2.0
+    world = verts @ affine[:3, :3].T + affine[:3, 3]
+    faces, volume = orient_outward(world, faces.astype(np.int64))
+    return world, faces, volume
+
+
+def write_stl(path, verts, faces):
+    """Binary STL, float32, facet normals from the winding (outward)."""
+    tri = verts[faces].astype(np.float64)
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    rec = np.zeros(len(faces), dtype=[("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    rec["n"] = n
+    rec["v"] = tri
+    with open(path, "wb") as f:
+        f.write(b"cannula anatomy: binary STL, mm".ljust(80, b" "))
+        f.write(np.uint32(len(faces)).tobytes())
+        f.write(rec.tobytes())
+
+
+def write_off(path, verts, faces):
+    with open(path, "w") as f:
+        f.write("OFF\n%d %d 0\n" % (len(verts), len(faces)))
+        for v in verts:
+            f.write("%.6f %.6f %.6f\n" % tuple(v))
+        for t in faces:
+            f.write("3 %d %d %d\n" % tuple(t))
+
+
+def tetrahedralize(verts, faces, out_base):
+    """tetgen -pq1.4Y on the closed surface (quality bound 1.4, no Steiner points
+    on the boundary, so the volume's boundary is the marching-cubes surface);
+    writes OUT_BASE.node / OUT_BASE.ele."""
+    with tempfile.TemporaryDirectory() as tmp:
+        off = os.path.join(tmp, "surface.off")
+        write_off(off, verts, faces)
+        subprocess.run(["tetgen", "-pq1.4YQ", off], check=True, stdout=subprocess.DEVNULL)
+        for ext in ("node", "ele"):
+            os.replace(os.path.join(tmp, "surface.1." + ext), out_base + "." + ext)
+    with open(out_base + ".node") as f:
+        nodes = int(f.readline().split()[0])
+    with open(out_base + ".ele") as f:
+        tets = int(f.readline().split()[0])
+    return nodes, tets
+
+
+def write_binvox(path, occ, origin, res):
+    """occ[x, y, z] (bool) on cells [origin + i*res, origin + (i+1)*res).
+
+    binvox2bt maps the run-length index j to x = j / (W*H), z = (j / W) % H,
+    y = j % W, and the voxel to the point (x, y, z) * res + translate, which
+    falls in the octree cell whose lower corner it is when origin is a
+    multiple of res. res = scale / max(dim)."""
+    nx, ny, nz = occ.shape
+    data = np.ascontiguousarray(occ.transpose(0, 2, 1)).ravel().astype(np.uint8)
+    # run-length encoding: (value, count <= 255) byte pairs
+    change = np.flatnonzero(np.diff(data)) + 1
+    starts = np.concatenate(([0], change))
+    lengths = np.diff(np.concatenate((starts, [len(data)])))
+    out = bytearray()
+    for s, n in zip(starts, lengths):
+        value = data[s]
+        while n > 0:
+            c = min(n, 255)
+            out += bytes((value, c))
+            n -= c
+    scale = res * max(nx, ny, nz)
+    with open(path, "wb") as f:
+        f.write(("#binvox 1\ndim %d %d %d\ntranslate %.9g %.9g %.9g\nscale %.9g\ndata\n"
+                 % (nx, nz, ny, origin[0], origin[1], origin[2], scale)).encode())
+        f.write(bytes(out))
+
+
+def octomap_from_field(field, inv_affine, level, lo, hi, res, out_bt):
+    """Octree (.bt) of the cells whose centre has field >= level (trilinear)."""
+    k0 = np.floor(np.asarray(lo) / res).astype(int)
+    k1 = np.ceil(np.asarray(hi) / res).astype(int)
+    axes = [(np.arange(a, b) + 0.5) * res for a, b in zip(k0, k1)]
+    X, Y, Z = np.meshgrid(*axes, indexing="ij")
+    pts = np.stack([X.ravel(), Y.ravel(), Z.ravel()])
+    idx = inv_affine[:3, :3] @ pts + inv_affine[:3, 3:4]
+    vals = ndimage.map_coordinates(field, idx, order=1, mode="constant", cval=0.0)
+    occ = (vals >= level).reshape(X.shape)
+    with tempfile.TemporaryDirectory() as tmp:
+        bv = os.path.join(tmp, "cells.binvox")
+        write_binvox(bv, occ, k0 * res, res)
+        r = subprocess.run(["binvox2bt", "-o", out_bt, bv], check=True, capture_output=True, text=True)
+    read = [l for l in r.stdout.splitlines() if "read " in l and "voxels" in l]
+    n = int(read[-1].split()[1]) if read else -1
+    if n != int(occ.sum()):
+        sys.exit("build_scenes.py: binvox2bt read %d voxels, expected %d" % (n, occ.sum()))
+    return int(occ.sum())
+
+
+def largest_component(mask):
+    lab, n = ndimage.label(mask)
+    if n <= 1:
+        return mask
+    sizes = ndimage.sum(mask, lab, index=np.arange(1, n + 1))
+    return lab == (1 + int(np.argmax(sizes)))
+
+
+def smooth(mask, sigma):
+    return ndimage.gaussian_filter(mask.astype(np.float32), sigma)
+
+
+def probe_points(rng, mask, affine, spacing, count=20, depth=2.0, band=(2.0, 5.0), outside_in=None):
+    """Seeded voxel centres well inside `mask` (>= depth mm from its boundary)
+    and just outside it (band mm from it), for the tests that check that the
+    obstacle files say the same inside/outside as the masks they came from.
+    `outside_in` restricts the outside points (to keep them out of voids that
+    a loader may count as solid)."""
+    inner = ndimage.distance_transform_edt(mask, sampling=spacing)
+    outer = ndimage.distance_transform_edt(~mask, sampling=spacing)
+    result = {}
+    near = (outer >= band[0]) & (outer <= band[1])
+    if outside_in is not None:
+        near &= outside_in
+    for key, sel in (("inside", inner >= depth), ("outside", near)):
+        ijk = np.argwhere(sel)
+        pick = np.sort(rng.choice(len(ijk), size=min(count, len(ijk)), replace=False))
+        result[key] = [[round(float(c), 3) for c in p] for p in vox_to_world(affine, ijk[pick].astype(float))]
+    return result
+
+
+def sample_targets(rng, groups, count):
+    """groups: list of (name, N x 3 candidate points); `count` of each, sorted."""
+    targets, names = [], []
+    for name, pts in groups:
+        if len(pts) < count:
+            sys.exit("build_scenes.py: only %d candidate targets in %s" % (len(pts), name))
+        pick = np.sort(rng.choice(len(pts), size=count, replace=False))
+        for p in pts[pick]:
+            targets.append([round(float(c), 3) for c in p])
+            names.append(name)
+    return targets, names
+
+
+def scene_json(name, start, obstacles, targets):
+    return {
+        "name": name,
+        "units": "mm",
+        "robot": {"tubes": TUBES},
+        "start": start,
+        "clearance": CLEARANCE,
+        "obstacles": obstacles,
+        "target": targets[0],
+        "targets": targets,
+        "planner": PLANNER,
+    }
+
+
+def write_json(path, obj):
+    """Indented JSON with every array of numbers on one line; atomic."""
+    text = json.dumps(obj, indent=2)
+    text = re.sub(r"\[\s*([-+0-9.eE,\s]+?)\s*\]",
+                  lambda m: "[" + ", ".join(x.strip() for x in m.group(1).split(",")) + "]", text)
+    tmp = path + ".tmp-build"
+    with open(tmp, "w") as f:
+        f.write(text + "\n")
+    os.replace(tmp, path)
+
+
+def rel(path, base):
+    return os.path.relpath(path, base).replace(os.sep, "/")
+
+
+def vox_to_world(affine, ijk):
+    return ijk @ affine[:3, :3].T + affine[:3, 3]
+
+
+# ------------------------------------------------------------ brain (MNI mm)
+
+def brain_obstacle_masks(aal, jhu):
+    """The three obstacle structures as voxel masks: lateral ventricles (JHU
+    171-175 left, 176-180 right), right pallidum (AAL 76, largest connected
+    part), hippocampi (AAL 37, 38)."""
+    return ((jhu >= 171) & (jhu <= 180), largest_component(aal == 76), (aal == 37) | (aal == 38))
+
+
+def build_brain(out, scenes_dir, summary):
+    aal_img = nib.load(need(os.path.join(MRICRON, "aal.nii.gz")))
+    jhu_img = nib.load(need(os.path.join(MRICRON, "jhu189.nii.gz")))
+    bet_img = nib.load(need(os.path.join(MRICRON, "ch2bet.nii.gz")))
+    aal = np.asanyarray(aal_img.dataobj).astype(np.int32)
+    jhu = np.asanyarray(jhu_img.dataobj).astype(np.int32)
+    bet = np.asanyarray(bet_img.dataobj)
+    A, J = aal_img.affine, jhu_img.affine
+    if not np.allclose(A, bet_img.affine):
+        sys.exit("build_scenes.py: aal and ch2bet grids differ")
+    sigma = 0.7  # voxels (1 mm): takes the staircase off the label masks
+
+    # Lateral ventricles: JHU 171-175 (left), 176-180 (right) -> triangle mesh.
+    vent, pall, hip = brain_obstacle_masks(aal, jhu)
+    vent_field = smooth(vent, sigma)
+    v, f, vol = surface(vent_field, 0.5, J, 0.0)
+    vent_path = os.path.join(out, "ventricles.stl")
+    write_stl(vent_path, v, f)
+    probe_rng = np.random.default_rng(SEED + 2)
+    summary["ventricles.stl"] = {"triangles": int(len(f)), "volume_mm3": round(vol, 1),
+                                 "voxels": int(vent.sum()),
+                                 "probes": probe_points(probe_rng, vent, J, (1.0, 1.0, 1.0))}
+    log("ventricles: %d triangles, %.0f mm^3 (%d voxels)" % (len(f), vol, vent.sum()))
+
+    # Right pallidum (AAL 76): closed surface -> tetgen tetrahedral mesh.
+    v, f, vol = surface(smooth(pall, sigma), 0.5, A, 0.0)
+    base = os.path.join(out, "pallidum_r")
+    nodes, tets = tetrahedralize(v, f, base)
+    summary["pallidum_r.ele"] = {"nodes": nodes, "tetrahedra": tets, "surface_triangles": int(len(f)),
+                                 "volume_mm3": round(vol, 1), "voxels": int(pall.sum()),
+                                 "probes": probe_points(probe_rng, pall, A, (1.0, 1.0, 1.0))}
+    log("right pallidum: %d nodes, %d tetrahedra (surface %d triangles, %.0f mm^3)"
+        % (nodes, tets, len(f), vol))
+
+    # Hippocampi (AAL 37, 38): octree of 0.5 mm cells.
+    hip_field = smooth(hip, sigma)
+    ijk = np.argwhere(hip)
+    lo = vox_to_world(A, ijk.min(0)) - 3.0
+    hi = vox_to_world(A, ijk.max(0)) + 3.0
+    hip_path = os.path.join(out, "hippocampi.bt")
+    cells = octomap_from_field(hip_field, np.linalg.inv(A), 0.5, lo, hi, 0.5, hip_path)
+    summary["hippocampi.bt"] = {"resolution_mm": 0.5, "occupied_cells": cells, "voxels": int(hip.sum()),
+                                 "probes": probe_points(probe_rng, hip, A, (1.0, 1.0, 1.0))}
+    log("hippocampi: %d occupied 0.5 mm cells (%d voxels)" % (cells, hip.sum()))
+
+    # Obstacle masks on the AAL grid, for rejecting targets near obstacles.
+    grid = np.indices(aal.shape).reshape(3, -1).T
+    world = vox_to_world(A, grid)
+    jidx = np.rint(world @ np.linalg.inv(J)[:3, :3].T + np.linalg.inv(J)[:3, 3]).astype(int)
+    inside = np.all((jidx >= 0) & (jidx < np.array(jhu.shape)), axis=1)
+    vent_on_aal = np.zeros(len(grid), bool)
+    vent_on_aal[inside] = vent[tuple(jidx[inside].T)]
+    vent_on_aal = vent_on_aal.reshape(aal.shape)
+    obstacle_mask = vent_on_aal | pall | hip
+    dist_to_obstacle = ndimage.distance_transform_edt(~obstacle_mask)  # mm (1 mm voxels)
+
+    # Entry: right frontal burr hole near Kocher's point (about 3 cm right of
+    # the midline, 1 cm anterior to the coronal suture): the top of the brain
+    # (ch2bet) above MNI (x, y) = (+30, +12).
+    brain = bet > 0
+    ex, ey = 30.0, 12.0
+    i, j, _ = np.rint(np.linalg.inv(A)[:3, :3] @ [ex, ey, 0.0] + np.linalg.inv(A)[:3, 3]).astype(int)
+    column = np.flatnonzero(brain[i, j, :])
+    start = vox_to_world(A, np.array([i, j, column.max()], float))
+
+    structures = [("caudate_r (AAL 72)", 72), ("putamen_r (AAL 74)", 74), ("thalamus_r (AAL 78)", 78)]
+    reach = sum(t["max_length"] for t in TUBES) - 10.0
+    groups = []
+    all_pts = []
+    for name, label in structures:
+        m = ndimage.binary_erosion(aal == label) & (dist_to_obstacle >= 3.0)
+        pts = vox_to_world(A, np.argwhere(m).astype(float))
+        pts = pts[np.linalg.norm(pts - start, axis=1) <= reach]
+        groups.append((name, pts))
+        all_pts.append(pts)
+    centroid = np.concatenate(all_pts).mean(0)
+    direction = (centroid - start) / np.linalg.norm(centroid - start)
+    rng = np.random.default_rng(SEED)
+    targets, names = sample_targets(rng, groups, 5)
+    summary["brain-deep-targets"] = {"start": start.round(3).tolist(),
+                                     "direction": direction.round(6).tolist(),
+                                     "targets": [{"structure": n, "target": t} for n, t in zip(names, targets)]}
+    log("brain: start %s, direction %s, %d targets" % (start.round(1), direction.round(3), len(targets)))
+
+    obstacles = [
+        {"type": "mesh", "file": rel(vent_path, scenes_dir), "name": "lateral ventricles"},
+        {"type": "tetmesh", "file": rel(base + ".ele", scenes_dir), "name": "right pallidum"},
+        {"type": "octomap", "file": rel(hip_path, scenes_dir), "name": "hippocampi"},
+    ]
+    startj = {"position": [round(float(c), 3) for c in start],
+              "direction": [round(float(c), 6) for c in direction],
+              "reference": [1.0, 0.0, 0.0]}
+    write_json(os.path.join(scenes_dir, "brain-deep-targets.json"),
+               scene_json("brain-deep-targets", startj, obstacles, targets))
+
+
+# ------------------------------------------------------------- skull CT (mm)
+
+def load_cranium():
+    import plistlib
+    with tarfile.open(need(CRANIUM), "r:gz") as tar:
+        members = {os.path.basename(m.name): m for m in tar.getmembers() if m.isfile()}
+        main = plistlib.loads(tar.extractfile(members["main.plist"]).read())
+        mat = main["matrix"]
+        raw = tar.extractfile(members[mat["filename"]]).read()
+    shape = tuple(mat["shape"])  # (slices, rows, columns)
+    vol = np.frombuffer(raw, dtype="<" + np.dtype(mat["dtype"]).str[1:]).reshape(shape)
+    sx, sy, sz = main["spacing"]
+    # InVesalius' surface frame (that of the bundled .vtp surfaces):
+    # x = column * sx, y = -row * sy, z = slice * sz (mm).
+    affine = np.array([[0, 0, sx, 0], [0, -sy, 0, 0], [sz, 0, 0, 0], [0, 0, 0, 1]], float)
+    return vol, affine, main
+
+
+def skull_bone(vol):
+    """The largest connected part of CT >= 226 HU (InVesalius' bone threshold,
+    mask_0): drops the head rest and noise."""
+    return largest_component(vol >= 226)
+
+
+def burr_hole(shape, X, start, direction):
+    """A 14 mm burr hole: voxels within 7 mm of the entry axis, from 20 mm
+    outside to 35 mm inside the entry point."""
+    idx = np.indices(shape).reshape(3, -1).T
+    rel_p = vox_to_world(X, idx.astype(float)) - start
+    t = rel_p @ direction
+    radial = np.linalg.norm(rel_p - np.outer(t, direction), axis=1)
+    return ((t > -20.0) & (t < 35.0) & (radial <= 7.0)).reshape(shape)
+
+
+def build_skull(out, scenes_dir, summary):
+    vol, X, main = load_cranium()
+    sx, sy, sz = main["spacing"]
+    log("CT %s: %s voxels, spacing %s mm" % (main.get("name"), vol.shape, main["spacing"]))
+    bone = skull_bone(vol)
+    skin = vol >= -142                    # InVesalius' skin mask threshold (mask_1)
+
+    # Intracranial space: soft tissue inside the convex hull of the bone in its
+    # axial slice (the skull ring has gaps below the threshold, so hole filling
+    # leaks), the largest connected part of it.
+    enclosed = np.zeros_like(bone)
+    for k in range(vol.shape[0]):
+        if bone[k].any():
+            enclosed[k] = morphology.convex_hull_image(bone[k])
+    cavity = largest_component(enclosed & ~bone & (vol > -100) & (vol < 200))
+    spacing = (sz, sy, sx)  # array axes (slice, row, column)
+    depth = ndimage.distance_transform_edt(~bone, sampling=spacing)
+    cpts = vox_to_world(X, np.argwhere(cavity).astype(float))
+    log("intracranial space: %d voxels, %.0f cm^3" % (len(cpts), len(cpts) * sx * sy * sz / 1000))
+
+    # Entry: near Kocher's point: 30 mm to the side of the midline, 40 % of the
+    # cavity's length behind its front, on the skin. The side of larger x:
+    # the other one has a large anterolateral gap in the bone mask.
+    mid_x = 0.5 * (cpts[:, 0].min() + cpts[:, 0].max())
+    front_y, back_y = cpts[:, 1].min(), cpts[:, 1].max()  # y grows posteriorly
+    ex, ey = mid_x + 30.0, front_y + 0.40 * (back_y - front_y)
+    col, row = int(round(ex / sx)), int(round(-ey / sy))
+    skin_top = np.flatnonzero(skin[:, row, col]).max()
+    start = vox_to_world(X, np.array([skin_top, row, col], float))
+    centroid = cpts.mean(0)
+    direction = (centroid - start) / np.linalg.norm(centroid - start)
+
+    hole = burr_hole(vol.shape, X, start, direction)
+    drilled = bone & ~hole
+    log("burr hole: %d bone voxels removed" % (bone & hole).sum())
+    v, f, volume = surface(smooth(drilled, 0.5), 0.5, X, 0.0)
+    skull_path = os.path.join(out, "skull.stl")
+    write_stl(skull_path, v, f)
+    summary["skull.stl"] = {"triangles": int(len(f)), "volume_mm3": round(volume, 1),
+                            "bone_voxels": int(drilled.sum()),
+                            "probes": probe_points(np.random.default_rng(SEED + 3), drilled, X, spacing,
+                                                   depth=1.5, outside_in=cavity),
+                            "burr_hole_axis": [[round(float(c), 3) for c in start + t_ * direction]
+                                               for t_ in (0.0, 5.0, 10.0, 15.0)]}
+    log("skull: %d triangles, %.0f cm^3 of bone" % (len(f), volume / 1000))
+
+    # Targets: intracranial points >= 15 mm from bone, 40-100 mm from the
+    # entry, within 30 degrees of the entry axis.
+    m = cavity & (depth >= 15.0)
+    pts = vox_to_world(X, np.argwhere(m).astype(float))
+    d = pts - start
+    dist = np.linalg.norm(d, axis=1)
+    cosang = (d @ direction) / np.maximum(dist, 1e-9)
+    reach = sum(tb["max_length"] for tb in TUBES) - 10.0
+    ok = (dist >= 40.0) & (dist <= min(100.0, reach)) & (cosang >= np.cos(np.radians(30.0)))
+    rng = np.random.default_rng(SEED + 1)
+    targets, _ = sample_targets(rng, [("intracranial", pts[ok])], 12)
+    summary["skull-ct"] = {"start": start.round(3).tolist(), "direction": direction.round(6).tolist(),
+                           "targets": targets}
+    log("skull-ct: start %s, direction %s, %d targets" % (start.round(1), direction.round(3), len(targets)))
+
+    obstacles = [{"type": "mesh", "file": rel(skull_path, scenes_dir), "name": "skull"}]
+    startj = {"position": [round(float(c), 3) for c in start],
+              "direction": [round(float(c), 6) for c in direction],
+              "reference": [1.0, 0.0, 0.0]}
+    write_json(os.path.join(scenes_dir, "skull-ct.json"),
+               scene_json("skull-ct", startj, obstacles, targets))
+
+
+def main():
+    here = os.path.dirname(os.path.abspath(__file__))
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default=os.path.join(here, "generated"), help="obstacle files folder")
+    ap.add_argument("--scenes", default=here, help="scene files folder")
+    args = ap.parse_args()
+    os.makedirs(args.out, exist_ok=True)
+    os.makedirs(args.scenes, exist_ok=True)
+    summary = {}
+    build_brain(args.out, args.scenes, summary)
+    build_skull(args.out, args.scenes, summary)
+    with open(os.path.join(args.out, "summary.json"), "w") as f:
+        json.dump(summary, f, indent=2)
+    log("wrote %s and the scenes in %s" % (args.out, args.scenes))
+
+
+if __name__ == "__main__":
+    main()
