@@ -69,11 +69,22 @@ add_library(cannula::planner ALIAS cannula_planner)
 target_link_libraries(cannula_planner PUBLIC cannula_geometry cannula_kinematics)
 target_compile_options(cannula_planner PRIVATE ${CANNULA_WARNINGS})
 
+# --- visual: mesh export and SVG figures of plans ----------------------------
+add_library(cannula_visual
+  src/visual/tube_surface.cpp
+  src/visual/plan_view.cpp
+  src/visual/mesh_export.cpp
+  src/visual/figure.cpp)
+add_library(cannula::visual ALIAS cannula_visual)
+target_link_libraries(cannula_visual PUBLIC cannula_planner)
+target_compile_options(cannula_visual PRIVATE ${CANNULA_WARNINGS})
+
 # --- the command line --------------------------------------------------------
 add_executable(cannula
   apps/main.cpp
-  apps/plan_command.cpp)
-target_link_libraries(cannula PRIVATE cannula_planner CLI11::CLI11 Threads::Threads)
+  apps/plan_command.cpp
+  apps/visual_commands.cpp)
+target_link_libraries(cannula PRIVATE cannula_planner cannula_visual CLI11::CLI11 Threads::Threads)
 target_compile_definitions(cannula PRIVATE CANNULA_VERSION="${PROJECT_VERSION}")
 target_compile_options(cannula PRIVATE ${CANNULA_WARNINGS})
 

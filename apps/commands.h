@@ -12,6 +12,11 @@ namespace cannula::app {
 using Run = std::function<int()>;
 
 void addPlanCommand(CLI::App& app, Run& run);
+void addExportCommand(CLI::App& app, Run& run);
+void addRenderCommand(CLI::App& app, Run& run);
+
+/// Throws InputError naming `option` unless `path` ends in .svg (visual_commands.cpp).
+void checkSvgOutput(const std::string& path, const std::string& option);
 
 /// Parses "X,Y,Z" (three finite numbers); throws InputError naming `option`.
 Eigen::Vector3d parseVector3(const std::string& text, const std::string& option);

@@ -10,6 +10,8 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   cannula::app::Run run;
   cannula::app::addPlanCommand(app, run);
+  cannula::app::addExportCommand(app, run);
+  cannula::app::addRenderCommand(app, run);
   if (argc > 1 && argv[1][0] != '-') {
     std::string names;
     bool known = false;

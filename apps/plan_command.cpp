@@ -6,6 +6,7 @@
 #include "cannula/core/error.h"
 #include "cannula/io/plan_io.h"
 #include "cannula/planner/problem.h"
+#include "cannula/visual/figure.h"
 #include "commands.h"
 
 namespace cannula::app {
@@ -16,6 +17,7 @@ struct PlanArgs {
   std::string scene;
   std::string target;
   std::string output;
+  std::string figure;
   long long seed = -1;
   bool quiet = false;
 };
@@ -54,6 +56,7 @@ int runPlan(const PlanArgs& args) {
   Eigen::Vector3d target;
   std::optional<Eigen::Vector3d> given;
   if (!args.target.empty()) given = parseVector3(args.target, "--target");
+  if (!args.figure.empty()) checkSvgOutput(args.figure, "--figure");
   problem = planner::loadProblem(args.scene);
   if (given) {
     target = *given;
@@ -77,7 +80,12 @@ int runPlan(const PlanArgs& args) {
   } else {
     io::writeFileAtomically(args.output, json);
   }
+  if (!args.figure.empty())
+    io::writeFileAtomically(args.figure, visual::renderFigure(visual::makePlanView(
+                                             problem->scene, problem->model, problem->obstacles,
+                                             plan, args.output.empty() ? "-" : args.output)));
   if (!args.quiet) printSummary(*problem, plan, args.output == "-" ? "" : args.output);
+  if (!args.quiet && !args.figure.empty()) std::cerr << "  figure written to " << args.figure << "\n";
   return plan.success() ? kExitOk : kExitNoPlan;
 }
 
@@ -119,6 +127,8 @@ void addPlanCommand(CLI::App& app, Run& run) {
                   "(write --target=X,Y,Z when X is negative)");
   cmd->add_option("-o,--output", args->output,
                   "Write the plan JSON here (atomically) instead of standard output");
+  cmd->add_option("--figure", args->figure,
+                  "Also draw the plan (or the failed attempt) as an SVG figure (see `cannula render`)");
   cmd->add_option("--seed", args->seed, "Restart seed, replacing planner.seed")->check(CLI::NonNegativeNumber);
   cmd->add_flag("-q,--quiet", args->quiet, "No human summary on standard error");
   cmd->callback([args, &run] { run = [args] { return runPlan(*args); }; });

@@ -37,3 +37,13 @@ cannula_add_test(test_cli
   SOURCES apps/test_cli.cpp
   LIBS cannula_kinematics nlohmann_json::nlohmann_json)
 add_dependencies(test_cli cannula)
+# visual: mesh export read back by our own readers and by assimp; the SVG
+# figure parsed as XML by expat.
+find_package(EXPAT REQUIRED)
+cannula_add_test(test_visual
+  SOURCES visual/test_export.cpp visual/test_render.cpp
+  LIBS cannula_visual assimp::assimp EXPAT::EXPAT)
+cannula_add_test(test_cli_visual
+  SOURCES apps/test_cli_visual.cpp
+  LIBS cannula_kinematics)
+add_dependencies(test_cli_visual cannula)

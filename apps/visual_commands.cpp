@@ -1,0 +1,127 @@
+// `cannula export` (plan as surface meshes) and `cannula render` (SVG figure).
+#include <cctype>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+
+#include "cannula/core/error.h"
+#include "cannula/io/plan_io.h"
+#include "cannula/planner/problem.h"
+#include "cannula/visual/figure.h"
+#include "cannula/visual/mesh_export.h"
+#include "commands.h"
+
+namespace cannula::app {
+
+namespace {
+
+struct ExportArgs {
+  std::string plan, scene, output;
+  bool backbone = false, obstacles = false, split = false, quiet = false;
+};
+
+struct RenderArgs {
+  std::string plan, scene, output;
+};
+
+const char* formatName(visual::MeshFormat format) {
+  switch (format) {
+    case visual::MeshFormat::kPly: return "PLY";
+    case visual::MeshFormat::kStl: return "STL";
+    case visual::MeshFormat::kObj: return "OBJ";
+    case visual::MeshFormat::kVtk: return "VTK";
+  }
+  return "";
+}
+
+int runExport(const ExportArgs& args) {
+  const auto format = visual::formatFromPath(args.output);
+  if (!format)
+    throwInputError("", "-o", "unknown extension of \"" + args.output +
+                                  "\" (expected .ply, .stl, .obj or .vtk)");
+  if (args.backbone && !visual::formatHasLines(*format))
+    throwInputError("", "--backbone", std::string(formatName(*format)) +
+                                          " holds triangles only, not lines: write the backbone to a "
+                                          ".vtk or .obj file");
+  const planner::PlanResult plan = io::loadPlan(args.plan);
+  const std::unique_ptr<planner::Problem> problem = planner::loadProblem(args.scene);
+  const visual::PlanView view =
+      visual::makePlanView(problem->scene, problem->model, problem->obstacles, plan, args.plan);
+  visual::ExportOptions options;
+  options.backbone = args.backbone;
+  options.obstacles = args.obstacles;
+  std::vector<std::string> skipped;
+  const auto objects = visual::exportObjects(view, options, args.plan, &skipped);
+  const auto files =
+      visual::exportFiles(args.output, objects, *format, problem->scene.units, args.split);
+  for (const auto& [path, content] : files) io::writeFileAtomically(path, content);
+  if (!args.quiet) {
+    for (const std::string& name : skipped)
+      std::cerr << "cannula: note: obstacle " << name << " has no surface to export (skipped)\n";
+    std::cerr << "cannula: wrote " << (files.size() == 1 ? files[0].first : std::to_string(files.size()) + " files")
+              << " (" << formatName(*format) << ", " << problem->scene.units << "):";
+    for (std::size_t i = 0; i < objects.size(); ++i) {
+      std::cerr << (i ? "," : "") << " " << objects[i].name << " ("
+                << (objects[i].mesh.triangles.empty()
+                        ? std::to_string(objects[i].polyline.size()) + " points"
+                        : std::to_string(objects[i].mesh.triangles.size()) + " triangles")
+                << ")";
+    }
+    std::cerr << "\n";
+    if (files.size() > 1)
+      for (const auto& file : files) std::cerr << "  " << file.first << "\n";
+  }
+  return kExitOk;
+}
+
+int runRender(const RenderArgs& args) {
+  checkSvgOutput(args.output, "-o");
+  const planner::PlanResult plan = io::loadPlan(args.plan);
+  const std::unique_ptr<planner::Problem> problem = planner::loadProblem(args.scene);
+  const visual::PlanView view =
+      visual::makePlanView(problem->scene, problem->model, problem->obstacles, plan, args.plan);
+  io::writeFileAtomically(args.output, visual::renderFigure(view));
+  return kExitOk;
+}
+
+}  // namespace
+
+void checkSvgOutput(const std::string& path, const std::string& option) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext != ".svg")
+    throwInputError("", option, "expected a .svg file name, got \"" + path + "\"");
+}
+
+void addExportCommand(CLI::App& app, Run& run) {
+  auto args = std::make_shared<ExportArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "export",
+      "Write a plan's tubes (closed surfaces, each its outer diameter or a visible default) as a "
+      "mesh in the scene's units, for 3D Slicer or ParaView; the format follows -o's extension "
+      "(.ply binary, .stl binary, .obj, .vtk legacy polydata). Exit 0 written, 2 bad input.");
+  cmd->add_option("plan", args->plan, "Plan file (JSON, as written by `cannula plan`)")->required();
+  cmd->add_option("--scene", args->scene, "The scene the plan was made for")->required();
+  cmd->add_option("-o,--output", args->output, "Mesh file: .ply, .stl, .obj or .vtk")->required();
+  cmd->add_flag("--backbone", args->backbone, "Add the backbone as a polyline (.vtk and .obj only)");
+  cmd->add_flag("--obstacles", args->obstacles,
+                "Add the obstacles (spheres tessellated, file meshes as loaded, after units and transform)");
+  cmd->add_flag("--split", args->split, "One file per object: STEM.NAME.EXT beside -o");
+  cmd->add_flag("-q,--quiet", args->quiet, "No summary on standard error");
+  cmd->callback([args, &run] { run = [args] { return runExport(*args); }; });
+}
+
+void addRenderCommand(CLI::App& app, Run& run) {
+  auto args = std::make_shared<RenderArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "render",
+      "Draw a plan as a self-contained SVG figure: top, front, side and oblique views of the "
+      "obstacles, tubes, start, target and tip, with scale bars and the plan's numbers. "
+      "Exit 0 written, 2 bad input.");
+  cmd->add_option("plan", args->plan, "Plan file (JSON, as written by `cannula plan`)")->required();
+  cmd->add_option("--scene", args->scene, "The scene the plan was made for")->required();
+  cmd->add_option("-o,--output", args->output, "Figure file (.svg)")->required();
+  cmd->callback([args, &run] { run = [args] { return runRender(*args); }; });
+}
+
+}  // namespace cannula::app

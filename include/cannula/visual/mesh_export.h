@@ -1,0 +1,69 @@
+/// @file
+/// Exports a plan as surface meshes for 3D Slicer, ParaView and other viewers:
+/// PLY, STL, OBJ and VTK legacy polydata, in the scene's units and frame.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "cannula/geometry/triangle_mesh.h"
+#include "cannula/visual/plan_view.h"
+#include "cannula/visual/tube_surface.h"
+
+namespace cannula::visual {
+
+enum class MeshFormat { kPly, kStl, kObj, kVtk };
+
+/// The format named by the file's extension (".ply", ".stl", ".obj", ".vtk",
+/// any case), or nothing.
+std::optional<MeshFormat> formatFromPath(const std::string& path);
+
+/// Whether the format can hold polylines (VTK LINES, OBJ `l`); PLY and STL
+/// hold triangles only.
+bool formatHasLines(MeshFormat format);
+
+/// One exported object: triangles, or a polyline (the backbone).
+struct ExportObject {
+  /// Unique, file-name safe: "tube_NAME", "backbone", "obstacle_NAME".
+  std::string name;
+  geometry::TriangleMesh mesh;
+  std::vector<Eigen::Vector3d> polyline;
+};
+
+struct ExportOptions {
+  /// Add the backbone as a polyline (formats with lines only).
+  bool backbone = false;
+  /// Add the obstacles: spheres as icospheres, file meshes as loaded (after
+  /// units and transform), via Obstacle::boundaryMesh.
+  bool obstacles = false;
+  TubeSurfaceOptions tube;
+  int sphere_subdivisions = 3;
+};
+
+/// The objects to export: one closed tube surface per tube with a positive
+/// length (drawn diameter, see PlanView), then the backbone, then the
+/// obstacles that have a surface (an obstacle without one, e.g. an octree, is
+/// skipped and listed in `skipped` when given). Throws cannula::InputError
+/// when the plan holds no configuration.
+std::vector<ExportObject> exportObjects(const PlanView& view, const ExportOptions& options,
+                                        const std::string& plan_file,
+                                        std::vector<std::string>* skipped = nullptr);
+
+/// The file content of `objects` in `format`. PLY is binary little endian and
+/// STL binary (both merge all objects into one surface); OBJ writes an
+/// `o NAME` group per object; VTK writes ASCII POLYDATA with POINTS, LINES
+/// and POLYGONS and a cell scalar "object_id" (the object's index in
+/// `objects`). `units` goes into the header or a comment. Polylines are
+/// dropped by formats without lines (check formatHasLines first).
+std::string encodeMeshes(const std::vector<ExportObject>& objects, MeshFormat format,
+                         const std::string& units);
+
+/// The files an export writes, as (path, content): `path` alone, or with
+/// `split` one file per object named STEM.NAME.EXT beside `path`.
+std::vector<std::pair<std::string, std::string>> exportFiles(
+    const std::string& path, const std::vector<ExportObject>& objects, MeshFormat format,
+    const std::string& units, bool split);
+
+}  // namespace cannula::visual

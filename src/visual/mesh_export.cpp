@@ -1,0 +1,280 @@
+#include "cannula/visual/mesh_export.h"
+
+#include <algorithm>
+#include <cctype>
+#include <Eigen/Geometry>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <set>
+
+#include "cannula/core/error.h"
+#include "cannula/geometry/sphere.h"
+
+namespace cannula::visual {
+
+namespace {
+
+std::string lower(std::string s) {
+  for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+std::string safeName(const std::string& s) {
+  std::string out;
+  for (char c : s) out += std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' ? c : '_';
+  return out.empty() ? "unnamed" : out;
+}
+
+void addUnique(std::vector<ExportObject>& objects, std::set<std::string>& used, ExportObject o) {
+  std::string name = o.name;
+  for (int k = 2; used.count(name); ++k) name = o.name + "_" + std::to_string(k);
+  used.insert(name);
+  o.name = name;
+  objects.push_back(std::move(o));
+}
+
+void putU32(std::string& s, std::uint32_t v) {
+  for (int i = 0; i < 4; ++i) s += static_cast<char>((v >> (8 * i)) & 0xffu);
+}
+void putF32(std::string& s, double value) {
+  const float f = static_cast<float>(value);
+  std::uint32_t bits;
+  std::memcpy(&bits, &f, 4);
+  putU32(s, bits);
+}
+
+std::string num(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.9g", v);
+  return buf;
+}
+
+std::string point(const Eigen::Vector3d& p) { return num(p.x()) + " " + num(p.y()) + " " + num(p.z()); }
+
+std::size_t triangleCount(const std::vector<ExportObject>& objects) {
+  std::size_t n = 0;
+  for (const auto& o : objects) n += o.mesh.triangles.size();
+  return n;
+}
+
+std::string encodePly(const std::vector<ExportObject>& objects, const std::string& units) {
+  std::size_t nv = 0, nf = 0;
+  for (const auto& o : objects) {
+    nv += o.mesh.vertices.size();
+    nf += o.mesh.triangles.size();
+  }
+  std::string s = "ply\nformat binary_little_endian 1.0\ncomment cannula export, units " + units + "\n";
+  std::size_t first = 0;
+  for (const auto& o : objects) {
+    if (o.mesh.triangles.empty()) continue;
+    s += "comment object " + o.name + " faces " + std::to_string(first) + "-" +
+         std::to_string(first + o.mesh.triangles.size() - 1) + "\n";
+    first += o.mesh.triangles.size();
+  }
+  s += "element vertex " + std::to_string(nv) +
+       "\nproperty float x\nproperty float y\nproperty float z\nelement face " + std::to_string(nf) +
+       "\nproperty list uchar int vertex_indices\nend_header\n";
+  for (const auto& o : objects)
+    for (const auto& p : o.mesh.vertices)
+      for (int k = 0; k < 3; ++k) putF32(s, p[k]);
+  std::uint32_t offset = 0;
+  for (const auto& o : objects) {
+    for (const auto& t : o.mesh.triangles) {
+      s += static_cast<char>(3);
+      for (int k = 0; k < 3; ++k) putU32(s, offset + static_cast<std::uint32_t>(t[k]));
+    }
+    offset += static_cast<std::uint32_t>(o.mesh.vertices.size());
+  }
+  return s;
+}
+
+std::string encodeStl(const std::vector<ExportObject>& objects, const std::string& units) {
+  // The header must not start with "solid": readers would take the file for ASCII STL.
+  std::string header = "cannula export, units " + units;
+  header.resize(80, ' ');
+  std::string s = header;
+  putU32(s, static_cast<std::uint32_t>(triangleCount(objects)));
+  for (const auto& o : objects) {
+    for (const auto& t : o.mesh.triangles) {
+      const Eigen::Vector3d &a = o.mesh.vertices[t[0]], &b = o.mesh.vertices[t[1]],
+                            &c = o.mesh.vertices[t[2]];
+      Eigen::Vector3d n = (b - a).cross(c - a);
+      if (n.norm() > 0.0) n.normalize();
+      for (int k = 0; k < 3; ++k) putF32(s, n[k]);
+      for (const Eigen::Vector3d* p : {&a, &b, &c})
+        for (int k = 0; k < 3; ++k) putF32(s, (*p)[k]);
+      s += std::string(2, '\0');
+    }
+  }
+  return s;
+}
+
+std::string encodeObj(const std::vector<ExportObject>& objects, const std::string& units) {
+  std::string s = "# cannula export, units " + units + "\n";
+  std::size_t base = 1;
+  for (const auto& o : objects) {
+    s += "o " + o.name + "\n";
+    for (const auto& p : o.mesh.vertices) s += "v " + point(p) + "\n";
+    for (const auto& p : o.polyline) s += "v " + point(p) + "\n";
+    for (const auto& t : o.mesh.triangles)
+      s += "f " + std::to_string(base + t[0]) + " " + std::to_string(base + t[1]) + " " +
+           std::to_string(base + t[2]) + "\n";
+    base += o.mesh.vertices.size();
+    if (o.polyline.size() >= 2) {
+      s += "l";
+      for (std::size_t i = 0; i < o.polyline.size(); ++i) s += " " + std::to_string(base + i);
+      s += "\n";
+    }
+    base += o.polyline.size();
+  }
+  return s;
+}
+
+std::string encodeVtk(const std::vector<ExportObject>& objects, const std::string& units) {
+  std::size_t np = 0, nl = 0, nl_size = 0, nf = 0;
+  for (const auto& o : objects) {
+    np += o.mesh.vertices.size() + o.polyline.size();
+    nf += o.mesh.triangles.size();
+    if (o.polyline.size() >= 2) {
+      ++nl;
+      nl_size += 1 + o.polyline.size();
+    }
+  }
+  std::string title = "cannula export, units " + units + ", object_id:";
+  for (std::size_t i = 0; i < objects.size(); ++i)
+    title += " " + std::to_string(i) + "=" + objects[i].name;
+  if (title.size() > 255) title.resize(255);
+  std::string s = "# vtk DataFile Version 3.0\n" + title + "\nASCII\nDATASET POLYDATA\nPOINTS " +
+                  std::to_string(np) + " double\n";
+  for (const auto& o : objects) {
+    for (const auto& p : o.mesh.vertices) s += point(p) + "\n";
+    for (const auto& p : o.polyline) s += point(p) + "\n";
+  }
+  // Cell data follows VTK's cell order: vertices, lines, polygons.
+  std::string ids;
+  std::size_t base = 0;
+  if (nl > 0) {
+    s += "LINES " + std::to_string(nl) + " " + std::to_string(nl_size) + "\n";
+    for (std::size_t i = 0; i < objects.size(); ++i) {
+      const auto& o = objects[i];
+      base += o.mesh.vertices.size();
+      if (o.polyline.size() >= 2) {
+        s += std::to_string(o.polyline.size());
+        for (std::size_t k = 0; k < o.polyline.size(); ++k) s += " " + std::to_string(base + k);
+        s += "\n";
+        ids += std::to_string(i) + "\n";
+      }
+      base += o.polyline.size();
+    }
+  }
+  if (nf > 0) {
+    s += "POLYGONS " + std::to_string(nf) + " " + std::to_string(4 * nf) + "\n";
+    base = 0;
+    for (std::size_t i = 0; i < objects.size(); ++i) {
+      const auto& o = objects[i];
+      for (const auto& t : o.mesh.triangles) {
+        s += "3 " + std::to_string(base + t[0]) + " " + std::to_string(base + t[1]) + " " +
+             std::to_string(base + t[2]) + "\n";
+        ids += std::to_string(i) + "\n";
+      }
+      base += o.mesh.vertices.size() + o.polyline.size();
+    }
+  }
+  if (nl + nf > 0)
+    s += "CELL_DATA " + std::to_string(nl + nf) + "\nSCALARS object_id int 1\nLOOKUP_TABLE default\n" + ids;
+  return s;
+}
+
+}  // namespace
+
+std::optional<MeshFormat> formatFromPath(const std::string& path) {
+  const std::string ext = lower(std::filesystem::path(path).extension().string());
+  if (ext == ".ply") return MeshFormat::kPly;
+  if (ext == ".stl") return MeshFormat::kStl;
+  if (ext == ".obj") return MeshFormat::kObj;
+  if (ext == ".vtk") return MeshFormat::kVtk;
+  return std::nullopt;
+}
+
+bool formatHasLines(MeshFormat format) { return format == MeshFormat::kObj || format == MeshFormat::kVtk; }
+
+std::vector<ExportObject> exportObjects(const PlanView& view, const ExportOptions& options,
+                                        const std::string& plan_file,
+                                        std::vector<std::string>* skipped) {
+  if (!view.plan.hasAttempt())
+    throwInputError(plan_file, "tubes", "the plan holds no configuration to export");
+  std::vector<ExportObject> objects;
+  std::set<std::string> used;
+  const auto& arcs = view.backbone.arcs();
+  for (std::size_t i = 0; i < arcs.size(); ++i) {
+    ExportObject o;
+    o.name = "tube_" + safeName(view.model.tube(i).name);
+    o.mesh = tubeSurface(arcs[i], 0.5 * view.diameters[i], options.tube);
+    if (!o.mesh.triangles.empty()) addUnique(objects, used, std::move(o));
+  }
+  if (options.backbone) {
+    ExportObject o;
+    o.name = "backbone";
+    for (const auto& arc : arcs) {
+      if (!(arc.length > 0.0)) continue;
+      const int n = std::max(1, static_cast<int>(std::ceil(arc.curvature * arc.length /
+                                                           options.tube.max_bend_angle - 1e-9)));
+      for (int k = o.polyline.empty() ? 0 : 1; k <= n; ++k) o.polyline.push_back(arc.point(arc.length * k / n));
+    }
+    if (o.polyline.size() >= 2) addUnique(objects, used, std::move(o));
+  }
+  if (options.obstacles) {
+    for (const auto& obstacle : view.obstacles.obstacles()) {
+      ExportObject o;
+      o.name = "obstacle_" + safeName(obstacle->name());
+      if (const auto* sphere = dynamic_cast<const geometry::Sphere*>(obstacle.get())) {
+        o.mesh = icosphere(sphere->center(), sphere->radius(), options.sphere_subdivisions);
+      } else if (auto mesh = obstacle->boundaryMesh()) {
+        o.mesh = std::move(*mesh);
+      }
+      if (o.mesh.triangles.empty()) {
+        if (skipped) skipped->push_back(obstacle->name());
+        continue;
+      }
+      addUnique(objects, used, std::move(o));
+    }
+  }
+  return objects;
+}
+
+std::string encodeMeshes(const std::vector<ExportObject>& objects, MeshFormat format,
+                         const std::string& units) {
+  switch (format) {
+    case MeshFormat::kPly:
+      return encodePly(objects, units);
+    case MeshFormat::kStl:
+      return encodeStl(objects, units);
+    case MeshFormat::kObj:
+      return encodeObj(objects, units);
+    case MeshFormat::kVtk:
+      return encodeVtk(objects, units);
+  }
+  return {};
+}
+
+std::vector<std::pair<std::string, std::string>> exportFiles(
+    const std::string& path, const std::vector<ExportObject>& objects, MeshFormat format,
+    const std::string& units, bool split) {
+  std::vector<std::pair<std::string, std::string>> files;
+  if (!split) {
+    files.emplace_back(path, encodeMeshes(objects, format, units));
+    return files;
+  }
+  const std::filesystem::path p(path);
+  for (const auto& o : objects) {
+    const std::filesystem::path file =
+        p.parent_path() / (p.stem().string() + "." + o.name + p.extension().string());
+    files.emplace_back(file.string(), encodeMeshes({o}, format, units));
+  }
+  return files;
+}
+
+}  // namespace cannula::visual

@@ -1,0 +1,152 @@
+// `cannula export`, `cannula render` and `cannula plan --figure` end to end:
+// exit codes, extension dispatch, one-line errors, nothing written on bad input.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <sys/wait.h>
+
+#include "test_util.h"
+
+namespace {
+
+struct Outcome {
+  int code = -1;
+  std::string err;
+};
+
+Outcome runCli(const std::string& args) {
+  cannula::test::TempDir dir;
+  const std::string err_file = dir.file("stderr");
+  const std::string cmd = std::string(CANNULA_EXECUTABLE) + " " + args + " >/dev/null 2>" + err_file;
+  Outcome r;
+  const int status = std::system(cmd.c_str());
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.err = cannula::test::readText(err_file);
+  return r;
+}
+
+int lines(const std::string& s) {
+  int n = 0;
+  for (char c : s) n += c == '\n';
+  return n;
+}
+
+const std::string kExample = std::string(CANNULA_ASSETS_DIR) + "/example/example.json";
+
+// A plan for the example (any configuration will do for drawing).
+const char* kPlan =
+    R"({"scene": "example.json", "target": [11, 9, 14], "status": "success",
+ "tubes": [{"length": 7.089, "rotation": 4.61}, {"length": 6.374, "rotation": 1.758},
+           {"length": 3.995, "rotation": 0.415}],
+ "tip": [11, 9, 14], "tip_error": 0.0, "cost": 1.15, "min_clearance": 0.49, "time_s": 0.3,
+ "method": "paper"})";
+
+bool exists(const std::string& p) { return std::filesystem::exists(p); }
+
+TEST(CliVisual, ExportDispatchesOnTheExtension) {
+  cannula::test::TempDir dir;
+  const std::string plan = dir.write("plan.json", kPlan);
+  const std::string common = "export " + plan + " --scene " + kExample + " --obstacles -o ";
+  const struct {
+    std::string ext, magic;
+  } cases[] = {{"ply", "ply\nformat binary_little_endian 1.0\n"},
+               {"stl", "cannula export, units cm"},
+               {"obj", "# cannula export, units cm\no tube_outer\n"},
+               {"vtk", "# vtk DataFile Version 3.0\n"}};
+  for (const auto& c : cases) {
+    const std::string out = dir.file("plan." + c.ext);
+    const Outcome r = runCli(common + out);
+    EXPECT_EQ(r.code, 0) << c.ext << ": " << r.err;
+    EXPECT_EQ(cannula::test::readText(out).substr(0, c.magic.size()), c.magic) << c.ext;
+    EXPECT_NE(r.err.find("obstacle_vessel"), std::string::npos) << r.err;
+  }
+  const std::string stl = cannula::test::readText(dir.file("plan.stl"));
+  ASSERT_GE(stl.size(), 84u);
+  std::uint32_t n = 0;
+  for (int i = 3; i >= 0; --i) n = (n << 8) | static_cast<unsigned char>(stl[80 + i]);
+  EXPECT_EQ(stl.size(), 84u + 50u * n);
+}
+
+TEST(CliVisual, ExportBackboneAndSplit) {
+  cannula::test::TempDir dir;
+  const std::string plan = dir.write("plan.json", kPlan);
+  Outcome r = runCli("export " + plan + " --scene " + kExample + " --backbone -o " + dir.file("p.vtk"));
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(cannula::test::readText(dir.file("p.vtk")).find("\nLINES 1 "), std::string::npos);
+  r = runCli("export " + plan + " --scene " + kExample + " --split --obstacles -o " + dir.file("m.ply"));
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_FALSE(exists(dir.file("m.ply")));
+  for (const char* name : {"tube_outer", "tube_middle", "tube_inner", "obstacle_vessel", "obstacle_gland"})
+    EXPECT_TRUE(exists(dir.file(std::string("m.") + name + ".ply"))) << name;
+}
+
+TEST(CliVisual, BadExportInputIsOneLineExitTwoNothingWritten) {
+  cannula::test::TempDir dir;
+  const std::string plan = dir.write("plan.json", kPlan);
+  struct Case {
+    std::string args, needle, output;
+  };
+  const std::vector<Case> cases = {
+      {"export " + plan + " --scene " + kExample + " -o " + dir.file("a.xyz"), "-o", dir.file("a.xyz")},
+      {"export " + plan + " --scene " + kExample + " --backbone -o " + dir.file("b.stl"), "--backbone",
+       dir.file("b.stl")},
+      {"export " + dir.file("missing.json") + " --scene " + kExample + " -o " + dir.file("c.obj"),
+       "missing.json", dir.file("c.obj")},
+      {"export " + plan + " --scene " + dir.file("nope.json") + " -o " + dir.file("d.obj"), "nope.json",
+       dir.file("d.obj")},
+      {"render " + plan + " --scene " + kExample + " -o " + dir.file("e.png"), "-o", dir.file("e.png")},
+      {"render " + dir.file("missing.json") + " --scene " + kExample + " -o " + dir.file("f.svg"),
+       "missing.json", dir.file("f.svg")},
+  };
+  for (const Case& c : cases) {
+    const Outcome r = runCli(c.args);
+    EXPECT_EQ(r.code, 2) << c.args << "\n" << r.err;
+    EXPECT_EQ(lines(r.err), 1) << r.err;
+    EXPECT_NE(r.err.find(c.needle), std::string::npos) << r.err;
+    EXPECT_FALSE(exists(c.output)) << c.output;
+  }
+}
+
+TEST(CliVisual, PlanWithTheWrongTubeCountIsBadInput) {
+  cannula::test::TempDir dir;
+  const std::string plan = dir.write(
+      "two.json", R"({"status": "failed", "tubes": [{"length": 1, "rotation": 0}, {"length": 1, "rotation": 0}]})");
+  const Outcome r = runCli("render " + plan + " --scene " + kExample + " -o " + dir.file("x.svg"));
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("two.json: tubes: expected 3 tubes"), std::string::npos) << r.err;
+  EXPECT_FALSE(exists(dir.file("x.svg")));
+}
+
+TEST(CliVisual, RenderWritesAnSvg) {
+  cannula::test::TempDir dir;
+  const std::string plan = dir.write("plan.json", kPlan);
+  const Outcome r = runCli("render " + plan + " --scene " + kExample + " -o " + dir.file("fig.svg"));
+  EXPECT_EQ(r.code, 0) << r.err;
+  const std::string svg = cannula::test::readText(dir.file("fig.svg"));
+  EXPECT_EQ(svg.rfind("<?xml", 0), 0u);
+  EXPECT_NE(svg.find("class=\"tube\""), std::string::npos);
+}
+
+TEST(CliVisual, PlanFigureIsWrittenBesideThePlan) {
+  cannula::test::TempDir dir;
+  Outcome r = runCli("plan " + kExample + " -o " + dir.file("plan.json") + " --figure " + dir.file("f.svg"));
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(cannula::test::readText(dir.file("f.svg")).find(">success</tspan>"), std::string::npos);
+  EXPECT_NE(r.err.find("figure written to"), std::string::npos);
+  // A failed plan is drawn too, with its status (a target out of reach: exit 3).
+  r = runCli("plan " + kExample + " --target=100,100,100 --seed 1 -o " + dir.file("p2.json") +
+             " --figure " + dir.file("f2.svg"));
+  EXPECT_EQ(r.code, 3) << r.err;
+  EXPECT_NE(cannula::test::readText(dir.file("f2.svg")).find(">FAILED</tspan>"), std::string::npos);
+  // A figure name that is not .svg is refused before planning: nothing written.
+  r = runCli("plan " + kExample + " -o " + dir.file("p3.json") + " --figure " + dir.file("f3.png"));
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(lines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("--figure"), std::string::npos);
+  EXPECT_FALSE(exists(dir.file("p3.json")));
+  EXPECT_FALSE(exists(dir.file("f3.png")));
+}
+
+}  // namespace
