@@ -33,6 +33,10 @@ cannula_add_test(test_planner
   SOURCES planner/test_cost.cpp planner/test_gradient_descent.cpp planner/test_validation.cpp
           planner/test_planner.cpp
   LIBS cannula_planner)
+# assets/anatomy: scene files always; generated obstacle files (build.sh) when present.
+cannula_add_test(test_anatomy
+  SOURCES anatomy/test_anatomy_scenes.cpp
+  LIBS cannula_geometry cannula_kinematics nlohmann_json::nlohmann_json)
 cannula_add_test(test_cli
   SOURCES apps/test_cli.cpp
   LIBS cannula_kinematics nlohmann_json::nlohmann_json)

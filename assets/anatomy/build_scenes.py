@@ -77,6 +77,13 @@ def orient_outward(verts, faces):
 def surface(field, level, affine, pad_value):
     """Marching cubes of `field` at `level`, vertices mapped to world by the 4x4
     voxel-index-to-world `affine`; the field is padded so every surface closes."""
+    # Grid values within 0.02 of the level are pushed 0.02 away from it (the
+    # surface moves by at most 0.02 voxel): no vertex then lands next to a grid
+    # node, so there are no near-zero-area corner triangles, which mesh readers
+    # drop (assimp's FindDegenerates: area < 1e-6), opening the surface.
+    eps = 0.02 * (level if level > 0 else 1.0)
+    field = np.where(np.abs(field - level) < eps,
+                     np.where(field >= level, level + eps, level - eps), field)
     padded = np.pad(field, 2, mode="constant", constant_values=pad_value)
     verts, faces, _, _ = measure.marching_cubes(padded, level=level, allow_degenerate=False,
                                                 method="lewiner")
@@ -256,8 +263,10 @@ def vox_to_world(affine, ijk):
 def brain_obstacle_masks(aal, jhu):
     """The three obstacle structures as voxel masks: lateral ventricles (JHU
     171-175 left, 176-180 right), right pallidum (AAL 76, largest connected
-    part), hippocampi (AAL 37, 38)."""
-    return ((jhu >= 171) & (jhu <= 180), largest_component(aal == 76), (aal == 37) | (aal == 38))
+    part), hippocampi (AAL 37, 38), enclosed voids filled."""
+    masks = ((jhu >= 171) & (jhu <= 180), largest_component(aal == 76), (aal == 37) | (aal == 38))
+    # enclosed voids filled (a mesh obstacle takes every closed shell as a solid)
+    return tuple(ndimage.binary_fill_holes(m) for m in masks)
 
 
 def build_brain(out, scenes_dir, summary):
@@ -423,7 +432,10 @@ def build_skull(out, scenes_dir, summary):
     direction = (centroid - start) / np.linalg.norm(centroid - start)
 
     hole = burr_hole(vol.shape, X, start, direction)
-    drilled = bone & ~hole
+    # Voids enclosed in bone are filled: cannula's mesh obstacle takes every
+    # closed shell as a solid, so a void's shell would read as bone-free.
+    drilled = ndimage.binary_fill_holes(bone & ~hole)
+    log("voids in bone filled: %d voxels" % (drilled & ~(bone & ~hole)).sum())
     log("burr hole: %d bone voxels removed" % (bone & hole).sum())
     v, f, volume = surface(smooth(drilled, 0.5), 0.5, X, 0.0)
     skull_path = os.path.join(out, "skull.stl")

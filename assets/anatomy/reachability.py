@@ -140,7 +140,7 @@ def main():
     fields = fields_for(scene["name"])
     if scene["name"] == "skull-ct":
         vol, X, spacing = fields[0][1]
-        bone = bs.skull_bone(vol) & ~bs.burr_hole(vol.shape, X, S, B[:, 2])
+        bone = ndimage.binary_fill_holes(bs.skull_bone(vol) & ~bs.burr_hole(vol.shape, X, S, B[:, 2]))
         fields = [("skull", Field(bone, X, spacing))]
 
     # u(l2, l3, phi) on the grid, in the frame after Rz(theta2).

@@ -1,0 +1,145 @@
+// The anatomy scenes of assets/anatomy: the committed scene files, and (when
+// assets/anatomy/build.sh has been run) the generated obstacle files checked
+// against the voxel masks they were made from (probe points the build script
+// wrote to generated/summary.json).
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "cannula/geometry/loader.h"
+#include "cannula/geometry/mesh_obstacle.h"
+#include "cannula/io/scene.h"
+
+namespace cannula {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kAnatomyDir = std::string(CANNULA_ASSETS_DIR) + "/anatomy";
+
+struct SceneCase {
+  std::string file;
+  std::vector<std::string> obstacle_types;
+  std::vector<std::string> obstacle_files;  // as written in the scene
+  std::size_t targets;
+};
+
+const std::vector<SceneCase>& sceneCases() {
+  static const std::vector<SceneCase> cases = {
+      {"brain-deep-targets.json",
+       {"mesh", "tetmesh", "octomap"},
+       {"generated/ventricles.stl", "generated/pallidum_r.ele", "generated/hippocampi.bt"},
+       15},
+      {"skull-ct.json", {"mesh"}, {"generated/skull.stl"}, 12},
+  };
+  return cases;
+}
+
+// Every file an obstacle needs (a TetGen mesh is a .node and an .ele).
+std::vector<std::string> neededFiles(const geometry::ObstacleSpec& spec) {
+  std::vector<std::string> files = {spec.file};
+  if (fs::path(spec.file).extension() == ".ele")
+    files.push_back(fs::path(spec.file).replace_extension(".node").string());
+  return files;
+}
+
+std::string missingGenerated(const io::Scene& scene) {
+  for (const auto& spec : scene.obstacles)
+    for (const auto& f : neededFiles(spec))
+      if (!fs::exists(f)) return f;
+  const std::string summary = kAnatomyDir + "/generated/summary.json";
+  if (!fs::exists(summary)) return summary;
+  return "";
+}
+
+nlohmann::json readSummary() {
+  std::ifstream in(kAnatomyDir + "/generated/summary.json");
+  return nlohmann::json::parse(in);
+}
+
+Eigen::Vector3d vec(const nlohmann::json& j) { return {j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>()}; }
+
+TEST(AnatomyScenes, SceneFilesParseWithTheExpectedContent) {
+  for (const SceneCase& c : sceneCases()) {
+    SCOPED_TRACE(c.file);
+    const io::Scene scene = io::loadScene(kAnatomyDir + "/" + c.file);
+    EXPECT_EQ(scene.units, "mm");
+    ASSERT_EQ(scene.tubes.size(), 3u);
+    ASSERT_EQ(scene.obstacles.size(), c.obstacle_types.size());
+    double reach = 0.0;
+    for (const auto& tube : scene.tubes) {
+      EXPECT_GT(tube.outer_diameter, 0.0);
+      reach += tube.max_length;
+    }
+    for (std::size_t i = 0; i < scene.obstacles.size(); ++i) {
+      EXPECT_EQ(scene.obstacles[i].type, c.obstacle_types[i]);
+      EXPECT_EQ(scene.obstacles[i].file_key_value, c.obstacle_files[i]);
+      EXPECT_EQ(fs::path(scene.obstacles[i].file).lexically_normal(),
+                fs::path(kAnatomyDir + "/" + c.obstacle_files[i]).lexically_normal());
+      EXPECT_DOUBLE_EQ(scene.obstacles[i].file_scale, 1.0);
+    }
+    ASSERT_EQ(scene.targets.size(), c.targets);
+    ASSERT_TRUE(scene.target.has_value());
+    EXPECT_EQ(*scene.target, scene.targets.front());
+    // Every target lies within the robot's reach and ahead of the entry.
+    const Eigen::Vector3d start = scene.base.p_WB;
+    const Eigen::Vector3d dir = scene.base.R_WB.col(2);
+    for (const auto& t : scene.targets) {
+      EXPECT_LT((t - start).norm(), reach);
+      EXPECT_GT((t - start).dot(dir), 0.0);
+    }
+  }
+}
+
+TEST(AnatomyScenes, GeneratedObstaclesAgreeWithTheirSourceMasks) {
+  for (const SceneCase& c : sceneCases()) {
+    SCOPED_TRACE(c.file);
+    const io::Scene scene = io::loadScene(kAnatomyDir + "/" + c.file);
+    const std::string missing = missingGenerated(scene);
+    if (!missing.empty())
+      GTEST_SKIP() << missing << " is missing: run assets/anatomy/build.sh to generate the anatomy files";
+    const nlohmann::json summary = readSummary();
+    const geometry::ObstacleSet obstacles = geometry::loadObstacles(scene.obstacles);
+    ASSERT_EQ(obstacles.size(), scene.obstacles.size());
+    for (std::size_t i = 0; i < obstacles.size(); ++i) {
+      const std::string key = fs::path(scene.obstacles[i].file).filename().string();
+      SCOPED_TRACE(key);
+      // Marching cubes of a padded mask gives closed surfaces: signed distances.
+      if (const auto* mesh = dynamic_cast<const geometry::MeshObstacle*>(&obstacles[i])) {
+        EXPECT_TRUE(mesh->closed());
+      }
+      const nlohmann::json& probes = summary.at(key).at("probes");
+      ASSERT_GE(probes.at("inside").size(), 10u);
+      ASSERT_GE(probes.at("outside").size(), 10u);
+      // Inside points are >= 2 mm (skull: 1.5 mm) deep in the voxel mask;
+      // the smoothed surface stays within about half a voxel of the mask's
+      // boundary, so they are inside by a good margin.
+      for (const auto& p : probes.at("inside")) EXPECT_LT(obstacles[i].signedDistance(vec(p)), -0.5) << p;
+      // Outside points are 2..5 mm from the mask (voxel centre to centre).
+      for (const auto& p : probes.at("outside")) {
+        const double d = obstacles[i].signedDistance(vec(p));
+        EXPECT_GT(d, 0.75) << p;
+        EXPECT_LT(d, 6.0) << p;
+      }
+      // The entry and every target are clear of the obstacle (targets were
+      // drawn >= 3 mm (brain) / 15 mm (skull) from the masks).
+      const double outer_need = 0.5 * scene.tubes.front().outer_diameter + scene.clearance;
+      const double inner_need = 0.5 * scene.tubes.back().outer_diameter + scene.clearance;
+      EXPECT_GT(obstacles[i].signedDistance(scene.base.p_WB), outer_need);
+      for (const auto& t : scene.targets) EXPECT_GT(obstacles[i].signedDistance(t), inner_need) << t.transpose();
+    }
+    if (c.file == "skull-ct.json") {
+      // The burr hole (radius 7 mm) leaves the entry axis clear through the bone.
+      for (const auto& p : summary.at("skull.stl").at("burr_hole_axis"))
+        EXPECT_GT(obstacles[0].signedDistance(vec(p)), 5.0) << p;
+      EXPECT_GE(summary.at("skull.stl").at("triangles").get<int>(), 100000);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace cannula
