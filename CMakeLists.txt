@@ -30,7 +30,10 @@ add_library(cannula_kinematics
   src/kinematics/jacobian.cpp
   src/io/json_reader.cpp
   src/io/scene.cpp
-  src/io/plan_io.cpp)
+  src/io/plan_io.cpp
+  src/io/results.cpp
+  src/io/paper_protocol.cpp
+  src/io/report.cpp)
 add_library(cannula::kinematics ALIAS cannula_kinematics)
 target_include_directories(cannula_kinematics PUBLIC ${PROJECT_SOURCE_DIR}/include)
 target_link_libraries(cannula_kinematics PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json)
@@ -64,9 +67,10 @@ add_library(cannula_planner
   planner/paper_solver.cpp
   planner/validation.cpp
   planner/planner.cpp
-  planner/problem.cpp)
+  planner/problem.cpp
+  planner/batch.cpp)
 add_library(cannula::planner ALIAS cannula_planner)
-target_link_libraries(cannula_planner PUBLIC cannula_geometry cannula_kinematics)
+target_link_libraries(cannula_planner PUBLIC cannula_geometry cannula_kinematics PRIVATE Threads::Threads)
 target_compile_options(cannula_planner PRIVATE ${CANNULA_WARNINGS})
 
 # --- visual: mesh export and SVG figures of plans ----------------------------
@@ -83,7 +87,10 @@ target_compile_options(cannula_visual PRIVATE ${CANNULA_WARNINGS})
 add_executable(cannula
   apps/main.cpp
   apps/plan_command.cpp
-  apps/visual_commands.cpp)
+  apps/visual_commands.cpp
+  apps/batch_command.cpp
+  apps/generate_command.cpp
+  apps/report_command.cpp)
 target_link_libraries(cannula PRIVATE cannula_planner cannula_visual CLI11::CLI11 Threads::Threads)
 target_compile_definitions(cannula PRIVATE CANNULA_VERSION="${PROJECT_VERSION}")
 target_compile_options(cannula PRIVATE ${CANNULA_WARNINGS})

@@ -14,6 +14,9 @@ using Run = std::function<int()>;
 void addPlanCommand(CLI::App& app, Run& run);
 void addExportCommand(CLI::App& app, Run& run);
 void addRenderCommand(CLI::App& app, Run& run);
+void addBatchCommand(CLI::App& app, Run& run);
+void addGenerateCommand(CLI::App& app, Run& run);
+void addReportCommand(CLI::App& app, Run& run);
 
 /// Throws InputError naming `option` unless `path` ends in .svg (visual_commands.cpp).
 void checkSvgOutput(const std::string& path, const std::string& option);

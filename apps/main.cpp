@@ -12,6 +12,9 @@ int main(int argc, char** argv) {
   cannula::app::addPlanCommand(app, run);
   cannula::app::addExportCommand(app, run);
   cannula::app::addRenderCommand(app, run);
+  cannula::app::addBatchCommand(app, run);
+  cannula::app::addGenerateCommand(app, run);
+  cannula::app::addReportCommand(app, run);
   if (argc > 1 && argv[1][0] != '-') {
     std::string names;
     bool known = false;

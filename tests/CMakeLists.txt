@@ -51,3 +51,20 @@ cannula_add_test(test_cli_visual
   SOURCES apps/test_cli_visual.cpp
   LIBS cannula_kinematics)
 add_dependencies(test_cli_visual cannula)
+
+# Batch planning, reports, the paper's protocol and the sphere regression suite.
+cannula_add_test(test_batch
+  SOURCES planner/test_batch.cpp
+  LIBS cannula_planner nlohmann_json::nlohmann_json)
+cannula_add_test(test_report
+  SOURCES io/test_report.cpp io/test_paper_protocol.cpp
+  LIBS cannula_kinematics)
+cannula_add_test(test_cli_batch
+  SOURCES apps/test_cli_batch.cpp
+  LIBS cannula_kinematics nlohmann_json::nlohmann_json)
+add_dependencies(test_cli_batch cannula)
+cannula_add_test(test_regression
+  SOURCES regression/test_regression.cpp
+  LIBS cannula_planner)
+target_compile_definitions(test_regression PRIVATE
+  CANNULA_REGRESSION_DIR="${CMAKE_CURRENT_SOURCE_DIR}/regression")

@@ -1,0 +1,136 @@
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <thread>
+#include <unistd.h>
+
+#include "cannula/core/error.h"
+#include "cannula/planner/batch.h"
+#include "commands.h"
+
+namespace cannula::app {
+
+namespace {
+
+struct BatchArgs {
+  std::vector<std::string> scenes;
+  std::string manifest;
+  std::string output;
+  unsigned threads = 0;
+  std::string shard;
+  double time_limit = -1.0;
+  long long seed = -1;
+  bool resume = false;
+  bool quiet = false;
+};
+
+std::string duration(double s) {
+  if (!std::isfinite(s) || s < 0) return "--";
+  const long t = std::lround(s);
+  char buf[32];
+  if (t >= 3600)
+    std::snprintf(buf, sizeof buf, "%ldh%02ldm", t / 3600, (t / 60) % 60);
+  else if (t >= 60)
+    std::snprintf(buf, sizeof buf, "%ldm%02lds", t / 60, t % 60);
+  else
+    std::snprintf(buf, sizeof buf, "%lds", t);
+  return buf;
+}
+
+// Progress on stderr: a redrawn bar on a terminal, a plain line every
+// kLineInterval seconds otherwise (logs, Slurm output files).
+class ProgressPrinter {
+ public:
+  explicit ProgressPrinter(bool terminal) : terminal_(terminal) {}
+
+  void operator()(const planner::BatchProgress& p) {
+    const bool last = p.done == p.total;
+    if (!last && p.elapsed_s - shown_ < (terminal_ ? 0.2 : kLineInterval)) return;
+    shown_ = p.elapsed_s;
+    const double rate = p.elapsed_s > 0 ? p.done / p.elapsed_s : 0.0;
+    const double eta = rate > 0 ? (p.total - p.done) / rate : NAN;
+    const double fraction = p.total > 0 ? double(p.done) / p.total : 1.0;
+    char text[160];
+    std::snprintf(text, sizeof text, "%zu/%zu targets (%.0f%%), %zu failed, %.2f targets/s, ETA %s",
+                  p.done, p.total, 100.0 * fraction, p.failed, rate, duration(eta).c_str());
+    if (terminal_) {
+      constexpr int kWidth = 30;
+      const int filled = static_cast<int>(fraction * kWidth);
+      std::cerr << "\r[" << std::string(filled, '#') << std::string(kWidth - filled, '.') << "] "
+                << text << "\033[K" << (last ? "\n" : "") << std::flush;
+    } else {
+      std::cerr << "cannula batch: " << text << "\n" << std::flush;
+    }
+  }
+
+ private:
+  static constexpr double kLineInterval = 10.0;
+  bool terminal_;
+  double shown_ = -1e9;
+};
+
+int runBatchCommand(const BatchArgs& args) {
+  if (args.scenes.empty() == args.manifest.empty())
+    throwInputError("", "", "give scene files or --manifest FILE (not both)");
+  planner::BatchOptions options;
+  if (!args.shard.empty()) options.shard = planner::Shard::parse(args.shard);
+  options.threads = args.threads;
+  if (args.time_limit >= 0) options.time_limit = args.time_limit;
+  if (args.seed >= 0) options.seed = static_cast<std::uint64_t>(args.seed);
+  options.output = args.output == "-" ? "" : args.output;
+  options.resume = args.resume;
+
+  const std::vector<planner::BatchScene> scenes =
+      args.manifest.empty() ? planner::loadBatchScenes(args.scenes)
+                            : planner::loadManifestScenes(args.manifest);
+  ProgressPrinter printer(::isatty(STDERR_FILENO) != 0);
+  planner::BatchProgressFn progress;
+  if (!args.quiet) progress = [&printer](const planner::BatchProgress& p) { printer(p); };
+  const planner::BatchSummary s = planner::runBatch(scenes, options, progress);
+  if (!args.quiet) {
+    if (s.dropped_torn_line) std::cerr << "cannula batch: dropped a torn last line of the earlier run\n";
+    if (s.duplicates > 0)
+      std::cerr << "cannula batch: dropped " << s.duplicates << " duplicate rows (first kept)\n";
+    std::cerr << "cannula batch: " << s.briefReport();
+    if (options.shard.count > 1)
+      std::cerr << "; shard " << options.shard.index << "/" << options.shard.count << " holds "
+                << s.in_shard << " of " << s.jobs << " targets";
+    if (!options.output.empty()) std::cerr << "; results in " << options.output;
+    std::cerr << "\n";
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+void addBatchCommand(CLI::App& app, Run& run) {
+  auto args = std::make_shared<BatchArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "batch",
+      "Plan every target of every scene; one JSON line per target, in the same order whatever "
+      "the thread count. Exit 0 when the run went through (whatever each target's status), "
+      "2 on bad input.");
+  cmd->add_option("scenes", args->scenes, "Scene files (JSON)");
+  cmd->add_option("--manifest", args->manifest,
+                  "File listing scene paths, one a line, relative to the manifest");
+  cmd->add_option("-o,--output", args->output,
+                  "Results file (JSON Lines). Rows go to OUT.partial as they finish; OUT appears "
+                  "complete, in job order, when the run ends. Default: standard output");
+  cmd->add_option("--threads", args->threads, "Worker threads (default: all cores)")
+      ->check(CLI::Range(1u, 4096u));
+  cmd->add_option("--shard", args->shard,
+                  "I/N: plan only jobs with index % N == I (0 <= I < N), for job arrays");
+  cmd->add_option("--time-limit", args->time_limit,
+                  "Seconds per target, replacing planner.time_limit (0: none); a target that "
+                  "runs out is a failed row")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--seed", args->seed, "Restart seed, replacing planner.seed")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_flag("--resume", args->resume,
+                "Keep rows already in OUT and OUT.partial and plan only the missing targets "
+                "(also merges concatenated shard outputs)");
+  cmd->add_flag("-q,--quiet", args->quiet, "No progress or summary on standard error");
+  cmd->callback([args, &run] { run = [args] { return runBatchCommand(*args); }; });
+}
+
+}  // namespace cannula::app

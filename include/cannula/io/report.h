@@ -1,0 +1,69 @@
+/// @file
+/// `cannula report`: the seed paper's Table I per scene (median, mean and
+/// standard deviation of planning time; success rate) plus cost and clearance
+/// statistics, as text, Markdown and CSV, and an SVG figure of the per-scene
+/// time distributions. Pure functions over result rows; no I/O but the reader.
+#pragma once
+
+#include <cstddef>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "cannula/io/results.h"
+
+namespace cannula::io {
+
+/// Summary of a sample. NaN where undefined (empty sample; sd of one value).
+struct SampleStats {
+  std::size_t n = 0;
+  double median = std::numeric_limits<double>::quiet_NaN();
+  double mean = std::numeric_limits<double>::quiet_NaN();
+  double sd = std::numeric_limits<double>::quiet_NaN();  ///< sample standard deviation (n - 1)
+  double min = std::numeric_limits<double>::quiet_NaN();
+  double max = std::numeric_limits<double>::quiet_NaN();
+  double q1 = std::numeric_limits<double>::quiet_NaN();  ///< quartiles, linear interpolation
+  double q3 = std::numeric_limits<double>::quiet_NaN();
+};
+
+/// Statistics of `values` (NaNs are ignored). The median of an even count is
+/// the mean of the middle two; quartiles interpolate linearly between order
+/// statistics (R's type 7).
+SampleStats sampleStats(std::vector<double> values);
+
+/// One scene's (or all scenes') figures.
+struct SceneReport {
+  std::string scene;  ///< the rows' `scene`
+  std::string label;  ///< short name: the file's stem (the path if stems collide)
+  std::size_t targets = 0;
+  std::size_t succeeded = 0;
+  SampleStats time;        ///< time_s of every row, success or not (the paper: time per trial)
+  SampleStats cost;        ///< of successful rows
+  SampleStats clearance;   ///< min_clearance of successful rows (scene units)
+  std::vector<double> times;          ///< per row, file order
+  std::vector<bool> success;          ///< per row
+  double successRate() const { return targets ? double(succeeded) / double(targets) : 0.0; }
+};
+
+struct Report {
+  std::vector<SceneReport> scenes;  ///< in order of first appearance
+  SceneReport all;                  ///< every row together (label "all")
+};
+
+/// Groups rows by `scene`. Throws InputError when two rows are the same
+/// target of the same scene (`target_index`, else the coordinates), i.e. a
+/// file was merged twice. `where` names the rows' origin in messages.
+Report buildReport(const std::vector<ResultRow>& rows, const std::string& where = "");
+
+/// A fixed-width table for a terminal.
+std::string reportText(const Report& report);
+/// The same table in Markdown (GitHub flavoured).
+std::string reportMarkdown(const Report& report);
+/// One line per scene plus "all": full-precision numbers, empty where undefined.
+std::string reportCsv(const Report& report);
+/// A self-contained SVG (no scripts, fonts or external references): per-scene
+/// planning times on a log axis, box (quartiles, median) and whiskers
+/// (min-max) over jittered points, failed targets as red crosses.
+std::string reportSvg(const Report& report);
+
+}  // namespace cannula::io

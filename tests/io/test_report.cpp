@@ -1,0 +1,142 @@
+// Report statistics against hand-computed values; output formats.
+#include "cannula/io/report.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <sstream>
+#include <vector>
+
+#include "cannula/core/error.h"
+#include "xml_check.h"
+
+namespace cannula::io {
+namespace {
+
+ResultRow row(const std::string& scene, long long index, bool success, double time, double cost,
+              double clearance) {
+  ResultRow r;
+  r.scene = scene;
+  r.target_index = index;
+  r.success = success;
+  r.time_s = time;
+  r.cost = cost;
+  r.min_clearance = clearance;
+  return r;
+}
+
+// Scene a: times 1, 2, 6 (one failure, whose cost must not count);
+// scene b: times 4, 1.
+std::vector<ResultRow> rows() {
+  return {row("dir/a.json", 0, true, 1.0, 0.5, 1.0), row("dir/a.json", 1, false, 2.0, 99.0, -1.0),
+          row("other/b.json", 0, true, 4.0, 1.5, 0.25), row("dir/a.json", 2, true, 6.0, 1.5, 3.0),
+          row("other/b.json", 1, true, 1.0, 2.5, 0.75)};
+}
+
+TEST(SampleStats, HandComputed) {
+  const SampleStats s = sampleStats({4.0, 1.0, 3.0, 2.0});
+  EXPECT_EQ(s.n, 4u);
+  EXPECT_NEAR(s.median, 2.5, 1e-12);
+  EXPECT_NEAR(s.mean, 2.5, 1e-12);
+  EXPECT_NEAR(s.sd, std::sqrt(5.0 / 3.0), 1e-12);  // sum of squares 5, n - 1 = 3
+  EXPECT_NEAR(s.q1, 1.75, 1e-12);
+  EXPECT_NEAR(s.q3, 3.25, 1e-12);
+  EXPECT_NEAR(s.min, 1.0, 0.0);
+  EXPECT_NEAR(s.max, 4.0, 0.0);
+  const SampleStats one = sampleStats({7.0, NAN});
+  EXPECT_EQ(one.n, 1u);
+  EXPECT_NEAR(one.median, 7.0, 0.0);
+  EXPECT_TRUE(std::isnan(one.sd));
+  EXPECT_TRUE(std::isnan(sampleStats({}).mean));
+}
+
+TEST(Report, PerSceneTableOneFigures) {
+  const Report r = buildReport(rows());
+  ASSERT_EQ(r.scenes.size(), 2u);
+  const SceneReport& a = r.scenes[0];
+  EXPECT_EQ(a.label, "a");
+  EXPECT_EQ(a.targets, 3u);
+  EXPECT_EQ(a.succeeded, 2u);
+  EXPECT_NEAR(a.successRate(), 2.0 / 3.0, 1e-12);
+  EXPECT_NEAR(a.time.median, 2.0, 1e-12);
+  EXPECT_NEAR(a.time.mean, 3.0, 1e-12);
+  EXPECT_NEAR(a.time.sd, std::sqrt(7.0), 1e-12);  // (4 + 1 + 9) / 2
+  EXPECT_NEAR(a.cost.mean, 1.0, 1e-12);           // failed row's 99 left out
+  EXPECT_NEAR(a.clearance.min, 1.0, 1e-12);
+  const SceneReport& b = r.scenes[1];
+  EXPECT_EQ(b.label, "b");
+  EXPECT_NEAR(b.time.median, 2.5, 1e-12);
+  EXPECT_NEAR(b.time.sd, std::sqrt(4.5), 1e-12);
+  EXPECT_EQ(r.all.targets, 5u);
+  EXPECT_EQ(r.all.succeeded, 4u);
+  EXPECT_NEAR(r.all.time.mean, 14.0 / 5.0, 1e-12);
+  EXPECT_NEAR(r.all.cost.median, 1.5, 1e-12);
+}
+
+TEST(Report, DuplicateRowsAreBadInput) {
+  auto r = rows();
+  r.push_back(row("dir/a.json", 1, true, 1.0, 1.0, 1.0));
+  EXPECT_THROW(buildReport(r), InputError);
+}
+
+TEST(Report, SameStemsGetFullPathsAsLabels) {
+  const Report r = buildReport({row("x/s.json", 0, true, 1, 1, 1), row("y/s.json", 0, true, 1, 1, 1)});
+  EXPECT_EQ(r.scenes[0].label, "x/s.json");
+  EXPECT_EQ(r.scenes[1].label, "y/s.json");
+}
+
+TEST(Report, CsvHasAHeaderAndOneLinePerSceneAndAll) {
+  const std::string csv = reportCsv(buildReport(rows()));
+  std::istringstream in(csv);
+  std::vector<std::string> lines;
+  for (std::string l; std::getline(in, l);) lines.push_back(l);
+  ASSERT_EQ(lines.size(), 4u);
+  EXPECT_EQ(lines[0].substr(0, 37), "scene,targets,succeeded,success_rate,");
+  EXPECT_EQ(lines[1].substr(0, 26), "dir/a.json,3,2,0.666666667");
+  EXPECT_EQ(lines[3].substr(0, 10), "all,5,4,0.");
+  // Fields per line equal the header's.
+  auto fields = [](const std::string& l) { return std::count(l.begin(), l.end(), ','); };
+  for (const auto& l : lines) EXPECT_EQ(fields(l), fields(lines[0])) << l;
+}
+
+TEST(Report, MarkdownAndTextTables) {
+  const Report r = buildReport(rows());
+  const std::string md = reportMarkdown(r);
+  EXPECT_NE(md.find("| a | 3 | 66.7% | 2.000 | 3.000 | 2.646 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| **all** |"), std::string::npos);
+  const std::string text = reportText(r);
+  EXPECT_NE(text.find("time median (s)"), std::string::npos);
+  EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 5);  // header, rule, a, b, all
+}
+
+TEST(Report, SvgIsWellFormedXmlWithOneMarkPerTarget) {
+  const std::string svg = reportSvg(buildReport(rows()));
+  std::string error;
+  EXPECT_TRUE(test::wellFormedXml(svg, &error)) << error;
+  auto count = [&](const std::string& s) {
+    std::size_t n = 0;
+    for (auto p = svg.find(s); p != std::string::npos; p = svg.find(s, p + 1)) ++n;
+    return n;
+  };
+  EXPECT_EQ(count("<circle "), 4u);        // successful targets
+  EXPECT_EQ(count("stroke=\"#d62728\""), 1u);  // the failed one
+  EXPECT_NE(svg.find("viewBox=\"0 0 "), std::string::npos);
+  EXPECT_EQ(svg.find("<script"), std::string::npos);
+  EXPECT_EQ(svg.find("href"), std::string::npos);  // self-contained
+  // A label needing escapes stays well formed.
+  const std::string odd = reportSvg(buildReport({row("a&b<c>.json", 0, true, 1, 1, 1)}));
+  EXPECT_TRUE(test::wellFormedXml(odd, &error)) << error;
+}
+
+TEST(XmlCheck, RejectsBrokenXml) {
+  std::string error;
+  EXPECT_TRUE(test::wellFormedXml("<?xml version=\"1.0\"?>\n<a x=\"1\"><b/><c>t &amp; u</c></a>", &error)) << error;
+  EXPECT_FALSE(test::wellFormedXml("<a><b></a></b>", &error));
+  EXPECT_FALSE(test::wellFormedXml("<a x=1/>", &error));
+  EXPECT_FALSE(test::wellFormedXml("<a>&</a>", &error));
+  EXPECT_FALSE(test::wellFormedXml("<a>", &error));
+  EXPECT_FALSE(test::wellFormedXml("<a/><b/>", &error));
+}
+
+}  // namespace
+}  // namespace cannula::io

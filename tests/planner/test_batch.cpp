@@ -1,0 +1,234 @@
+// Batch planning: determinism across thread counts, shards, resume, manifests.
+#include "cannula/planner/batch.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "cannula/core/error.h"
+#include "cannula/io/results.h"
+#include "test_util.h"
+
+namespace cannula::planner {
+namespace {
+
+// Two small scenes (restarts 3 keeps this fast): 3 + 2 targets, the last one
+// unreachable (behind the start), so rows of both statuses appear.
+std::string sceneJson(const std::string& name, const std::string& targets) {
+  return R"({"name": ")" + name + R"(", "units": "cm",
+  "robot": {"tubes": [{"radius_of_curvature": 10, "max_length": 20},
+                      {"radius_of_curvature": 5, "max_length": 20},
+                      {"radius_of_curvature": 2, "max_length": 20}]},
+  "start": {"position": [10, 10, 0], "direction": [0, 0, 1], "reference": [1, 0, 0]},
+  "obstacles": [{"type": "sphere", "center": [10, 10.5, 6], "radius": 1.6},
+                {"type": "sphere", "center": [13.5, 8, 9], "radius": 2.0}],
+  "targets": )" + targets + R"(,
+  "planner": {"restarts": 3, "seed": 7}})";
+}
+
+class BatchTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new test::TempDir();
+    dir_->write("one.json", sceneJson("one", "[[11, 9, 14], [9, 11, 13], [12, 11.5, 9.5]]"));
+    std::filesystem::create_directories(dir_->path() / "sub");
+    dir_->write("sub/two.json", sceneJson("two", "[[8.5, 9, 11], [-30, 10, -40]]"));
+    dir_->write("manifest.txt", "# test manifest\none.json\n\n  sub/two.json  \n");
+    full_ = new std::vector<std::string>(run({}, "full.jsonl"));
+  }
+  static void TearDownTestSuite() {
+    delete full_;
+    delete dir_;
+  }
+
+  static std::vector<BatchScene> scenes() { return loadManifestScenes(dir_->file("manifest.txt")); }
+
+  // Runs into `file` and returns its lines.
+  static std::vector<std::string> run(BatchOptions options, const std::string& file,
+                                      BatchSummary* summary = nullptr) {
+    options.output = dir_->file(file);
+    const BatchSummary s = runBatch(scenes(), options);
+    if (summary) *summary = s;
+    return lines(options.output);
+  }
+  static std::vector<std::string> lines(const std::string& path) {
+    std::vector<std::string> out;
+    std::ifstream in(path);
+    for (std::string l; std::getline(in, l);) out.push_back(l);
+    return out;
+  }
+  // A row without its timing, which is the one thing allowed to differ.
+  static std::string withoutTime(const std::string& line) {
+    nlohmann::json j = nlohmann::json::parse(line);
+    j.erase("time_s");
+    return j.dump();
+  }
+  static std::vector<std::string> withoutTimes(const std::vector<std::string>& rows) {
+    std::vector<std::string> out;
+    for (const std::string& r : rows) out.push_back(withoutTime(r));
+    return out;
+  }
+
+  static test::TempDir* dir_;
+  static std::vector<std::string>* full_;
+};
+test::TempDir* BatchTest::dir_ = nullptr;
+std::vector<std::string>* BatchTest::full_ = nullptr;
+
+TEST_F(BatchTest, FullRunHasOneRowPerTargetInJobOrder) {
+  ASSERT_EQ(full_->size(), 5u);
+  for (std::size_t i = 0; i < full_->size(); ++i) {
+    const auto j = nlohmann::json::parse((*full_)[i]);
+    EXPECT_EQ(j["job"], i);
+    EXPECT_EQ(j["target_index"], i < 3 ? i : i - 3);
+    EXPECT_EQ(j["scene"], dir_->file(i < 3 ? "one.json" : "sub/two.json"));
+  }
+  int successes = 0;
+  for (std::size_t i = 0; i < 4; ++i) successes += nlohmann::json::parse((*full_)[i])["status"] == "success";
+  EXPECT_GT(successes, 0);
+  EXPECT_EQ(nlohmann::json::parse((*full_)[4])["status"], "failed");
+  EXPECT_FALSE(std::filesystem::exists(dir_->file("full.jsonl.partial")));
+}
+
+TEST_F(BatchTest, ThreadCountDoesNotChangeRows) {
+  BatchOptions one, two;
+  one.threads = 1;
+  two.threads = 2;
+  BatchSummary s2;
+  const auto rows1 = run(one, "t1.jsonl");
+  const auto rows2 = run(two, "t2.jsonl", &s2);
+  EXPECT_EQ(s2.threads, 2u);
+  EXPECT_EQ(withoutTimes(rows1), withoutTimes(rows2));
+  EXPECT_EQ(withoutTimes(rows1), withoutTimes(*full_));
+}
+
+TEST_F(BatchTest, ShardsTogetherHoldExactlyTheRowsOfOneRun) {
+  std::vector<std::string> pieces;
+  std::size_t total = 0;
+  for (std::size_t i = 0; i < 3; ++i) {
+    BatchOptions o;
+    o.shard = Shard{i, 3};
+    BatchSummary s;
+    const auto rows = run(o, "shard" + std::to_string(i) + ".jsonl", &s);
+    EXPECT_EQ(s.jobs, 5u);
+    EXPECT_EQ(s.in_shard, rows.size());
+    total += rows.size();
+    for (const auto& r : rows) {
+      EXPECT_EQ(nlohmann::json::parse(r)["job"].get<std::size_t>() % 3, i);
+      pieces.push_back(withoutTime(r));
+    }
+  }
+  EXPECT_EQ(total, full_->size());
+  auto whole = withoutTimes(*full_);
+  std::sort(pieces.begin(), pieces.end());
+  std::sort(whole.begin(), whole.end());
+  EXPECT_EQ(pieces, whole);
+}
+
+TEST_F(BatchTest, ResumeAfterATornLineGivesTheFullRun) {
+  // An interrupted run: two whole rows and half of the third in OUT.partial.
+  const std::string torn = (*full_)[2].substr(0, (*full_)[2].size() / 2);
+  dir_->write("resumed.jsonl.partial", (*full_)[0] + "\n" + (*full_)[1] + "\n" + torn);
+  BatchOptions o;
+  o.resume = true;
+  BatchSummary s;
+  const auto rows = run(o, "resumed.jsonl", &s);
+  EXPECT_TRUE(s.dropped_torn_line);
+  EXPECT_EQ(s.resumed, 2u);
+  EXPECT_EQ(s.planned, 3u);
+  EXPECT_EQ(rows[0], (*full_)[0]);  // kept verbatim
+  EXPECT_EQ(withoutTimes(rows), withoutTimes(*full_));
+  EXPECT_FALSE(std::filesystem::exists(dir_->file("resumed.jsonl.partial")));
+
+  // Resuming a finished run plans nothing and keeps the file.
+  const auto again = run(o, "resumed.jsonl", &s);
+  EXPECT_EQ(s.planned, 0u);
+  EXPECT_EQ(again, rows);
+}
+
+TEST_F(BatchTest, ResumeMergesConcatenatedShardsIntoJobOrder) {
+  std::string merged;
+  for (std::size_t i = 0; i < 2; ++i) {  // shard 2/3 is "lost": resume plans it
+    BatchOptions o;
+    o.shard = Shard{i, 3};
+    for (const auto& r : run(o, "m" + std::to_string(i) + ".jsonl")) merged += r + "\n";
+  }
+  dir_->write("merged.jsonl", merged);
+  BatchOptions o;
+  o.resume = true;
+  BatchSummary s;
+  const auto rows = run(o, "merged.jsonl", &s);
+  EXPECT_EQ(s.planned, 1u);  // job 2 (shard 2/3 holds jobs 2)
+  EXPECT_EQ(withoutTimes(rows), withoutTimes(*full_));
+}
+
+TEST_F(BatchTest, ResumeRejectsRowsOfAnotherRun) {
+  // A row claiming job 0 for a different target index.
+  nlohmann::json j = nlohmann::json::parse((*full_)[3]);
+  j["job"] = 0;
+  dir_->write("foreign.jsonl.partial", j.dump() + "\n");
+  BatchOptions o;
+  o.resume = true;
+  o.output = dir_->file("foreign.jsonl");
+  EXPECT_THROW(runBatch(scenes(), o), InputError);
+  // A row outside the shard.
+  dir_->write("other-shard.jsonl.partial", (*full_)[1] + "\n");
+  o.output = dir_->file("other-shard.jsonl");
+  o.shard = Shard{0, 2};
+  EXPECT_THROW(runBatch(scenes(), o), InputError);
+  o.output.clear();  // resume needs a file
+  EXPECT_THROW(runBatch(scenes(), o), InputError);
+}
+
+TEST_F(BatchTest, TimeLimitMakesFailedRowsWithAReason) {
+  BatchOptions o;
+  o.time_limit = 1e-9;
+  o.threads = 2;
+  for (const auto& r : run(o, "limited.jsonl")) {
+    const auto j = nlohmann::json::parse(r);
+    EXPECT_EQ(j["status"], "failed") << r;
+    EXPECT_NE(j["reason"].get<std::string>().find("time limit"), std::string::npos) << r;
+  }
+}
+
+TEST(Shard, ParsesAndRejects) {
+  const Shard s = Shard::parse("1/3");
+  EXPECT_EQ(s.index, 1u);
+  EXPECT_EQ(s.count, 3u);
+  EXPECT_TRUE(s.contains(4));
+  EXPECT_FALSE(s.contains(5));
+  EXPECT_EQ(Shard::parse("0/1").count, 1u);
+  for (const char* bad : {"3/2", "2/2", "0/0", "1", "", "a/b", "-1/2", "1/-2", "1/2/3", "1.0/2"})
+    EXPECT_THROW(Shard::parse(bad), InputError) << bad;
+}
+
+TEST(Manifest, PathsAreRelativeToTheManifest) {
+  test::TempDir dir;
+  std::filesystem::create_directories(dir.path() / "lists");
+  const std::string m = dir.write("lists/m.txt", "# comment\n../a.json\n\n  b/c.json\r\n/abs/d.json\n");
+  const auto paths = readManifest(m);
+  ASSERT_EQ(paths.size(), 3u);
+  EXPECT_EQ(paths[0], dir.file("a.json"));
+  EXPECT_EQ(paths[1], dir.file("lists/b/c.json"));
+  EXPECT_EQ(paths[2], "/abs/d.json");
+  EXPECT_THROW(readManifest(dir.write("empty.txt", "# nothing\n\n")), InputError);
+  EXPECT_THROW(readManifest(dir.file("missing.txt")), InputError);
+}
+
+TEST(Manifest, AMissingSceneNamesTheManifestLine) {
+  test::TempDir dir;
+  const std::string m = dir.write("m.txt", "\nnot-there.json\n");
+  try {
+    loadManifestScenes(m);
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(m + ": line 2"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("not-there.json"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace cannula::planner
