@@ -218,6 +218,13 @@ TEST(Manifest, PathsAreRelativeToTheManifest) {
   EXPECT_THROW(readManifest(dir.file("missing.txt")), InputError);
 }
 
+TEST(Manifest, ASceneWithoutTargetsIsBadInput) {
+  test::TempDir dir;
+  const std::string scene = dir.write("none.json", sceneJson("none", "[]"));
+  EXPECT_THROW(loadBatchScenes({scene}), InputError);
+  EXPECT_THROW(loadBatchScenes({}), InputError);
+}
+
 TEST(Manifest, AMissingSceneNamesTheManifestLine) {
   test::TempDir dir;
   const std::string m = dir.write("m.txt", "\nnot-there.json\n");
