@@ -65,12 +65,16 @@ add_library(cannula_planner
   planner/cost.cpp
   planner/gradient_descent.cpp
   planner/paper_solver.cpp
+  planner/sqp_solver.cpp
   planner/validation.cpp
   planner/planner.cpp
   planner/problem.cpp
   planner/batch.cpp)
 add_library(cannula::planner ALIAS cannula_planner)
 target_link_libraries(cannula_planner PUBLIC cannula_geometry cannula_kinematics PRIVATE Threads::Threads)
+# SLSQP for the "sqp" method (planner/sqp_solver.cpp).
+find_package(NLopt REQUIRED)
+target_link_libraries(cannula_planner PRIVATE NLopt::nlopt)
 target_compile_options(cannula_planner PRIVATE ${CANNULA_WARNINGS})
 
 # --- visual: mesh export and SVG figures of plans ----------------------------

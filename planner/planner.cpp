@@ -1,10 +1,15 @@
 #include "cannula/planner/planner.h"
 
+#include <algorithm>
 #include <chrono>
+#include <exception>
 #include <cmath>
 #include <limits>
 #include <random>
+#include <mutex>
 #include <sstream>
+#include <thread>
+#include <vector>
 
 #include "cannula/planner/validation.h"
 #include "solvers.h"
@@ -84,17 +89,92 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   vopts.spacing = options_.spacing;
   vopts.accuracy = options_.validation_tolerance;
 
+  // Restarts run on `threads` workers, each taking the next restart index;
+  // restart k depends only on its own seed. Which restarts count is decided
+  // in restart order (the early-stopping rule and the time limit), so the
+  // result is the same whatever the thread count; work done past the
+  // decided end is discarded.
+  auto solve = options_.method == "sqp" ? &detail::sqpSolve : &detail::paperSolve;
+  const int patience = options_.method == "paper" ? 0 : options_.patience;
+  struct Slot {
+    bool done = false;
+    Attempt attempt;
+    long evaluations = 0;
+    bool timed_out = false;
+  };
+  std::vector<Slot> slots(static_cast<std::size_t>(std::max(options_.restarts, 0)));
+  std::mutex mutex;
+  int next = 0;                  // next restart to hand out
+  int end = options_.restarts;   // restarts that count: [0, end)
+  int decided = 0;               // restarts [0, decided) have been judged
+  bool rule_valid = false;       // the rule's own view of the best valid cost
+  double rule_best = 0.0;
+  int since_improvement = 0;
+  std::exception_ptr failure;
+  auto judge = [&]() {  // under the lock: apply the rule to finished restarts in order
+    while (decided < end && slots[static_cast<std::size_t>(decided)].done) {
+      const Slot& slot = slots[static_cast<std::size_t>(decided)];
+      ++decided;
+      if (slot.timed_out) {
+        end = decided;
+        break;
+      }
+      if (slot.attempt.report.valid &&
+          (!rule_valid || slot.attempt.cost < rule_best - 1e-6 * std::abs(rule_best))) {
+        rule_valid = true;
+        rule_best = slot.attempt.cost;
+        since_improvement = 0;
+      } else if (rule_valid) {
+        ++since_improvement;
+      }
+      if (patience > 0 && rule_valid && since_improvement >= patience) {
+        end = decided;
+        break;
+      }
+    }
+  };
+  auto worker = [&]() {
+    for (;;) {
+      int r;
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (failure || next >= end) return;
+        r = next++;
+      }
+      Slot slot;
+      try {
+        detail::SolveOutcome solved = solve(context, initialConfiguration(model_, options_, r));
+        slot.evaluations = solved.evaluations;
+        slot.timed_out = solved.timed_out || context.pastDeadline();
+        slot.attempt.q = std::move(solved.q);
+        slot.attempt.report = validate(model_, obstacles_, slot.attempt.q, target_W, vopts);
+        slot.attempt.cost = cost.cost(slot.attempt.q);
+        slot.done = true;
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (!failure) failure = std::current_exception();
+        return;
+      }
+      std::lock_guard<std::mutex> lock(mutex);
+      slots[static_cast<std::size_t>(r)] = std::move(slot);
+      judge();
+    }
+  };
+  const int threads = std::max(1, std::min(options_.threads, options_.restarts));
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (std::thread& t : pool) t.join();
+  if (failure) std::rethrow_exception(failure);
+
   bool have_valid = false, have_attempt = false;
   Attempt best_valid, best_failed;
   bool timed_out = false;
-  for (int r = 0; r < options_.restarts && !timed_out; ++r) {
-    Attempt attempt;
-    detail::SolveOutcome solved = detail::paperSolve(context, initialConfiguration(model_, options_, r));
-    result.evaluations += solved.evaluations;
-    timed_out = solved.timed_out || context.pastDeadline();
-    attempt.q = std::move(solved.q);
-    attempt.report = validate(model_, obstacles_, attempt.q, target_W, vopts);
-    attempt.cost = cost.cost(attempt.q);
+  for (int r = 0; r < end; ++r) {
+    Slot& slot = slots[static_cast<std::size_t>(r)];
+    Attempt& attempt = slot.attempt;
+    result.evaluations += slot.evaluations;
+    timed_out = timed_out || slot.timed_out;
     ++result.restarts;
     result.outcomes.push_back({attempt.q, attempt.report.valid, attempt.cost,
                                attempt.report.tip_error, attempt.report.min_clearance});

@@ -41,4 +41,10 @@ Bounds configurationBounds(const kinematics::KinematicModel& model);
 /// (capped), until the tip is within tolerance.
 SolveOutcome paperSolve(const SolveContext& context, Eigen::VectorXd q0);
 
+/// The "sqp" method: min c(q) subject to f(q) = target (each coordinate
+/// within tip_fraction * tolerance / sqrt(3)) and the length bounds, by
+/// NLopt's SLSQP with closed-form gradients; rotations unbounded during the
+/// solve, wrapped into [0, 2pi) at the end.
+SolveOutcome sqpSolve(const SolveContext& context, Eigen::VectorXd q0);
+
 }  // namespace cannula::planner::detail

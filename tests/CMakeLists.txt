@@ -31,7 +31,8 @@ cannula_add_test(test_io
   LIBS cannula_kinematics nlohmann_json::nlohmann_json)
 cannula_add_test(test_planner
   SOURCES planner/test_cost.cpp planner/test_gradient_descent.cpp planner/test_validation.cpp
-          planner/test_planner.cpp
+          planner/test_planner.cpp planner/test_cost_gradient.cpp
+          planner/test_sqp_planner.cpp
   LIBS cannula_planner)
 # assets/anatomy: scene files always; generated obstacle files (build.sh) when present.
 cannula_add_test(test_anatomy

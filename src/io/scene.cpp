@@ -117,7 +117,8 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
                 {"method", "tolerance", "spacing", "time_limit", "restarts", "seed", "straight_initial_length",
                  "mu0", "beta", "mu_max_factor", "max_penalty_iterations", "initial_step",
                  "armijo_sigma", "max_iterations", "function_tolerance", "gradient_step",
-                 "gradient_step_rotation", "barrier_distance", "validation_tolerance"});
+                 "gradient_step_rotation", "barrier_distance", "validation_tolerance",
+                 "tip_fraction", "cost_settle", "sqp_evaluations", "patience", "threads"});
   auto key = [&](const char* k) { return JsonReader::child(where, k); };
   auto positive = [&](const char* k, double& out) {
     if (const Json* v = r.find(j, k)) out = r.positive(*v, key(k));
@@ -127,7 +128,8 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
   };
   if (const Json* v = r.find(j, "method")) {
     o.method = r.string(*v, key("method"));
-    if (o.method != "paper") r.fail(key("method"), "unknown method \"" + o.method + "\" (expected \"paper\")");
+    if (o.method != "paper" && o.method != "sqp")
+      r.fail(key("method"), "unknown method \"" + o.method + "\" (expected \"paper\" or \"sqp\")");
   }
   positive("tolerance", o.tolerance);
   positive("spacing", o.spacing);
@@ -152,6 +154,12 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
   positive("gradient_step_rotation", o.gradient_step_rotation);
   positive("barrier_distance", o.barrier_distance);
   positive("validation_tolerance", o.validation_tolerance);
+  positive("tip_fraction", o.tip_fraction);
+  if (o.tip_fraction > 1.0) r.fail(key("tip_fraction"), "expected a number in (0, 1]");
+  if (const Json* v = r.find(j, "cost_settle")) o.cost_settle = r.nonNegative(*v, key("cost_settle"));
+  count("sqp_evaluations", o.sqp_evaluations, 1);
+  count("patience", o.patience, 0);
+  count("threads", o.threads, 1);
 }
 
 }  // namespace

@@ -71,6 +71,24 @@ void BackboneJacobian::addGradient(std::size_t m, double fraction, const Eigen::
   out[2 * m] += fraction * g.dot(a.frame(t).col(2));
 }
 
+void BackboneJacobian::addWrench(std::size_t m, const Eigen::Vector3d& force,
+                                 const Eigen::Vector3d& moment,
+                                 Eigen::Ref<Eigen::VectorXd> out) const {
+  assert(m < arcs_.size() && static_cast<std::size_t>(out.size()) == dof());
+  // sum_k (P_k - c) x g_k = moment - c x force for any point c.
+  for (std::size_t i = 0; i <= m; ++i) {
+    const Arc& arc = arcs_[i].arc;
+    double d_theta = arc.R_WS.col(2).dot(moment - arc.p_WS.cross(force));
+    if (i < m) {
+      const Arc& next = arcs_[i + 1].arc;
+      d_theta -= next.R_WS.col(2).dot(moment - next.p_WS.cross(force));
+      out[2 * i] += force.dot(arcs_[i].t) +
+                    arc.curvature * arc.R_WS.col(1).dot(moment - arcs_[i].e.cross(force));
+    }
+    out[2 * i + 1] += d_theta;
+  }
+}
+
 PointJacobian BackboneJacobian::pointAt(double s) const {
   PointJacobian J = PointJacobian::Zero(3, static_cast<Eigen::Index>(dof()));
   if (arcs_.empty()) return J;

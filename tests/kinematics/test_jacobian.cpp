@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <random>
 
@@ -126,6 +127,36 @@ TEST(Jacobian, AddGradientIsTheTransposedProduct) {
       const Eigen::VectorXd expected =
           Eigen::VectorXd::Constant(out.size(), 0.25) + jacobian.point(arc, fraction).transpose() * g;
       expectMatrixNear(out, expected, 1e-12);
+    }
+  }
+}
+
+// A force/moment sum over several points of one arc, plus their own motion
+// along it, gives the same as adding each point's gradient.
+TEST(Jacobian, WrenchSumsPointGradients) {
+  std::mt19937_64 rng(16);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  for (const CircularArcModel& model : models()) {
+    const Configuration q = randomConfiguration(model, rng);
+    const Backbone backbone = model.backbone(q);
+    const BackboneJacobian jacobian(backbone);
+    const auto n = static_cast<Eigen::Index>(model.dof());
+    for (std::size_t arc = 0; arc < model.tubeCount(); ++arc) {
+      Eigen::VectorXd expected = Eigen::VectorXd::Zero(n), out = Eigen::VectorXd::Zero(n);
+      Eigen::Vector3d force = Eigen::Vector3d::Zero(), moment = Eigen::Vector3d::Zero();
+      double own = 0.0;
+      for (double fraction : {0.0, 0.3, 0.8, 1.0}) {
+        const Eigen::Vector3d g(unit(rng), unit(rng), unit(rng));
+        jacobian.addGradient(arc, fraction, g, expected);
+        const Arc& a = backbone.arcs()[arc];
+        const Eigen::Vector3d p = a.point(fraction * a.length);
+        force += g;
+        moment += p.cross(g);
+        own += fraction * g.dot(a.frame(fraction * a.length).col(2));
+      }
+      jacobian.addWrench(arc, force, moment, out);
+      out[static_cast<Eigen::Index>(2 * arc)] += own;
+      expectMatrixNear(out, expected, 1e-10);
     }
   }
 }

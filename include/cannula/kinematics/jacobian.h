@@ -54,6 +54,15 @@ class BackboneJacobian {
   void addGradient(std::size_t arc, double fraction, const Eigen::Vector3d& g,
                    Eigen::Ref<Eigen::VectorXd> out) const;
 
+  /// The part of addGradient that does not depend on where the points lie
+  /// along arc `arc`, summed over a set of points of that arc: given
+  /// force = sum_k g_k and moment = sum_k P_k x g_k (about the world origin),
+  /// adds sum_k g_k^T (d P_k / d q) to `out` for every column but d/dl_arc
+  /// (the points' own motion along the arc, which the caller adds as
+  /// sum_k fraction_k g_k . tangent_k). O(N) per arc instead of per point.
+  void addWrench(std::size_t arc, const Eigen::Vector3d& force, const Eigen::Vector3d& moment,
+                 Eigen::Ref<Eigen::VectorXd> out) const;
+
   /// d h(q, s) / d q for the contract's h(q, s), the point at arc length
   /// s * (l_1 + ... + l_N) with s in [0, 1] held fixed (so the point slides
   /// along the backbone as any length changes). Where h(q, s) is an arc end

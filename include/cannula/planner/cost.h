@@ -14,6 +14,9 @@ namespace cannula::planner {
 /// penetration, so a point on or inside an obstacle never yields inf or NaN.
 double barrierPotential(double d, double eps);
 
+/// d barrierPotential / dd: -2/d^3 for d >= eps, -2/eps^3 below.
+double barrierDerivative(double d, double eps);
+
 /// Evaluates c(q). Immutable and thread safe; holds references to the model
 /// and obstacles, which must outlive it.
 class CostFunction {
@@ -28,6 +31,26 @@ class CostFunction {
   /// trapezoidal rule, so the cost does not jump as sample counts change).
   double cost(const kinematics::Backbone& backbone) const;
   double cost(const kinematics::Configuration& q) const { return cost(model_.backbone(q)); }
+
+  /// c(q), and its gradient with respect to q in `gradient` when not null
+  /// (resized to dof()). The value equals cost(q) up to rounding.
+  ///
+  /// The gradient is that of the cost at fixed sample counts: each arc's
+  /// count n_i = ceil(l_i / spacing) is piecewise constant in l_i, and where
+  /// it jumps the trapezoidal cost is continuous but its slope is not; the
+  /// gradient is the one of the piece that holds q. It includes the motion
+  /// of each sample (sample j of arc i sits at arc length j l_i / n_i, so it
+  /// moves with l_i), the derivative of the weights (l_i / n_i shares) and
+  /// of the normalisation by the total length. An arc of zero length counts
+  /// as one piece, giving the one-sided derivative at l_i = 0; when every
+  /// length is zero the gradient is zero.
+  ///
+  /// Distance gradients come from each obstacle's Obstacle::distance(); an
+  /// obstacle that answers a zero gradient is differentiated by central
+  /// differences of signedDistance() with step 1e-3 * spacing. With a model
+  /// other than kinematics::CircularArcModel (no closed-form Jacobian) the
+  /// whole gradient is taken by central differences.
+  double evaluate(const kinematics::Configuration& q, Eigen::VectorXd* gradient) const;
 
   const kinematics::KinematicModel& model() const { return model_; }
   const geometry::ObstacleSet& obstacles() const { return obstacles_; }

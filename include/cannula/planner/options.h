@@ -11,6 +11,8 @@ namespace cannula::planner {
 struct PlannerOptions {
   /// "paper": the seed paper's penalty method exactly as published (numeric
   /// gradient, gradient descent, Armijo rule, mu schedule). The reference.
+  /// "sqp": the same problem by sequential quadratic programming with
+  /// closed-form gradients and early-stopping restarts (see below); fast.
   std::string method = "paper";
 
   // --- Problem (CONTRACT section 2) ---
@@ -56,6 +58,29 @@ struct PlannerOptions {
   /// Central-difference steps of the numeric gradient: lengths (cm), rotations (rad).
   double gradient_step = 1e-6;
   double gradient_step_rotation = 1e-6;
+
+  // --- "sqp" method (ours) ---
+  /// Per restart: min c(q) subject to f(q) = target and the length bounds,
+  /// by sequential quadratic programming (NLopt's SLSQP, BFGS Hessian) with
+  /// closed-form gradients. The tip is held to tip_fraction * tolerance of
+  /// the target (each coordinate to that over sqrt(3)), so the plan meets
+  /// `tolerance` with a margin.
+  double tip_fraction = 0.1;
+  /// A restart ends when an iteration changes the cost by at most this
+  /// fraction, or after sqp_evaluations cost evaluations.
+  double cost_settle = 1e-4;
+  int sqp_evaluations = 200;
+  /// Restarts stop early once a valid plan exists and this many further
+  /// restarts in a row did not lower the best valid cost by more than a
+  /// relative 1e-6 ("sqp" only; the paper method always runs every
+  /// restart). 0: never stop early.
+  int patience = 3;
+
+  // --- Parallelism ---
+  /// Threads running restarts of one target at once (1: sequential). The
+  /// result does not depend on it: restart k starts from its own seed and
+  /// the early-stopping rule is applied in restart order.
+  int threads = 1;
 
   // --- Cost barrier ---
   /// Below this signed distance 1/d^2 is continued by its tangent line, so a

@@ -1,0 +1,131 @@
+// The "sqp" method: min c(q) subject to f(q) = target and the length bounds,
+// by NLopt's SLSQP (sequential quadratic programming with a BFGS Hessian),
+// with the closed-form gradient of CostFunction::evaluate and the tip
+// Jacobian of kinematics::BackboneJacobian.
+#include <nlopt.h>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "cannula/kinematics/jacobian.h"
+#include "solvers.h"
+
+namespace cannula::planner::detail {
+
+namespace {
+
+// f(q) and d f / d q: closed form for the circular-arc model, else central
+// differences (lengths: 1e-4 * spacing, rotations: 1e-6 rad).
+void tipAndJacobian(const kinematics::KinematicModel& model, const Eigen::VectorXd& q,
+                    double length_step, Eigen::Vector3d& tip, Eigen::Matrix3Xd& J) {
+  if (dynamic_cast<const kinematics::CircularArcModel*>(&model) != nullptr) {
+    const kinematics::Backbone backbone = model.backbone(q);
+    tip = backbone.tip();
+    J = kinematics::BackboneJacobian(backbone).tip();
+    return;
+  }
+  tip = model.tip(q);
+  J.resize(3, q.size());
+  Eigen::VectorXd x = q;
+  for (Eigen::Index i = 0; i < q.size(); ++i) {
+    const double h = i % 2 == 0 ? length_step : 1e-6;
+    x[i] = q[i] + h;
+    const Eigen::Vector3d hi = model.tip(x);
+    x[i] = q[i] - h;
+    const Eigen::Vector3d lo = model.tip(x);
+    x[i] = q[i];
+    J.col(i) = (hi - lo) / (2.0 * h);
+  }
+}
+
+struct SqpData {
+  const SolveContext* context = nullptr;
+  nlopt_opt opt = nullptr;
+  long evaluations = 0;
+  bool timed_out = false;
+  Eigen::VectorXd q;  // scratch
+};
+
+double sqpObjective(unsigned n, const double* x, double* grad, void* raw) {
+  auto* d = static_cast<SqpData*>(raw);
+  if (d->context->pastDeadline()) {
+    d->timed_out = true;
+    nlopt_force_stop(d->opt);
+  }
+  ++d->evaluations;
+  d->q = Eigen::Map<const Eigen::VectorXd>(x, n);
+  if (grad == nullptr) return d->context->cost.cost(d->q);
+  Eigen::VectorXd g;
+  const double c = d->context->cost.evaluate(d->q, &g);
+  Eigen::Map<Eigen::VectorXd>(grad, n) = g;
+  return c;
+}
+
+void sqpTip(unsigned m, double* result, unsigned n, const double* x, double* grad, void* raw) {
+  auto* d = static_cast<SqpData*>(raw);
+  d->q = Eigen::Map<const Eigen::VectorXd>(x, n);
+  Eigen::Vector3d tip;
+  Eigen::Matrix3Xd J;
+  tipAndJacobian(d->context->model, d->q, 1e-4 * d->context->options.spacing, tip, J);
+  for (unsigned r = 0; r < m; ++r) {
+    result[r] = tip[r] - d->context->target[r];
+    // NLopt wants row r, column c at grad[r * n + c].
+    if (grad != nullptr)
+      for (unsigned c = 0; c < n; ++c) grad[r * n + c] = J(r, c);
+  }
+}
+
+}  // namespace
+
+SolveOutcome sqpSolve(const SolveContext& context, Eigen::VectorXd q) {
+  const PlannerOptions& options = context.options;
+  const auto n = static_cast<unsigned>(q.size());
+  // Lengths keep their bounds; rotations are periodic, so they are left
+  // unbounded during the solve and wrapped afterwards.
+  std::vector<double> lower(n), upper(n);
+  for (unsigned i = 0; i < n; ++i) {
+    const bool rotation = context.bounds.periodic[i];
+    lower[i] = rotation ? -HUGE_VAL : context.bounds.lower[i];
+    upper[i] = rotation ? HUGE_VAL : context.bounds.upper[i];
+  }
+  std::vector<double> x(n);
+  for (unsigned i = 0; i < n; ++i) x[i] = std::min(std::max(q[i], lower[i]), upper[i]);
+
+  nlopt_opt opt = nlopt_create(NLOPT_LD_SLSQP, n);
+  SqpData data;
+  data.context = &context;
+  data.opt = opt;
+  nlopt_set_lower_bounds(opt, lower.data());
+  nlopt_set_upper_bounds(opt, upper.data());
+  nlopt_set_min_objective(opt, sqpObjective, &data);
+  // Each tip coordinate within tip_fraction * tolerance / sqrt(3), so the
+  // distance is within tip_fraction * tolerance.
+  const double per_axis = options.tip_fraction * options.tolerance / std::sqrt(3.0);
+  const double tolerances[3] = {per_axis, per_axis, per_axis};
+  nlopt_add_equality_mconstraint(opt, 3, sqpTip, &data, tolerances);
+  nlopt_set_ftol_rel(opt, options.cost_settle);
+  nlopt_set_maxeval(opt, options.sqp_evaluations);
+  double value = 0.0;
+  // Any outcome (converged, evaluation limit, roundoff, forced stop) leaves
+  // NLopt's best point in x; the planner validates whatever comes back.
+  nlopt_optimize(opt, x.data(), &value);
+  nlopt_destroy(opt);
+
+  for (unsigned i = 0; i < n; ++i) {
+    q[i] = x[i];
+    if (!context.bounds.periodic[i]) continue;
+    const double span = context.bounds.upper[i] - context.bounds.lower[i];
+    double r = std::fmod(q[i] - context.bounds.lower[i], span);
+    if (r < 0.0) r += span;
+    if (r >= span) r = 0.0;
+    q[i] = context.bounds.lower[i] + r;
+  }
+  SolveOutcome outcome;
+  outcome.evaluations = data.evaluations;
+  outcome.timed_out = data.timed_out;
+  outcome.q = std::move(q);
+  return outcome;
+}
+
+}  // namespace cannula::planner::detail
