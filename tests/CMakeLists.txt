@@ -69,3 +69,11 @@ cannula_add_test(test_regression
   LIBS cannula_planner)
 target_compile_definitions(test_regression PRIVATE
   CANNULA_REGRESSION_DIR="${CMAKE_CURRENT_SOURCE_DIR}/regression")
+
+# Planner speed: "sqp" against "paper" on the example and the paper's protocol
+# (run by hand, not registered with ctest).
+find_package(benchmark REQUIRED)
+add_executable(bench_planner benchmarks/bench_planner.cpp)
+target_link_libraries(bench_planner PRIVATE cannula_planner benchmark::benchmark)
+target_compile_options(bench_planner PRIVATE ${CANNULA_WARNINGS})
+target_compile_definitions(bench_planner PRIVATE CANNULA_ASSETS_DIR="${PROJECT_SOURCE_DIR}/assets")
