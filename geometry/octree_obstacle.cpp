@@ -226,8 +226,10 @@ std::shared_ptr<const octomap::OcTree> readTree(const ObstacleSpec& spec) {
   return tree;
 }
 
-double boxDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& center, double half) {
-  return ((p - center).cwiseAbs() - Eigen::Vector3d::Constant(half)).cwiseMax(0.0).norm();
+// Squared distance from p to the cube: the searches compare squares and take
+// one square root at the end.
+double boxDistanceSq(const Eigen::Vector3d& p, const Eigen::Vector3d& center, double half) {
+  return ((p - center).cwiseAbs() - Eigen::Vector3d::Constant(half)).cwiseMax(0.0).squaredNorm();
 }
 
 Eigen::Vector3d boxClamp(const Eigen::Vector3d& p, const Eigen::Vector3d& center, double half) {
@@ -282,11 +284,11 @@ struct OctreeObstacle::Impl {
   // box and transforms per leaf; a best-first queue was slower still.
   struct Best {
     Eigen::Vector3d p;
-    double distance;
+    double distance_sq;  // squared distance to `point`
     Eigen::Vector3d point;
-    void offer(const Eigen::Vector3d& center, double half, double d) {
-      if (d < distance) {
-        distance = d;
+    void offer(const Eigen::Vector3d& center, double half, double d_sq) {
+      if (d_sq < distance_sq) {
+        distance_sq = d_sq;
         point = boxClamp(p, center, half);
       }
     }
@@ -299,13 +301,13 @@ struct OctreeObstacle::Impl {
     int n = 0;
     for (unsigned i = 0; i < 8; ++i) {
       if (!tree->nodeChildExists(node, i) || !occupied(tree->getNodeChild(node, i))) continue;
-      const double d = boxDistance(best.p, childCenter(center, half, i), half / 2);
-      if (d < best.distance) order[n++] = {d, i};
+      const double d = boxDistanceSq(best.p, childCenter(center, half, i), half / 2);
+      if (d < best.distance_sq) order[n++] = {d, i};
     }
     sortByDistance(order, n);
     for (int k = 0; k < n; ++k) {
       const auto [d, i] = order[k];
-      if (d >= best.distance) break;
+      if (d >= best.distance_sq) break;
       const octomap::OcTreeNode* child = tree->getNodeChild(node, i);
       const Eigen::Vector3d c = childCenter(center, half, i);
       if (tree->nodeHasChildren(child))
@@ -321,13 +323,13 @@ struct OctreeObstacle::Impl {
     std::array<std::pair<double, unsigned>, 8> order;
     int n = 0;
     for (unsigned i = 0; i < 8; ++i) {
-      const double d = boxDistance(best.p, childCenter(center, half, i), half / 2);
-      if (d < best.distance) order[n++] = {d, i};
+      const double d = boxDistanceSq(best.p, childCenter(center, half, i), half / 2);
+      if (d < best.distance_sq) order[n++] = {d, i};
     }
     sortByDistance(order, n);
     for (int k = 0; k < n; ++k) {
       const auto [d, i] = order[k];
-      if (d >= best.distance) break;
+      if (d >= best.distance_sq) break;
       const Eigen::Vector3d c = childCenter(center, half, i);
       if (!tree->nodeChildExists(node, i)) {
         best.offer(c, half / 2, d);  // unknown counts as free
@@ -347,19 +349,20 @@ struct OctreeObstacle::Impl {
     if (tree->nodeHasChildren(tree->getRoot()))
       dfsOccupied(tree->getRoot(), Eigen::Vector3d::Zero(), root_half, best);
     else  // the whole cube one occupied leaf (an empty map is rejected when loading)
-      best.offer(Eigen::Vector3d::Zero(), root_half, boxDistance(p, Eigen::Vector3d::Zero(), root_half));
-    return {best.distance, best.point};
+      best.offer(Eigen::Vector3d::Zero(), root_half, boxDistanceSq(p, Eigen::Vector3d::Zero(), root_half));
+    return {std::sqrt(best.distance_sq), best.point};
   }
 
   MapAnswer nearestFree(const Eigen::Vector3d& p) const {
     const double root_half = tree->getNodeSize(0) / 2;
     int axis = 0;
     const double extent = p.cwiseAbs().maxCoeff(&axis);
-    Best best{p, std::max(root_half - extent, 0.0), p};
+    const double to_exit = std::max(root_half - extent, 0.0);
+    Best best{p, to_exit * to_exit, p};
     best.point[axis] = std::copysign(root_half, p[axis]);
     if (tree->nodeHasChildren(tree->getRoot()))
       dfsFree(tree->getRoot(), Eigen::Vector3d::Zero(), root_half, best);
-    return {-best.distance, best.point};
+    return {-std::sqrt(best.distance_sq), best.point};
   }
 
   MapAnswer query(const Eigen::Vector3d& p_M) const {

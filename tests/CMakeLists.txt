@@ -33,7 +33,10 @@ cannula_add_test(test_planner
   SOURCES planner/test_cost.cpp planner/test_gradient_descent.cpp planner/test_validation.cpp
           planner/test_planner.cpp planner/test_cost_gradient.cpp
           planner/test_sqp_planner.cpp
+          planner/test_octree_scenes.cpp
   LIBS cannula_planner)
+target_link_libraries(test_planner PRIVATE ${OCTOMAP_LIBRARIES} nlohmann_json::nlohmann_json)
+target_include_directories(test_planner SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 # assets/anatomy: scene files always; generated obstacle files (build.sh) when present.
 cannula_add_test(test_anatomy
   SOURCES anatomy/test_anatomy_scenes.cpp
@@ -52,6 +55,15 @@ cannula_add_test(test_cli_visual
   SOURCES apps/test_cli_visual.cpp
   LIBS cannula_kinematics)
 add_dependencies(test_cli_visual cannula)
+
+# Benchmarks (Google Benchmark): speed is measured here, never by timed unit
+# tests; run by hand (not registered with ctest).
+find_package(benchmark REQUIRED)
+add_executable(bench_geometry
+  benchmarks/bench_octree.cpp)
+target_link_libraries(bench_geometry PRIVATE cannula_geometry benchmark::benchmark)
+target_include_directories(bench_geometry PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_options(bench_geometry PRIVATE ${CANNULA_WARNINGS})
 
 # Batch planning, reports, the paper's protocol and the sphere regression suite.
 cannula_add_test(test_batch
