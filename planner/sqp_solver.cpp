@@ -109,8 +109,11 @@ SolveOutcome sqpSolve(const SolveContext& context, Eigen::VectorXd q) {
   double value = 0.0;
   // Any outcome (converged, evaluation limit, roundoff, forced stop) leaves
   // NLopt's best point in x; the planner validates whatever comes back.
+  const std::vector<double> start = x;
   nlopt_optimize(opt, x.data(), &value);
   nlopt_destroy(opt);
+  // A failed solve can leave non-finite numbers behind: report the start then.
+  if (!std::all_of(x.begin(), x.end(), [](double v) { return std::isfinite(v); })) x = start;
 
   for (unsigned i = 0; i < n; ++i) {
     q[i] = x[i];

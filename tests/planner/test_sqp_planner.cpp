@@ -60,8 +60,11 @@ TEST(SqpPlanner, ExampleTargetsAreValidPlans) {
       EXPECT_LT(plan.q[2 * i + 1], 2 * M_PI);
     }
     // The winner is the valid restart of lowest cost.
-    for (const RestartOutcome& r : plan.outcomes)
-      if (r.valid) EXPECT_GE(r.cost, plan.cost);
+    for (const RestartOutcome& r : plan.outcomes) {
+      if (r.valid) {
+        EXPECT_GE(r.cost, plan.cost);
+      }
+    }
   }
 }
 
@@ -123,7 +126,9 @@ TEST(SqpPlanner, TimeLimitIsAStatus) {
   const Planner planner(problem->model, problem->obstacles, problem->scene.clearance, o);
   const PlanResult plan = planner.plan(*problem->scene.target);
   EXPECT_LT(plan.restarts, o.restarts);
-  if (!plan.success()) EXPECT_NE(plan.reason.find("time limit"), std::string::npos) << plan.reason;
+  if (!plan.success()) {
+    EXPECT_NE(plan.reason.find("time limit"), std::string::npos) << plan.reason;
+  }
 }
 
 const char* kScene = R"({
