@@ -1,15 +1,18 @@
 #!/usr/bin/env bash
 # The README's first command: installs what is missing, builds, and plans the
-# bundled example (assets/example/example.json), printing a summary and the plan.
+# bundled example (assets/example/example.json), printing a summary and the plan,
+# and draws it to build/example-plan.svg.
 set -euo pipefail
 top=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 bash "$top/scripts/install-deps.sh"
 bash "$top/scripts/build.sh" >/dev/null
 cd "$top"
 set +e
-./build/cannula plan assets/example/example.json -o build/example-plan.json
+./build/cannula plan assets/example/example.json -o build/example-plan.json \
+  --figure build/example-plan.svg
 code=$?
 set -e
 echo "plan (build/example-plan.json):"
 cat build/example-plan.json
+echo "figure (four views of the plan; open it in a browser): $top/build/example-plan.svg"
 exit $code

@@ -310,10 +310,24 @@ std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
         o << "<circle class=\"obstacle sphere\" data-name=\"" << esc(ob->name) << "\" cx=\"" << f(c.x())
           << "\" cy=\"" << f(c.y()) << "\" r=\"" << f(ob->sphere->radius() * scale)
           << "\" fill=\"#8c9bb5\" fill-opacity=\"0.40\" stroke=\"#4a5872\" stroke-width=\"1\"/>\n";
+      } else if (ob->kind == "box") {
+        // No surface to show (e.g. an octree): its bounding box, dashed.
+        std::string d;
+        for (int i = 0; i < 8; ++i)
+          for (int axis = 0; axis < 3; ++axis) {
+            if (i & (1 << axis)) continue;
+            const Eigen::Vector2d a = project(ob->mesh.vertices[i]);
+            const Eigen::Vector2d b = project(ob->mesh.vertices[i | (1 << axis)]);
+            d += "M" + f(a.x()) + " " + f(a.y()) + "L" + f(b.x()) + " " + f(b.y());
+          }
+        o << "<path class=\"obstacle box\" data-name=\"" << esc(ob->name) << "\" d=\"" << d
+          << "\" fill=\"none\" stroke=\"#6d5a48\" stroke-width=\"1\" stroke-dasharray=\"4 3\"/>\n";
       } else {
-        o << "<path class=\"obstacle " << ob->kind << "\" data-name=\"" << esc(ob->name) << "\" d=\""
-          << silhouettePath(ob->mesh, project, x0, y0, pw, ph, options.mesh_cell)
-          << "\" fill=\"#b08d6e\" fill-opacity=\"0.45\"/>\n";
+        static const char* kMeshColours[] = {"#b08d6e", "#8fa876", "#c08a8a", "#c2a65a", "#7fa3b0"};
+        const std::size_t colour = static_cast<std::size_t>(ob - obstacles.data()) % 5;
+        o << "<path class=\"obstacle mesh\" data-name=\"" << esc(ob->name) << "\" d=\""
+          << silhouettePath(ob->mesh, project, x0, y0, pw, ph, options.mesh_cell) << "\" fill=\""
+          << kMeshColours[colour] << "\" fill-opacity=\"0.45\"/>\n";
       }
     }
     for (const DrawnObstacle* ob : order) {

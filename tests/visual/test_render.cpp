@@ -3,6 +3,7 @@
 
 #include <expat.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <set>
@@ -236,6 +237,28 @@ TEST(Figure, LargeMeshIsASmallSilhouetteOfTheRightArea) {
     // The silhouette is the projected disc, to within one cell (2 px) around its rim.
     const double area = runArea(meshes[0]->attributes.at("d"));
     EXPECT_NEAR(area, M_PI * R * R, 2.0 * M_PI * R * 2.0) << v;
+  }
+}
+
+// An obstacle without a surface (like an octree): drawn as its bounding box.
+class BoxOnly final : public geometry::Obstacle {
+ public:
+  double signedDistance(const Eigen::Vector3d& p) const override { return p.norm(); }
+  geometry::Aabb bounds() const override { return {Eigen::Vector3d(8, 8, 2), Eigen::Vector3d(12, 10, 5)}; }
+  std::string type() const override { return "octomap"; }
+};
+
+TEST(Figure, ObstacleWithoutSurfaceIsItsBoxOutline) {
+  const geometry::ObstacleSet set({std::make_shared<BoxOnly>()});
+  const Fixture fx;
+  const Document doc = parseXml(fx.render(&set));
+  ASSERT_TRUE(doc.well_formed) << doc.error;
+  for (const std::string& v : kViews) {
+    const auto boxes = doc.find("path", "box", v);
+    ASSERT_EQ(boxes.size(), 1u) << v;
+    const std::string& d = boxes[0]->attributes.at("d");
+    EXPECT_EQ(std::count(d.begin(), d.end(), 'M'), 12) << v;  // the 12 edges
+    EXPECT_EQ(boxes[0]->attributes.at("fill"), "none");
   }
 }
 

@@ -26,7 +26,8 @@ struct FigureOptions {
 /// z up), "side" (y right, z up), "oblique"; every view has the same scale.
 /// Element classes a reader can rely on: g.view (id "view-NAME"),
 /// polyline.tube (one per tube, stroke = the tube's colour, data-tube = its
-/// name), circle.obstacle.sphere, path.obstacle.mesh, rect.start,
+/// name), circle.obstacle.sphere, path.obstacle.mesh (silhouette),
+/// path.obstacle.box (bounding box of an obstacle without a surface), rect.start,
 /// path.target, circle.tolerance, circle.tip, g.scale-bar, g.legend,
 /// text.numbers.
 std::string renderFigure(const PlanView& view, const FigureOptions& options = {});
