@@ -108,14 +108,19 @@ TEST(Cli, BadInputIsOneLineExitTwoAndNoOutput) {
   expectBadInput("frobnicate", "frobnicate");
 }
 
-TEST(Cli, FileObstacleNotSupportedYetIsBadInput) {
+TEST(Cli, MissingOrCorruptOctomapIsOneLineExitTwo) {
   cannula::test::TempDir dir;
+  const std::string out = dir.file("plan.json");
   auto scene = nlohmann::json::parse(cannula::test::readText(kExample));
-  scene["obstacles"].push_back({{"type", "octomap"}, {"file", "map.bt"}});
+  scene["obstacles"].push_back({{"type", "octomap"}, {"file", "map.bt"}, {"units", "m"}});
   const std::string path = dir.write("s.json", scene.dump());
-  const Outcome r = runCli("plan " + path + " --quiet");
-  EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find(path + ": obstacles[6]"), std::string::npos) << r.err;
+  // Missing: the scene's key and the resolved file.
+  expectBadInput("plan " + path + " -o " + out, path + ": obstacles[6].file: cannot read \"" + dir.file("map.bt"),
+                 out);
+  // Corrupt: a valid header, then data cut short.
+  dir.write("map.bt", std::string("# Octomap OcTree binary file\nid OcTree\nsize 9\nres 0.01\ndata\n") +
+                          std::string(1, '\x03'));
+  expectBadInput("plan " + path + " -o " + out, dir.file("map.bt") + ": byte ", out);
 }
 
 TEST(Cli, HelpDocumentsEveryPlanFlag) {
