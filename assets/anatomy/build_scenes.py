@@ -448,15 +448,15 @@ def build_skull(out, scenes_dir, summary):
                                                for t_ in (0.0, 5.0, 10.0, 15.0)]}
     log("skull: %d triangles, %.0f cm^3 of bone" % (len(f), volume / 1000))
 
-    # Targets: intracranial points >= 15 mm from bone, 40-100 mm from the
-    # entry, within 30 degrees of the entry axis.
+    # Targets: intracranial points >= 15 mm from bone, 40-100 mm deep along
+    # the entry axis and within 12 mm of it: inside the robot's reach (the
+    # inner tube alone bends 14 mm off its axis over its 30 mm).
     m = cavity & (depth >= 15.0)
     pts = vox_to_world(X, np.argwhere(m).astype(float))
     d = pts - start
-    dist = np.linalg.norm(d, axis=1)
-    cosang = (d @ direction) / np.maximum(dist, 1e-9)
-    reach = sum(tb["max_length"] for tb in TUBES) - 10.0
-    ok = (dist >= 40.0) & (dist <= min(100.0, reach)) & (cosang >= np.cos(np.radians(30.0)))
+    along = d @ direction
+    off_axis = np.linalg.norm(d - np.outer(along, direction), axis=1)
+    ok = (along >= 40.0) & (along <= 100.0) & (off_axis <= 12.0)
     rng = np.random.default_rng(SEED + 1)
     targets, _ = sample_targets(rng, [("intracranial", pts[ok])], 12)
     summary["skull-ct"] = {"start": start.round(3).tolist(), "direction": direction.round(6).tolist(),
