@@ -1,8 +1,9 @@
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <thread>
-#include <unistd.h>
 
 #include "cannula/core/error.h"
 #include "cannula/planner/batch.h"
@@ -80,15 +81,16 @@ int runBatchCommand(const BatchArgs& args) {
   options.output = args.output == "-" ? "" : args.output;
   options.resume = args.resume;
 
-  const std::vector<planner::BatchScene> scenes =
-      args.manifest.empty() ? planner::loadBatchScenes(args.scenes)
-                            : planner::loadManifestScenes(args.manifest);
+  const std::vector<planner::BatchScene> scenes = args.manifest.empty()
+                                                      ? planner::loadBatchScenes(args.scenes)
+                                                      : planner::loadManifestScenes(args.manifest);
   ProgressPrinter printer(::isatty(STDERR_FILENO) != 0);
   planner::BatchProgressFn progress;
   if (!args.quiet) progress = [&printer](const planner::BatchProgress& p) { printer(p); };
   const planner::BatchSummary s = planner::runBatch(scenes, options, progress);
   if (!args.quiet) {
-    if (s.dropped_torn_line) std::cerr << "cannula batch: dropped a torn last line of the earlier run\n";
+    if (s.dropped_torn_line)
+      std::cerr << "cannula batch: dropped a torn last line of the earlier run\n";
     if (s.duplicates > 0)
       std::cerr << "cannula batch: dropped " << s.duplicates << " duplicate rows (first kept)\n";
     std::cerr << "cannula batch: " << s.briefReport();

@@ -37,8 +37,9 @@ void addGenerateCommand(CLI::App& app, Run& run) {
       ->required();
   paper->add_option("--targets", args->options.targets, "Targets per environment (default 100)")
       ->check(CLI::Range(1, 1000000));
-  paper->add_option("--environments", args->options.environments,
-                    "Number of environments (default 5, at most 26)")
+  paper
+      ->add_option("--environments", args->options.environments,
+                   "Number of environments (default 5, at most 26)")
       ->check(CLI::Range(1, 26));
   paper->add_flag("-q,--quiet", args->quiet, "No summary on standard error");
   paper->callback([args, &run] { run = [args] { return runGeneratePaper(*args); }; });

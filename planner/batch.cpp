@@ -1,5 +1,8 @@
 #include "cannula/planner/batch.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
 #include <cerrno>
@@ -8,14 +11,12 @@
 #include <cstdio>
 #include <cstring>
 #include <exception>
-#include <fcntl.h>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <mutex>
 #include <sstream>
 #include <thread>
-#include <unistd.h>
 
 #include "cannula/core/error.h"
 #include "cannula/io/plan_io.h"
@@ -56,7 +57,8 @@ BatchScene loadOne(const std::string& path) {
   s.path = path;
   s.problem = loadProblem(path);
   s.targets = io::batchTargets(s.problem->scene);
-  if (s.targets.empty()) throwInputError(path, "targets", "missing (a batch needs `targets` or `target`)");
+  if (s.targets.empty())
+    throwInputError(path, "targets", "missing (a batch needs `targets` or `target`)");
   return s;
 }
 
@@ -102,8 +104,9 @@ Resumed readResumed(const std::vector<std::string>& files, const std::vector<Bat
         throwInputError(where, "job", "missing (not a row written by cannula batch)");
       const auto job = static_cast<std::size_t>(row.job);
       if (job >= all_jobs.size())
-        throwInputError(where, "job", "job " + std::to_string(job) + " is not a job of this run (" +
-                                          std::to_string(all_jobs.size()) + " jobs)");
+        throwInputError(where, "job",
+                        "job " + std::to_string(job) + " is not a job of this run (" +
+                            std::to_string(all_jobs.size()) + " jobs)");
       const BatchJob& expected = all_jobs[job];
       if (row.scene != scenes[expected.scene].path ||
           static_cast<std::size_t>(row.target_index) != expected.target_index ||
@@ -133,8 +136,9 @@ Shard Shard::parse(const std::string& text, const std::string& option) {
   const std::string i = slash == std::string::npos ? "" : text.substr(0, slash);
   const std::string n = slash == std::string::npos ? "" : text.substr(slash + 1);
   if (!digits(i) || !digits(n) || std::stoul(n) == 0 || std::stoul(i) >= std::stoul(n))
-    throwInputError("", option,
-                    "expected I/N with 0 <= I < N (shards are numbered from 0), got \"" + text + "\"");
+    throwInputError(
+        "", option,
+        "expected I/N with 0 <= I < N (shards are numbered from 0), got \"" + text + "\"");
   return Shard{std::stoul(i), std::stoul(n)};
 }
 
@@ -226,12 +230,15 @@ BatchSummary runBatch(const std::vector<BatchScene>& scenes, const BatchOptions&
     for (const auto& [job, line] : resumed.rows) kept += line + "\n";
     io::writeFileAtomically(partial, kept);
     fd = ::open(partial.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
-    if (fd < 0) throwInputError(partial, "", std::string("cannot write file: ") + std::strerror(errno));
+    if (fd < 0)
+      throwInputError(partial, "", std::string("cannot write file: ") + std::strerror(errno));
     fd_name = partial;
   }
 
   unsigned threads = options.threads > 0 ? options.threads : std::thread::hardware_concurrency();
-  threads = std::max(1u, std::min<unsigned>(threads, static_cast<unsigned>(std::max<std::size_t>(todo.size(), 1))));
+  threads = std::max(
+      1u,
+      std::min<unsigned>(threads, static_cast<unsigned>(std::max<std::size_t>(todo.size(), 1))));
   summary.threads = threads;
 
   // Workers take jobs in order; finished rows wait in `pending` until every
@@ -293,7 +300,8 @@ BatchSummary runBatch(const std::vector<BatchScene>& scenes, const BatchOptions&
     io::writeFileAtomically(options.output, all);
     std::remove(partial.c_str());
   }
-  summary.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  summary.wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   return summary;
 }
 

@@ -17,7 +17,8 @@ inline bool wellFormedXml(const std::string& s, std::string* error) {
     return false;
   };
   auto name_char = [](char c) {
-    return std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == ':' || c == '.';
+    return std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == ':' ||
+           c == '.';
   };
   auto entity_ok = [&](std::size_t i) {
     for (const char* e : {"&amp;", "&lt;", "&gt;", "&quot;", "&apos;"})
@@ -59,8 +60,16 @@ inline bool wellFormedXml(const std::string& s, std::string* error) {
       bool closed = false, self = false;
       while (j < s.size()) {
         while (j < s.size() && std::isspace(static_cast<unsigned char>(s[j]))) ++j;
-        if (j < s.size() && s[j] == '>') { closed = true; ++j; break; }
-        if (s.compare(j, 2, "/>") == 0) { closed = self = true; j += 2; break; }
+        if (j < s.size() && s[j] == '>') {
+          closed = true;
+          ++j;
+          break;
+        }
+        if (s.compare(j, 2, "/>") == 0) {
+          closed = self = true;
+          j += 2;
+          break;
+        }
         const std::size_t a = j;
         while (j < s.size() && name_char(s[j])) ++j;
         if (j == a || j >= s.size() || s[j] != '=') return fail("bad attribute", j);

@@ -19,7 +19,9 @@ const Eigen::Vector3d kStart(10.0, 10.0, 0.0);
 
 // Uniform in [0, 1) from the top 53 bits: the same on every standard library.
 double uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
-double uniform(std::mt19937_64& rng, double lo, double hi) { return lo + (hi - lo) * uniform01(rng); }
+double uniform(std::mt19937_64& rng, double lo, double hi) {
+  return lo + (hi - lo) * uniform01(rng);
+}
 double round4(double v) { return std::round(v * 1e4) / 1e4; }
 Eigen::Vector3d round4(const Eigen::Vector3d& v) {
   return {round4(v.x()), round4(v.y()), round4(v.z())};
@@ -35,27 +37,29 @@ std::vector<PaperEnvironment> paperEnvironments(const PaperProtocolOptions& opti
   std::vector<PaperEnvironment> out;
   for (int e = 0; e < options.environments; ++e) {
     std::seed_seq seq{static_cast<std::uint32_t>(options.seed & 0xffffffffu),
-                      static_cast<std::uint32_t>(options.seed >> 32), static_cast<std::uint32_t>(e)};
+                      static_cast<std::uint32_t>(options.seed >> 32),
+                      static_cast<std::uint32_t>(e)};
     std::mt19937_64 rng(seq);
     PaperEnvironment env;
     env.name = std::string("paper-") + static_cast<char>('a' + e);
     // Spheres: centres in the central column above the start, where paths
     // run; none may swallow or crowd the insertion point.
     while (static_cast<int>(env.centers.size()) < kPaperSpheres) {
-      const Eigen::Vector3d c = round4(Eigen::Vector3d(uniform(rng, 4.0, 16.0), uniform(rng, 4.0, 16.0),
-                                                       uniform(rng, 3.0, 17.5)));
+      const Eigen::Vector3d c = round4(Eigen::Vector3d(
+          uniform(rng, 4.0, 16.0), uniform(rng, 4.0, 16.0), uniform(rng, 3.0, 17.5)));
       const double r = round4(uniform(rng, kPaperRadiusMin, kPaperRadiusMax));
       if ((c - kStart).norm() - r < kPaperStartKeepOut) continue;
       env.centers.push_back(c);
       env.radii.push_back(r);
     }
     // Target box: a 5 cm cube in the upper middle of the workspace.
-    env.box_min = round4(Eigen::Vector3d(uniform(rng, 5.0, 10.0), uniform(rng, 5.0, 10.0),
-                                         uniform(rng, 8.0, 13.0)));
+    env.box_min = round4(
+        Eigen::Vector3d(uniform(rng, 5.0, 10.0), uniform(rng, 5.0, 10.0), uniform(rng, 8.0, 13.0)));
     env.box_max = env.box_min + Eigen::Vector3d::Constant(kPaperBoxSide);
     const long max_draws = 1000L * options.targets;
     for (long draw = 0; static_cast<int>(env.targets.size()) < options.targets; ++draw) {
-      if (draw == max_draws) throw std::runtime_error(env.name + ": target box is filled by obstacles");
+      if (draw == max_draws)
+        throw std::runtime_error(env.name + ": target box is filled by obstacles");
       Eigen::Vector3d p;
       for (int k = 0; k < 3; ++k) p[k] = uniform(rng, env.box_min[k], env.box_max[k]);
       p = round4(p);
@@ -81,9 +85,11 @@ std::string paperSceneJson(const PaperEnvironment& env, const PaperProtocolOptio
   const char* names[] = {"outer", "middle", "inner"};
   const double radii[] = {10.0, 5.0, 2.0};
   for (int i = 0; i < 3; ++i)
-    tubes.push_back({{"name", names[i]}, {"radius_of_curvature", radii[i]}, {"max_length", kPaperMaxLength}});
+    tubes.push_back(
+        {{"name", names[i]}, {"radius_of_curvature", radii[i]}, {"max_length", kPaperMaxLength}});
   j["robot"] = {{"tubes", tubes}};
-  j["start"] = {{"position", vec(kStart)}, {"direction", {0.0, 0.0, 1.0}}, {"reference", {1.0, 0.0, 0.0}}};
+  j["start"] = {
+      {"position", vec(kStart)}, {"direction", {0.0, 0.0, 1.0}}, {"reference", {1.0, 0.0, 0.0}}};
   j["clearance"] = 0.0;
   Ordered obstacles = Ordered::array();
   for (std::size_t s = 0; s < env.centers.size(); ++s)
@@ -95,7 +101,10 @@ std::string paperSceneJson(const PaperEnvironment& env, const PaperProtocolOptio
   Ordered targets = Ordered::array();
   for (const Eigen::Vector3d& t : env.targets) targets.push_back(vec(t));
   j["targets"] = targets;
-  j["planner"] = {{"method", "paper"}, {"tolerance", 0.3}, {"spacing", 0.5}, {"restarts", 10},
+  j["planner"] = {{"method", "paper"},
+                  {"tolerance", 0.3},
+                  {"spacing", 0.5},
+                  {"restarts", 10},
                   {"seed", options.seed}};
   // One key per line, one target per line: readable and diff-friendly.
   std::string text = "{\n";
@@ -123,8 +132,8 @@ std::vector<std::string> writePaperProtocol(const PaperProtocolOptions& options,
   std::filesystem::create_directories(dir, ec);
   if (ec) throwInputError(dir, "", "cannot create folder: " + ec.message());
   std::vector<std::string> written;
-  std::string manifest = "# cannula generate paper --seed " + std::to_string(options.seed) +
-                         " (" + std::to_string(options.targets) + " targets per environment)\n";
+  std::string manifest = "# cannula generate paper --seed " + std::to_string(options.seed) + " (" +
+                         std::to_string(options.targets) + " targets per environment)\n";
   for (const PaperEnvironment& env : envs) {
     const std::string path = (std::filesystem::path(dir) / (env.name + ".json")).string();
     writeFileAtomically(path, paperSceneJson(env, options));

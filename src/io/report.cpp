@@ -64,7 +64,8 @@ std::vector<const SceneReport*> tableRows(const Report& r) {
   return rows;
 }
 
-void finish(SceneReport& s, const std::vector<double>& costs, const std::vector<double>& clearances) {
+void finish(SceneReport& s, const std::vector<double>& costs,
+            const std::vector<double>& clearances) {
   s.time = sampleStats(s.times);
   s.cost = sampleStats(costs);
   s.clearance = sampleStats(clearances);
@@ -74,12 +75,23 @@ std::string xmlEscape(const std::string& s) {
   std::string out;
   for (char c : s) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      case '\'': out += "&apos;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      case '\'':
+        out += "&apos;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -132,8 +144,9 @@ Report buildReport(const std::vector<ResultRow>& rows, const std::string& where)
       id << "target at " << row.target.x() << "," << row.target.y() << "," << row.target.z();
     }
     if (!seen.emplace(row.scene, id.str()).second)
-      throwInputError(where, "", "two rows for " + id.str() + " of " + row.scene +
-                                     " (was a results file given twice?)");
+      throwInputError(
+          where, "",
+          "two rows for " + id.str() + " of " + row.scene + " (was a results file given twice?)");
     auto [it, added] = index.emplace(row.scene, report.scenes.size());
     if (added) {
       report.scenes.emplace_back();
@@ -155,7 +168,8 @@ Report buildReport(const std::vector<ResultRow>& rows, const std::string& where)
     }
   }
   std::map<std::string, int> stems;
-  for (const SceneReport& s : report.scenes) ++stems[std::filesystem::path(s.scene).stem().string()];
+  for (const SceneReport& s : report.scenes)
+    ++stems[std::filesystem::path(s.scene).stem().string()];
   for (std::size_t i = 0; i < report.scenes.size(); ++i) {
     SceneReport& s = report.scenes[i];
     const std::string stem = std::filesystem::path(s.scene).stem().string();
@@ -263,8 +277,8 @@ std::string reportSvg(const Report& report) {
     const double t = std::pow(10.0, d);
     out << "<line x1=\"" << num(left) << "\" x2=\"" << num(width - right) << "\" y1=\"" << num(y(t))
         << "\" y2=\"" << num(y(t)) << "\" stroke=\"#bbbbbb\" stroke-width=\"1\"/>\n"
-        << "<text x=\"" << num(left - 6) << "\" y=\"" << num(y(t) + 4)
-        << "\" text-anchor=\"end\">" << format("%g", t) << "</text>\n";
+        << "<text x=\"" << num(left - 6) << "\" y=\"" << num(y(t) + 4) << "\" text-anchor=\"end\">"
+        << format("%g", t) << "</text>\n";
     for (double m : {2.0, 5.0})
       if (d + std::log10(m) < dhi)
         out << "<line x1=\"" << num(left) << "\" x2=\"" << num(width - right) << "\" y1=\""
@@ -304,8 +318,8 @@ std::string reportSvg(const Report& report) {
             << "\" r=\"2.4\" fill=\"#1f77b4\" fill-opacity=\"0.45\"/>\n";
       } else {
         out << "<path d=\"M" << num(px - 3) << " " << num(py - 3) << " L" << num(px + 3) << " "
-            << num(py + 3) << " M" << num(px - 3) << " " << num(py + 3) << " L" << num(px + 3) << " "
-            << num(py - 3) << "\" stroke=\"#d62728\" stroke-width=\"1.5\"/>\n";
+            << num(py + 3) << " M" << num(px - 3) << " " << num(py + 3) << " L" << num(px + 3)
+            << " " << num(py - 3) << "\" stroke=\"#d62728\" stroke-width=\"1.5\"/>\n";
       }
     }
     if (s.time.n > 0)

@@ -24,8 +24,8 @@ std::string batchRowJson(const planner::PlanResult& plan, const std::string& sce
   // planToJson ends the object with '}': splice the identifying keys in
   // rather than re-serialising, so the contract's key order is kept.
   line.pop_back();
-  line += ",\"target_index\":" + std::to_string(target_index) + ",\"job\":" + std::to_string(job) +
-          "}";
+  line +=
+      ",\"target_index\":" + std::to_string(target_index) + ",\"job\":" + std::to_string(job) + "}";
   return line;
 }
 

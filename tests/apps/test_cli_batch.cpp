@@ -1,13 +1,13 @@
 // End-to-end tests of `cannula batch`, `cannula generate paper` and
 // `cannula report`: exit codes, outputs, one-line errors (CONTRACT section 5).
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <array>
 #include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <sstream>
-#include <sys/wait.h>
 
 #include "test_util.h"
 
@@ -104,8 +104,8 @@ TEST_F(CliBatch, ShardAndResumeMerge) {
   EXPECT_EQ(runCli("batch --manifest " + manifest_ + " --shard 1/2 -q -o " + s1).code, 0);
   EXPECT_EQ(lines(cannula::test::readText(s0)).size(), 3u);
   EXPECT_EQ(lines(cannula::test::readText(s1)).size(), 3u);
-  const std::string merged = dir_.write("merged.jsonl", cannula::test::readText(s1) +
-                                                            cannula::test::readText(s0));
+  const std::string merged =
+      dir_.write("merged.jsonl", cannula::test::readText(s1) + cannula::test::readText(s0));
   const Outcome r = runCli("batch --manifest " + manifest_ + " --resume -o " + merged);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("0 targets planned"), std::string::npos) << r.err;

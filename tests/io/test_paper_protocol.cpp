@@ -1,11 +1,10 @@
 // The paper's protocol generator: determinism, the paper's numbers, targets
 // outside obstacles, scenes that load.
-#include "cannula/io/paper_protocol.h"
-
 #include <gtest/gtest.h>
 
 #include <filesystem>
 
+#include "cannula/io/paper_protocol.h"
 #include "cannula/io/plan_io.h"
 #include "cannula/io/scene.h"
 #include "test_util.h"
@@ -60,7 +59,8 @@ TEST(PaperProtocol, SpheresAndTargetsFollowTheProtocol) {
       }
       ASSERT_EQ(env.targets.size(), 100u);
       for (const Eigen::Vector3d& t : env.targets) {
-        EXPECT_TRUE((t.array() >= env.box_min.array()).all() && (t.array() <= env.box_max.array()).all());
+        EXPECT_TRUE((t.array() >= env.box_min.array()).all() &&
+                    (t.array() <= env.box_max.array()).all());
         for (std::size_t s = 0; s < 6; ++s) EXPECT_GT((t - env.centers[s]).norm(), env.radii[s]);
       }
       rejected += env.rejected;

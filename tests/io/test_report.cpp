@@ -1,6 +1,4 @@
 // Report statistics against hand-computed values; output formats.
-#include "cannula/io/report.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -8,6 +6,7 @@
 #include <vector>
 
 #include "cannula/core/error.h"
+#include "cannula/io/report.h"
 #include "xml_check.h"
 
 namespace cannula::io {
@@ -80,7 +79,8 @@ TEST(Report, DuplicateRowsAreBadInput) {
 }
 
 TEST(Report, SameStemsGetFullPathsAsLabels) {
-  const Report r = buildReport({row("x/s.json", 0, true, 1, 1, 1), row("y/s.json", 0, true, 1, 1, 1)});
+  const Report r =
+      buildReport({row("x/s.json", 0, true, 1, 1, 1), row("y/s.json", 0, true, 1, 1, 1)});
   EXPECT_EQ(r.scenes[0].label, "x/s.json");
   EXPECT_EQ(r.scenes[1].label, "y/s.json");
 }
@@ -118,7 +118,7 @@ TEST(Report, SvgIsWellFormedXmlWithOneMarkPerTarget) {
     for (auto p = svg.find(s); p != std::string::npos; p = svg.find(s, p + 1)) ++n;
     return n;
   };
-  EXPECT_EQ(count("<circle "), 4u);        // successful targets
+  EXPECT_EQ(count("<circle "), 4u);            // successful targets
   EXPECT_EQ(count("stroke=\"#d62728\""), 1u);  // the failed one
   EXPECT_NE(svg.find("viewBox=\"0 0 "), std::string::npos);
   EXPECT_EQ(svg.find("<script"), std::string::npos);
@@ -130,7 +130,9 @@ TEST(Report, SvgIsWellFormedXmlWithOneMarkPerTarget) {
 
 TEST(XmlCheck, RejectsBrokenXml) {
   std::string error;
-  EXPECT_TRUE(test::wellFormedXml("<?xml version=\"1.0\"?>\n<a x=\"1\"><b/><c>t &amp; u</c></a>", &error)) << error;
+  EXPECT_TRUE(
+      test::wellFormedXml("<?xml version=\"1.0\"?>\n<a x=\"1\"><b/><c>t &amp; u</c></a>", &error))
+      << error;
   EXPECT_FALSE(test::wellFormedXml("<a><b></a></b>", &error));
   EXPECT_FALSE(test::wellFormedXml("<a x=1/>", &error));
   EXPECT_FALSE(test::wellFormedXml("<a>&</a>", &error));

@@ -1,6 +1,4 @@
 // Batch planning: determinism across thread counts, shards, resume, manifests.
-#include "cannula/planner/batch.h"
-
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -10,6 +8,7 @@
 
 #include "cannula/core/error.h"
 #include "cannula/io/results.h"
+#include "cannula/planner/batch.h"
 #include "test_util.h"
 
 namespace cannula::planner {
@@ -25,7 +24,8 @@ std::string sceneJson(const std::string& name, const std::string& targets) {
   "start": {"position": [10, 10, 0], "direction": [0, 0, 1], "reference": [1, 0, 0]},
   "obstacles": [{"type": "sphere", "center": [10, 10.5, 6], "radius": 1.6},
                 {"type": "sphere", "center": [13.5, 8, 9], "radius": 2.0}],
-  "targets": )" + targets + R"(,
+  "targets": )" +
+         targets + R"(,
   "planner": {"restarts": 3, "seed": 7}})";
 }
 
@@ -87,7 +87,8 @@ TEST_F(BatchTest, FullRunHasOneRowPerTargetInJobOrder) {
     EXPECT_EQ(j["scene"], dir_->file(i < 3 ? "one.json" : "sub/two.json"));
   }
   int successes = 0;
-  for (std::size_t i = 0; i < 4; ++i) successes += nlohmann::json::parse((*full_)[i])["status"] == "success";
+  for (std::size_t i = 0; i < 4; ++i)
+    successes += nlohmann::json::parse((*full_)[i])["status"] == "success";
   EXPECT_GT(successes, 0);
   EXPECT_EQ(nlohmann::json::parse((*full_)[4])["status"], "failed");
   EXPECT_FALSE(std::filesystem::exists(dir_->file("full.jsonl.partial")));
@@ -208,7 +209,8 @@ TEST(Shard, ParsesAndRejects) {
 TEST(Manifest, PathsAreRelativeToTheManifest) {
   test::TempDir dir;
   std::filesystem::create_directories(dir.path() / "lists");
-  const std::string m = dir.write("lists/m.txt", "# comment\n../a.json\n\n  b/c.json\r\n/abs/d.json\n");
+  const std::string m =
+      dir.write("lists/m.txt", "# comment\n../a.json\n\n  b/c.json\r\n/abs/d.json\n");
   const auto paths = readManifest(m);
   ASSERT_EQ(paths.size(), 3u);
   EXPECT_EQ(paths[0], dir.file("a.json"));

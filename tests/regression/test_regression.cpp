@@ -21,7 +21,8 @@ namespace {
 constexpr double kCostRelativeTolerance = 1e-6;
 
 const std::string kSuite = CANNULA_REGRESSION_DIR;
-const char* kHint = "\n(if the planner's behaviour changed on purpose: scripts/update-regression.sh)";
+const char* kHint =
+    "\n(if the planner's behaviour changed on purpose: scripts/update-regression.sh)";
 
 TEST(Regression, SphereScenesKeepTheirOutcomes) {
   const io::ResultsFile expected = io::readResults(kSuite + "/expected.jsonl", false);

@@ -30,9 +30,9 @@ struct PaperEnvironment {
 };
 
 // The protocol's fixed choices (cm).
-constexpr double kPaperCube = 20.0;         ///< workspace [0, 20]^3
+constexpr double kPaperCube = 20.0;  ///< workspace [0, 20]^3
 constexpr int kPaperSpheres = 6;
-constexpr double kPaperRadiusMin = 1.0;     ///< sphere radii uniform in [1, 2.5]
+constexpr double kPaperRadiusMin = 1.0;  ///< sphere radii uniform in [1, 2.5]
 constexpr double kPaperRadiusMax = 2.5;
 constexpr double kPaperStartKeepOut = 2.0;  ///< sphere surfaces at least this far from the start
 constexpr double kPaperBoxSide = 5.0;       ///< target box edge
@@ -46,7 +46,8 @@ constexpr double kPaperMaxLength = 20.0;    ///< every tube's max_length
 std::vector<PaperEnvironment> paperEnvironments(const PaperProtocolOptions& options);
 
 /// The scene file (CONTRACT section 3, units cm) of one environment.
-std::string paperSceneJson(const PaperEnvironment& environment, const PaperProtocolOptions& options);
+std::string paperSceneJson(const PaperEnvironment& environment,
+                           const PaperProtocolOptions& options);
 
 /// Writes each scene as DIR/<name>.json and DIR/manifest.txt (atomically;
 /// creates DIR). Returns the paths written. Throws InputError on bad options

@@ -37,11 +37,11 @@ struct SceneReport {
   std::string label;  ///< short name: the file's stem (the path if stems collide)
   std::size_t targets = 0;
   std::size_t succeeded = 0;
-  SampleStats time;        ///< time_s of every row, success or not (the paper: time per trial)
-  SampleStats cost;        ///< of successful rows
-  SampleStats clearance;   ///< min_clearance of successful rows (scene units)
-  std::vector<double> times;          ///< per row, file order
-  std::vector<bool> success;          ///< per row
+  SampleStats time;           ///< time_s of every row, success or not (the paper: time per trial)
+  SampleStats cost;           ///< of successful rows
+  SampleStats clearance;      ///< min_clearance of successful rows (scene units)
+  std::vector<double> times;  ///< per row, file order
+  std::vector<bool> success;  ///< per row
   double successRate() const { return targets ? double(succeeded) / double(targets) : 0.0; }
 };
 

@@ -95,12 +95,12 @@ struct BatchProgress {
 
 /// What a run did.
 struct BatchSummary {
-  std::size_t jobs = 0;       ///< jobs of all scenes (all shards)
-  std::size_t in_shard = 0;   ///< jobs of this shard
-  std::size_t resumed = 0;    ///< rows kept from an earlier run
-  std::size_t planned = 0;    ///< targets planned now
-  std::size_t succeeded = 0;  ///< of the planned ones
-  std::size_t failed = 0;     ///< of the planned ones
+  std::size_t jobs = 0;            ///< jobs of all scenes (all shards)
+  std::size_t in_shard = 0;        ///< jobs of this shard
+  std::size_t resumed = 0;         ///< rows kept from an earlier run
+  std::size_t planned = 0;         ///< targets planned now
+  std::size_t succeeded = 0;       ///< of the planned ones
+  std::size_t failed = 0;          ///< of the planned ones
   bool dropped_torn_line = false;  ///< a torn last line was dropped on resume
   std::size_t duplicates = 0;      ///< duplicate rows dropped on resume (first kept)
   unsigned threads = 0;
