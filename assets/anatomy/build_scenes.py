@@ -123,7 +123,9 @@ def tetrahedralize(verts, faces, out_base):
     with tempfile.TemporaryDirectory() as tmp:
         off = os.path.join(tmp, "surface.off")
         write_off(off, verts, faces)
-        subprocess.run(["tetgen", "-pq1.4YQ", off], check=True, stdout=subprocess.DEVNULL)
+        # relative path: tetgen writes its command line into the files
+        subprocess.run(["tetgen", "-pq1.4YQ", "surface.off"], cwd=tmp, check=True,
+                       stdout=subprocess.DEVNULL)
         for ext in ("node", "ele"):
             os.replace(os.path.join(tmp, "surface.1." + ext), out_base + "." + ext)
     with open(out_base + ".node") as f:
