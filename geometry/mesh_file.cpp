@@ -29,6 +29,15 @@ void checkReadable(const std::string& path) {
   std::fclose(f);
 }
 
+void checkSpecFile(const ObstacleSpec& spec) {
+  if (spec.scene_file.empty()) return checkReadable(spec.file);
+  try {
+    checkReadable(spec.file);
+  } catch (const InputError& e) {
+    throwInputError(spec.scene_file, spec.key + ".file", e.what());
+  }
+}
+
 }  // namespace detail
 
 TriangleMesh readMeshFile(const std::string& path) {
@@ -85,6 +94,7 @@ void transformMesh(TriangleMesh& mesh, double scale, const Eigen::Matrix4d& X_SF
 }
 
 std::shared_ptr<MeshObstacle> loadMeshObstacle(const ObstacleSpec& spec) {
+  detail::checkSpecFile(spec);
   TriangleMesh mesh = readMeshFile(spec.file);
   transformMesh(mesh, spec.file_scale, spec.transform);
   std::shared_ptr<MeshObstacle> obstacle;

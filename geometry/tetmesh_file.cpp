@@ -468,6 +468,7 @@ TriangleMesh tetMeshBoundary(const TetMesh& mesh) {
 }
 
 std::shared_ptr<MeshObstacle> loadTetMeshObstacle(const ObstacleSpec& spec) {
+  detail::checkSpecFile(spec);
   TetMesh tets = readTetMeshFile(spec.file);
   const Eigen::Matrix3d R = spec.transform.topLeftCorner<3, 3>();
   const Eigen::Vector3d t = spec.transform.topRightCorner<3, 1>();

@@ -34,6 +34,7 @@ cannula_add_test(test_planner
           planner/test_planner.cpp planner/test_cost_gradient.cpp
           planner/test_sqp_planner.cpp
           planner/test_octree_scenes.cpp
+          planner/test_mesh_scenes.cpp
   LIBS cannula_planner)
 target_link_libraries(test_planner PRIVATE ${OCTOMAP_LIBRARIES} nlohmann_json::nlohmann_json)
 target_include_directories(test_planner SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
@@ -60,7 +61,8 @@ add_dependencies(test_cli_visual cannula)
 # tests; run by hand (not registered with ctest).
 find_package(benchmark REQUIRED)
 add_executable(bench_geometry
-  benchmarks/bench_octree.cpp)
+  benchmarks/bench_octree.cpp
+  benchmarks/bench_mesh.cpp)
 target_link_libraries(bench_geometry PRIVATE cannula_geometry benchmark::benchmark)
 target_include_directories(bench_geometry PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_options(bench_geometry PRIVATE ${CANNULA_WARNINGS})

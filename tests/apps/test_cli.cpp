@@ -123,6 +123,39 @@ TEST(Cli, MissingOrCorruptOctomapIsOneLineExitTwo) {
   expectBadInput("plan " + path + " -o " + out, dir.file("map.bt") + ": byte ", out);
 }
 
+TEST(Cli, BadMeshOrTetMeshFileIsOneLineExitTwoNamingTheFile) {
+  cannula::test::TempDir dir;
+  const std::string out = dir.file("plan.json");
+  auto withObstacle = [&](const std::string& type, const std::string& file) {
+    auto scene = nlohmann::json::parse(cannula::test::readText(kExample));
+    scene["obstacles"].push_back({{"type", type}, {"file", file}, {"units", "mm"}});
+    return dir.write(type + "-" + file + ".json", scene.dump());
+  };
+  // Missing: the scene's key and the resolved file.
+  const std::string missing = withObstacle("mesh", "organ.stl");
+  expectBadInput("plan " + missing + " -o " + out,
+                 missing + ": obstacles[6].file: " + dir.file("organ.stl") + ": no such file", out);
+  // Truncated binary STL: 80-byte header, a count of 12 triangles, 1 of them.
+  std::string stl(80, ' ');
+  const unsigned char count[4] = {12, 0, 0, 0};
+  stl.append(reinterpret_cast<const char*>(count), 4);
+  stl.append(50, '\0');
+  dir.write("cut.stl", stl);
+  expectBadInput("plan " + withObstacle("mesh", "cut.stl") + " -o " + out, dir.file("cut.stl") + ": ", out);
+  // A NaN vertex.
+  dir.write("nan.obj", "v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n");
+  expectBadInput("plan " + withObstacle("mesh", "nan.obj") + " -o " + out, dir.file("nan.obj") + ": ", out);
+  // A .msh without tetrahedra.
+  dir.write("tris.msh", "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n3\n1 0 0 0\n2 1 0 0\n3 0 1 0\n"
+                        "$EndNodes\n$Elements\n1\n1 2 0 1 2 3\n$EndElements\n");
+  expectBadInput("plan " + withObstacle("tetmesh", "tris.msh") + " -o " + out,
+                 dir.file("tris.msh") + ": no tetrahedra", out);
+  // A syntax error names the line.
+  dir.write("bad.msh", "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n1\n1 0 zero 0\n$EndNodes\n");
+  expectBadInput("plan " + withObstacle("tetmesh", "bad.msh") + " -o " + out,
+                 dir.file("bad.msh") + ": line 6: \"zero\" is not a number", out);
+}
+
 TEST(Cli, HelpDocumentsEveryPlanFlag) {
   const Outcome r = runCli("plan --help");
   EXPECT_EQ(r.code, 0);

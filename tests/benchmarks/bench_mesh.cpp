@@ -1,0 +1,126 @@
+// Point-distance queries per second of mesh and tetmesh obstacles at about
+// 20k and 200k triangles (geodesic spheres of radius 20 mm: an icosahedron
+// with each face split into n^2 triangles), queried in a shell from 0.5 R
+// inside to 1.5 R outside; and the load + build time of a 300k-triangle
+// binary STL (assimp read, weld, orientation, pseudonormals, BVH).
+//
+//   cmake --build BUILD --target bench_geometry && BUILD/tests/bench_geometry --benchmark_filter=Mesh
+#include <benchmark/benchmark.h>
+
+#include <Eigen/Core>
+#include <array>
+#include <cmath>
+#include <map>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "cannula/geometry/loader.h"
+#include "cannula/geometry/mesh_obstacle.h"
+#include "cannula/geometry/tetmesh_file.h"
+#include "geometry/mesh_test_util.h"
+#include "test_util.h"
+
+namespace {
+
+using cannula::geometry::MeshObstacle;
+using cannula::geometry::TriangleMesh;
+using Vec3 = Eigen::Vector3d;
+
+constexpr double kRadius = 20.0;  // mm
+
+/// A sphere of about `triangles` triangles: an icosahedron whose faces are
+/// split into n^2 triangles each (20 n^2), projected on the sphere.
+TriangleMesh geodesicSphere(int triangles) {
+  int n = 1;
+  while (20 * (n + 1) * (n + 1) <= triangles) ++n;
+  const TriangleMesh ico = cannula::test::icosphere(0, 1.0);
+  TriangleMesh m;
+  std::map<std::array<long long, 3>, int> index;
+  auto vertex = [&](const Vec3& p) {
+    const Vec3 q = p.normalized() * kRadius;
+    const std::array<long long, 3> key = {std::llround(q.x() * 1e9), std::llround(q.y() * 1e9),
+                                          std::llround(q.z() * 1e9)};
+    const auto it = index.find(key);
+    if (it != index.end()) return it->second;
+    m.vertices.push_back(q);
+    return index[key] = static_cast<int>(m.vertices.size()) - 1;
+  };
+  for (const auto& f : ico.triangles) {
+    const Vec3 &a = ico.vertices[f[0]], &b = ico.vertices[f[1]], &c = ico.vertices[f[2]];
+    auto at = [&](int i, int j) {  // i steps toward b, j toward c
+      return vertex(a + (b - a) * (double(i) / n) + (c - a) * (double(j) / n));
+    };
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; i + j < n; ++j) {
+        m.triangles.push_back({at(i, j), at(i + 1, j), at(i, j + 1)});
+        if (i + j + 1 < n) m.triangles.push_back({at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)});
+      }
+  }
+  return m;
+}
+
+/// Query points as a planner asks them: in a shell from 0.5 R inside to 1.5 R
+/// outside (uniform in radius), random directions.
+std::vector<Vec3> queryPoints() {
+  std::mt19937_64 rng(42);
+  std::normal_distribution<double> g;
+  std::uniform_real_distribution<double> u(0.5, 1.5);
+  std::vector<Vec3> points;
+  for (int i = 0; i < 4096; ++i) points.push_back(Vec3(g(rng), g(rng), g(rng)).normalized() * kRadius * u(rng));
+  return points;
+}
+
+std::shared_ptr<const cannula::geometry::Obstacle> makeObstacle(bool tetmesh, int triangles) {
+  static std::map<std::pair<bool, int>, std::shared_ptr<const cannula::geometry::Obstacle>> cache;
+  auto& o = cache[{tetmesh, triangles}];
+  if (o) return o;
+  const TriangleMesh m = geodesicSphere(triangles);
+  if (tetmesh) {
+    // Through a real file, to include the parser's boundary extraction.
+    cannula::test::TempDir dir;
+    cannula::test::writeMsh(dir.file("s.msh"), cannula::test::coneTetrahedra(m, Vec3::Zero()), "4.1");
+    cannula::geometry::ObstacleSpec spec;
+    spec.type = "tetmesh";
+    spec.file = dir.file("s.msh");
+    o = cannula::geometry::loadObstacle(spec);
+  } else {
+    o = std::make_shared<MeshObstacle>(m);
+  }
+  return o;
+}
+
+void BM_PointDistance(benchmark::State& state) {
+  const bool tetmesh = state.range(0) != 0;
+  const auto obstacle = makeObstacle(tetmesh, static_cast<int>(state.range(1)));
+  const auto points = queryPoints();
+  std::size_t i = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(obstacle->signedDistance(points[i++ & 4095]));
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
+  state.counters["triangles"] =
+      static_cast<double>(dynamic_cast<const MeshObstacle&>(*obstacle).triangleCount());
+  state.SetLabel(tetmesh ? "tetmesh" : "mesh");
+}
+BENCHMARK(BM_PointDistance)->ArgNames({"tet", "tris"})->Args({0, 20000})->Args({0, 200000})->Args({1, 20000})->Args({1, 200000});
+
+// Load and build of a 300k-triangle binary STL (read, weld, BVH, normals).
+void BM_LoadBinaryStl(benchmark::State& state) {
+  cannula::test::TempDir dir;
+  const TriangleMesh m = geodesicSphere(300000);
+  const std::string path = dir.file("big.stl");
+  cannula::test::writeStl(path, m, true);
+  cannula::geometry::ObstacleSpec spec;
+  spec.type = "mesh";
+  spec.file = path;
+  spec.file_scale = 0.1;
+  for (auto _ : state) {
+    const auto o = cannula::geometry::loadObstacle(spec);
+    benchmark::DoNotOptimize(o.get());
+  }
+  state.counters["triangles"] = static_cast<double>(m.triangles.size());
+}
+BENCHMARK(BM_LoadBinaryStl)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+}  // namespace
