@@ -28,6 +28,7 @@ constexpr int kLevel = 1;
 void planEveryTargetValidAgainstTheSpheres(Kind kind) {
   test::TempDir dir;
   auto scene = nlohmann::json::parse(test::readText(kExample));
+  scene["planner"]["method"] = "sqp";
   ASSERT_EQ(scene["units"], "cm");
   std::vector<std::shared_ptr<const geometry::Obstacle>> spheres;
   // An icosphere about the origin, scaled so that its inradius is 2 %
@@ -84,10 +85,10 @@ void planEveryTargetValidAgainstTheSpheres(Kind kind) {
     EXPECT_LE(mesh.signedDistance(s.center()), -s.radius());
   }
   const geometry::ObstacleSet original(spheres);
-  // The scene's `target` only: FCL point queries cost tens of microseconds
-  // and a plan asks millions (all four targets pass, in minutes).
-  ASSERT_TRUE(problem->scene.target.has_value());
-  for (const Eigen::Vector3d& target : {*problem->scene.target}) {
+  // Every target, with the "sqp" method: FCL point queries cost tens of
+  // microseconds, and the paper's method (which passes too) asks millions.
+  ASSERT_EQ(problem->scene.targets.size(), 4u);
+  for (const Eigen::Vector3d& target : problem->scene.targets) {
     const PlanResult plan = problem->planner.plan(target);
     ASSERT_TRUE(plan.success()) << target.transpose() << ": " << plan.reason;
     ValidationOptions o;

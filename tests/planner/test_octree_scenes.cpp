@@ -1,7 +1,8 @@
 // End to end: the example scene with its six spheres replaced by one OctoMap
 // occupancy grid (file in m, scene in cm) plans every target, and every plan
-// is also valid against the original spheres. Slow (minutes): the paper's
-// method makes millions of distance queries, each a search of the octree.
+// is also valid against the original spheres. Planned with the "sqp" method:
+// the paper's method passes too but takes minutes (millions of distance
+// queries, each a search of the octree).
 #include <gtest/gtest.h>
 #include <octomap/OcTree.h>
 
@@ -27,6 +28,7 @@ TEST(OctreeScenes, ExampleWithVoxelisedSpheresPlansEveryTargetValidAgainstTheSph
   test::TempDir dir;
   auto scene = nlohmann::json::parse(test::readText(kExample));
   ASSERT_EQ(scene["units"], "cm");
+  scene["planner"]["method"] = "sqp";
   std::vector<test::Ball> balls_m;
   std::vector<std::shared_ptr<const geometry::Obstacle>> spheres;
   for (const auto& o : scene["obstacles"]) {
