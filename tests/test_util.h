@@ -1,6 +1,10 @@
 // Helpers shared by the tests: temporary folders and files.
 #pragma once
 
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -40,5 +44,31 @@ inline std::string readText(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
+
+#ifdef CANNULA_EXECUTABLE
+/// What a run of the `cannula` executable printed and returned.
+struct CliOutcome {
+  int code = -1;
+  std::string out;  ///< standard output
+  std::string err;  ///< standard error
+};
+
+/// Runs `cannula ARGS` through the shell (no standard input).
+inline CliOutcome runCannula(const std::string& args) {
+  TempDir dir;
+  const std::string err_file = dir.file("stderr");
+  const std::string cmd =
+      std::string(CANNULA_EXECUTABLE) + " " + args + " </dev/null 2>" + err_file;
+  CliOutcome r;
+  FILE* pipe = popen(cmd.c_str(), "r");
+  std::array<char, 4096> buf{};
+  std::size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) r.out.append(buf.data(), n);
+  const int status = pclose(pipe);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.err = readText(err_file);
+  return r;
+}
+#endif
 
 }  // namespace cannula::test

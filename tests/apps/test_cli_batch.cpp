@@ -13,26 +13,9 @@
 
 namespace {
 
-struct Outcome {
-  int code = -1;
-  std::string out;
-  std::string err;
-};
+using Outcome = cannula::test::CliOutcome;
 
-Outcome runCli(const std::string& args) {
-  cannula::test::TempDir dir;
-  const std::string err_file = dir.file("stderr");
-  const std::string cmd = std::string(CANNULA_EXECUTABLE) + " " + args + " 2>" + err_file;
-  Outcome r;
-  FILE* pipe = popen(cmd.c_str(), "r");
-  std::array<char, 4096> buf{};
-  std::size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) r.out.append(buf.data(), n);
-  const int status = pclose(pipe);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.err = cannula::test::readText(err_file);
-  return r;
-}
+Outcome runCli(const std::string& args) { return cannula::test::runCannula(args); }
 
 std::vector<std::string> lines(const std::string& s) {
   std::vector<std::string> out;

@@ -11,21 +11,9 @@
 
 namespace {
 
-struct Outcome {
-  int code = -1;
-  std::string err;
-};
+using Outcome = cannula::test::CliOutcome;
 
-Outcome runCli(const std::string& args) {
-  cannula::test::TempDir dir;
-  const std::string err_file = dir.file("stderr");
-  const std::string cmd = std::string(CANNULA_EXECUTABLE) + " " + args + " >/dev/null 2>" + err_file;
-  Outcome r;
-  const int status = std::system(cmd.c_str());
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.err = cannula::test::readText(err_file);
-  return r;
-}
+Outcome runCli(const std::string& args) { return cannula::test::runCannula(args); }
 
 int lines(const std::string& s) {
   int n = 0;
