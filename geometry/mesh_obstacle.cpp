@@ -79,6 +79,30 @@ double cornerAngle(const Vec3& at, const Vec3& u, const Vec3& v) {
   return std::atan2(e1.cross(e2).norm(), e1.dot(e2));
 }
 
+// A directed edge of face `face` (from corner k to k+1), keyed by its
+// undirected vertex pair; sorted by key, then face, uses of one edge are adjacent.
+struct EdgeUse {
+  std::uint64_t key;
+  int face;
+  int k;
+};
+
+template <typename Tris>
+std::vector<EdgeUse> sortedEdgeUses(const Tris& tris) {
+  std::vector<EdgeUse> uses;
+  uses.reserve(3 * tris.size());
+  for (std::size_t f = 0; f < tris.size(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const auto u = static_cast<std::uint64_t>(tris[f][k]);
+      const auto v = static_cast<std::uint64_t>(tris[f][(k + 1) % 3]);
+      uses.push_back({std::min(u, v) << 32 | std::max(u, v), static_cast<int>(f), k});
+    }
+  std::sort(uses.begin(), uses.end(), [](const EdgeUse& x, const EdgeUse& y) {
+    return x.key < y.key || (x.key == y.key && x.face < y.face);
+  });
+  return uses;
+}
+
 }  // namespace
 
 struct MeshObstacle::Impl {
@@ -200,22 +224,7 @@ MeshObstacle::MeshObstacle(const TriangleMesh& mesh_W, MeshObstacleOptions optio
 
   // Edge adjacency: sort directed edges by their undirected key.
   const std::size_t nf = tris.size();
-  struct EdgeUse {
-    std::uint64_t key;
-    int face;
-    int k;
-  };
-  std::vector<EdgeUse> uses;
-  uses.reserve(3 * nf);
-  for (std::size_t f = 0; f < nf; ++f)
-    for (int k = 0; k < 3; ++k) {
-      const std::uint64_t u = static_cast<std::uint64_t>(tris[f][k]);
-      const std::uint64_t v = static_cast<std::uint64_t>(tris[f][(k + 1) % 3]);
-      uses.push_back({std::min(u, v) << 32 | std::max(u, v), static_cast<int>(f), k});
-    }
-  std::sort(uses.begin(), uses.end(), [](const EdgeUse& x, const EdgeUse& y) {
-    return x.key < y.key || (x.key == y.key && x.face < y.face);
-  });
+  std::vector<EdgeUse> uses = sortedEdgeUses(tris);
   std::vector<std::array<int, 3>> neighbour(nf, {-1, -1, -1});
   bool manifold = true;
   for (std::size_t i = 0; i < uses.size();) {
@@ -281,16 +290,7 @@ MeshObstacle::MeshObstacle(const TriangleMesh& mesh_W, MeshObstacleOptions optio
     // Neighbour slots follow corner order, which the swaps changed: rebuild.
     if (consistent) {
       for (std::size_t f = 0; f < nf; ++f) neighbour[f] = {-1, -1, -1};
-      uses.clear();
-      for (std::size_t f = 0; f < nf; ++f)
-        for (int k = 0; k < 3; ++k) {
-          const std::uint64_t u = static_cast<std::uint64_t>(tris[f][k]);
-          const std::uint64_t v = static_cast<std::uint64_t>(tris[f][(k + 1) % 3]);
-          uses.push_back({std::min(u, v) << 32 | std::max(u, v), static_cast<int>(f), k});
-        }
-      std::sort(uses.begin(), uses.end(), [](const EdgeUse& x, const EdgeUse& y) {
-        return x.key < y.key || (x.key == y.key && x.face < y.face);
-      });
+      uses = sortedEdgeUses(tris);
       for (std::size_t i = 0; i + 1 < uses.size(); i += 2) {
         neighbour[uses[i].face][uses[i].k] = uses[i + 1].face;
         neighbour[uses[i + 1].face][uses[i + 1].k] = uses[i].face;
