@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "cannula/geometry/sphere.h"
+#include "cannula/io/scene.h"
 #include "cannula/planner/problem.h"
 #include "cannula/planner/validation.h"
 
@@ -11,8 +12,16 @@ namespace {
 
 const std::string kExample = std::string(CANNULA_ASSETS_DIR) + "/example/example.json";
 
+// These tests are about the seed paper's method, the reference, whatever the
+// default method is: the example scene with planner.method = "paper".
+std::unique_ptr<Problem> loadPaperExample() {
+  io::Scene scene = io::loadScene(kExample);
+  scene.planner.method = "paper";
+  return std::make_unique<Problem>(std::move(scene));
+}
+
 TEST(Planner, PlansTheExampleAndThePlanIsValid) {
-  const auto problem = loadProblem(kExample);
+  const auto problem = loadPaperExample();
   const Eigen::Vector3d target = *problem->scene.target;
   const PlanResult plan = problem->planner.plan(target);
   ASSERT_TRUE(plan.success()) << plan.reason;
@@ -37,7 +46,7 @@ TEST(Planner, PlansTheExampleAndThePlanIsValid) {
 }
 
 TEST(Planner, SameSeedSamePlan) {
-  const auto problem = loadProblem(kExample);
+  const auto problem = loadPaperExample();
   const Eigen::Vector3d target(9, 11, 13);
   const PlanResult a = problem->planner.plan(target);
   const PlanResult b = problem->planner.plan(target);
@@ -47,7 +56,7 @@ TEST(Planner, SameSeedSamePlan) {
 }
 
 TEST(Planner, ValidPlanOfLowestCostWins) {
-  const auto problem = loadProblem(kExample);
+  const auto problem = loadPaperExample();
   const PlanResult best = problem->planner.plan(*problem->scene.target);
   ASSERT_TRUE(best.success());
   ASSERT_EQ(best.outcomes.size(), 10u);
@@ -61,7 +70,7 @@ TEST(Planner, ValidPlanOfLowestCostWins) {
 }
 
 TEST(Planner, InitialConfigurationsFollowThePaper) {
-  const auto problem = loadProblem(kExample);
+  const auto problem = loadPaperExample();
   for (int r = 0; r < 200; ++r) {
     const Eigen::VectorXd q = initialConfiguration(problem->model, problem->scene.planner, r);
     for (std::size_t i = 0; i < 3; ++i) {
@@ -74,7 +83,7 @@ TEST(Planner, InitialConfigurationsFollowThePaper) {
 }
 
 TEST(Planner, UnreachableTargetFailsWithReason) {
-  const auto problem = loadProblem(kExample);
+  const auto problem = loadPaperExample();
   const PlanResult plan = problem->planner.plan({10, 10, -30});
   EXPECT_FALSE(plan.success());
   EXPECT_NE(plan.reason.find("from the target"), std::string::npos) << plan.reason;
@@ -83,7 +92,7 @@ TEST(Planner, UnreachableTargetFailsWithReason) {
 }
 
 TEST(Planner, TargetInsideAnObstacleFails) {
-  const auto problem = loadProblem(kExample);
+  const auto problem = loadPaperExample();
   const PlanResult plan = problem->planner.plan({10.0, 10.5, 6.0});  // centre of "vessel"
   EXPECT_FALSE(plan.success());
   EXPECT_LE(plan.min_clearance, 0.0);
@@ -96,7 +105,7 @@ namespace cannula::planner {
 namespace {
 
 TEST(Planner, TimeLimitStopsRestartsAndSaysSo) {
-  const auto problem = loadProblem(kExample);
+  const auto problem = loadPaperExample();
   PlannerOptions options = problem->scene.planner;
   options.time_limit = 0.02;
   const Planner planner(problem->model, problem->obstacles, problem->scene.clearance, options);

@@ -1,5 +1,6 @@
 /// @file
-/// Planner options. In-class defaults are the paper's values in centimetres;
+/// Planner options. In-class defaults are the paper's values in centimetres
+/// (the method aside: the default is "sqp");
 /// forUnits() converts them to a scene's units. Plain data, no dependencies.
 #pragma once
 
@@ -9,11 +10,12 @@
 namespace cannula::planner {
 
 struct PlannerOptions {
-  /// "paper": the seed paper's penalty method exactly as published (numeric
-  /// gradient, gradient descent, Armijo rule, mu schedule). The reference.
-  /// "sqp": the same problem by sequential quadratic programming with
-  /// closed-form gradients and early-stopping restarts (see below); fast.
-  std::string method = "paper";
+  /// "sqp" (the default): the paper's problem by sequential quadratic
+  /// programming with closed-form gradients and early-stopping restarts
+  /// (see below); fast. "paper": the seed paper's penalty method exactly as
+  /// published (numeric gradient, gradient descent, Armijo rule, mu
+  /// schedule), the reference.
+  std::string method = "sqp";
 
   // --- Problem (CONTRACT section 2) ---
   /// Tip-to-target distance a valid plan must reach (paper's delta, 0.3 cm).
