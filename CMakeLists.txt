@@ -69,12 +69,15 @@ add_library(cannula_planner
   planner/validation.cpp
   planner/planner.cpp
   planner/problem.cpp
-  planner/batch.cpp)
+  planner/batch.cpp
+  planner/bench.cpp)
 add_library(cannula::planner ALIAS cannula_planner)
 target_link_libraries(cannula_planner PUBLIC cannula_geometry cannula_kinematics PRIVATE Threads::Threads)
 # SLSQP for the "sqp" method (planner/sqp_solver.cpp).
 find_package(NLopt REQUIRED)
 target_link_libraries(cannula_planner PRIVATE NLopt::nlopt)
+# The `cannula bench` JSON report (planner/bench.cpp).
+target_link_libraries(cannula_planner PRIVATE nlohmann_json::nlohmann_json)
 target_compile_options(cannula_planner PRIVATE ${CANNULA_WARNINGS})
 
 # --- visual: mesh export and SVG figures of plans ----------------------------
@@ -94,7 +97,8 @@ add_executable(cannula
   apps/visual_commands.cpp
   apps/batch_command.cpp
   apps/generate_command.cpp
-  apps/report_command.cpp)
+  apps/report_command.cpp
+  apps/bench_command.cpp)
 target_link_libraries(cannula PRIVATE cannula_planner cannula_visual CLI11::CLI11 Threads::Threads)
 target_compile_definitions(cannula PRIVATE CANNULA_VERSION="${PROJECT_VERSION}")
 target_compile_options(cannula PRIVATE ${CANNULA_WARNINGS})

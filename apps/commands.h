@@ -17,6 +17,7 @@ void addRenderCommand(CLI::App& app, Run& run);
 void addBatchCommand(CLI::App& app, Run& run);
 void addGenerateCommand(CLI::App& app, Run& run);
 void addReportCommand(CLI::App& app, Run& run);
+void addBenchCommand(CLI::App& app, Run& run);
 
 /// Throws InputError naming `option` unless `path` ends in .svg (visual_commands.cpp).
 void checkSvgOutput(const std::string& path, const std::string& option);

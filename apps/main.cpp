@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
   cannula::app::addBatchCommand(app, run);
   cannula::app::addGenerateCommand(app, run);
   cannula::app::addReportCommand(app, run);
+  cannula::app::addBenchCommand(app, run);
   if (argc > 1 && argv[1][0] != '-') {
     std::string names;
     bool known = false;

@@ -71,6 +71,14 @@ target_compile_options(bench_geometry PRIVATE ${CANNULA_WARNINGS})
 cannula_add_test(test_batch
   SOURCES planner/test_batch.cpp
   LIBS cannula_planner nlohmann_json::nlohmann_json)
+# `cannula bench`: statistics, scaling scenes, reports (planner/bench.h).
+cannula_add_test(test_bench
+  SOURCES planner/test_bench.cpp
+  LIBS cannula_planner nlohmann_json::nlohmann_json)
+cannula_add_test(test_cli_bench
+  SOURCES apps/test_cli_bench.cpp
+  LIBS cannula_kinematics nlohmann_json::nlohmann_json)
+add_dependencies(test_cli_bench cannula)
 cannula_add_test(test_report
   SOURCES io/test_report.cpp io/test_paper_protocol.cpp
   LIBS cannula_kinematics)

@@ -1,0 +1,204 @@
+// `cannula bench`: the default method against the paper's on the paper
+// protocol (and anatomy scenes), and the scaling table. The work is in
+// planner/bench.cpp; this file parses options and prints.
+#include <filesystem>
+#include <iostream>
+#include <random>
+
+#include "cannula/core/error.h"
+#include "cannula/io/plan_io.h"
+#include "cannula/planner/bench.h"
+#include "cannula/planner/options.h"
+#include "commands.h"
+
+namespace cannula::app {
+
+namespace {
+
+struct BenchArgs {
+  io::PaperProtocolOptions protocol{1, 5, 20};
+  std::string method = planner::PlannerOptions{}.method;
+  std::size_t paper_targets = 0;
+  bool no_protocol = false;
+  std::vector<std::string> anatomy;
+  std::size_t anatomy_targets = 0;
+  std::size_t anatomy_paper_targets = 2;
+  double paper_time_limit = 60.0;
+  double time_limit = -1.0;
+  bool scaling = false;
+  planner::ScalingOptions scaling_options;
+  std::string scaling_dir;
+  std::string json;
+  bool quiet = false;
+};
+
+// A fresh folder under the system temp dir, removed when the object dies
+// (unless it was given).
+class ScratchDir {
+ public:
+  explicit ScratchDir(const std::string& given) : keep_(!given.empty()) {
+    if (keep_) {
+      path_ = given;
+    } else {
+      std::random_device rd;
+      path_ = (std::filesystem::temp_directory_path() /
+               ("cannula-bench-" + std::to_string(rd()) + std::to_string(rd())))
+                  .string();
+    }
+  }
+  ~ScratchDir() {
+    std::error_code ec;
+    if (!keep_) std::filesystem::remove_all(path_, ec);
+  }
+  ScratchDir(const ScratchDir&) = delete;
+  ScratchDir& operator=(const ScratchDir&) = delete;
+  const std::string& path() const { return path_; }
+
+ private:
+  bool keep_;
+  std::string path_;
+};
+
+int runBenchCommand(const BenchArgs& args) {
+  if (args.no_protocol && args.anatomy.empty() && !args.scaling)
+    throwInputError("", "--no-protocol", "nothing to run (add --anatomy SCENE or --scaling)");
+  if (!args.json.empty()) {
+    const std::filesystem::path parent = std::filesystem::path(args.json).parent_path();
+    if (!parent.empty() && !std::filesystem::is_directory(parent))
+      throwInputError(args.json, "--json", "folder does not exist");
+  }
+  for (const std::string& a : args.anatomy)
+    if (!std::filesystem::is_regular_file(a)) throwInputError(a, "--anatomy", "no such scene file");
+
+  planner::BenchLog log;
+  if (!args.quiet)
+    log = [](const std::string& line) { std::cerr << "cannula bench: " << line << "\n"; };
+
+  planner::BenchMethod def{args.method, 0, std::nullopt};
+  if (args.time_limit >= 0) def.time_limit = args.time_limit;
+  planner::BenchMethod paper{"paper", 0, args.paper_time_limit};
+  auto methods = [&](std::size_t def_targets, std::size_t paper_targets) {
+    std::vector<planner::BenchMethod> m;
+    planner::BenchMethod d = def;
+    d.max_targets = def_targets;
+    m.push_back(d);
+    if (args.method != "paper") {
+      planner::BenchMethod p = paper;
+      p.max_targets = paper_targets;
+      m.push_back(p);
+    }
+    return m;
+  };
+
+  std::vector<planner::BenchGroup> groups;
+  if (!args.no_protocol) {
+    const auto scenes = planner::paperProtocolScenes(args.protocol);
+    planner::BenchGroup g =
+        planner::runBenchGroup("paper protocol, seed " + std::to_string(args.protocol.seed),
+                               "protocol", scenes, methods(0, args.paper_targets), log);
+    groups.push_back(std::move(g));
+  }
+  for (const std::string& a : args.anatomy) {
+    planner::BenchGroup g = planner::runBenchGroup(
+        "anatomy " + std::filesystem::path(a).stem().string(), "anatomy", {{a, ""}},
+        methods(args.anatomy_targets, args.anatomy_paper_targets), log);
+    groups.push_back(std::move(g));
+  }
+  if (args.scaling) {
+    ScratchDir dir(args.scaling_dir);
+    const std::vector<std::pair<std::string, long>> rows = {
+        {"spheres", 6},        {"spheres", 60},        {"spheres", 600}, {"triangles", 20000},
+        {"triangles", 200000}, {"triangles", 1000000}, {"tubes", 3},     {"tubes", 5}};
+    for (const auto& [dimension, value] : rows) {
+      long triangles = 0;
+      const auto scenes =
+          planner::scalingScenes(dimension, value, args.scaling_options, dir.path(), &triangles);
+      planner::BenchGroup g = planner::runBenchGroup(dimension + " " + std::to_string(value),
+                                                     "scaling", scenes, {def}, log);
+      g.dimension = dimension;
+      g.value = value;
+      g.triangles = triangles;
+      groups.push_back(std::move(g));
+      // The big meshes are only needed while their row runs.
+      if (args.scaling_dir.empty() && dimension == "triangles")
+        for (const auto& s : scenes) {
+          std::error_code ec;
+          std::filesystem::remove(s.path, ec);
+        }
+    }
+  }
+
+  std::cout << planner::benchText(groups, args.method) << std::flush;
+  if (!args.json.empty())
+    io::writeFileAtomically(args.json, planner::benchJson(groups, args.method));
+  return kExitOk;
+}
+
+}  // namespace
+
+void addBenchCommand(CLI::App& app, Run& run) {
+  auto args = std::make_shared<BenchArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "bench",
+      "Time the default planner method against the paper's: the paper protocol (generated in "
+      "memory), optional anatomy scenes, optional scaling table. One thread per target, "
+      "targets one after the other; tables on standard output, progress on standard error");
+  cmd->add_option("--seed", args->protocol.seed, "Seed of the generated scenes (default 1)");
+  cmd->add_option("--environments", args->protocol.environments,
+                  "Paper-protocol environments (default 5, at most 26)")
+      ->check(CLI::Range(1, 26));
+  cmd->add_option("--targets", args->protocol.targets,
+                  "Targets per paper-protocol environment (default 20)")
+      ->check(CLI::Range(1, 1000000));
+  cmd->add_option("--method", args->method,
+                  "The method compared with \"paper\" (default: planner.method's default, " +
+                      planner::PlannerOptions{}.method + ")")
+      ->check(CLI::IsMember({"paper", "sqp"}));
+  cmd->add_option("--paper-targets", args->paper_targets,
+                  "The paper method plans only the first N targets of each protocol environment "
+                  "(default: all)")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{1000000}));
+  cmd->add_flag("--no-protocol", args->no_protocol,
+                "Skip the paper protocol (with --anatomy or --scaling)");
+  cmd->add_option("--anatomy", args->anatomy,
+                  "Also bench this scene file's targets (repeatable), e.g. "
+                  "assets/anatomy/skull-ct.json")
+      ->expected(1)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  cmd->add_option("--anatomy-targets", args->anatomy_targets,
+                  "The default method plans only the first N targets of each anatomy scene "
+                  "(default: all)")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{1000000}));
+  cmd->add_option("--anatomy-paper-targets", args->anatomy_paper_targets,
+                  "The paper method plans the first N targets of each anatomy scene (default 2; "
+                  "minutes each on big meshes)")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{1000000}));
+  cmd->add_option("--paper-time-limit", args->paper_time_limit,
+                  "Seconds per target for the paper method (default 60; 0: none); a target "
+                  "that runs out without a valid plan is a failure, counted under 'limit'")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--time-limit", args->time_limit,
+                  "Seconds per target for the default method (default: the scene's "
+                  "planner.time_limit)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_flag("--scaling", args->scaling,
+                "Also the scaling table (default method): 6/60/600 spheres, 20k/200k/1M "
+                "triangles, 3/5 tubes");
+  cmd->add_option("--scaling-environments", args->scaling_options.environments,
+                  "Environments per scaling row (default 2)")
+      ->check(CLI::Range(1, 26));
+  cmd->add_option("--scaling-targets", args->scaling_options.targets,
+                  "Targets per scaling environment (default 10)")
+      ->check(CLI::Range(1, 1000000));
+  cmd->add_option("--scaling-dir", args->scaling_dir,
+                  "Write (and keep) the scaling scenes and meshes here (default: a temporary "
+                  "folder, removed)");
+  cmd->add_option("--json", args->json, "Also write every number as JSON to FILE (atomically)");
+  cmd->add_flag("-q,--quiet", args->quiet, "No progress lines on standard error");
+  cmd->callback([args, &run] {
+    args->scaling_options.seed = args->protocol.seed;
+    run = [args] { return runBenchCommand(*args); };
+  });
+}
+
+}  // namespace cannula::app

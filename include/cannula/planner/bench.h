@@ -1,0 +1,193 @@
+/// @file
+/// `cannula bench`: plans every target of a group of scenes with each of a
+/// list of methods, one thread per target, sequentially, and summarises wall
+/// time per target, success and plan cost per method, with the ratios of the
+/// default method to the paper's. Also the generated scenes of the scaling
+/// study (number of spheres, triangles, tubes). See docs/bench.md.
+///
+/// Times are wall-clock (std::chrono::steady_clock) around each
+/// Planner::plan() call, validation included; a scene's setup (reading the
+/// scene, loading its obstacles, building any acceleration structure: the
+/// planner::Problem constructor) is timed separately, once per scene and
+/// method, and never counted in the time per target. The functions hold no
+/// global state; running two benches at once only makes both slower.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cannula/io/paper_protocol.h"
+
+namespace cannula::planner {
+
+/// A scene to bench: the file at `path`, or, when `text` is not empty, that
+/// scene JSON (then `path` only names it in messages and resolves files).
+struct BenchScene {
+  std::string path;
+  std::string text;
+};
+
+/// One method to run on every scene of a group.
+struct BenchMethod {
+  std::string method;  ///< planner.method
+  /// Targets per scene, the first ones in file order; 0: all.
+  std::size_t max_targets = 0;
+  /// Per-target wall-clock limit replacing the scene's planner.time_limit (s; 0: none).
+  std::optional<double> time_limit;
+};
+
+/// One plan() call.
+struct BenchTarget {
+  std::size_t scene = 0;   ///< index into the group's scenes
+  std::size_t target = 0;  ///< index into that scene's targets
+  bool success = false;    ///< PlanResult::success(): certified valid
+  /// A failure whose reason is the time limit (a valid plan found before the
+  /// limit stays a success, as the planner reports it).
+  bool limit_hit = false;
+  double time_s = 0.0;  ///< wall time of plan()
+  double cost = 0.0;    ///< plan cost (NaN when no attempt)
+  std::string reason;   ///< why it failed; empty on success
+};
+
+/// Summary of a list of plan() calls.
+struct BenchStats {
+  std::size_t targets = 0;
+  std::size_t successes = 0;
+  std::size_t limit_hits = 0;
+  double success_rate = 0.0;  ///< successes / targets, in [0, 1] (0 without targets)
+  /// Over every call, successful or not (s); NaN without targets.
+  double median_s = 0.0, mean_s = 0.0, min_s = 0.0, max_s = 0.0;
+  /// Median cost over the successful plans; NaN without any.
+  double median_cost = 0.0;
+};
+
+/// Median of `v` (mean of the middle two for an even count); NaN when empty.
+double median(std::vector<double> v);
+
+BenchStats benchStats(const std::vector<BenchTarget>& targets);
+
+/// One method on one group.
+struct BenchMethodRun {
+  BenchMethod spec;
+  std::vector<double> setup_s;  ///< per scene: Problem construction (scene read included)
+  std::vector<BenchTarget> targets;
+  BenchStats stats;
+};
+
+/// numerator / denominator of median time, mean time and median cost; NaN
+/// where a side is NaN or the denominator is 0.
+struct BenchRatios {
+  double median_time = 0.0, mean_time = 0.0, median_cost = 0.0;
+};
+BenchRatios benchRatios(const BenchStats& numerator, const BenchStats& denominator);
+
+/// A group of scenes benched with the same methods.
+struct BenchGroup {
+  std::string name;  ///< "paper protocol", a scene name, "spheres 60", ...
+  std::string kind;  ///< "protocol", "anatomy" or "scaling"
+  /// Scaling rows: "spheres", "triangles" or "tubes" and the nominal value
+  /// (6, 60, 600; 20000, ...; 3, 5). Empty / 0 otherwise.
+  std::string dimension;
+  long value = 0;
+  std::vector<std::string> scene_names;    ///< the scenes' `name`s
+  std::vector<std::size_t> scene_targets;  ///< targets each scene has
+  std::size_t obstacles = 0;               ///< of the first scene
+  long triangles = 0;                      ///< of the first scene (generated meshes only)
+  std::size_t tubes = 0;                   ///< of the first scene
+  std::vector<BenchMethodRun> methods;
+};
+
+/// Progress lines (one per scene and method), for standard error.
+using BenchLog = std::function<void(const std::string& line)>;
+
+/// Runs `methods` in order on every scene of the group: for each method and
+/// scene, builds a Problem from the scene with planner.method = the method,
+/// planner.threads = 1 and the method's time limit, then plans the first
+/// max_targets targets (io::batchTargets) one after the other. Throws
+/// cannula::InputError on a bad scene or one without targets.
+BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
+                         const std::vector<BenchScene>& scenes,
+                         const std::vector<BenchMethod>& methods, const BenchLog& log = {});
+
+/// Stats of `run` restricted to the (scene, target) pairs `reference` ran:
+/// the fair basis for ratios when the reference ran fewer targets.
+BenchStats pairedStats(const BenchMethodRun& run, const BenchMethodRun& reference);
+
+// --- Scenes ------------------------------------------------------------------
+
+/// The paper protocol's environments as in-memory scenes (io::paperSceneJson).
+std::vector<BenchScene> paperProtocolScenes(const io::PaperProtocolOptions& options);
+
+/// Options of the scaling scenes. Each row uses environments 0..environments-1
+/// of the paper protocol's random streams (seed), `targets` each.
+struct ScalingOptions {
+  std::uint64_t seed = 1;
+  int environments = 2;
+  int targets = 10;
+};
+
+/// The paper protocol's environment generator with `spheres` spheres whose
+/// radii are the paper's [1, 2.5] cm scaled by (spheres / 6)^(-1/3), so the
+/// expected occupied volume stays that of 6 paper spheres; centres, keep-out
+/// around the start, target box and target rejection as in the paper. With
+/// 6 spheres it is exactly io::paperEnvironments(seed)[environment].
+io::PaperEnvironment scaledPaperEnvironment(std::uint64_t seed, int environment, int spheres,
+                                            int targets);
+
+/// Scene JSON (cm) of `env` with `tube_radii` (radius of curvature of each
+/// tube, outermost first, max_length 20 cm each) and either its analytic
+/// spheres or, when `mesh_files` is not empty, one "mesh" obstacle per sphere
+/// naming mesh_files[s] (relative to the scene's folder). The planner block
+/// is the paper protocol's (method "paper"; the bench overrides it).
+std::string scalingSceneJson(const io::PaperEnvironment& env, std::uint64_t seed,
+                             const std::vector<double>& tube_radii,
+                             const std::vector<std::string>& mesh_files = {});
+
+/// A closed triangulated sphere: a latitude-longitude grid of `rings` rings
+/// (>= 2) and 2 * rings meridians, poles as single vertices, vertices on the
+/// sphere (so the polyhedron lies inside it), outward-facing triangles.
+/// 4 * rings * (rings - 1) triangles.
+struct SphereMesh {
+  std::vector<Eigen::Vector3d> vertices;
+  std::vector<std::array<int, 3>> triangles;
+};
+SphereMesh sphereMesh(const Eigen::Vector3d& center, double radius, int rings);
+
+/// The ring count whose sphereMesh has closest to `triangles` triangles.
+int ringsForTriangles(long triangles);
+
+/// Binary STL of `mesh` (float coordinates, as written by every STL tool).
+std::string binaryStl(const SphereMesh& mesh);
+
+/// One scaling row's scenes. "spheres": scaledPaperEnvironment with `value`
+/// spheres, analytic; "triangles": the 6-sphere paper environments with each
+/// sphere written to `dir` as a binary STL sphereMesh, about value / 6
+/// triangles each; "tubes": the 6-sphere environments with 3 tubes
+/// (r = 10, 5, 2 cm) or 5 tubes (r = 16, 10, 5, 3.5, 2 cm). Scene files go
+/// to `dir` too (created if missing). `triangles_out`: total triangles of
+/// the first scene. Throws InputError on an unknown dimension or value.
+std::vector<BenchScene> scalingScenes(const std::string& dimension, long value,
+                                      const ScalingOptions& options, const std::string& dir,
+                                      long* triangles_out = nullptr);
+
+/// Tube radii of the tubes row: 3 -> {10, 5, 2}, 5 -> {16, 10, 5, 3.5, 2} (cm).
+std::vector<double> scalingTubeRadii(int tubes);
+
+// --- Reports -----------------------------------------------------------------
+
+/// The text tables (see docs/bench.md). `default_method` / `reference_method`
+/// name the methods whose ratio each group prints (when it ran both).
+std::string benchText(const std::vector<BenchGroup>& groups, const std::string& default_method,
+                      const std::string& reference_method = "paper");
+
+/// The same numbers as JSON (full precision; null for NaN).
+std::string benchJson(const std::vector<BenchGroup>& groups, const std::string& default_method,
+                      const std::string& reference_method = "paper");
+
+}  // namespace cannula::planner

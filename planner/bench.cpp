@@ -1,0 +1,588 @@
+#include "cannula/planner/bench.h"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <set>
+#include <sstream>
+#include <thread>
+#include <utility>
+
+#include "cannula/core/error.h"
+#include "cannula/io/plan_io.h"
+#include "cannula/io/scene.h"
+#include "cannula/planner/problem.h"
+
+namespace cannula::planner {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+using Clock = std::chrono::steady_clock;
+
+double seconds(Clock::time_point since) {
+  return std::chrono::duration<double>(Clock::now() - since).count();
+}
+
+double ratio(double a, double b) {
+  if (!std::isfinite(a) || !std::isfinite(b) || b == 0.0) return kNaN;
+  return a / b;
+}
+
+// The planner reports a run-out limit as the start of its reason (planner.cpp).
+bool isLimitReason(const std::string& reason) { return reason.rfind("time limit", 0) == 0; }
+
+}  // namespace
+
+double median(std::vector<double> v) {
+  if (v.empty()) return kNaN;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+BenchStats benchStats(const std::vector<BenchTarget>& targets) {
+  BenchStats s;
+  s.targets = targets.size();
+  std::vector<double> times, costs;
+  double sum = 0.0;
+  for (const BenchTarget& t : targets) {
+    times.push_back(t.time_s);
+    sum += t.time_s;
+    if (t.success) {
+      ++s.successes;
+      costs.push_back(t.cost);
+    }
+    if (t.limit_hit) ++s.limit_hits;
+  }
+  s.success_rate = s.targets > 0 ? double(s.successes) / double(s.targets) : 0.0;
+  s.median_s = median(times);
+  s.mean_s = times.empty() ? kNaN : sum / double(times.size());
+  s.min_s = times.empty() ? kNaN : *std::min_element(times.begin(), times.end());
+  s.max_s = times.empty() ? kNaN : *std::max_element(times.begin(), times.end());
+  s.median_cost = median(costs);
+  return s;
+}
+
+BenchRatios benchRatios(const BenchStats& numerator, const BenchStats& denominator) {
+  return {ratio(numerator.median_s, denominator.median_s),
+          ratio(numerator.mean_s, denominator.mean_s),
+          ratio(numerator.median_cost, denominator.median_cost)};
+}
+
+BenchStats pairedStats(const BenchMethodRun& run, const BenchMethodRun& reference) {
+  std::set<std::pair<std::size_t, std::size_t>> keys;
+  for (const BenchTarget& t : reference.targets) keys.insert({t.scene, t.target});
+  std::vector<BenchTarget> kept;
+  for (const BenchTarget& t : run.targets)
+    if (keys.count({t.scene, t.target}) != 0) kept.push_back(t);
+  return benchStats(kept);
+}
+
+BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
+                         const std::vector<BenchScene>& scenes,
+                         const std::vector<BenchMethod>& methods, const BenchLog& log) {
+  BenchGroup group;
+  group.name = name;
+  group.kind = kind;
+  // Read every scene first, so bad input is reported before any planning.
+  std::vector<io::Scene> parsed;
+  for (const BenchScene& s : scenes) {
+    io::Scene scene = s.text.empty() ? io::loadScene(s.path) : io::parseScene(s.text, s.path);
+    if (io::batchTargets(scene).empty())
+      throwInputError(s.path, "targets", "a bench scene needs at least one target");
+    group.scene_names.push_back(scene.name.empty() ? s.path : scene.name);
+    group.scene_targets.push_back(io::batchTargets(scene).size());
+    if (parsed.empty()) {
+      group.obstacles = scene.obstacles.size();
+      group.tubes = scene.tubes.size();
+    }
+    parsed.push_back(std::move(scene));
+  }
+  for (const BenchMethod& m : methods) {
+    BenchMethodRun run;
+    run.spec = m;
+    for (std::size_t i = 0; i < scenes.size(); ++i) {
+      // Setup: the scene read again (it is what loadProblem does) and the
+      // Problem built with this method's options.
+      const auto setup_started = Clock::now();
+      io::Scene scene = scenes[i].text.empty() ? io::loadScene(scenes[i].path)
+                                               : io::parseScene(scenes[i].text, scenes[i].path);
+      scene.planner.method = m.method;
+      scene.planner.threads = 1;
+      if (m.time_limit) scene.planner.time_limit = *m.time_limit;
+      const std::vector<Eigen::Vector3d> targets = io::batchTargets(scene);
+      const auto problem = std::make_unique<Problem>(std::move(scene));
+      run.setup_s.push_back(seconds(setup_started));
+
+      const std::size_t n =
+          m.max_targets > 0 ? std::min(m.max_targets, targets.size()) : targets.size();
+      const auto scene_started = Clock::now();
+      std::size_t ok = 0;
+      for (std::size_t k = 0; k < n; ++k) {
+        const auto started = Clock::now();
+        const PlanResult plan = problem->planner.plan(targets[k]);
+        BenchTarget t;
+        t.time_s = seconds(started);
+        t.scene = i;
+        t.target = k;
+        t.success = plan.success();
+        t.limit_hit = !t.success && isLimitReason(plan.reason);
+        t.cost = plan.hasAttempt() ? plan.cost : kNaN;
+        t.reason = plan.reason;
+        ok += t.success ? 1 : 0;
+        run.targets.push_back(std::move(t));
+      }
+      if (log) {
+        char line[256];
+        std::snprintf(line, sizeof line, "%s: %s, %s: setup %.3f s, %zu/%zu valid in %.3f s",
+                      name.c_str(), group.scene_names[i].c_str(), m.method.c_str(),
+                      run.setup_s.back(), ok, n, seconds(scene_started));
+        log(line);
+      }
+    }
+    run.stats = benchStats(run.targets);
+    group.methods.push_back(std::move(run));
+  }
+  return group;
+}
+
+// --- Scenes ------------------------------------------------------------------
+
+std::vector<BenchScene> paperProtocolScenes(const io::PaperProtocolOptions& options) {
+  std::vector<BenchScene> out;
+  for (const io::PaperEnvironment& e : io::paperEnvironments(options))
+    out.push_back({"<paper protocol>/" + e.name + ".json", io::paperSceneJson(e, options)});
+  return out;
+}
+
+namespace {
+
+// The same draws as src/io/paper_protocol.cpp, so 6 spheres reproduce it.
+double uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
+double uniform(std::mt19937_64& rng, double lo, double hi) {
+  return lo + (hi - lo) * uniform01(rng);
+}
+double round4(double v) { return std::round(v * 1e4) / 1e4; }
+Eigen::Vector3d round4(const Eigen::Vector3d& v) {
+  return {round4(v.x()), round4(v.y()), round4(v.z())};
+}
+
+const Eigen::Vector3d kStart(10.0, 10.0, 0.0);
+
+std::string num(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.10g", v);
+  return buf;
+}
+std::string vec(const Eigen::Vector3d& v) {
+  return "[" + num(v.x()) + ", " + num(v.y()) + ", " + num(v.z()) + "]";
+}
+
+}  // namespace
+
+io::PaperEnvironment scaledPaperEnvironment(std::uint64_t seed, int environment, int spheres,
+                                            int targets) {
+  if (spheres < 1) throwInputError("", "spheres", "expected at least 1");
+  if (targets < 1) throwInputError("", "targets", "expected at least 1");
+  std::seed_seq seq{static_cast<std::uint32_t>(seed & 0xffffffffu),
+                    static_cast<std::uint32_t>(seed >> 32),
+                    static_cast<std::uint32_t>(environment)};
+  std::mt19937_64 rng(seq);
+  const double scale =
+      spheres == io::kPaperSpheres ? 1.0 : std::cbrt(double(io::kPaperSpheres) / spheres);
+  io::PaperEnvironment env;
+  env.name = "spheres" + std::to_string(spheres) + "-" + static_cast<char>('a' + environment % 26) +
+             (environment >= 26 ? std::to_string(environment / 26) : "");
+  while (static_cast<int>(env.centers.size()) < spheres) {
+    const Eigen::Vector3d c = round4(
+        Eigen::Vector3d(uniform(rng, 4.0, 16.0), uniform(rng, 4.0, 16.0), uniform(rng, 3.0, 17.5)));
+    const double r = round4(scale * uniform(rng, io::kPaperRadiusMin, io::kPaperRadiusMax));
+    if ((c - kStart).norm() - r < io::kPaperStartKeepOut) continue;
+    env.centers.push_back(c);
+    env.radii.push_back(r);
+  }
+  env.box_min = round4(
+      Eigen::Vector3d(uniform(rng, 5.0, 10.0), uniform(rng, 5.0, 10.0), uniform(rng, 8.0, 13.0)));
+  env.box_max = env.box_min + Eigen::Vector3d::Constant(io::kPaperBoxSide);
+  const long max_draws = 1000L * targets;
+  for (long draw = 0; static_cast<int>(env.targets.size()) < targets; ++draw) {
+    if (draw == max_draws)
+      throwInputError("", "spheres", env.name + ": target box is filled by obstacles");
+    Eigen::Vector3d p;
+    for (int k = 0; k < 3; ++k) p[k] = uniform(rng, env.box_min[k], env.box_max[k]);
+    p = round4(p);
+    bool inside = false;
+    for (std::size_t s = 0; s < env.centers.size() && !inside; ++s)
+      inside = (p - env.centers[s]).norm() <= env.radii[s];
+    if (inside)
+      ++env.rejected;
+    else
+      env.targets.push_back(p);
+  }
+  return env;
+}
+
+std::string scalingSceneJson(const io::PaperEnvironment& env, std::uint64_t seed,
+                             const std::vector<double>& tube_radii,
+                             const std::vector<std::string>& mesh_files) {
+  if (!mesh_files.empty() && mesh_files.size() != env.centers.size())
+    throwInputError("", "mesh_files", "expected one mesh file per sphere");
+  std::string t = "{\n  \"name\": \"" + env.name + "\",\n  \"units\": \"cm\",\n";
+  t += "  \"robot\": {\"tubes\": [\n";
+  for (std::size_t i = 0; i < tube_radii.size(); ++i)
+    t += "    {\"name\": \"tube-" + std::to_string(i + 1) +
+         "\", \"radius_of_curvature\": " + num(tube_radii[i]) +
+         ", \"max_length\": " + num(io::kPaperMaxLength) + "}" +
+         (i + 1 < tube_radii.size() ? ",\n" : "\n");
+  t += "  ]},\n";
+  t += "  \"start\": {\"position\": " + vec(kStart) +
+       ", \"direction\": [0, 0, 1], \"reference\": [1, 0, 0]},\n";
+  t += "  \"clearance\": 0,\n  \"obstacles\": [\n";
+  for (std::size_t s = 0; s < env.centers.size(); ++s) {
+    const std::string name = "sphere-" + std::to_string(s + 1);
+    if (mesh_files.empty())
+      t += "    {\"type\": \"sphere\", \"name\": \"" + name +
+           "\", \"center\": " + vec(env.centers[s]) + ", \"radius\": " + num(env.radii[s]) + "}";
+    else
+      t += "    {\"type\": \"mesh\", \"name\": \"" + name + "\", \"file\": \"" + mesh_files[s] +
+           "\"}";
+    t += s + 1 < env.centers.size() ? ",\n" : "\n";
+  }
+  t += "  ],\n  \"targets\": [\n";
+  for (std::size_t k = 0; k < env.targets.size(); ++k)
+    t += "    " + vec(env.targets[k]) + (k + 1 < env.targets.size() ? ",\n" : "\n");
+  t += "  ],\n";
+  t += "  \"planner\": {\"method\": \"paper\", \"tolerance\": 0.3, \"spacing\": 0.5, "
+       "\"restarts\": 10, \"seed\": " +
+       std::to_string(seed) + "}\n}\n";
+  return t;
+}
+
+SphereMesh sphereMesh(const Eigen::Vector3d& center, double radius, int rings) {
+  if (rings < 2) throwInputError("", "rings", "expected at least 2");
+  const int meridians = 2 * rings;
+  SphereMesh m;
+  m.vertices.push_back(center + Eigen::Vector3d(0, 0, radius));  // north pole
+  for (int i = 1; i < rings; ++i) {
+    const double polar = M_PI * i / rings;
+    for (int j = 0; j < meridians; ++j) {
+      const double az = 2.0 * M_PI * j / meridians;
+      m.vertices.push_back(center + radius * Eigen::Vector3d(std::sin(polar) * std::cos(az),
+                                                             std::sin(polar) * std::sin(az),
+                                                             std::cos(polar)));
+    }
+  }
+  m.vertices.push_back(center - Eigen::Vector3d(0, 0, radius));  // south pole
+  const int south = static_cast<int>(m.vertices.size()) - 1;
+  auto ring = [&](int i, int j) { return 1 + (i - 1) * meridians + (j % meridians); };
+  auto add = [&](int a, int b, int c) {
+    // Outward: the normal points away from the centre.
+    const Eigen::Vector3d n = (m.vertices[b] - m.vertices[a]).cross(m.vertices[c] - m.vertices[a]);
+    const Eigen::Vector3d mid = (m.vertices[a] + m.vertices[b] + m.vertices[c]) / 3.0 - center;
+    if (n.dot(mid) < 0) std::swap(b, c);
+    m.triangles.push_back({a, b, c});
+  };
+  for (int j = 0; j < meridians; ++j) {
+    add(0, ring(1, j), ring(1, j + 1));
+    add(south, ring(rings - 1, j), ring(rings - 1, j + 1));
+    for (int i = 1; i + 1 < rings; ++i) {
+      add(ring(i, j), ring(i + 1, j), ring(i + 1, j + 1));
+      add(ring(i, j), ring(i + 1, j + 1), ring(i, j + 1));
+    }
+  }
+  return m;
+}
+
+int ringsForTriangles(long triangles) {
+  // 4 r (r - 1) = T  =>  r = (1 + sqrt(1 + T)) / 2.
+  const double r = 0.5 * (1.0 + std::sqrt(1.0 + std::max(0L, triangles)));
+  int best = 2;
+  for (int c = std::max(2, int(std::floor(r)) - 1); c <= int(std::ceil(r)) + 1; ++c)
+    if (std::abs(4L * c * (c - 1) - triangles) < std::abs(4L * best * (best - 1) - triangles))
+      best = c;
+  return best;
+}
+
+std::string binaryStl(const SphereMesh& mesh) {
+  std::string out(80, '\0');
+  const char header[] = "cannula bench sphere mesh";
+  std::memcpy(&out[0], header, sizeof header - 1);
+  auto put32 = [&out](std::uint32_t v) {
+    for (int k = 0; k < 4; ++k) out.push_back(static_cast<char>((v >> (8 * k)) & 0xffu));
+  };
+  auto putFloat = [&put32](double v) {
+    const float f = static_cast<float>(v);
+    std::uint32_t bits;
+    std::memcpy(&bits, &f, 4);
+    put32(bits);
+  };
+  put32(static_cast<std::uint32_t>(mesh.triangles.size()));
+  out.reserve(out.size() + 50 * mesh.triangles.size());
+  for (const auto& tri : mesh.triangles) {
+    const Eigen::Vector3d& a = mesh.vertices[tri[0]];
+    const Eigen::Vector3d& b = mesh.vertices[tri[1]];
+    const Eigen::Vector3d& c = mesh.vertices[tri[2]];
+    const Eigen::Vector3d n = (b - a).cross(c - a).normalized();
+    for (const Eigen::Vector3d* v : {&n, &a, &b, &c})
+      for (int k = 0; k < 3; ++k) putFloat((*v)[k]);
+    out.push_back('\0');
+    out.push_back('\0');
+  }
+  return out;
+}
+
+std::vector<double> scalingTubeRadii(int tubes) {
+  if (tubes == 3) return {10.0, 5.0, 2.0};
+  if (tubes == 5) return {16.0, 10.0, 5.0, 3.5, 2.0};
+  throwInputError("", "tubes", "expected 3 or 5, got " + std::to_string(tubes));
+}
+
+std::vector<BenchScene> scalingScenes(const std::string& dimension, long value,
+                                      const ScalingOptions& options, const std::string& dir,
+                                      long* triangles_out) {
+  if (dimension != "spheres" && dimension != "triangles" && dimension != "tubes")
+    throwInputError("", "dimension", "expected spheres, triangles or tubes, got " + dimension);
+  if (value < 1) throwInputError("", dimension, "expected a positive count");
+  if (options.environments < 1 || options.environments > 26)
+    throwInputError("", "environments", "expected 1 to 26");
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throwInputError(dir, "", "cannot create folder: " + ec.message());
+  const int spheres = dimension == "spheres" ? static_cast<int>(value) : io::kPaperSpheres;
+  const std::vector<double> radii =
+      scalingTubeRadii(dimension == "tubes" ? static_cast<int>(value) : 3);
+  std::vector<BenchScene> out;
+  for (int e = 0; e < options.environments; ++e) {
+    io::PaperEnvironment env = scaledPaperEnvironment(options.seed, e, spheres, options.targets);
+    const std::string tag = dimension + std::to_string(value);
+    env.name = tag + "-" + static_cast<char>('a' + e);
+    std::vector<std::string> files;
+    long triangles = 0;
+    if (dimension == "triangles") {
+      const int rings = ringsForTriangles(value / static_cast<long>(env.centers.size()));
+      for (std::size_t s = 0; s < env.centers.size(); ++s) {
+        const SphereMesh mesh = sphereMesh(env.centers[s], env.radii[s], rings);
+        triangles += static_cast<long>(mesh.triangles.size());
+        files.push_back(env.name + "-sphere-" + std::to_string(s + 1) + ".stl");
+        io::writeFileAtomically((std::filesystem::path(dir) / files.back()).string(),
+                                binaryStl(mesh));
+      }
+    }
+    if (e == 0 && triangles_out != nullptr) *triangles_out = triangles;
+    const std::string path = (std::filesystem::path(dir) / (env.name + ".json")).string();
+    io::writeFileAtomically(path, scalingSceneJson(env, options.seed, radii, files));
+    out.push_back({path, ""});
+  }
+  return out;
+}
+
+// --- Reports -----------------------------------------------------------------
+
+namespace {
+
+std::string fmt(double v, const char* format = "%.4g") {
+  if (!std::isfinite(v)) return "-";
+  char buf[48];
+  std::snprintf(buf, sizeof buf, format, v);
+  return buf;
+}
+
+std::string pad(const std::string& s, std::size_t width, bool left = false) {
+  if (s.size() >= width) return s;
+  return left ? s + std::string(width - s.size(), ' ') : std::string(width - s.size(), ' ') + s;
+}
+
+const BenchMethodRun* findMethod(const BenchGroup& g, const std::string& method) {
+  for (const BenchMethodRun& m : g.methods)
+    if (m.spec.method == method) return &m;
+  return nullptr;
+}
+
+double sum(const std::vector<double>& v) {
+  double s = 0.0;
+  for (double x : v) s += x;
+  return s;
+}
+double maxOf(const std::vector<double>& v) {
+  return v.empty() ? kNaN : *std::max_element(v.begin(), v.end());
+}
+
+std::string statsRow(const std::string& label, const BenchStats& s) {
+  return pad(label, 22, true) + pad(std::to_string(s.targets), 8) +
+         pad(std::to_string(s.successes), 9) + pad(fmt(100.0 * s.success_rate, "%.1f"), 9) +
+         pad(std::to_string(s.limit_hits), 7) + pad(fmt(1e3 * s.median_s), 12) +
+         pad(fmt(1e3 * s.mean_s), 12) + pad(fmt(s.median_cost), 13) + "\n";
+}
+
+std::string limitText(const BenchMethod& m) {
+  std::string t;
+  if (m.max_targets > 0) t += "first " + std::to_string(m.max_targets) + " targets per scene";
+  if (m.time_limit && *m.time_limit > 0)
+    t += (t.empty() ? "" : ", ") + fmt(*m.time_limit, "%g") + " s limit per target";
+  return t;
+}
+
+}  // namespace
+
+std::string benchText(const std::vector<BenchGroup>& groups, const std::string& default_method,
+                      const std::string& reference_method) {
+  std::ostringstream out;
+  out << "cannula bench: wall time per plan() call (validation included), one thread per "
+         "target, targets one after the other; setup (scene, obstacles, acceleration) "
+         "timed apart\n";
+  out << "default method: " << default_method << "; reference: " << reference_method << "\n";
+  const std::string header = pad("method", 22, true) + pad("targets", 8) + pad("success", 9) +
+                             pad("rate_%", 9) + pad("limit", 7) + pad("median_ms", 12) +
+                             pad("mean_ms", 12) + pad("median_cost", 13) + "\n";
+  bool scaling_header = false;
+  for (const BenchGroup& g : groups) {
+    if (g.kind == "scaling") continue;
+    std::size_t all = 0;
+    for (std::size_t n : g.scene_targets) all += n;
+    out << "\n== " << g.name << ": " << g.scene_names.size()
+        << (g.scene_names.size() == 1 ? " scene, " : " scenes, ") << all << " targets ==\n";
+    for (const BenchMethodRun& m : g.methods) {
+      out << "setup " << m.spec.method << ": " << fmt(sum(m.setup_s), "%.3f") << " s total, "
+          << fmt(maxOf(m.setup_s), "%.3f") << " s max per scene";
+      const std::string lim = limitText(m.spec);
+      if (!lim.empty()) out << " (" << lim << ")";
+      out << "\n";
+    }
+    out << header;
+    for (const BenchMethodRun& m : g.methods) out << statsRow(m.spec.method, m.stats);
+    const BenchMethodRun* d = findMethod(g, default_method);
+    const BenchMethodRun* r = findMethod(g, reference_method);
+    if (d != nullptr && r != nullptr && d != r) {
+      BenchStats num = d->stats;
+      std::string label = default_method;
+      if (d->stats.targets != r->stats.targets) {
+        num = pairedStats(*d, *r);
+        label = default_method + " (same targets)";
+        out << statsRow(label, num);
+      }
+      const BenchRatios q = benchRatios(num, r->stats);
+      if (r->stats.limit_hits > 0)
+        out << "(" << reference_method << " hit its time limit on " << r->stats.limit_hits
+            << " targets: its times there are lower bounds, so the time ratios are upper bounds)\n";
+      out << "ratio " << label << " / " << reference_method << ": median time "
+          << fmt(q.median_time) << ", mean time " << fmt(q.mean_time) << ", median cost "
+          << fmt(q.median_cost) << "\n";
+    }
+  }
+  for (const BenchGroup& g : groups) {
+    if (g.kind != "scaling" || g.methods.empty()) continue;
+    if (!scaling_header) {
+      scaling_header = true;
+      out << "\n== scaling (method " << g.methods.front().spec.method
+          << ", one thread per target) ==\n";
+      out << pad("dimension", 11, true) << pad("value", 9) << pad("scenes", 7) << pad("obst", 6)
+          << pad("tubes", 6) << pad("triangles", 10) << pad("setup_s", 10) << pad("targets", 8)
+          << pad("success", 8) << pad("limit", 6) << pad("median_ms", 11) << pad("mean_ms", 11)
+          << pad("median_cost", 12) << "\n";
+    }
+    const BenchMethodRun& m = g.methods.front();
+    out << pad(g.dimension, 11, true) << pad(std::to_string(g.value), 9)
+        << pad(std::to_string(g.scene_names.size()), 7) << pad(std::to_string(g.obstacles), 6)
+        << pad(std::to_string(g.tubes), 6) << pad(std::to_string(g.triangles), 10)
+        << pad(fmt(maxOf(m.setup_s), "%.3f"), 10) << pad(std::to_string(m.stats.targets), 8)
+        << pad(std::to_string(m.stats.successes), 8) << pad(std::to_string(m.stats.limit_hits), 6)
+        << pad(fmt(1e3 * m.stats.median_s), 11) << pad(fmt(1e3 * m.stats.mean_s), 11)
+        << pad(fmt(m.stats.median_cost), 12) << "\n";
+  }
+  if (scaling_header)
+    out << "(setup_s: the slowest scene's setup; triangles: of the first scene)\n";
+  return out.str();
+}
+
+namespace {
+
+nlohmann::ordered_json number(double v) {
+  return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(nullptr);
+}
+
+nlohmann::ordered_json statsJson(const BenchStats& s) {
+  return {{"targets", s.targets},
+          {"successes", s.successes},
+          {"limit_hits", s.limit_hits},
+          {"success_rate", s.success_rate},
+          {"median_ms", number(1e3 * s.median_s)},
+          {"mean_ms", number(1e3 * s.mean_s)},
+          {"min_ms", number(1e3 * s.min_s)},
+          {"max_ms", number(1e3 * s.max_s)},
+          {"median_cost", number(s.median_cost)}};
+}
+
+}  // namespace
+
+std::string benchJson(const std::vector<BenchGroup>& groups, const std::string& default_method,
+                      const std::string& reference_method) {
+  using J = nlohmann::ordered_json;
+  J root;
+  root["default_method"] = default_method;
+  root["reference_method"] = reference_method;
+  root["threads_per_target"] = 1;
+  root["hardware_threads"] = std::thread::hardware_concurrency();
+  J list = J::array();
+  for (const BenchGroup& g : groups) {
+    J j;
+    j["name"] = g.name;
+    j["kind"] = g.kind;
+    if (g.kind == "scaling") {
+      j["dimension"] = g.dimension;
+      j["value"] = g.value;
+    }
+    j["obstacles"] = g.obstacles;
+    j["tubes"] = g.tubes;
+    j["triangles"] = g.triangles;
+    J scenes = J::array();
+    for (std::size_t i = 0; i < g.scene_names.size(); ++i)
+      scenes.push_back({{"name", g.scene_names[i]}, {"targets", g.scene_targets[i]}});
+    j["scenes"] = scenes;
+    J methods = J::array();
+    for (const BenchMethodRun& m : g.methods) {
+      J mj;
+      mj["method"] = m.spec.method;
+      mj["max_targets_per_scene"] = m.spec.max_targets;
+      mj["time_limit_s"] = m.spec.time_limit ? number(*m.spec.time_limit) : J(nullptr);
+      J setup = J::array();
+      for (double s : m.setup_s) setup.push_back(s);
+      mj["setup_s"] = setup;
+      mj["stats"] = statsJson(m.stats);
+      J targets = J::array();
+      for (const BenchTarget& t : m.targets)
+        targets.push_back({{"scene", t.scene},
+                           {"target", t.target},
+                           {"success", t.success},
+                           {"limit_hit", t.limit_hit},
+                           {"time_ms", 1e3 * t.time_s},
+                           {"cost", number(t.cost)}});
+      mj["targets"] = targets;
+      methods.push_back(mj);
+    }
+    j["methods"] = methods;
+    const BenchMethodRun* d = findMethod(g, default_method);
+    const BenchMethodRun* r = findMethod(g, reference_method);
+    if (d != nullptr && r != nullptr && d != r) {
+      const BenchStats num = pairedStats(*d, *r);
+      const BenchRatios q = benchRatios(num, r->stats);
+      j["ratio"] = {{"numerator", default_method},       {"denominator", reference_method},
+                    {"numerator_stats", statsJson(num)}, {"median_time", number(q.median_time)},
+                    {"mean_time", number(q.mean_time)},  {"median_cost", number(q.median_cost)}};
+    }
+    list.push_back(j);
+  }
+  root["groups"] = list;
+  return root.dump(2) + "\n";
+}
+
+}  // namespace cannula::planner

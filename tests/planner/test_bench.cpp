@@ -1,0 +1,352 @@
+// planner/bench.h: statistics, one bench group end to end (tiny), the
+// scaling scenes (sphere counts, triangulated spheres against the analytic
+// ones, tube sets) and the text/JSON reports. No test looks at a time value.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <set>
+#include <sstream>
+
+#include "cannula/core/error.h"
+#include "cannula/geometry/mesh_file.h"
+#include "cannula/io/scene.h"
+#include "cannula/planner/bench.h"
+#include "cannula/planner/problem.h"
+#include "test_util.h"
+
+namespace {
+
+using namespace cannula;
+using planner::BenchTarget;
+
+BenchTarget target(double time_s, bool success, double cost, bool limit = false) {
+  BenchTarget t;
+  t.time_s = time_s;
+  t.success = success;
+  t.cost = cost;
+  t.limit_hit = limit;
+  return t;
+}
+
+TEST(BenchStats, MedianMeanAndCostOverSuccessesOnly) {
+  const std::vector<BenchTarget> ts = {target(3.0, true, 5.0), target(1.0, false, 100.0),
+                                       target(2.0, true, 7.0), target(10.0, false, 1.0, true),
+                                       target(4.0, true, 6.0)};
+  const planner::BenchStats s = planner::benchStats(ts);
+  EXPECT_EQ(s.targets, 5u);
+  EXPECT_EQ(s.successes, 3u);
+  EXPECT_EQ(s.limit_hits, 1u);
+  EXPECT_NEAR(s.success_rate, 0.6, 1e-15);
+  EXPECT_NEAR(s.median_s, 3.0, 1e-15);
+  EXPECT_NEAR(s.mean_s, 4.0, 1e-15);
+  EXPECT_NEAR(s.min_s, 1.0, 1e-15);
+  EXPECT_NEAR(s.max_s, 10.0, 1e-15);
+  EXPECT_NEAR(s.median_cost, 6.0, 1e-15);  // failed plans' costs (100, 1) left out
+}
+
+TEST(BenchStats, EvenCountsEmptyAndNoSuccess) {
+  EXPECT_NEAR(planner::median({4.0, 1.0, 3.0, 2.0}), 2.5, 1e-15);
+  EXPECT_TRUE(std::isnan(planner::median({})));
+  const planner::BenchStats s = planner::benchStats({target(1.0, false, 2.0)});
+  EXPECT_EQ(s.successes, 0u);
+  EXPECT_NEAR(s.success_rate, 0.0, 0.0);
+  EXPECT_TRUE(std::isnan(s.median_cost));
+  const planner::BenchStats none = planner::benchStats({});
+  EXPECT_EQ(none.targets, 0u);
+  EXPECT_TRUE(std::isnan(none.median_s));
+}
+
+TEST(BenchRatios, QuotientsAndUndefinedCases) {
+  planner::BenchStats a, b;
+  a.median_s = 0.002;
+  a.mean_s = 0.003;
+  a.median_cost = 1.5;
+  b.median_s = 0.4;
+  b.mean_s = 0.5;
+  b.median_cost = 2.0;
+  const planner::BenchRatios q = planner::benchRatios(a, b);
+  EXPECT_NEAR(q.median_time, 0.005, 1e-15);
+  EXPECT_NEAR(q.mean_time, 0.006, 1e-15);
+  EXPECT_NEAR(q.median_cost, 0.75, 1e-15);
+  b.median_cost = std::nan("");
+  b.mean_s = 0.0;
+  const planner::BenchRatios u = planner::benchRatios(a, b);
+  EXPECT_TRUE(std::isnan(u.median_cost));
+  EXPECT_TRUE(std::isnan(u.mean_time));
+}
+
+// One environment, two targets: the default method on both, the paper's on
+// the first only (with a time limit), as `cannula bench` runs anatomy scenes.
+class BenchGroupRun : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    io::PaperProtocolOptions o;
+    o.seed = 3;
+    o.environments = 1;
+    o.targets = 2;
+    group_ = new planner::BenchGroup(
+        planner::runBenchGroup("tiny", "protocol", planner::paperProtocolScenes(o),
+                               {{"sqp", 0, std::nullopt}, {"paper", 1, 120.0}}));
+  }
+  static void TearDownTestSuite() { delete group_; }
+  static planner::BenchGroup* group_;
+};
+planner::BenchGroup* BenchGroupRun::group_ = nullptr;
+
+TEST_F(BenchGroupRun, RecordsEveryTargetAndCountsHonestly) {
+  const planner::BenchGroup& g = *group_;
+  ASSERT_EQ(g.methods.size(), 2u);
+  ASSERT_EQ(g.scene_names.size(), 1u);
+  EXPECT_EQ(g.scene_names[0], "paper-a");
+  EXPECT_EQ(g.scene_targets[0], 2u);
+  EXPECT_EQ(g.obstacles, 6u);
+  EXPECT_EQ(g.tubes, 3u);
+  const std::size_t expected_targets[] = {2, 1};
+  for (std::size_t m = 0; m < 2; ++m) {
+    const planner::BenchMethodRun& run = g.methods[m];
+    ASSERT_EQ(run.targets.size(), expected_targets[m]);
+    ASSERT_EQ(run.setup_s.size(), 1u);
+    EXPECT_GE(run.setup_s[0], 0.0);
+    std::size_t successes = 0;
+    for (std::size_t k = 0; k < run.targets.size(); ++k) {
+      const BenchTarget& t = run.targets[k];
+      EXPECT_EQ(t.scene, 0u);
+      EXPECT_EQ(t.target, k);
+      EXPECT_GT(t.time_s, 0.0);
+      EXPECT_EQ(t.success, t.reason.empty()) << t.reason;
+      if (t.success) {
+        EXPECT_TRUE(std::isfinite(t.cost));
+      }
+      successes += t.success ? 1 : 0;
+    }
+    const planner::BenchStats& s = run.stats;
+    EXPECT_EQ(s.targets, run.targets.size());
+    EXPECT_EQ(s.successes, successes);
+    EXPECT_GE(s.median_s, s.min_s);
+    EXPECT_LE(s.median_s, s.max_s);
+    EXPECT_GE(s.mean_s, s.min_s);
+    EXPECT_LE(s.mean_s, s.max_s);
+  }
+  EXPECT_EQ(g.methods[0].spec.method, "sqp");
+  EXPECT_EQ(g.methods[1].spec.method, "paper");
+  // Paired: the default method's stats over the one target the paper ran.
+  const planner::BenchStats paired = planner::pairedStats(g.methods[0], g.methods[1]);
+  EXPECT_EQ(paired.targets, 1u);
+  EXPECT_NEAR(paired.median_s, g.methods[0].targets[0].time_s, 1e-15);
+}
+
+TEST_F(BenchGroupRun, ThePlannedResultsMatchAPlainPlannerRun) {
+  // Same scene, method and seed through loadProblem's path: the same
+  // statuses and costs (planning is deterministic; only times differ).
+  io::PaperProtocolOptions o;
+  o.seed = 3;
+  o.environments = 1;
+  o.targets = 2;
+  const auto scenes = planner::paperProtocolScenes(o);
+  io::Scene scene = io::parseScene(scenes[0].text, scenes[0].path);
+  scene.planner.method = "sqp";
+  scene.planner.threads = 1;
+  const std::vector<Eigen::Vector3d> targets = io::batchTargets(scene);
+  const planner::Problem problem(std::move(scene));
+  for (std::size_t k = 0; k < 2; ++k) {
+    const planner::PlanResult r = problem.planner.plan(targets[k]);
+    EXPECT_EQ(r.success(), group_->methods[0].targets[k].success);
+    if (r.success()) {
+      EXPECT_NEAR(r.cost, group_->methods[0].targets[k].cost, 1e-9 * r.cost);
+    }
+  }
+}
+
+// Parses the text table: row label -> columns after the label.
+std::map<std::string, std::vector<std::string>> tableRows(const std::string& text) {
+  std::map<std::string, std::vector<std::string>> rows;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);) {
+    std::istringstream ls(line);
+    std::string label;
+    ls >> label;
+    // The first row of each method (not "sqp (same targets)").
+    if ((label != "sqp" && label != "paper") || rows.count(label) != 0) continue;
+    std::vector<std::string> cols;
+    for (std::string c; ls >> c;) cols.push_back(c);
+    rows[label] = cols;
+  }
+  return rows;
+}
+
+TEST_F(BenchGroupRun, TextAndJsonAgree) {
+  const std::string text = planner::benchText({*group_}, "sqp");
+  const nlohmann::json j = nlohmann::json::parse(planner::benchJson({*group_}, "sqp"));
+  const auto rows = tableRows(text);
+  // sqp ran 2 targets and paper 1: the table adds "sqp (same targets)".
+  EXPECT_NE(text.find("sqp (same targets)"), std::string::npos) << text;
+  ASSERT_EQ(j["groups"].size(), 1u);
+  const auto& methods = j["groups"][0]["methods"];
+  ASSERT_EQ(methods.size(), 2u);
+  for (const auto& m : methods) {
+    const std::string name = m["method"];
+    ASSERT_EQ(rows.count(name), 1u) << text;
+    const std::vector<std::string>& cols = rows.at(name);
+    ASSERT_EQ(cols.size(), 7u);
+    const auto& s = m["stats"];
+    EXPECT_EQ(std::stoul(cols[0]), s["targets"].get<std::size_t>());
+    EXPECT_EQ(std::stoul(cols[1]), s["successes"].get<std::size_t>());
+    EXPECT_EQ(std::stoul(cols[3]), s["limit_hits"].get<std::size_t>());
+    const double median_ms = s["median_ms"];
+    EXPECT_NEAR(std::stod(cols[4]), median_ms, 1e-3 * median_ms);  // printed to 4 digits
+    EXPECT_EQ(m["targets"].size(), s["targets"].get<std::size_t>());
+  }
+  // The ratio JSON is the paired numerator over the paper's stats.
+  const auto& ratio = j["groups"][0]["ratio"];
+  EXPECT_EQ(ratio["numerator_stats"]["targets"], 1);
+  const double num = ratio["numerator_stats"]["median_ms"];
+  const double den = methods[1]["stats"]["median_ms"];
+  EXPECT_NEAR(ratio["median_time"].get<double>(), num / den, 1e-12 * num / den);
+}
+
+TEST(ScaledEnvironment, SixSpheresIsThePaperProtocol) {
+  io::PaperProtocolOptions o;
+  o.seed = 11;
+  o.environments = 3;
+  o.targets = 7;
+  const auto paper = io::paperEnvironments(o);
+  for (int e = 0; e < 3; ++e) {
+    const io::PaperEnvironment s = planner::scaledPaperEnvironment(11, e, 6, 7);
+    ASSERT_EQ(s.centers.size(), paper[e].centers.size());
+    for (std::size_t i = 0; i < s.centers.size(); ++i) {
+      EXPECT_EQ(s.centers[i], paper[e].centers[i]);
+      EXPECT_EQ(s.radii[i], paper[e].radii[i]);
+    }
+    ASSERT_EQ(s.targets.size(), paper[e].targets.size());
+    for (std::size_t k = 0; k < s.targets.size(); ++k) EXPECT_EQ(s.targets[k], paper[e].targets[k]);
+    EXPECT_EQ(s.box_min, paper[e].box_min);
+  }
+}
+
+TEST(ScaledEnvironment, ManySpheresShrinkAndTargetsStayOutside) {
+  for (int n : {60, 600}) {
+    const io::PaperEnvironment env = planner::scaledPaperEnvironment(2, 0, n, 20);
+    ASSERT_EQ(env.centers.size(), static_cast<std::size_t>(n));
+    const double scale = std::cbrt(6.0 / n);
+    double volume = 0.0;
+    for (std::size_t i = 0; i < env.centers.size(); ++i) {
+      EXPECT_GE(env.radii[i], scale * io::kPaperRadiusMin - 1e-4);
+      EXPECT_LE(env.radii[i], scale * io::kPaperRadiusMax + 1e-4);
+      EXPECT_GE((env.centers[i] - Eigen::Vector3d(10, 10, 0)).norm() - env.radii[i],
+                io::kPaperStartKeepOut);
+      volume += std::pow(env.radii[i], 3);
+    }
+    // Expected sum of r^3 for n spheres is 6 * E[r_paper^3] whatever n;
+    // E[r^3] for r uniform in [1, 2.5] is (2.5^4 - 1) / (4 * 1.5).
+    const double expected = 6.0 * (std::pow(2.5, 4) - 1.0) / 6.0;
+    EXPECT_NEAR(volume, expected, 0.35 * expected) << n;
+    ASSERT_EQ(env.targets.size(), 20u);
+    for (const Eigen::Vector3d& t : env.targets)
+      for (std::size_t i = 0; i < env.centers.size(); ++i)
+        EXPECT_GT((t - env.centers[i]).norm(), env.radii[i]);
+  }
+}
+
+TEST(SphereMesh, ClosedOutwardAndOnTheSphere) {
+  const Eigen::Vector3d c(1.0, -2.0, 3.0);
+  const double r = 1.7;
+  for (int rings : {2, 3, 12}) {
+    const planner::SphereMesh m = planner::sphereMesh(c, r, rings);
+    EXPECT_EQ(m.triangles.size(), static_cast<std::size_t>(4 * rings * (rings - 1)));
+    for (const Eigen::Vector3d& v : m.vertices) EXPECT_NEAR((v - c).norm(), r, 1e-12);
+    // Closed and consistently oriented: every directed edge once, and its reverse once.
+    std::set<std::pair<int, int>> edges;
+    double volume = 0.0;
+    for (const auto& t : m.triangles) {
+      for (int k = 0; k < 3; ++k) EXPECT_TRUE(edges.insert({t[k], t[(k + 1) % 3]}).second);
+      const Eigen::Vector3d a = m.vertices[t[0]] - c, b = m.vertices[t[1]] - c,
+                            d = m.vertices[t[2]] - c;
+      volume += a.dot(b.cross(d)) / 6.0;  // > 0 per triangle when outward
+      EXPECT_GT(a.dot(b.cross(d)), 0.0);
+    }
+    for (const auto& [from, to] : edges) EXPECT_EQ(edges.count({to, from}), 1u);
+    // Inscribed: a little less than the sphere, closer with more rings.
+    const double sphere = 4.0 / 3.0 * M_PI * r * r * r;
+    EXPECT_LT(volume, sphere);
+    if (rings == 12) {
+      EXPECT_NEAR(volume, sphere, 0.03 * sphere);
+    }
+  }
+  EXPECT_THROW(planner::sphereMesh(c, r, 1), InputError);
+}
+
+TEST(SphereMesh, RingsForTriangleCounts) {
+  EXPECT_EQ(planner::ringsForTriangles(3333), 29);  // 3248 triangles
+  EXPECT_EQ(planner::ringsForTriangles(33333), 92);
+  EXPECT_EQ(planner::ringsForTriangles(166666), 205);
+  EXPECT_EQ(planner::ringsForTriangles(8), 2);
+  EXPECT_EQ(planner::ringsForTriangles(0), 2);
+}
+
+TEST(ScalingScenes, MeshSpheresAgreeWithTheAnalyticSpheres) {
+  test::TempDir dir;
+  planner::ScalingOptions o;
+  o.seed = 5;
+  o.environments = 1;
+  o.targets = 3;
+  long triangles = 0;
+  const auto mesh_scenes =
+      planner::scalingScenes("triangles", 20000, o, dir.path().string(), &triangles);
+  EXPECT_EQ(triangles, 6L * 4 * 29 * 28);
+  ASSERT_EQ(mesh_scenes.size(), 1u);
+  // The STL reads back (through assimp) with every triangle.
+  const geometry::TriangleMesh stl =
+      geometry::readMeshFile(dir.file("triangles20000-a-sphere-1.stl"));
+  EXPECT_EQ(stl.triangles.size(), static_cast<std::size_t>(4 * 29 * 28));
+
+  const auto meshes = planner::loadProblem(mesh_scenes[0].path);
+  const auto spheres = planner::scalingScenes("spheres", 6, o, dir.path().string());
+  const auto analytic = planner::loadProblem(spheres[0].path);
+  ASSERT_EQ(meshes->obstacles.size(), 6u);
+  ASSERT_EQ(analytic->obstacles.size(), 6u);
+  EXPECT_EQ(io::batchTargets(meshes->scene), io::batchTargets(analytic->scene));
+  // Vertices on the sphere: the mesh lies inside it, at most the sagitta
+  // r (1 - cos(pi / rings)) inward (plus float rounding), so its signed
+  // distance is the sphere's plus [0, sagitta].
+  const io::PaperEnvironment env = planner::scaledPaperEnvironment(5, 0, 6, 3);
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (std::size_t s = 0; s < 6; ++s) {
+    const double sagitta = env.radii[s] * (1.0 - std::cos(M_PI / 29));
+    for (int k = 0; k < 20; ++k) {
+      const Eigen::Vector3d dirn = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+      const double offset = 0.5 * (k - 10) * env.radii[s] / 10.0 + (k == 10 ? 0.3 : 0.0);
+      const Eigen::Vector3d p = env.centers[s] + (env.radii[s] + offset) * dirn;
+      const double exact = analytic->obstacles[s].signedDistance(p);
+      EXPECT_NEAR(exact, offset, 1e-9);
+      const double mesh = meshes->obstacles[s].signedDistance(p);
+      EXPECT_GE(mesh, exact - 1e-5) << "sphere " << s << " point " << k;
+      EXPECT_LE(mesh, exact + sagitta + 1e-5) << "sphere " << s << " point " << k;
+    }
+  }
+}
+
+TEST(ScalingScenes, TubeRowsAndBadDimensions) {
+  test::TempDir dir;
+  planner::ScalingOptions o;
+  o.environments = 2;
+  o.targets = 2;
+  const auto five = planner::scalingScenes("tubes", 5, o, dir.path().string());
+  ASSERT_EQ(five.size(), 2u);
+  const io::Scene s = io::loadScene(five[1].path);
+  ASSERT_EQ(s.tubes.size(), 5u);
+  const std::vector<double> radii = planner::scalingTubeRadii(5);
+  for (std::size_t i = 0; i < 5; ++i) {
+    EXPECT_NEAR(s.tubes[i].radiusOfCurvature(), radii[i], 1e-12);
+    EXPECT_NEAR(s.tubes[i].max_length, io::kPaperMaxLength, 1e-12);
+  }
+  EXPECT_EQ(s.obstacles.size(), 6u);
+  EXPECT_THROW(planner::scalingScenes("wheels", 3, o, dir.path().string()), InputError);
+  EXPECT_THROW(planner::scalingScenes("tubes", 4, o, dir.path().string()), InputError);
+}
+
+}  // namespace
