@@ -35,8 +35,9 @@ void printSummary(const planner::Problem& problem, const planner::PlanResult& pl
   const std::string& u = scene.units;
   std::ostream& out = std::cerr;
   out << "cannula: " << scene.name << ": " << (plan.success() ? "success" : "FAILED") << " in "
-      << fixed(plan.time_s, 3) << " s (" << plan.method << " method, " << plan.valid_restarts
-      << " of " << plan.restarts << " restarts valid)\n";
+      << fixed(plan.time_s, 3) << " s (" << plan.method << " method, " << plan.restarts
+      << " restarts, " << plan.checked_restarts << " checked, " << plan.valid_restarts
+      << " valid)\n";
   if (!plan.success()) out << "  reason: " << plan.reason << "\n";
   if (plan.hasAttempt()) {
     out << "  tip error " << fixed(plan.tip_error, 4) << " " << u << " (tolerance "

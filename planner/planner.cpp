@@ -69,7 +69,16 @@ Eigen::VectorXd initialConfiguration(const kinematics::KinematicModel& model,
 
 Planner::Planner(const kinematics::KinematicModel& model, const geometry::ObstacleSet& obstacles,
                  double clearance, PlannerOptions options)
-    : model_(model), obstacles_(obstacles), clearance_(clearance), options_(std::move(options)) {}
+    : Planner(model, obstacles, obstacles, clearance, std::move(options)) {}
+
+Planner::Planner(const kinematics::KinematicModel& model, const geometry::ObstacleSet& obstacles,
+                 const geometry::ObstacleSet& cost_obstacles, double clearance,
+                 PlannerOptions options)
+    : model_(model),
+      obstacles_(obstacles),
+      cost_obstacles_(cost_obstacles.size() == obstacles.size() ? cost_obstacles : obstacles),
+      clearance_(clearance),
+      options_(std::move(options)) {}
 
 PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   const auto started = std::chrono::steady_clock::now();
@@ -77,7 +86,11 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   result.method = options_.method;
   result.target = target_W;
 
-  const CostFunction cost(model_, obstacles_, options_.spacing, options_.barrier_distance);
+  const bool paper = options_.method == "paper";
+  // The optimizer's cost: exact for the paper method (the reference), else on
+  // the stand-ins (distance fields) when given. The reported cost is exact.
+  const geometry::ObstacleSet& optimized = paper ? obstacles_ : cost_obstacles_;
+  const CostFunction cost(model_, optimized, options_.spacing, options_.barrier_distance);
   const Bounds bounds = detail::configurationBounds(model_);
   detail::SolveContext context{model_, cost, bounds, target_W, options_, std::nullopt};
   if (options_.time_limit > 0.0)
@@ -86,18 +99,26 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   ValidationOptions vopts;
   vopts.tolerance = options_.tolerance;
   vopts.clearance = clearance_;
-  vopts.spacing = options_.spacing;
   vopts.accuracy = options_.validation_tolerance;
+  ValidationOptions certify = vopts;
+  certify.certify_only = true;
 
   // Restarts run on `threads` workers, each taking the next restart index;
   // restart k depends only on its own seed. Which restarts count is decided
   // in restart order (the early-stopping rule and the time limit), so the
   // result is the same whatever the thread count; work done past the
   // decided end is discarded.
-  auto solve = options_.method == "sqp" ? &detail::sqpSolve : &detail::paperSolve;
-  const int patience = options_.method == "paper" ? 0 : options_.patience;
+  //
+  // The paper method validates every restart in full (the reference). The
+  // others validate lazily, in restart order: a restart is checked only when
+  // its cost beats the best valid plan so far (else it could not be chosen),
+  // and only to decide validity; the chosen plan is then validated once more
+  // to report its clearance to validation_tolerance.
+  auto solve = paper ? &detail::paperSolve : &detail::sqpSolve;
+  const int patience = paper ? 0 : options_.patience;
   struct Slot {
     bool done = false;
+    bool checked = false;
     Attempt attempt;
     long evaluations = 0;
     bool timed_out = false;
@@ -107,20 +128,26 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   int next = 0;                  // next restart to hand out
   int end = options_.restarts;   // restarts that count: [0, end)
   int decided = 0;               // restarts [0, decided) have been judged
-  bool rule_valid = false;       // the rule's own view of the best valid cost
+  bool rule_valid = false;       // the best valid cost so far
   double rule_best = 0.0;
   int since_improvement = 0;
   std::exception_ptr failure;
+  auto beats = [&](double c) {
+    return !rule_valid || c < rule_best - 1e-6 * std::abs(rule_best);
+  };
   auto judge = [&]() {  // under the lock: apply the rule to finished restarts in order
     while (decided < end && slots[static_cast<std::size_t>(decided)].done) {
-      const Slot& slot = slots[static_cast<std::size_t>(decided)];
+      Slot& slot = slots[static_cast<std::size_t>(decided)];
       ++decided;
+      if (!slot.checked && beats(slot.attempt.cost)) {
+        slot.attempt.report = validate(model_, obstacles_, slot.attempt.q, target_W, certify);
+        slot.checked = true;
+      }
       if (slot.timed_out) {
         end = decided;
         break;
       }
-      if (slot.attempt.report.valid &&
-          (!rule_valid || slot.attempt.cost < rule_best - 1e-6 * std::abs(rule_best))) {
+      if (slot.checked && slot.attempt.report.valid && beats(slot.attempt.cost)) {
         rule_valid = true;
         rule_best = slot.attempt.cost;
         since_improvement = 0;
@@ -141,23 +168,26 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
         if (failure || next >= end) return;
         r = next++;
       }
-      Slot slot;
       try {
+        Slot slot;
         detail::SolveOutcome solved = solve(context, initialConfiguration(model_, options_, r));
         slot.evaluations = solved.evaluations;
         slot.timed_out = solved.timed_out || context.pastDeadline();
         slot.attempt.q = std::move(solved.q);
-        slot.attempt.report = validate(model_, obstacles_, slot.attempt.q, target_W, vopts);
         slot.attempt.cost = cost.cost(slot.attempt.q);
+        if (paper) {
+          slot.attempt.report = validate(model_, obstacles_, slot.attempt.q, target_W, vopts);
+          slot.checked = true;
+        }
         slot.done = true;
+        std::lock_guard<std::mutex> lock(mutex);
+        slots[static_cast<std::size_t>(r)] = std::move(slot);
+        judge();
       } catch (...) {
         std::lock_guard<std::mutex> lock(mutex);
         if (!failure) failure = std::current_exception();
         return;
       }
-      std::lock_guard<std::mutex> lock(mutex);
-      slots[static_cast<std::size_t>(r)] = std::move(slot);
-      judge();
     }
   };
   const int threads = std::max(1, std::min(options_.threads, options_.restarts));
@@ -176,8 +206,12 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
     result.evaluations += slot.evaluations;
     timed_out = timed_out || slot.timed_out;
     ++result.restarts;
-    result.outcomes.push_back({attempt.q, attempt.report.valid, attempt.cost,
-                               attempt.report.tip_error, attempt.report.min_clearance});
+    if (slot.checked) ++result.checked_restarts;
+    result.outcomes.push_back({attempt.q, attempt.report.valid, slot.checked, attempt.cost,
+                               (model_.tip(attempt.q) - target_W).norm(),
+                               slot.checked ? attempt.report.min_clearance
+                                            : std::numeric_limits<double>::quiet_NaN()});
+    if (!slot.checked) continue;
     if (attempt.report.valid) {
       ++result.valid_restarts;
       if (!have_valid || attempt.cost < best_valid.cost) best_valid = attempt;
@@ -188,8 +222,16 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
     }
   }
 
-  const Attempt* chosen = have_valid ? &best_valid : (have_attempt ? &best_failed : nullptr);
+  Attempt* chosen = have_valid ? &best_valid : (have_attempt ? &best_failed : nullptr);
   if (chosen != nullptr) {
+    if (!paper) {
+      // The lazy checks only decided validity: report the chosen plan's
+      // clearance to accuracy (the verdict is the same), and its exact cost.
+      chosen->report = validate(model_, obstacles_, chosen->q, target_W, vopts);
+      if (&optimized != &obstacles_)
+        chosen->cost = CostFunction(model_, obstacles_, options_.spacing, options_.barrier_distance)
+                           .cost(chosen->q);
+    }
     result.q = chosen->q;
     result.tip = chosen->report.tip;
     result.tip_error = chosen->report.tip_error;
@@ -197,7 +239,7 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
     result.min_clearance = chosen->report.min_clearance;
     result.closest_obstacle = chosen->report.closest_obstacle;
   }
-  if (have_valid) {
+  if (have_valid && chosen->report.valid) {
     result.status = PlanStatus::kSuccess;
   } else {
     result.status = PlanStatus::kFailed;

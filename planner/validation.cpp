@@ -15,46 +15,91 @@ struct ArcSearch {
   bool certified = true;  // every piece's lower bound above zero
 };
 
+// A lower bound on the distance to the obstacle over the chord from a to b
+// (length `chord`) given the exact distances da, db >= 0 of its ends. The
+// obstacle misses the open balls B(a, da) and B(b, db), so a point of the
+// chord is at least as far from it as from the boundary of their union. When
+// the balls overlap (|da - db| <= chord < da + db, the first by the
+// Lipschitz property) that boundary's nearest points to the chord lie on the
+// circle where the spheres meet: the circle's plane cuts the chord at h from
+// a, its radius is rho, and the chord's points are sqrt((t - h)^2 + rho^2)
+// from it. Else the Lipschitz bound (da + db - chord) / 2.
+double chordLowerBound(double da, double db, double chord) {
+  const double lipschitz = 0.5 * (da + db - chord);
+  if (!(da > 0.0 && db > 0.0) || da + db <= chord) return lipschitz;
+  if (chord <= 0.0) return std::min(da, db);
+  const double h = (chord * chord + da * da - db * db) / (2.0 * chord);
+  double bound;
+  if (h <= 0.0) {
+    bound = da;
+  } else if (h >= chord) {
+    bound = db;
+  } else {
+    bound = std::sqrt(std::max(0.0, da * da - h * h));
+  }
+  // Rounding: never claim more than the ends themselves, nor less than Lipschitz.
+  return std::max(lipschitz, std::min(bound, std::min(da, db)));
+}
+
+// How far a circular arc piece of length `length` and curvature k (length * k
+// <= 1 here) strays from its chord: the sagitta (1 - cos(length k / 2)) / k.
+double sagitta(double length, double k) {
+  if (!(k > 0.0)) return 0.0;
+  return (1.0 - std::cos(0.5 * length * k)) / k;
+}
+
 // Branch and bound over one arc against one obstacle; see validate()'s comment.
 ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstacle,
-                    double required, double spacing, double accuracy) {
+                    double required, double spacing, double accuracy, bool certify_only) {
   ArcSearch out;
-  auto clearance_at = [&](double t) { return obstacle.signedDistance(arc.point(t)) - required; };
-  // The ends are evaluated exactly; pieces are then judged by their midpoints.
-  out.min_clearance = std::min(clearance_at(0.0), clearance_at(arc.length));
   struct Piece {
-    double a, b;
+    double a, b;    // arc length interval
+    double da, db;  // signed distances of its ends
   };
+  auto distance_at = [&](double t) { return obstacle.signedDistance(arc.point(t)); };
   std::vector<Piece> stack;
-  const auto pieces = static_cast<std::size_t>(std::max(1.0, std::ceil(arc.length / spacing)));
-  for (std::size_t j = 0; j < pieces; ++j)
-    stack.push_back({arc.length * j / pieces, arc.length * (j + 1) / pieces});
-  // Below this half-length a piece is not split further (floating point floor).
-  const double floor_half = 1e-12 * std::max(1.0, arc.length);
+  // Pieces of at most one radian, so each is a minor arc within its sagitta
+  // of its chord, and at most `spacing` long.
+  double count = std::ceil(arc.length * std::max(arc.curvature, 0.0));
+  if (spacing > 0.0 && std::isfinite(spacing)) count = std::max(count, std::ceil(arc.length / spacing));
+  const auto pieces = static_cast<std::size_t>(std::max(1.0, count));
+  std::vector<double> ends(pieces + 1);
+  for (std::size_t j = 0; j <= pieces; ++j) {
+    ends[j] = distance_at(arc.length * j / pieces);
+    out.min_clearance = std::min(out.min_clearance, ends[j] - required);
+  }
+  for (std::size_t j = pieces; j-- > 0;)
+    stack.push_back({arc.length * j / pieces, arc.length * (j + 1) / pieces, ends[j], ends[j + 1]});
+  // Below this length a piece is not split further (floating point floor).
+  const double floor_length = 2e-12 * std::max(1.0, arc.length);
   // Splitting only to sharpen the reported minimum stops after this many
   // evaluations (a flat stretch, such as an arc concentric with a sphere,
-  // would otherwise need length / accuracy of them); certifying never stops.
+  // needs many of them); certifying never stops.
   long budget = 200000;
   while (!stack.empty()) {
+    if (certify_only && out.min_clearance <= 0.0) break;  // decided: a violation
     const Piece piece = stack.back();
     stack.pop_back();
-    const double half = 0.5 * (piece.b - piece.a);
-    const double mid = piece.a + half;
-    const double d = clearance_at(mid);
-    --budget;
-    out.min_clearance = std::min(out.min_clearance, d);
-    const double lower = d - half;
-    const bool undecided = lower <= 0.0 && d > 0.0 && out.min_clearance > 0.0;
+    const double length = piece.b - piece.a;
+    const double chord = (arc.point(piece.b) - arc.point(piece.a)).norm();
+    const double lower =
+        chordLowerBound(piece.da, piece.db, chord) - sagitta(length, arc.curvature) - required;
+    const bool undecided = lower <= 0.0 && out.min_clearance > 0.0;
     // The reported minimum is wanted to `accuracy`, or to 0.1 % of its size.
     const double wanted = std::max(accuracy, 1e-3 * std::abs(out.min_clearance));
-    const bool may_hold_lower = budget > 0 && lower < out.min_clearance - wanted;
+    const bool may_hold_lower =
+        !certify_only && budget > 0 && lower < out.min_clearance - wanted;
     if (!undecided && !may_hold_lower) continue;
-    if (half <= floor_half) {
+    if (length <= floor_length) {
       if (undecided) out.certified = false;
       continue;
     }
-    stack.push_back({piece.a, mid});
-    stack.push_back({mid, piece.b});
+    const double mid = piece.a + 0.5 * length;
+    const double dm = distance_at(mid);
+    --budget;
+    out.min_clearance = std::min(out.min_clearance, dm - required);
+    stack.push_back({mid, piece.b, dm, piece.db});
+    stack.push_back({piece.a, mid, piece.da, dm});
   }
   if (out.min_clearance <= 0.0) out.certified = false;
   return out;
@@ -98,13 +143,17 @@ ValidationReport validate(const kinematics::KinematicModel& model,
     // (or the base, checked here for the first arc).
     if (!(arcs[i].length > 0.0) && i > 0) continue;
     for (std::size_t j = 0; j < obstacles.size(); ++j) {
-      const ArcSearch s = searchArc(arcs[i], obstacles[j], required, options.spacing, options.accuracy);
+      const ArcSearch s =
+          searchArc(arcs[i], obstacles[j], required, options.spacing, options.accuracy,
+                    options.certify_only);
       if (!s.certified) report.clearance_ok = false;
       if (s.min_clearance < report.min_clearance) {
         report.min_clearance = s.min_clearance;
         report.closest_obstacle = obstacles[j].name();
       }
+      if (options.certify_only && !report.clearance_ok) break;  // decided
     }
+    if (options.certify_only && !report.clearance_ok) break;
   }
 
   report.valid = report.tip_ok && report.lengths_ok && report.clearance_ok;

@@ -45,6 +45,7 @@ std::string planToJson(const planner::PlanResult& plan, const std::string& scene
   if (!plan.closest_obstacle.empty()) j["closest_obstacle"] = plan.closest_obstacle;
   if (!plan.method.empty()) j["method"] = plan.method;
   j["restarts"] = plan.restarts;
+  j["checked_restarts"] = plan.checked_restarts;
   j["valid_restarts"] = plan.valid_restarts;
   j["evaluations"] = plan.evaluations;
   return j.dump();

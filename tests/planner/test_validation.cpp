@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <random>
 
 #include "cannula/geometry/sphere.h"
 #include "cannula/planner/validation.h"
@@ -115,6 +117,72 @@ TEST(Validation, TipAndLengthBounds) {
   EXPECT_FALSE(report.valid);
   EXPECT_EQ(validate(model, none, q1(3.0), {0, 0, 3}, opts()).min_clearance,
             std::numeric_limits<double>::infinity());
+}
+
+}  // namespace
+}  // namespace cannula::planner
+
+namespace cannula::planner {
+namespace {
+
+// Random three-tube plans against spheres set just beside the backbone (some
+// clear it, some cut it), checked against dense sampling: the reported
+// minimum is a value actually met and within the accuracy of the sampled
+// one, the verdict follows its sign, and certify_only gives the same verdict.
+TEST(Validation, RandomArcsAgreeWithDenseSampling) {
+  std::vector<Tube> tubes(3);
+  const double radii[3] = {10.0, 5.0, 2.0};
+  for (int i = 0; i < 3; ++i) {
+    tubes[static_cast<std::size_t>(i)].curvature = 1.0 / radii[i];
+    tubes[static_cast<std::size_t>(i)].max_length = 20.0;
+    tubes[static_cast<std::size_t>(i)].outer_diameter = 0.4 - 0.1 * i;
+  }
+  const CircularArcModel model(tubes, BasePose::fromDirection({0, 0, 0}, {0, 0, 1}));
+  std::mt19937_64 rng(42);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  int valid = 0, invalid = 0;
+  for (int trial = 0; trial < 150; ++trial) {
+    Eigen::VectorXd q(6);
+    for (int i = 0; i < 3; ++i) q[2 * i] = 8.0 * u(rng), q[2 * i + 1] = 2 * M_PI * u(rng);
+    const kinematics::Backbone backbone = model.backbone(q);
+    const auto& arcs = backbone.arcs();
+    // A sphere beside a random backbone point.
+    std::size_t arc_index = 0;
+    do arc_index = static_cast<std::size_t>(u(rng) * 3); while (!(arcs[arc_index].length > 0));
+    const Eigen::Vector3d p = arcs[arc_index].point(u(rng) * arcs[arc_index].length);
+    const Eigen::Vector3d offset = Eigen::Vector3d(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5)
+                                       .normalized() * (1.0 + u(rng));
+    const double radius = offset.norm() - 0.3 + 0.4 * (u(rng) - 0.5);
+    ObstacleSet obstacles({std::make_shared<Sphere>(p + offset, radius)});
+    ValidationOptions o;
+    o.tolerance = 1e9;  // only the clearance matters here
+    o.clearance = 0.05;
+    o.accuracy = 1e-6;
+    // Dense reference: 20000 points per arc.
+    double sampled = std::numeric_limits<double>::infinity();
+    for (std::size_t i = 0; i < arcs.size(); ++i) {
+      if (!(arcs[i].length > 0)) continue;
+      const double required = 0.5 * tubes[i].outer_diameter + o.clearance;
+      for (int k = 0; k <= 20000; ++k)
+        sampled = std::min(sampled, obstacles[0].signedDistance(arcs[i].point(arcs[i].length * k / 20000.0)) - required);
+    }
+    const ValidationReport full = validate(model, obstacles, q, backbone.tip(), o);
+    // The reported minimum is met somewhere, so it is at least the true one
+    // (which sampling overestimates by < 1e-6 here), and within the accuracy
+    // (1e-6, or 0.1 % of its size) above it.
+    EXPECT_GE(full.min_clearance, sampled - 1e-6) << trial;
+    EXPECT_LE(full.min_clearance, sampled + std::max(o.accuracy, 1e-3 * std::abs(sampled)) + 1e-9) << trial;
+    o.certify_only = true;
+    const ValidationReport quick = validate(model, obstacles, q, backbone.tip(), o);
+    if (std::abs(sampled) < 1e-4) continue;  // too close to call by sampling
+    EXPECT_EQ(full.valid, sampled > 0) << trial << " " << sampled;
+    EXPECT_EQ(quick.valid, full.valid) << trial;
+    EXPECT_GE(quick.min_clearance, full.min_clearance - 1e-12) << trial;
+    (full.valid ? valid : invalid) += 1;
+  }
+  // Both verdicts were exercised.
+  EXPECT_GT(valid, 20);
+  EXPECT_GT(invalid, 20);
 }
 
 }  // namespace

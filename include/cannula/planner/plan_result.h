@@ -15,8 +15,15 @@ enum class PlanStatus { kSuccess, kFailed };
 struct RestartOutcome {
   Eigen::VectorXd q;
   bool valid = false;
+  /// Whether validity was checked. The paper method checks every restart;
+  /// the others only those whose cost beat the best valid plan so far
+  /// (valid is then false and min_clearance NaN for the rest).
+  bool checked = false;
+  /// The cost the optimizer minimised (on distance fields where it used them).
   double cost = 0.0;
   double tip_error = 0.0;
+  /// For a checked restart: to validation_tolerance (paper method), or the
+  /// smallest value the validity check met (others; an upper bound).
   double min_clearance = 0.0;
 };
 
@@ -42,7 +49,8 @@ struct PlanResult {
   // Diagnostics.
   std::string method;
   int restarts = 0;        ///< restarts run
-  int valid_restarts = 0;  ///< restarts that ended in a valid plan
+  int checked_restarts = 0;  ///< restarts whose validity was checked (see RestartOutcome)
+  int valid_restarts = 0;    ///< checked restarts that ended in a valid plan
   long evaluations = 0;    ///< objective evaluations, all restarts
   std::vector<RestartOutcome> outcomes;  ///< one per restart, in order
 

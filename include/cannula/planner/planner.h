@@ -21,6 +21,13 @@ class Planner {
   /// Options are taken as given (scene units); see PlannerOptions::forUnits.
   Planner(const kinematics::KinematicModel& model, const geometry::ObstacleSet& obstacles,
           double clearance, PlannerOptions options);
+  /// As above, with the obstacles the optimizer's cost sees in `cost_obstacles`
+  /// (one per obstacle, in the same order: e.g. distance fields standing in
+  /// for file-backed obstacles, see geometry::DistanceField). Validation and
+  /// the reported cost always use `obstacles`, exactly; the "paper" method
+  /// ignores `cost_obstacles`.
+  Planner(const kinematics::KinematicModel& model, const geometry::ObstacleSet& obstacles,
+          const geometry::ObstacleSet& cost_obstacles, double clearance, PlannerOptions options);
 
   /// Plans for `target_W`. Never throws for numerical reasons: failing to
   /// find a valid plan is a status with a reason.
@@ -31,6 +38,7 @@ class Planner {
  private:
   const kinematics::KinematicModel& model_;
   const geometry::ObstacleSet& obstacles_;
+  const geometry::ObstacleSet& cost_obstacles_;
   double clearance_;
   PlannerOptions options_;
 };

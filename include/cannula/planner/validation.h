@@ -4,6 +4,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <limits>
 #include <string>
 
 #include "cannula/geometry/obstacle_set.h"
@@ -15,11 +16,17 @@ struct ValidationOptions {
   double tolerance = 0.3;  ///< tip-to-target distance allowed (scene units)
   /// Clearance required beyond each tube's outer radius (the scene's `clearance`).
   double clearance = 0.0;
-  /// Initial piece length for the search along each arc (scene units).
-  double spacing = 0.5;
+  /// Longest initial piece of the search along each arc (scene units);
+  /// infinity: whole arcs (cut into pieces of at most one radian). The
+  /// verdict does not depend on it, only the work does.
+  double spacing = std::numeric_limits<double>::infinity();
   /// Accuracy of the reported min_clearance (scene units), or 0.1 % of its
   /// magnitude where that is larger.
   double accuracy = 1e-4;
+  /// Stop as soon as validity is decided: the verdict is the same, but
+  /// min_clearance is then only the smallest value met (>= the true minimum,
+  /// not to `accuracy`) and, for an invalid plan, the first violation found.
+  bool certify_only = false;
 };
 
 struct ValidationReport {
@@ -38,13 +45,18 @@ struct ValidationReport {
   std::string reason;  ///< why not valid; empty when valid
 };
 
-/// Checks q. The clearance search runs per arc and obstacle: a piece of arc
-/// length L whose midpoint has signed distance d keeps every point above
-/// d - L/2 (signed distances are 1-Lipschitz and arc length bounds chord
-/// length), so a piece is certified when d - L/2 exceeds the requirement and
-/// split otherwise, until it is certified, a violating point is found, or the
-/// reported minimum is within `accuracy`. The valid/invalid decision is exact
-/// up to floating point, for every obstacle type.
+/// Checks q. The clearance search runs per arc and obstacle over pieces of
+/// arc whose two ends have known signed distances da, db. The obstacle misses
+/// the balls of those radii around the ends (distances are exact and
+/// 1-Lipschitz), so every point of the piece's chord is at least as far from
+/// the obstacle as from the boundary of the two balls' union (where they
+/// overlap: the radius of the circle in which the spheres meet; else
+/// (da + db - chord) / 2), and every point of the arc piece is within its
+/// sagitta of the chord. A piece is certified when that bound minus the
+/// sagitta exceeds the requirement, and split at its midpoint otherwise,
+/// until it is certified, a violating point is found, or the reported minimum
+/// is within `accuracy`. The valid/invalid decision is exact up to floating
+/// point, for every obstacle type.
 ValidationReport validate(const kinematics::KinematicModel& model,
                           const geometry::ObstacleSet& obstacles, const Eigen::VectorXd& q,
                           const Eigen::Vector3d& target, const ValidationOptions& options);
