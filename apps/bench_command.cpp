@@ -75,7 +75,10 @@ int runBenchCommand(const BenchArgs& args) {
     log = [](const std::string& line) { std::cerr << "cannula bench: " << line << "\n"; };
 
   planner::BenchMethod def{args.method, 0, std::nullopt};
-  if (args.time_limit >= 0) def.time_limit = args.time_limit;
+  if (args.time_limit >= 0)
+    def.time_limit = args.time_limit;
+  else if (args.method == "paper")
+    def.time_limit = args.paper_time_limit;
   planner::BenchMethod paper{"paper", 0, args.paper_time_limit};
   auto methods = [&](std::size_t def_targets, std::size_t paper_targets) {
     std::vector<planner::BenchMethod> m;

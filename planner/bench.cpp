@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <map>
 #include <memory>
@@ -36,6 +37,23 @@ double seconds(Clock::time_point since) {
 double ratio(double a, double b) {
   if (!std::isfinite(a) || !std::isfinite(b) || b == 0.0) return kNaN;
   return a / b;
+}
+
+// Resident memory from /proc/self/status (kB -> MiB); NaN where unavailable.
+double statusMiB(const std::string& key) {
+  std::ifstream in("/proc/self/status");
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind(key + ":", 0) == 0)
+      return std::strtod(line.c_str() + key.size() + 1, nullptr) / 1024.0;
+  return kNaN;
+}
+
+// Resets VmHWM to the current RSS (Linux >= 4.0); false where refused.
+bool resetPeakResident() {
+  std::ofstream out("/proc/self/clear_refs");
+  out << "5";
+  out.flush();
+  return out.good();
 }
 
 // The planner reports a run-out limit as the start of its reason (planner.cpp).
@@ -114,6 +132,8 @@ BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
     for (std::size_t i = 0; i < scenes.size(); ++i) {
       // Setup: the scene read again (it is what loadProblem does) and the
       // Problem built with this method's options.
+      const bool peak_reset = resetPeakResident();
+      const double rss_before = statusMiB("VmRSS");
       const auto setup_started = Clock::now();
       io::Scene scene = scenes[i].text.empty() ? io::loadScene(scenes[i].path)
                                                : io::parseScene(scenes[i].text, scenes[i].path);
@@ -123,6 +143,7 @@ BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
       const std::vector<Eigen::Vector3d> targets = io::batchTargets(scene);
       const auto problem = std::make_unique<Problem>(std::move(scene));
       run.setup_s.push_back(seconds(setup_started));
+      run.setup_peak_mib.push_back(peak_reset ? statusMiB("VmHWM") - rss_before : kNaN);
 
       const std::size_t n =
           m.max_targets > 0 ? std::min(m.max_targets, targets.size()) : targets.size();
@@ -413,8 +434,12 @@ double sum(const std::vector<double>& v) {
   for (double x : v) s += x;
   return s;
 }
+// Largest finite value; NaN when there is none.
 double maxOf(const std::vector<double>& v) {
-  return v.empty() ? kNaN : *std::max_element(v.begin(), v.end());
+  double best = kNaN;
+  for (double x : v)
+    if (std::isfinite(x) && !(x <= best)) best = x;
+  return best;
 }
 
 std::string statsRow(const std::string& label, const BenchStats& s) {
@@ -453,7 +478,8 @@ std::string benchText(const std::vector<BenchGroup>& groups, const std::string& 
         << (g.scene_names.size() == 1 ? " scene, " : " scenes, ") << all << " targets ==\n";
     for (const BenchMethodRun& m : g.methods) {
       out << "setup " << m.spec.method << ": " << fmt(sum(m.setup_s), "%.3f") << " s total, "
-          << fmt(maxOf(m.setup_s), "%.3f") << " s max per scene";
+          << fmt(maxOf(m.setup_s), "%.3f") << " s max per scene, peak memory +"
+          << fmt(maxOf(m.setup_peak_mib), "%.1f") << " MiB max";
       const std::string lim = limitText(m.spec);
       if (!lim.empty()) out << " (" << lim << ")";
       out << "\n";
@@ -486,21 +512,22 @@ std::string benchText(const std::vector<BenchGroup>& groups, const std::string& 
       out << "\n== scaling (method " << g.methods.front().spec.method
           << ", one thread per target) ==\n";
       out << pad("dimension", 11, true) << pad("value", 9) << pad("scenes", 7) << pad("obst", 6)
-          << pad("tubes", 6) << pad("triangles", 10) << pad("setup_s", 10) << pad("targets", 8)
-          << pad("success", 8) << pad("limit", 6) << pad("median_ms", 11) << pad("mean_ms", 11)
-          << pad("median_cost", 12) << "\n";
+          << pad("tubes", 6) << pad("triangles", 10) << pad("setup_s", 10) << pad("setup_MiB", 10)
+          << pad("targets", 8) << pad("success", 8) << pad("limit", 6) << pad("median_ms", 11)
+          << pad("mean_ms", 11) << pad("median_cost", 12) << "\n";
     }
     const BenchMethodRun& m = g.methods.front();
     out << pad(g.dimension, 11, true) << pad(std::to_string(g.value), 9)
         << pad(std::to_string(g.scene_names.size()), 7) << pad(std::to_string(g.obstacles), 6)
         << pad(std::to_string(g.tubes), 6) << pad(std::to_string(g.triangles), 10)
-        << pad(fmt(maxOf(m.setup_s), "%.3f"), 10) << pad(std::to_string(m.stats.targets), 8)
-        << pad(std::to_string(m.stats.successes), 8) << pad(std::to_string(m.stats.limit_hits), 6)
-        << pad(fmt(1e3 * m.stats.median_s), 11) << pad(fmt(1e3 * m.stats.mean_s), 11)
-        << pad(fmt(m.stats.median_cost), 12) << "\n";
+        << pad(fmt(maxOf(m.setup_s), "%.3f"), 10) << pad(fmt(maxOf(m.setup_peak_mib), "%.1f"), 10)
+        << pad(std::to_string(m.stats.targets), 8) << pad(std::to_string(m.stats.successes), 8)
+        << pad(std::to_string(m.stats.limit_hits), 6) << pad(fmt(1e3 * m.stats.median_s), 11)
+        << pad(fmt(1e3 * m.stats.mean_s), 11) << pad(fmt(m.stats.median_cost), 12) << "\n";
   }
   if (scaling_header)
-    out << "(setup_s: the slowest scene's setup; triangles: of the first scene)\n";
+    out << "(setup_s, setup_MiB: the slowest scene's setup time and its largest growth of peak "
+           "resident memory; triangles: of the first scene)\n";
   return out.str();
 }
 
@@ -557,6 +584,9 @@ std::string benchJson(const std::vector<BenchGroup>& groups, const std::string& 
       J setup = J::array();
       for (double s : m.setup_s) setup.push_back(s);
       mj["setup_s"] = setup;
+      J peak = J::array();
+      for (double p : m.setup_peak_mib) peak.push_back(number(p));
+      mj["setup_peak_mib"] = peak;
       mj["stats"] = statsJson(m.stats);
       J targets = J::array();
       for (const BenchTarget& t : m.targets)

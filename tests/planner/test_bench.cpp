@@ -110,6 +110,7 @@ TEST_F(BenchGroupRun, RecordsEveryTargetAndCountsHonestly) {
     const planner::BenchMethodRun& run = g.methods[m];
     ASSERT_EQ(run.targets.size(), expected_targets[m]);
     ASSERT_EQ(run.setup_s.size(), 1u);
+    ASSERT_EQ(run.setup_peak_mib.size(), 1u);
     EXPECT_GE(run.setup_s[0], 0.0);
     std::size_t successes = 0;
     for (std::size_t k = 0; k < run.targets.size(); ++k) {

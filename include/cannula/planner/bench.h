@@ -76,6 +76,11 @@ BenchStats benchStats(const std::vector<BenchTarget>& targets);
 struct BenchMethodRun {
   BenchMethod spec;
   std::vector<double> setup_s;  ///< per scene: Problem construction (scene read included)
+  /// Per scene: growth of the peak resident memory while the Problem was
+  /// built, MiB (Linux: VmHWM reset through /proc/self/clear_refs before the
+  /// build, minus VmRSS then; NaN where that is unavailable). Approximate:
+  /// memory the allocator kept from earlier scenes is reused unseen.
+  std::vector<double> setup_peak_mib;
   std::vector<BenchTarget> targets;
   BenchStats stats;
 };
