@@ -178,7 +178,8 @@ void addBenchCommand(CLI::App& app, Run& run) {
       ->check(CLI::Range(std::size_t{1}, std::size_t{1000000}));
   cmd->add_option("--paper-time-limit", args->paper_time_limit,
                   "Seconds per target for the paper method (default 60; 0: none); a target "
-                  "that runs out without a valid plan is a failure, counted under 'limit'")
+                  "that runs out without a valid plan is a failure, and every run it cuts short is "
+                  "counted under 'limit'")
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--time-limit", args->time_limit,
                   "Seconds per target for the default method (default: the scene's "

@@ -81,6 +81,7 @@ BenchStats benchStats(const std::vector<BenchTarget>& targets) {
       costs.push_back(t.cost);
     }
     if (t.limit_hit) ++s.limit_hits;
+    if (t.limit_hit && !t.success) ++s.limit_failures;
   }
   s.success_rate = s.targets > 0 ? double(s.successes) / double(s.targets) : 0.0;
   s.median_s = median(times);
@@ -157,7 +158,9 @@ BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
         t.scene = i;
         t.target = k;
         t.success = plan.success();
-        t.limit_hit = !t.success && isLimitReason(plan.reason);
+        const double limit = problem->planner.options().time_limit;
+        t.limit_hit =
+            (!t.success && isLimitReason(plan.reason)) || (limit > 0.0 && plan.time_s >= limit);
         t.cost = plan.hasAttempt() ? plan.cost : kNaN;
         t.reason = plan.reason;
         ok += t.success ? 1 : 0;
@@ -498,8 +501,10 @@ std::string benchText(const std::vector<BenchGroup>& groups, const std::string& 
       }
       const BenchRatios q = benchRatios(num, r->stats);
       if (r->stats.limit_hits > 0)
-        out << "(" << reference_method << " hit its time limit on " << r->stats.limit_hits
-            << " targets: its times there are lower bounds, so the time ratios are upper bounds)\n";
+        out << "(" << reference_method << " ran into its time limit on " << r->stats.limit_hits
+            << " targets, " << r->stats.limit_failures
+            << " of them without a valid plan: its times there are lower bounds, so the time "
+               "ratios are upper bounds)\n";
       out << "ratio " << label << " / " << reference_method << ": median time "
           << fmt(q.median_time) << ", mean time " << fmt(q.mean_time) << ", median cost "
           << fmt(q.median_cost) << "\n";
@@ -541,6 +546,7 @@ nlohmann::ordered_json statsJson(const BenchStats& s) {
   return {{"targets", s.targets},
           {"successes", s.successes},
           {"limit_hits", s.limit_hits},
+          {"limit_failures", s.limit_failures},
           {"success_rate", s.success_rate},
           {"median_ms", number(1e3 * s.median_s)},
           {"mean_ms", number(1e3 * s.mean_s)},

@@ -35,17 +35,18 @@ BenchTarget target(double time_s, bool success, double cost, bool limit = false)
 TEST(BenchStats, MedianMeanAndCostOverSuccessesOnly) {
   const std::vector<BenchTarget> ts = {target(3.0, true, 5.0), target(1.0, false, 100.0),
                                        target(2.0, true, 7.0), target(10.0, false, 1.0, true),
-                                       target(4.0, true, 6.0)};
+                                       target(4.0, true, 6.0), target(10.0, true, 6.5, true)};
   const planner::BenchStats s = planner::benchStats(ts);
-  EXPECT_EQ(s.targets, 5u);
-  EXPECT_EQ(s.successes, 3u);
-  EXPECT_EQ(s.limit_hits, 1u);
-  EXPECT_NEAR(s.success_rate, 0.6, 1e-15);
-  EXPECT_NEAR(s.median_s, 3.0, 1e-15);
-  EXPECT_NEAR(s.mean_s, 4.0, 1e-15);
+  EXPECT_EQ(s.targets, 6u);
+  EXPECT_EQ(s.successes, 4u);
+  EXPECT_EQ(s.limit_hits, 2u);
+  EXPECT_EQ(s.limit_failures, 1u);
+  EXPECT_NEAR(s.success_rate, 4.0 / 6.0, 1e-15);
+  EXPECT_NEAR(s.median_s, 3.5, 1e-15);  // 1 2 3 4 10 10
+  EXPECT_NEAR(s.mean_s, 5.0, 1e-15);
   EXPECT_NEAR(s.min_s, 1.0, 1e-15);
   EXPECT_NEAR(s.max_s, 10.0, 1e-15);
-  EXPECT_NEAR(s.median_cost, 6.0, 1e-15);  // failed plans' costs (100, 1) left out
+  EXPECT_NEAR(s.median_cost, 6.25, 1e-15);  // 5 6 6.5 7; failed plans' costs (100, 1) left out
 }
 
 TEST(BenchStats, EvenCountsEmptyAndNoSuccess) {

@@ -47,8 +47,9 @@ struct BenchTarget {
   std::size_t scene = 0;   ///< index into the group's scenes
   std::size_t target = 0;  ///< index into that scene's targets
   bool success = false;    ///< PlanResult::success(): certified valid
-  /// A failure whose reason is the time limit (a valid plan found before the
-  /// limit stays a success, as the planner reports it).
+  /// The time limit cut the run short: a failure whose reason is the limit,
+  /// or any run that lasted the limit (a valid plan found before the limit
+  /// ran out is still a success, as the planner certifies it).
   bool limit_hit = false;
   double time_s = 0.0;  ///< wall time of plan()
   double cost = 0.0;    ///< plan cost (NaN when no attempt)
@@ -59,8 +60,9 @@ struct BenchTarget {
 struct BenchStats {
   std::size_t targets = 0;
   std::size_t successes = 0;
-  std::size_t limit_hits = 0;
-  double success_rate = 0.0;  ///< successes / targets, in [0, 1] (0 without targets)
+  std::size_t limit_hits = 0;      ///< targets whose run the limit cut short
+  std::size_t limit_failures = 0;  ///< of them, those without a valid plan
+  double success_rate = 0.0;       ///< successes / targets, in [0, 1] (0 without targets)
   /// Over every call, successful or not (s); NaN without targets.
   double median_s = 0.0, mean_s = 0.0, min_s = 0.0, max_s = 0.0;
   /// Median cost over the successful plans; NaN without any.
