@@ -1,5 +1,7 @@
 #include "cannula/geometry/mesh_obstacle.h"
 
+#include "triangle_distance.h"
+
 #include <fcl/geometry/bvh/BVH_model.h>
 #include <fcl/geometry/shape/sphere.h>
 #include <fcl/narrowphase/distance.h>
@@ -19,6 +21,9 @@ namespace {
 
 using Vec3 = Eigen::Vector3d;
 using Tri = std::array<int, 3>;
+using detail::closestOnTriangle;
+using detail::Feature;
+using detail::TrianglePoint;
 
 struct VertexKey {
   std::uint64_t bits[3];
@@ -41,37 +46,6 @@ VertexKey keyOf(const Vec3& v) {
     std::memcpy(&k.bits[i], &x, sizeof x);
   }
   return k;
-}
-
-/// Where on a triangle its nearest point lies.
-enum class Feature { kFace, kVertex, kEdge };
-struct TrianglePoint {
-  Vec3 point = Vec3::Zero();
-  Feature feature = Feature::kFace;
-  int index = 0;  ///< vertex 0..2, or edge k from corner k to corner k+1
-};
-
-// Ericson, Real-Time Collision Detection, 5.1.5: the Voronoi region decides
-// the feature, so the feature and the point always agree.
-TrianglePoint closestOnTriangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
-  const Vec3 ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return {a, Feature::kVertex, 0};
-  const Vec3 bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return {b, Feature::kVertex, 1};
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return {a + (d1 / (d1 - d3)) * ab, Feature::kEdge, 0};
-  const Vec3 cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return {c, Feature::kVertex, 2};
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return {a + (d2 / (d2 - d6)) * ac, Feature::kEdge, 2};
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
-    return {b + ((d4 - d3) / ((d4 - d3) + (d5 - d6))) * (c - b), Feature::kEdge, 1};
-  const double denom = 1.0 / (va + vb + vc);
-  return {a + ab * (vb * denom) + ac * (vc * denom), Feature::kFace, 0};
 }
 
 double cornerAngle(const Vec3& at, const Vec3& u, const Vec3& v) {
@@ -140,20 +114,25 @@ struct MeshObstacle::Impl {
       fcl::distance(model.get(), fcl::Transform3d::Identity(), point.get(), X_WP, request, result);
       tri = result.b1;
     }
-    TrianglePoint best;
-    if (tri >= 0 && tri < static_cast<int>(triangles.size())) {
-      const Tri& t = triangles[tri];
-      best = closestOnTriangle(p, vertices[t[0]], vertices[t[1]], vertices[t[2]]);
-    } else {
+    if (tri >= 0 && tri < static_cast<int>(triangles.size())) return onTriangle(p, tri);
+    {
       // Not expected from FCL; answer correctly anyway.
       double best_d2 = std::numeric_limits<double>::infinity();
       for (std::size_t f = 0; f < triangles.size(); ++f) {
         const Tri& t = triangles[f];
         const TrianglePoint c = closestOnTriangle(p, vertices[t[0]], vertices[t[1]], vertices[t[2]]);
         const double d2 = (p - c.point).squaredNorm();
-        if (d2 < best_d2) best_d2 = d2, best = c, tri = static_cast<int>(f);
+        if (d2 < best_d2) best_d2 = d2, tri = static_cast<int>(f);
       }
     }
+    return onTriangle(p, tri);
+  }
+
+  // The nearest point of triangle `tri` to p, and the distance signed by
+  // that feature's pseudonormal (closed meshes).
+  Nearest onTriangle(const Vec3& p, int tri) const {
+    const Tri& t = triangles[tri];
+    const TrianglePoint best = closestOnTriangle(p, vertices[t[0]], vertices[t[1]], vertices[t[2]]);
     Nearest out;
     out.point = best.point;
     out.distance = (p - best.point).norm();
@@ -368,6 +347,14 @@ DistanceResult MeshObstacle::distance(const Eigen::Vector3d& p_W) const {
     if (nn > 0.0) result.gradient_W = n.normal / nn;
   }
   return result;
+}
+
+double MeshObstacle::signedDistanceToTriangle(const Eigen::Vector3d& p_W,
+                                              std::size_t triangle) const {
+  if (triangle >= impl_->triangles.size())
+    throw std::out_of_range("MeshObstacle::signedDistanceToTriangle: no triangle " +
+                            std::to_string(triangle));
+  return impl_->onTriangle(p_W, static_cast<int>(triangle)).distance;
 }
 
 Aabb MeshObstacle::bounds() const { return impl_->box; }

@@ -23,6 +23,7 @@ cannula_add_test(test_geometry
           geometry/test_octree.cpp
           geometry/test_mesh.cpp
           geometry/test_tetmesh.cpp
+          geometry/test_distance_field.cpp
   LIBS cannula_geometry fcl ${OCTOMAP_LIBRARIES})
 # The octree tests build their maps with the OctoMap API.
 target_include_directories(test_geometry SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})

@@ -101,6 +101,11 @@ std::string JsonReader::string(const Json& j, const std::string& where) const {
   return j.get<std::string>();
 }
 
+bool JsonReader::boolean(const Json& j, const std::string& where) const {
+  if (!j.is_boolean()) fail(where, "expected true or false, got " + describe(j));
+  return j.get<bool>();
+}
+
 Eigen::Vector3d JsonReader::vec3(const Json& j, const std::string& where) const {
   if (!j.is_array() || j.size() != 3) fail(where, "expected [x, y, z], got " + describe(j));
   Eigen::Vector3d v;

@@ -38,6 +38,7 @@ class JsonReader {
   double nonNegative(const Json& j, const std::string& where) const;
   long long integer(const Json& j, const std::string& where, long long min, long long max) const;
   std::string string(const Json& j, const std::string& where) const;
+  bool boolean(const Json& j, const std::string& where) const;
   Eigen::Vector3d vec3(const Json& j, const std::string& where) const;
 
   /// Reports keys of `object` not in `known` on stderr (once per key path).

@@ -118,7 +118,8 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
                  "mu0", "beta", "mu_max_factor", "max_penalty_iterations", "initial_step",
                  "armijo_sigma", "max_iterations", "function_tolerance", "gradient_step",
                  "gradient_step_rotation", "barrier_distance", "validation_tolerance",
-                 "tip_fraction", "cost_settle", "sqp_evaluations", "patience", "threads"});
+                 "tip_fraction", "cost_settle", "sqp_evaluations", "patience", "threads",
+                 "distance_fields", "field_cell", "field_margin", "field_max_nodes", "field_cache"});
   auto key = [&](const char* k) { return JsonReader::child(where, k); };
   auto positive = [&](const char* k, double& out) {
     if (const Json* v = r.find(j, k)) out = r.positive(*v, key(k));
@@ -160,6 +161,16 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
   count("sqp_evaluations", o.sqp_evaluations, 1);
   count("patience", o.patience, 0);
   count("threads", o.threads, 1);
+  if (const Json* v = r.find(j, "distance_fields")) o.distance_fields = r.boolean(*v, key("distance_fields"));
+  positive("field_cell", o.field_cell);
+  positive("field_margin", o.field_margin);
+  if (const Json* v = r.find(j, "field_max_nodes"))
+    o.field_max_nodes = static_cast<int>(r.integer(*v, key("field_max_nodes"), 8, 1 << 30));
+  if (const Json* v = r.find(j, "field_cache")) {
+    o.field_cache = r.string(*v, key("field_cache"));
+    if (o.field_cache.empty()) r.fail(key("field_cache"), "expected a folder, got an empty string");
+    o.field_cache = (std::filesystem::path(r.file()).parent_path() / o.field_cache).lexically_normal().string();
+  }
 }
 
 }  // namespace

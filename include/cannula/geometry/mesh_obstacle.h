@@ -61,6 +61,11 @@ class MeshObstacle final : public Obstacle {
   /// itself the gradient is the feature's unit pseudonormal (closed) or
   /// the face normal (open).
   DistanceResult distance(const Eigen::Vector3d& p_W) const override;
+  /// Distance from p_W to one triangle (an index into boundaryMesh()'s
+  /// triangles), signed as signedDistance() is, by the pseudonormal of the
+  /// triangle's feature nearest to p_W: equal to signedDistance(p_W) when the
+  /// triangle is a nearest one. Throws std::out_of_range for a bad index.
+  double signedDistanceToTriangle(const Eigen::Vector3d& p_W, std::size_t triangle) const;
   /// Box of the welded vertices.
   Aabb bounds() const override;
   /// The welded triangles, oriented as used (outward for a closed mesh).

@@ -78,6 +78,22 @@ struct PlannerOptions {
   /// restart). 0: never stop early.
   int patience = 3;
 
+  // --- Distance fields ("sqp" only) ---
+  /// The optimizer's cost sees each mesh, tetmesh and octomap obstacle
+  /// through a signed distance field on a grid (geometry::DistanceField),
+  /// built once per scene; validation and the reported cost stay exact.
+  bool distance_fields = true;
+  /// Grid spacing of the fields (cm), and how far they reach beyond each
+  /// obstacle's bounds (cm).
+  double field_cell = 0.1;
+  double field_margin = 1.0;
+  /// Most nodes per field (the spacing grows to fit): 4 bytes each.
+  int field_max_nodes = 1 << 25;
+  /// Folder caching built fields by content (CACHE/<key>.sdf); empty: the
+  /// CANNULA_FIELD_CACHE environment variable, or no cache when unset.
+  /// A scene's value is relative to the scene's folder.
+  std::string field_cache;
+
   // --- Parallelism ---
   /// Threads running restarts of one target at once (1: sequential). The
   /// result does not depend on it: restart k starts from its own seed and
@@ -109,6 +125,8 @@ inline PlannerOptions PlannerOptions::forUnits(double unit_in_cm) {
   o.gradient_step *= s;
   o.barrier_distance *= s;
   o.validation_tolerance *= s;
+  o.field_cell *= s;
+  o.field_margin *= s;
   return o;
 }
 

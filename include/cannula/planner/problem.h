@@ -4,7 +4,9 @@
 #pragma once
 
 #include <memory>
+#include <vector>
 
+#include "cannula/geometry/distance_field.h"
 #include "cannula/geometry/obstacle_set.h"
 #include "cannula/io/scene.h"
 #include "cannula/kinematics/kinematic_model.h"
@@ -17,7 +19,15 @@ namespace cannula::planner {
 struct Problem {
   io::Scene scene;
   kinematics::CircularArcModel model;
+  /// The scene's obstacles, exact: validation and reported costs use these.
   geometry::ObstacleSet obstacles;
+  /// One entry per distance field built or read from the cache (declared
+  /// before cost_obstacles, which fills it).
+  std::vector<geometry::DistanceFieldInfo> fields;
+  /// What the optimizer's cost sees: `obstacles` with distance fields for
+  /// the file-backed ones when the method is not "paper" and
+  /// planner.distance_fields is on (else the same obstacles).
+  geometry::ObstacleSet cost_obstacles;
   Planner planner;
 
   explicit Problem(io::Scene scene);

@@ -1,0 +1,566 @@
+#include "cannula/geometry/distance_field.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+#include "cannula/core/error.h"
+#include "cannula/geometry/mesh_obstacle.h"
+#include "cannula/io/plan_io.h"
+#include "triangle_distance.h"
+
+namespace cannula::geometry {
+
+namespace {
+
+using Vec3 = Eigen::Vector3d;
+
+// Cache file layout, this machine's byte order: magic, key, nodes (3 x
+// int32), origin (3 x double), cell (double), then the float values, x
+// fastest.
+constexpr char kMagic[8] = {'C', 'N', 'L', 'S', 'D', 'F', '1', '\n'};
+constexpr std::size_t kHeader = 8 + 8 + 3 * 4 + 3 * 8 + 8;
+
+struct Grid {
+  Vec3 origin = Vec3::Zero();
+  double cell = 1.0;
+  std::array<int, 3> n{};
+
+  std::size_t count() const {
+    return static_cast<std::size_t>(n[0]) * static_cast<std::size_t>(n[1]) *
+           static_cast<std::size_t>(n[2]);
+  }
+  std::size_t index(int i, int j, int k) const {
+    return (static_cast<std::size_t>(k) * static_cast<std::size_t>(n[1]) +
+            static_cast<std::size_t>(j)) * static_cast<std::size_t>(n[0]) +
+           static_cast<std::size_t>(i);
+  }
+  Vec3 point(int i, int j, int k) const { return origin + cell * Vec3(i, j, k); }
+  Vec3 point(std::size_t idx) const {
+    const auto nx = static_cast<std::size_t>(n[0]), ny = static_cast<std::size_t>(n[1]);
+    return point(static_cast<int>(idx % nx), static_cast<int>((idx / nx) % ny),
+                 static_cast<int>(idx / (nx * ny)));
+  }
+};
+
+Grid layout(const Aabb& box, const DistanceFieldOptions& o) {
+  if (!(o.cell > 0.0) || !std::isfinite(o.cell))
+    throw std::invalid_argument("distance field cell must be positive");
+  if (!(o.margin > 0.0) || !std::isfinite(o.margin))
+    throw std::invalid_argument("distance field margin must be positive");
+  const Vec3 lo = box.min - Vec3::Constant(o.margin);
+  const Vec3 extent = box.max - box.min + Vec3::Constant(2.0 * o.margin);
+  Grid g;
+  g.origin = lo;
+  g.cell = o.cell;
+  const double max_nodes = static_cast<double>(std::max<std::size_t>(o.max_nodes, 8));
+  for (;;) {
+    double total = 1.0;
+    for (int a = 0; a < 3; ++a) {
+      g.n[a] = static_cast<int>(std::ceil(extent[a] / g.cell)) + 1;
+      total *= g.n[a];
+    }
+    if (total <= max_nodes) break;
+    g.cell *= std::max(1.001, std::cbrt(total / max_nodes));
+  }
+  return g;
+}
+
+double clampedIndex(double u, int n, int* i) {
+  u = std::min(std::max(u, 0.0), static_cast<double>(n - 1));
+  *i = std::min(static_cast<int>(u), n - 2);
+  return u - *i;
+}
+
+// Nodes whose box [lo, hi] overlaps, per axis.
+void nodeRange(const Grid& g, const Vec3& lo, const Vec3& hi, int* first, int* last) {
+  for (int a = 0; a < 3; ++a) {
+    first[a] = std::max(0, static_cast<int>(std::ceil((lo[a] - g.origin[a]) / g.cell)));
+    last[a] = std::min(g.n[a] - 1, static_cast<int>(std::floor((hi[a] - g.origin[a]) / g.cell)));
+  }
+}
+
+unsigned workerCount() { return std::max(1u, std::min(8u, std::thread::hardware_concurrency())); }
+
+// "triangles": see the class comment.
+std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g) {
+  const TriangleMesh tm = *mesh.boundaryMesh();
+  const std::size_t count = g.count();
+  const float inf = std::numeric_limits<float>::infinity();
+  std::vector<float> dist(count, inf);
+  std::vector<std::int32_t> nearest(count, -1);
+  const double band = 1.5 * g.cell;
+
+  // 1. Exact distances near every triangle. Threads take slabs of z, so
+  // each node is written by one thread only.
+  auto rasterize = [&](int k_begin, int k_end) {
+    for (std::size_t f = 0; f < tm.triangles.size(); ++f) {
+      const auto& t = tm.triangles[f];
+      const Vec3 &a = tm.vertices[static_cast<std::size_t>(t[0])],
+                 &b = tm.vertices[static_cast<std::size_t>(t[1])],
+                 &c = tm.vertices[static_cast<std::size_t>(t[2])];
+      int first[3], last[3];
+      nodeRange(g, a.cwiseMin(b).cwiseMin(c) - Vec3::Constant(band),
+                a.cwiseMax(b).cwiseMax(c) + Vec3::Constant(band), first, last);
+      first[2] = std::max(first[2], k_begin);
+      last[2] = std::min(last[2], k_end - 1);
+      for (int k = first[2]; k <= last[2]; ++k)
+        for (int j = first[1]; j <= last[1]; ++j)
+          for (int i = first[0]; i <= last[0]; ++i) {
+            const Vec3 p = g.point(i, j, k);
+            const double d2 = (p - detail::closestOnTriangle(p, a, b, c).point).squaredNorm();
+            const std::size_t idx = g.index(i, j, k);
+            const double cur = dist[idx];
+            if (d2 < cur * cur) {
+              dist[idx] = static_cast<float>(std::sqrt(d2));
+              nearest[idx] = static_cast<std::int32_t>(f);
+            }
+          }
+    }
+  };
+  {
+    const int workers = static_cast<int>(std::min<unsigned>(workerCount(), static_cast<unsigned>(g.n[2])));
+    std::vector<std::thread> pool;
+    for (int w = 0; w < workers; ++w)
+      pool.emplace_back(rasterize, g.n[2] * w / workers, g.n[2] * (w + 1) / workers);
+    for (std::thread& t : pool) t.join();
+  }
+
+  // Nodes within the band hold their exact distance: their nearest triangle
+  // is within the band, so it was tried.
+  std::vector<std::uint8_t> exact(count, 0);
+  std::deque<std::uint32_t> queue;
+  for (std::size_t idx = 0; idx < count; ++idx)
+    if (dist[idx] <= band) {
+      exact[idx] = 1;
+      queue.push_back(static_cast<std::uint32_t>(idx));
+    }
+
+  // 2. The rest: each node tries its neighbours' triangles, breadth first
+  // from the band, until nothing improves.
+  const auto nx = static_cast<std::ptrdiff_t>(g.n[0]);
+  const auto nxy = nx * g.n[1];
+  std::vector<std::uint8_t> queued(count, 0);
+  for (std::uint32_t idx : queue) queued[idx] = 1;
+  auto neighbours = [&](std::size_t idx, auto&& visit) {
+    const auto ii = static_cast<std::ptrdiff_t>(idx);
+    const int i = static_cast<int>(ii % nx), j = static_cast<int>((ii / nx) % g.n[1]),
+              k = static_cast<int>(ii / nxy);
+    if (i > 0) visit(idx - 1);
+    if (i + 1 < g.n[0]) visit(idx + 1);
+    if (j > 0) visit(idx - static_cast<std::size_t>(nx));
+    if (j + 1 < g.n[1]) visit(idx + static_cast<std::size_t>(nx));
+    if (k > 0) visit(idx - static_cast<std::size_t>(nxy));
+    if (k + 1 < g.n[2]) visit(idx + static_cast<std::size_t>(nxy));
+  };
+  // Triangles around each vertex, for the local search below.
+  std::vector<std::uint32_t> ring_start(tm.vertices.size() + 1, 0), ring;
+  for (const auto& t : tm.triangles)
+    for (int v : t) ++ring_start[static_cast<std::size_t>(v) + 1];
+  for (std::size_t v = 0; v < tm.vertices.size(); ++v) ring_start[v + 1] += ring_start[v];
+  ring.resize(ring_start.back());
+  {
+    std::vector<std::uint32_t> fill(ring_start.begin(), ring_start.end() - 1);
+    for (std::size_t f = 0; f < tm.triangles.size(); ++f)
+      for (int v : tm.triangles[f]) ring[fill[static_cast<std::size_t>(v)]++] = static_cast<std::uint32_t>(f);
+  }
+  auto triangleDistance = [&](const Vec3& p, std::size_t f) {
+    const auto& t = tm.triangles[f];
+    return (p - detail::closestOnTriangle(p, tm.vertices[static_cast<std::size_t>(t[0])],
+                                          tm.vertices[static_cast<std::size_t>(t[1])],
+                                          tm.vertices[static_cast<std::size_t>(t[2])])
+                    .point)
+        .norm();
+  };
+  // From a node's triangle, step to a triangle sharing a vertex with it
+  // while that is nearer: a local minimum on the surface. Neighbours'
+  // triangles alone drift as the front moves out (the nearest triangle of a
+  // far node is often nobody else's), which this corrects.
+  auto descend = [&](std::size_t idx) {
+    const Vec3 p = g.point(idx);
+    auto f = static_cast<std::size_t>(nearest[idx]);
+    double best = triangleDistance(p, f);
+    for (int step = 0; step < 1000; ++step) {
+      std::size_t next = f;
+      for (int v : tm.triangles[f])
+        for (std::uint32_t r = ring_start[static_cast<std::size_t>(v)];
+             r < ring_start[static_cast<std::size_t>(v) + 1]; ++r) {
+          if (ring[r] == f) continue;
+          const double d = triangleDistance(p, ring[r]);
+          if (d < best) best = d, next = ring[r];
+        }
+      if (next == f) break;
+      f = next;
+    }
+    if (static_cast<float>(best) < dist[idx]) {
+      dist[idx] = static_cast<float>(best);
+      nearest[idx] = static_cast<std::int32_t>(f);
+    }
+  };
+  while (!queue.empty()) {
+    const std::size_t idx = queue.front();
+    queue.pop_front();
+    queued[idx] = 0;
+    if (!exact[idx]) descend(idx);
+    const std::int32_t f = nearest[idx];
+    const auto& t = tm.triangles[static_cast<std::size_t>(f)];
+    const Vec3 &a = tm.vertices[static_cast<std::size_t>(t[0])],
+               &b = tm.vertices[static_cast<std::size_t>(t[1])],
+               &c = tm.vertices[static_cast<std::size_t>(t[2])];
+    neighbours(idx, [&](std::size_t m) {
+      if (exact[m] || nearest[m] == f) return;
+      const Vec3 p = g.point(m);
+      // Compared as stored, so every update strictly lowers a float: the
+      // propagation ends.
+      const auto d = static_cast<float>((p - detail::closestOnTriangle(p, a, b, c).point).norm());
+      if (d < dist[m]) {
+        dist[m] = d;
+        nearest[m] = f;
+        if (!queued[m]) {
+          queued[m] = 1;
+          queue.push_back(static_cast<std::uint32_t>(m));
+        }
+      }
+    });
+  }
+
+  if (!mesh.closed()) return dist;  // unsigned, like the mesh's own distance
+
+  // 3. Signs: exact in the band (the nearest triangle's pseudonormal), then
+  // carried to every other node from a neighbour. A node outside the band
+  // is more than 1.5 cells from the surface, so it and any neighbour (one
+  // cell away) are on the same side.
+  std::vector<std::uint8_t> sign(count, 0);  // 0 unknown, 1 outside, 2 inside
+  std::deque<std::uint32_t> front;
+  for (std::size_t idx = 0; idx < count; ++idx) {
+    if (!exact[idx]) continue;
+    const double d = mesh.signedDistanceToTriangle(g.point(idx), static_cast<std::size_t>(nearest[idx]));
+    dist[idx] = static_cast<float>(d);
+    sign[idx] = d < 0.0 ? 2 : 1;
+    front.push_back(static_cast<std::uint32_t>(idx));
+  }
+  while (!front.empty()) {
+    const std::size_t idx = front.front();
+    front.pop_front();
+    neighbours(idx, [&](std::size_t m) {
+      if (sign[m] != 0) return;
+      sign[m] = sign[idx];
+      if (sign[m] == 2) dist[m] = -dist[m];
+      front.push_back(static_cast<std::uint32_t>(m));
+    });
+  }
+  return dist;
+}
+
+// "sampled": see the class comment.
+std::vector<float> buildBySampling(const Obstacle& source, const Grid& g) {
+  constexpr int kBlock = 4;
+  const std::size_t count = g.count();
+  std::vector<float> values(count, std::numeric_limits<float>::quiet_NaN());
+  std::array<int, 3> blocks{};
+  for (int a = 0; a < 3; ++a) blocks[a] = (g.n[a] - 1 + kBlock - 1) / kBlock;
+  auto corner = [&](int b, int a) { return std::min(b * kBlock, g.n[a] - 1); };
+  // Corners first (each thread a share of the corner lattice's z layers).
+  const int cz = blocks[2] + 1;
+  auto corners = [&](int z_begin, int z_end) {
+    for (int bz = z_begin; bz < z_end; ++bz)
+      for (int by = 0; by <= blocks[1]; ++by)
+        for (int bx = 0; bx <= blocks[0]; ++bx) {
+          const int i = corner(bx, 0), j = corner(by, 1), k = corner(bz, 2);
+          values[g.index(i, j, k)] = static_cast<float>(source.signedDistance(g.point(i, j, k)));
+        }
+  };
+  auto fill = [&](int z_begin, int z_end) {
+    for (int bz = z_begin; bz < z_end; ++bz)
+      for (int by = 0; by < blocks[1]; ++by)
+        for (int bx = 0; bx < blocks[0]; ++bx) {
+          const int i0 = corner(bx, 0), i1 = corner(bx + 1, 0), j0 = corner(by, 1),
+                    j1 = corner(by + 1, 1), k0 = corner(bz, 2), k1 = corner(bz + 1, 2);
+          double c[8], smallest = std::numeric_limits<double>::infinity();
+          for (int q = 0; q < 8; ++q) {
+            c[q] = values[g.index(q & 1 ? i1 : i0, q & 2 ? j1 : j0, q & 4 ? k1 : k0)];
+            smallest = std::min(smallest, std::abs(c[q]));
+          }
+          const double diagonal =
+              g.cell * std::sqrt(double((i1 - i0) * (i1 - i0) + (j1 - j0) * (j1 - j0) +
+                                        (k1 - k0) * (k1 - k0)));
+          // No surface inside the block, and the corners predict its centre
+          // (so no kink, such as a medial axis, spoils the interpolation).
+          bool far = smallest > diagonal;
+          if (far) {
+            double predicted = 0.0;
+            for (int q = 0; q < 8; ++q) predicted += 0.125 * c[q];
+            const Vec3 centre = 0.5 * (g.point(i0, j0, k0) + g.point(i1, j1, k1));
+            far = std::abs(source.signedDistance(centre) - predicted) <= 0.05 * g.cell;
+          }
+          // Each block writes the nodes of its half-open box, plus its far
+          // faces on the grid's last layers.
+          const int ie = bx + 1 == blocks[0] ? i1 : i1 - 1, je = by + 1 == blocks[1] ? j1 : j1 - 1,
+                    ke = bz + 1 == blocks[2] ? k1 : k1 - 1;
+          for (int k = k0; k <= ke; ++k)
+            for (int j = j0; j <= je; ++j)
+              for (int i = i0; i <= ie; ++i) {
+                const std::size_t idx = g.index(i, j, k);
+                if (!std::isnan(values[idx]) &&
+                    ((i == i0 || i == i1) && (j == j0 || j == j1) && (k == k0 || k == k1)))
+                  continue;  // a corner
+                if (far) {
+                  const double x = double(i - i0) / std::max(1, i1 - i0),
+                               y = double(j - j0) / std::max(1, j1 - j0),
+                               z = double(k - k0) / std::max(1, k1 - k0);
+                  double v = 0.0;
+                  for (int q = 0; q < 8; ++q)
+                    v += c[q] * (q & 1 ? x : 1 - x) * (q & 2 ? y : 1 - y) * (q & 4 ? z : 1 - z);
+                  values[idx] = static_cast<float>(v);
+                } else {
+                  values[idx] = static_cast<float>(source.signedDistance(g.point(i, j, k)));
+                }
+              }
+        }
+  };
+  auto parallel = [&](int layers, auto&& job) {
+    const int workers = static_cast<int>(std::min<unsigned>(workerCount(), static_cast<unsigned>(layers)));
+    std::vector<std::thread> pool;
+    for (int w = 0; w < workers; ++w)
+      pool.emplace_back([&, w] { job(layers * w / workers, layers * (w + 1) / workers); });
+    for (std::thread& t : pool) t.join();
+  };
+  parallel(cz, corners);
+  parallel(blocks[2], fill);
+  return values;
+}
+
+std::uint64_t fnv(std::uint64_t h, const void* data, std::size_t size) {
+  const auto* bytes = static_cast<const unsigned char*>(data);
+  for (std::size_t i = 0; i < size; ++i) h = (h ^ bytes[i]) * 1099511628211ull;
+  return h;
+}
+
+template <class T>
+std::uint64_t fnvValue(std::uint64_t h, const T& value) {
+  return fnv(h, &value, sizeof value);
+}
+
+std::string hex(std::uint64_t v) {
+  std::ostringstream s;
+  s << std::hex;
+  s.width(16);
+  s.fill('0');
+  s << v;
+  return s.str();
+}
+
+bool fileBacked(const std::string& type) {
+  return type == "mesh" || type == "tetmesh" || type == "octomap";
+}
+
+}  // namespace
+
+std::shared_ptr<const DistanceField> DistanceField::build(const Obstacle& source,
+                                                          const DistanceFieldOptions& options,
+                                                          DistanceFieldInfo* info) {
+  const auto started = std::chrono::steady_clock::now();
+  const Grid g = layout(source.bounds(), options);
+  std::shared_ptr<DistanceField> field(new DistanceField());
+  field->origin_ = g.origin;
+  field->cell_ = g.cell;
+  field->n_ = g.n;
+  field->bounds_ = source.bounds();
+  field->type_ = source.type();
+  field->setName(source.name());
+  const auto* mesh = dynamic_cast<const MeshObstacle*>(&source);
+  field->values_ = mesh != nullptr ? buildFromTriangles(*mesh, g) : buildBySampling(source, g);
+  if (info != nullptr) {
+    info->obstacle = source.name();
+    info->nodes = g.n;
+    info->cell = g.cell;
+    info->bytes = field->values_.size() * sizeof(float);
+    info->from_cache = false;
+    info->method = mesh != nullptr ? "triangles" : "sampled";
+    info->seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  }
+  return field;
+}
+
+void DistanceField::save(const std::string& path, std::uint64_t key) const {
+  std::string out(kHeader + values_.size() * sizeof(float), '\0');
+  char* w = out.data();
+  auto put = [&](const void* p, std::size_t size) {
+    std::memcpy(w, p, size);
+    w += size;
+  };
+  put(kMagic, sizeof kMagic);
+  put(&key, sizeof key);
+  for (int a = 0; a < 3; ++a) {
+    const std::int32_t n = n_[static_cast<std::size_t>(a)];
+    put(&n, sizeof n);
+  }
+  put(origin_.data(), 3 * sizeof(double));
+  put(&cell_, sizeof cell_);
+  put(values_.data(), values_.size() * sizeof(float));
+  io::writeFileAtomically(path, out);
+}
+
+std::shared_ptr<const DistanceField> DistanceField::load(const std::string& path,
+                                                         std::uint64_t key,
+                                                         const Obstacle& source) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return nullptr;
+  const std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (data.size() < kHeader || std::memcmp(data.data(), kMagic, sizeof kMagic) != 0) return nullptr;
+  const char* r = data.data() + sizeof kMagic;
+  auto get = [&](void* p, std::size_t size) {
+    std::memcpy(p, r, size);
+    r += size;
+  };
+  std::uint64_t stored = 0;
+  get(&stored, sizeof stored);
+  if (stored != key) return nullptr;
+  std::shared_ptr<DistanceField> field(new DistanceField());
+  std::size_t count = 1;
+  for (int a = 0; a < 3; ++a) {
+    std::int32_t n = 0;
+    get(&n, sizeof n);
+    if (n < 2 || n > (1 << 20)) return nullptr;
+    field->n_[static_cast<std::size_t>(a)] = n;
+    count *= static_cast<std::size_t>(n);
+  }
+  get(field->origin_.data(), 3 * sizeof(double));
+  get(&field->cell_, sizeof field->cell_);
+  if (!(field->cell_ > 0.0) || !field->origin_.allFinite()) return nullptr;
+  if (data.size() != kHeader + count * sizeof(float)) return nullptr;
+  field->values_.resize(count);
+  get(field->values_.data(), count * sizeof(float));
+  for (float v : field->values_)
+    if (!std::isfinite(v)) return nullptr;
+  field->bounds_ = source.bounds();
+  field->type_ = source.type();
+  field->setName(source.name());
+  return field;
+}
+
+double DistanceField::interpolate(const Eigen::Vector3d& p, Eigen::Vector3d* gradient) const {
+  const Vec3 u = (p - origin_) / cell_;
+  int i[3];
+  double f[3];
+  Vec3 outside = Vec3::Zero();  // from the nearest grid point to p
+  for (int a = 0; a < 3; ++a) {
+    f[a] = clampedIndex(u[a], n_[static_cast<std::size_t>(a)], &i[a]);
+    const double top = static_cast<double>(n_[static_cast<std::size_t>(a)] - 1);
+    if (u[a] < 0.0) outside[a] = u[a] * cell_;
+    if (u[a] > top) outside[a] = (u[a] - top) * cell_;
+  }
+  double c[8];
+  for (int q = 0; q < 8; ++q) c[q] = node(i[0] + (q & 1), i[1] + ((q >> 1) & 1), i[2] + ((q >> 2) & 1));
+  const double x = f[0], y = f[1], z = f[2];
+  const double c00 = c[0] + x * (c[1] - c[0]), c10 = c[2] + x * (c[3] - c[2]);
+  const double c01 = c[4] + x * (c[5] - c[4]), c11 = c[6] + x * (c[7] - c[6]);
+  const double c0 = c00 + y * (c10 - c00), c1 = c01 + y * (c11 - c01);
+  double value = c0 + z * (c1 - c0);
+  const double away = outside.norm();
+  if (gradient != nullptr) {
+    const double dx0 = (c[1] - c[0]) + y * ((c[3] - c[2]) - (c[1] - c[0]));
+    const double dx1 = (c[5] - c[4]) + y * ((c[7] - c[6]) - (c[5] - c[4]));
+    Vec3 g((dx0 + z * (dx1 - dx0)), ((c10 - c00) + z * ((c11 - c01) - (c10 - c00))), c1 - c0);
+    g /= cell_;
+    for (int a = 0; a < 3; ++a)
+      if (outside[a] != 0.0) g[a] = 0.0;  // clamped: the interpolant does not move
+    if (away > 0.0) g += outside / away;
+    *gradient = g;
+  }
+  return value + away;
+}
+
+double DistanceField::signedDistance(const Eigen::Vector3d& p_W) const {
+  return interpolate(p_W, nullptr);
+}
+
+DistanceResult DistanceField::distance(const Eigen::Vector3d& p_W) const {
+  DistanceResult result;
+  result.distance = interpolate(p_W, &result.gradient_W);
+  return result;
+}
+
+std::uint64_t distanceFieldKey(const Obstacle& obstacle, const ObstacleSpec& spec,
+                               const DistanceFieldOptions& options) {
+  std::uint64_t h = 1469598103934665603ull;
+  h = fnv(h, kMagic, sizeof kMagic);
+  h = fnvValue(h, options.cell);
+  h = fnvValue(h, options.margin);
+  h = fnvValue(h, static_cast<std::uint64_t>(options.max_nodes));
+  const std::string type = obstacle.type();
+  h = fnv(h, type.data(), type.size());
+  if (const auto* mesh = dynamic_cast<const MeshObstacle*>(&obstacle)) {
+    const TriangleMesh tm = *mesh->boundaryMesh();
+    h = fnv(h, tm.vertices.data(), tm.vertices.size() * sizeof(tm.vertices[0]));
+    h = fnv(h, tm.triangles.data(), tm.triangles.size() * sizeof(tm.triangles[0]));
+    return h;
+  }
+  std::ifstream in(spec.file, std::ios::binary);
+  char buffer[1 << 16];
+  while (in.read(buffer, sizeof buffer) || in.gcount() > 0)
+    h = fnv(h, buffer, static_cast<std::size_t>(in.gcount()));
+  h = fnvValue(h, spec.file_scale);
+  h = fnv(h, spec.transform.data(), 16 * sizeof(double));
+  h = fnv(h, spec.center.data(), 3 * sizeof(double));
+  h = fnvValue(h, spec.radius);
+  return h;
+}
+
+ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<ObstacleSpec>& specs,
+                               const DistanceFieldOptions& options, const std::string& cache_dir,
+                               std::vector<DistanceFieldInfo>* info) {
+  std::vector<std::shared_ptr<const Obstacle>> out;
+  out.reserve(exact.size());
+  for (std::size_t j = 0; j < exact.size(); ++j) {
+    const std::shared_ptr<const Obstacle>& obstacle = exact.obstacles()[j];
+    if (!fileBacked(obstacle->type()) || j >= specs.size()) {
+      out.push_back(obstacle);
+      continue;
+    }
+    DistanceFieldInfo entry;
+    std::shared_ptr<const DistanceField> field;
+    if (!cache_dir.empty()) {
+      const auto started = std::chrono::steady_clock::now();
+      const std::uint64_t key = distanceFieldKey(*obstacle, specs[j], options);
+      entry.cache_file = (std::filesystem::path(cache_dir) / (hex(key) + ".sdf")).string();
+      field = DistanceField::load(entry.cache_file, key, *obstacle);
+      if (field != nullptr) {
+        entry.obstacle = obstacle->name();
+        entry.nodes = field->nodes();
+        entry.cell = field->cell();
+        entry.bytes = static_cast<std::size_t>(field->nodes()[0]) * field->nodes()[1] *
+                      field->nodes()[2] * sizeof(float);
+        entry.from_cache = true;
+        entry.method = "cache";
+        entry.seconds =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+      } else {
+        const std::string file = entry.cache_file;
+        field = DistanceField::build(*obstacle, options, &entry);
+        entry.cache_file = file;
+        std::error_code ec;
+        std::filesystem::create_directories(cache_dir, ec);
+        if (ec) throwInputError(cache_dir, "", "cannot create the distance field cache folder: " + ec.message());
+        field->save(entry.cache_file, key);
+      }
+    } else {
+      field = DistanceField::build(*obstacle, options, &entry);
+    }
+    out.push_back(field);
+    if (info != nullptr) info->push_back(entry);
+  }
+  return ObstacleSet(std::move(out));
+}
+
+}  // namespace cannula::geometry

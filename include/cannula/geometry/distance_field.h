@@ -1,0 +1,133 @@
+/// @file
+/// Signed distance fields on a regular grid: a fast stand-in for a
+/// file-backed obstacle in the optimizer's cost. Never used to decide
+/// validity, which always asks the exact obstacle.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "cannula/geometry/obstacle.h"
+#include "cannula/geometry/obstacle_set.h"
+#include "cannula/geometry/obstacle_spec.h"
+
+namespace cannula::geometry {
+
+/// How a field's grid is laid out. Lengths in scene units.
+struct DistanceFieldOptions {
+  /// Grid spacing. Coarsened (and the info says so) when the grid would
+  /// exceed max_nodes.
+  double cell = 1.0;
+  /// The grid covers the obstacle's bounds grown by this much on every side.
+  double margin = 10.0;
+  /// Most grid nodes (4 bytes each once built, about 10 while building).
+  std::size_t max_nodes = std::size_t{1} << 25;
+};
+
+/// What was built or loaded, for messages and benchmarks.
+struct DistanceFieldInfo {
+  std::string obstacle;            ///< the obstacle's name
+  std::array<int, 3> nodes{};      ///< grid nodes along x, y, z
+  double cell = 0.0;               ///< grid spacing used (scene units)
+  double seconds = 0.0;            ///< build or load time
+  std::size_t bytes = 0;           ///< memory of the values
+  bool from_cache = false;         ///< read from the cache instead of built
+  std::string cache_file;          ///< where it was read or written; empty: no cache
+  std::string method;              ///< "triangles" or "sampled" (see DistanceField::build)
+};
+
+/// A signed distance sampled on a regular grid and interpolated trilinearly.
+///
+/// Inside the grid the value is the trilinear interpolant of the node values
+/// and the gradient is the interpolant's own gradient (so the two agree to
+/// finite differences); outside, d(c) + |p - c| with c the nearest grid point,
+/// an upper bound of the exact distance's growth, with the matching gradient.
+/// Node values are exact where they matter most and close elsewhere:
+/// - "triangles" (meshes and tetrahedral meshes' boundaries): every node
+///   within 1.5 cells of the surface gets its exact distance to the nearest
+///   triangle, signed by that triangle's pseudonormal (MeshObstacle's own
+///   rule); farther nodes take the nearest of their neighbours' triangles,
+///   propagated outward breadth first (closest-point propagation, as in
+///   Batty's level-set builder), each then improved by stepping to nearer
+///   triangles sharing a vertex until none is nearer. They hold the exact
+///   distance to some triangle: an upper bound, exact unless the search
+///   stops in a local minimum (far inside, near a medial axis); their sign
+///   is carried from the surface band, which is exact because two adjacent
+///   nodes farther apart in distance than one cell cannot lie on opposite
+///   sides of the surface.
+/// - "sampled" (any other obstacle, e.g. OctoMap grids): the exact
+///   signedDistance at the corners and centre of blocks of 4^3 cells, and at
+///   every node of each block the surface may cross (a corner within one
+///   block diagonal of it) or whose centre the corners do not predict to
+///   0.05 cells; the other blocks' nodes are interpolated from their corners.
+///
+/// Thread safety: immutable after construction; queries are const and safe
+/// from many threads.
+class DistanceField final : public Obstacle {
+ public:
+  /// Builds the field of `source` (see the class comment for how). Throws
+  /// std::invalid_argument for a non-positive cell or margin.
+  static std::shared_ptr<const DistanceField> build(const Obstacle& source,
+                                                    const DistanceFieldOptions& options,
+                                                    DistanceFieldInfo* info = nullptr);
+
+  /// Writes the field to `path` atomically (binary, this machine's byte
+  /// order) with `key`, the fingerprint of what it was built from. Throws
+  /// cannula::InputError when the file cannot be written.
+  void save(const std::string& path, std::uint64_t key) const;
+  /// Reads a field written by save() with the same key; nullptr when the file
+  /// is missing, another version, corrupt or has another key (a stale cache
+  /// entry is rebuilt, never trusted). bounds(), type() and name come from `source`.
+  static std::shared_ptr<const DistanceField> load(const std::string& path, std::uint64_t key,
+                                                   const Obstacle& source);
+
+  double signedDistance(const Eigen::Vector3d& p_W) const override;
+  /// The value and its gradient (of the interpolant, not unit length in
+  /// general); no nearest point.
+  DistanceResult distance(const Eigen::Vector3d& p_W) const override;
+  /// The source's bounds.
+  Aabb bounds() const override { return bounds_; }
+  /// The source's type.
+  std::string type() const override { return type_; }
+
+  const std::array<int, 3>& nodes() const { return n_; }
+  double cell() const { return cell_; }
+  const Eigen::Vector3d& origin() const { return origin_; }
+  /// Value at node (i, j, k).
+  float node(int i, int j, int k) const {
+    return values_[(static_cast<std::size_t>(k) * n_[1] + j) * n_[0] + i];
+  }
+
+ private:
+  DistanceField() = default;
+  double interpolate(const Eigen::Vector3d& p, Eigen::Vector3d* gradient) const;
+
+  Eigen::Vector3d origin_ = Eigen::Vector3d::Zero();
+  double cell_ = 1.0;
+  std::array<int, 3> n_{};
+  std::vector<float> values_;
+  Aabb bounds_;
+  std::string type_;
+};
+
+/// Fingerprint of an obstacle for the field cache: a 64-bit hash of its
+/// geometry as built (a mesh's welded triangles; otherwise its file's bytes,
+/// scale and transform), the field options and the format version.
+std::uint64_t distanceFieldKey(const Obstacle& obstacle, const ObstacleSpec& spec,
+                               const DistanceFieldOptions& options);
+
+/// The optimizer's obstacles: `exact` with every mesh, tetmesh and octomap
+/// obstacle replaced by its DistanceField (spheres are kept: they are exact
+/// and cheap). `specs` are the scene's, in the same order. With a non-empty
+/// `cache_dir` each field is read from CACHE_DIR/<key>.sdf when present and
+/// valid, else built and written there (the folder is created). `info`
+/// receives one entry per field.
+ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<ObstacleSpec>& specs,
+                               const DistanceFieldOptions& options, const std::string& cache_dir,
+                               std::vector<DistanceFieldInfo>* info = nullptr);
+
+}  // namespace cannula::geometry
