@@ -39,6 +39,11 @@ void printSummary(const planner::Problem& problem, const planner::PlanResult& pl
       << " restarts, " << plan.checked_restarts << " checked, " << plan.valid_restarts
       << " valid)\n";
   if (!plan.success()) out << "  reason: " << plan.reason << "\n";
+  for (const geometry::DistanceFieldInfo& f : problem.fields)
+    out << "  distance field of " << f.obstacle << ": " << f.nodes[0] << "x" << f.nodes[1] << "x"
+        << f.nodes[2] << " nodes, cell " << f.cell << " " << u << ", "
+        << (f.from_cache ? "read from the cache" : "built") << " in " << fixed(f.seconds, 2)
+        << " s\n";
   if (plan.hasAttempt()) {
     out << "  tip error " << fixed(plan.tip_error, 4) << " " << u << " (tolerance "
         << scene.planner.tolerance << "), min clearance " << fixed(plan.min_clearance, 3) << " "

@@ -233,6 +233,15 @@ std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g) {
     });
   }
 
+  // A node the propagation left without a value (every neighbour's
+  // triangle answered a non-finite distance, as rounding can make a sliver
+  // triangle do) asks the mesh itself.
+  for (std::size_t idx = 0; idx < count; ++idx)
+    if (!std::isfinite(dist[idx])) {
+      dist[idx] = static_cast<float>(std::abs(mesh.signedDistance(g.point(idx))));
+      nearest[idx] = -1;
+    }
+
   if (!mesh.closed()) return dist;  // unsigned, like the mesh's own distance
 
   // 3. Signs: exact in the band (the nearest triangle's pseudonormal), then
@@ -242,8 +251,10 @@ std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g) {
   std::vector<std::uint8_t> sign(count, 0);  // 0 unknown, 1 outside, 2 inside
   std::deque<std::uint32_t> front;
   for (std::size_t idx = 0; idx < count; ++idx) {
-    if (!exact[idx]) continue;
-    const double d = mesh.signedDistanceToTriangle(g.point(idx), static_cast<std::size_t>(nearest[idx]));
+    if (!exact[idx] && nearest[idx] >= 0) continue;
+    const double d = nearest[idx] >= 0 ? mesh.signedDistanceToTriangle(
+                                             g.point(idx), static_cast<std::size_t>(nearest[idx]))
+                                       : mesh.signedDistance(g.point(idx));
     dist[idx] = static_cast<float>(d);
     sign[idx] = d < 0.0 ? 2 : 1;
     front.push_back(static_cast<std::uint32_t>(idx));

@@ -189,6 +189,40 @@ TEST(SceneErrors, UnknownNames) {
   expectError(j, "planner.method", "unknown method");
 }
 
+TEST(Scene, DistanceFieldKeys) {
+  json j = validScene();
+  j["units"] = "mm";
+  Scene mm = parse(j);
+  EXPECT_TRUE(mm.planner.distance_fields);
+  EXPECT_NEAR(mm.planner.field_cell, 1.0, 1e-12);  // 0.1 cm
+  EXPECT_NEAR(mm.planner.field_margin, 10.0, 1e-12);
+  EXPECT_TRUE(mm.planner.field_cache.empty());
+  j["planner"]["distance_fields"] = false;
+  j["planner"]["field_cell"] = 0.5;
+  j["planner"]["field_cache"] = "../cache";
+  mm = parse(j);
+  EXPECT_FALSE(mm.planner.distance_fields);
+  EXPECT_EQ(mm.planner.field_cell, 0.5);
+  EXPECT_EQ(mm.planner.field_cache, "/data/cache");  // relative to the scene's folder
+  j["planner"]["field_cache"] = "/abs/cache";
+  EXPECT_EQ(parse(j).planner.field_cache, "/abs/cache");
+}
+
+TEST(SceneErrors, BadDistanceFieldKeys) {
+  json j = validScene();
+  j["planner"]["distance_fields"] = "yes";
+  expectError(j, "planner.distance_fields", "true or false");
+  j = validScene();
+  j["planner"]["field_cell"] = 0;
+  expectError(j, "planner.field_cell", "positive");
+  j = validScene();
+  j["planner"]["field_cache"] = "";
+  expectError(j, "planner.field_cache", "empty");
+  j = validScene();
+  j["planner"]["field_max_nodes"] = 3;
+  expectError(j, "planner.field_max_nodes", "");
+}
+
 TEST(SceneErrors, BadTransform) {
   json j = validScene();
   j["obstacles"][1]["transform"] = {1, 2, 3};

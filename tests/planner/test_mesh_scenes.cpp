@@ -7,6 +7,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "cannula/geometry/distance_field.h"
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/planner/problem.h"
@@ -76,6 +77,24 @@ void planEveryTargetValidAgainstTheSpheres(Kind kind) {
 
   const auto problem = loadProblem(dir.file("meshes.json"));
   ASSERT_EQ(problem->obstacles.size(), 1u);
+  // The optimizer sees the mesh through a distance field (sqp's default);
+  // validation below and in the planner sees the mesh itself.
+  ASSERT_EQ(problem->fields.size(), 1u);
+  EXPECT_EQ(problem->fields[0].method, "triangles");
+  EXPECT_NE(dynamic_cast<const geometry::DistanceField*>(&problem->cost_obstacles[0]), nullptr);
+  EXPECT_EQ(dynamic_cast<const geometry::DistanceField*>(&problem->obstacles[0]), nullptr);
+  {
+    // Neither the paper method nor distance_fields = false uses one.
+    for (const char* key : {"method", "distance_fields"}) {
+      auto other = scene;
+      if (std::string(key) == "method") other["planner"]["method"] = "paper";
+      else other["planner"]["distance_fields"] = false;
+      std::ofstream(dir.file("other.json")) << other.dump();
+      const auto without = loadProblem(dir.file("other.json"));
+      EXPECT_TRUE(without->fields.empty()) << key;
+      EXPECT_EQ(&without->cost_obstacles[0], &without->obstacles[0]) << key;
+    }
+  }
   const auto& mesh = dynamic_cast<const geometry::MeshObstacle&>(problem->obstacles[0]);
   EXPECT_TRUE(mesh.closed());
   EXPECT_EQ(mesh.type(), kind == Kind::kStl ? "mesh" : "tetmesh");

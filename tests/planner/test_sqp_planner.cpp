@@ -4,6 +4,7 @@
 #include <string>
 
 #include "cannula/core/error.h"
+#include "cannula/geometry/sphere.h"
 #include "cannula/io/scene.h"
 #include "cannula/planner/problem.h"
 #include "cannula/planner/validation.h"
@@ -164,6 +165,46 @@ TEST(SqpScene, RejectsBadValues) {
                           R"({"cost_settle": -1})"}) {
     EXPECT_THROW(sceneWithPlanner(bad), cannula::InputError) << bad;
   }
+}
+
+}  // namespace
+}  // namespace cannula::planner
+
+namespace cannula::planner {
+namespace {
+
+// The optimizer may see any stand-in for the obstacles (distance fields in
+// practice); validity is always decided on the exact ones. Here the stand-in
+// lies outright (every sphere moved 100 cm away), so the optimizer ignores
+// the real obstacles: plans it likes are often invalid, and the planner must
+// say so rather than report them as successes.
+TEST(SqpPlanner, SuccessNeverRestsOnTheOptimizersObstacles) {
+  const auto problem = loadProblem(kExample);
+  std::vector<std::shared_ptr<const geometry::Obstacle>> far;
+  for (const auto& o : problem->obstacles.obstacles()) {
+    const auto& s = dynamic_cast<const geometry::Sphere&>(*o);
+    far.push_back(std::make_shared<geometry::Sphere>(s.center() + Eigen::Vector3d(100, 0, 0), s.radius()));
+  }
+  const geometry::ObstacleSet lies(far);
+  PlannerOptions o = sqpOptions(*problem);
+  o.patience = 0;  // every restart, so that many are checked
+  const Planner planner(problem->model, problem->obstacles, lies, problem->scene.clearance, o);
+  ValidationOptions v;
+  v.tolerance = o.tolerance;
+  v.clearance = problem->scene.clearance;
+  int rejected = 0, successes = 0;
+  std::vector<Eigen::Vector3d> targets = problem->scene.targets;
+  for (double z : {4.0, 6.0, 8.0, 10.0}) targets.emplace_back(10.0, 10.5, z);  // around "vessel"
+  for (const Eigen::Vector3d& target : targets) {
+    const PlanResult plan = planner.plan(target);
+    ASSERT_TRUE(plan.hasAttempt());
+    const ValidationReport exact = validate(problem->model, problem->obstacles, plan.q, target, v);
+    EXPECT_EQ(plan.success(), exact.valid) << target.transpose() << " " << exact.reason;
+    successes += plan.success();
+    for (const RestartOutcome& r : plan.outcomes) rejected += r.checked && !r.valid;
+  }
+  EXPECT_GT(rejected, 0);   // the lie mattered and validation caught it
+  EXPECT_GT(successes, 0);  // and it does not fail everything
 }
 
 }  // namespace
