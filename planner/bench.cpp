@@ -145,6 +145,7 @@ BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
       const auto problem = std::make_unique<Problem>(std::move(scene));
       run.setup_s.push_back(seconds(setup_started));
       run.setup_peak_mib.push_back(peak_reset ? statusMiB("VmHWM") - rss_before : kNaN);
+      run.fields.push_back(problem->fields);
 
       const std::size_t n =
           m.max_targets > 0 ? std::min(m.max_targets, targets.size()) : targets.size();
@@ -452,6 +453,23 @@ std::string statsRow(const std::string& label, const BenchStats& s) {
          pad(fmt(1e3 * s.mean_s), 12) + pad(fmt(s.median_cost), 13) + "\n";
 }
 
+// "; 3 distance fields: 2.1 s, 96 MiB, 1 from cache" (empty without fields).
+std::string fieldText(const BenchMethodRun& m) {
+  std::size_t n = 0, cached = 0, bytes = 0;
+  double seconds = 0.0;
+  for (const auto& scene : m.fields)
+    for (const geometry::DistanceFieldInfo& f : scene) {
+      ++n;
+      cached += f.from_cache ? 1 : 0;
+      bytes += f.bytes;
+      seconds += f.seconds;
+    }
+  if (n == 0) return "";
+  return "; " + std::to_string(n) + (n == 1 ? " distance field: " : " distance fields: ") +
+         fmt(seconds, "%.3f") + " s, " + fmt(double(bytes) / (1024.0 * 1024.0), "%.1f") + " MiB, " +
+         std::to_string(cached) + " from cache";
+}
+
 std::string limitText(const BenchMethod& m) {
   std::string t;
   if (m.max_targets > 0) t += "first " + std::to_string(m.max_targets) + " targets per scene";
@@ -483,6 +501,7 @@ std::string benchText(const std::vector<BenchGroup>& groups, const std::string& 
       out << "setup " << m.spec.method << ": " << fmt(sum(m.setup_s), "%.3f") << " s total, "
           << fmt(maxOf(m.setup_s), "%.3f") << " s max per scene, peak memory +"
           << fmt(maxOf(m.setup_peak_mib), "%.1f") << " MiB max";
+      out << fieldText(m);
       const std::string lim = limitText(m.spec);
       if (!lim.empty()) out << " (" << lim << ")";
       out << "\n";
@@ -593,6 +612,20 @@ std::string benchJson(const std::vector<BenchGroup>& groups, const std::string& 
       J peak = J::array();
       for (double p : m.setup_peak_mib) peak.push_back(number(p));
       mj["setup_peak_mib"] = peak;
+      J fields = J::array();
+      for (const auto& scene : m.fields) {
+        J list = J::array();
+        for (const geometry::DistanceFieldInfo& f : scene)
+          list.push_back({{"obstacle", f.obstacle},
+                          {"nodes", {f.nodes[0], f.nodes[1], f.nodes[2]}},
+                          {"cell", f.cell},
+                          {"seconds", f.seconds},
+                          {"bytes", f.bytes},
+                          {"from_cache", f.from_cache},
+                          {"method", f.method}});
+        fields.push_back(list);
+      }
+      mj["fields"] = fields;
       mj["stats"] = statsJson(m.stats);
       J targets = J::array();
       for (const BenchTarget& t : m.targets)

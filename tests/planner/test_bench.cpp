@@ -112,6 +112,8 @@ TEST_F(BenchGroupRun, RecordsEveryTargetAndCountsHonestly) {
     ASSERT_EQ(run.targets.size(), expected_targets[m]);
     ASSERT_EQ(run.setup_s.size(), 1u);
     ASSERT_EQ(run.setup_peak_mib.size(), 1u);
+    ASSERT_EQ(run.fields.size(), 1u);
+    EXPECT_TRUE(run.fields[0].empty());  // analytic spheres need no distance field
     EXPECT_GE(run.setup_s[0], 0.0);
     std::size_t successes = 0;
     for (std::size_t k = 0; k < run.targets.size(); ++k) {

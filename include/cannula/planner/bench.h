@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "cannula/geometry/distance_field.h"
 #include "cannula/io/paper_protocol.h"
 
 namespace cannula::planner {
@@ -83,6 +84,9 @@ struct BenchMethodRun {
   /// build, minus VmRSS then; NaN where that is unavailable). Approximate:
   /// memory the allocator kept from earlier scenes is reused unseen.
   std::vector<double> setup_peak_mib;
+  /// Per scene: the distance fields its Problem built or read from the cache
+  /// (Problem::fields; none for "paper" or without file-backed obstacles).
+  std::vector<std::vector<geometry::DistanceFieldInfo>> fields;
   std::vector<BenchTarget> targets;
   BenchStats stats;
 };
