@@ -2,7 +2,8 @@
 // 20k and 200k triangles (geodesic spheres of radius 20 mm: an icosahedron
 // with each face split into n^2 triangles), queried in a shell from 0.5 R
 // inside to 1.5 R outside; and the load + build time of a 300k-triangle
-// binary STL (assimp read, weld, orientation, pseudonormals, BVH).
+// binary STL (assimp read, weld, orientation, pseudonormals, BVH); and the
+// distance field of a 300k-triangle mesh (build time, memory, query speed).
 //
 //   cmake --build BUILD --target bench_geometry && BUILD/tests/bench_geometry --benchmark_filter=Mesh
 #include <benchmark/benchmark.h>
@@ -15,6 +16,9 @@
 #include <random>
 #include <vector>
 
+#include <sys/resource.h>
+
+#include "cannula/geometry/distance_field.h"
 #include "cannula/geometry/loader.h"
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/geometry/tetmesh_file.h"
@@ -122,5 +126,57 @@ void BM_LoadBinaryStl(benchmark::State& state) {
   state.counters["triangles"] = static_cast<double>(m.triangles.size());
 }
 BENCHMARK(BM_LoadBinaryStl)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+}  // namespace
+
+namespace {
+
+// Distance field of a 300k-triangle sphere of radius 8 cm, scene in cm, the
+// planner's default grid (0.1 cm cells, 1 cm margin: 181^3 nodes): build
+// time and memory: peak_rss_MB is the whole process's peak resident memory
+// (mesh, BVH and field included: an upper bound for the build),
+// peak_growth_MB how much the build raised it.
+long peakRssKb() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_maxrss;
+}
+
+void BM_DistanceFieldBuild(benchmark::State& state) {
+  TriangleMesh m = geodesicSphere(static_cast<int>(state.range(0)));
+  for (Vec3& v : m.vertices) v *= 8.0 / kRadius;  // radius 8 (cm)
+  const MeshObstacle mesh(m);
+  cannula::geometry::DistanceFieldOptions options;
+  options.cell = 0.1;
+  options.margin = 1.0;
+  const long before = peakRssKb();
+  cannula::geometry::DistanceFieldInfo info;
+  for (auto _ : state) {
+    const auto field = cannula::geometry::DistanceField::build(mesh, options, &info);
+    benchmark::DoNotOptimize(field.get());
+  }
+  state.counters["triangles"] = static_cast<double>(mesh.triangleCount());
+  state.counters["nodes"] = static_cast<double>(info.nodes[0]) * info.nodes[1] * info.nodes[2];
+  state.counters["field_MB"] = static_cast<double>(info.bytes) / 1e6;
+  state.counters["peak_growth_MB"] = static_cast<double>(peakRssKb() - before) / 1e3;
+  state.counters["peak_rss_MB"] = static_cast<double>(peakRssKb()) / 1e3;
+}
+BENCHMARK(BM_DistanceFieldBuild)->ArgName("tris")->Arg(300000)->Unit(benchmark::kSecond)->Iterations(1);
+
+// A field's point query, against BM_PointDistance's exact mesh query.
+void BM_DistanceFieldPointDistance(benchmark::State& state) {
+  const MeshObstacle mesh(geodesicSphere(static_cast<int>(state.range(0))));
+  cannula::geometry::DistanceFieldOptions options;
+  options.cell = 0.5;  // mm: the sphere is 20 mm
+  options.margin = 20.0;
+  const auto field = cannula::geometry::DistanceField::build(mesh, options);
+  const auto points = queryPoints();
+  std::size_t i = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(field->distance(points[i++ & 4095]));
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
+}
+BENCHMARK(BM_DistanceFieldPointDistance)->ArgName("tris")->Arg(200000);
 
 }  // namespace
