@@ -8,6 +8,7 @@
 #include <random>
 #include <mutex>
 #include <sstream>
+#include <stdexcept>
 #include <thread>
 #include <vector>
 
@@ -76,9 +77,12 @@ Planner::Planner(const kinematics::KinematicModel& model, const geometry::Obstac
                  PlannerOptions options)
     : model_(model),
       obstacles_(obstacles),
-      cost_obstacles_(cost_obstacles.size() == obstacles.size() ? cost_obstacles : obstacles),
+      cost_obstacles_(cost_obstacles),
       clearance_(clearance),
-      options_(std::move(options)) {}
+      options_(std::move(options)) {
+  if (cost_obstacles.size() != obstacles.size())
+    throw std::invalid_argument("Planner: cost_obstacles must stand one for one for obstacles");
+}
 
 PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   const auto started = std::chrono::steady_clock::now();
@@ -228,7 +232,7 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
       // The lazy checks only decided validity: report the chosen plan's
       // clearance to accuracy (the verdict is the same), and its exact cost.
       chosen->report = validate(model_, obstacles_, chosen->q, target_W, vopts);
-      if (&optimized != &obstacles_)
+      if (optimized.obstacles() != obstacles_.obstacles())  // stand-ins were used
         chosen->cost = CostFunction(model_, obstacles_, options_.spacing, options_.barrier_distance)
                            .cost(chosen->q);
     }

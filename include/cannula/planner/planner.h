@@ -25,7 +25,8 @@ class Planner {
   /// (one per obstacle, in the same order: e.g. distance fields standing in
   /// for file-backed obstacles, see geometry::DistanceField). Validation and
   /// the reported cost always use `obstacles`, exactly; the "paper" method
-  /// ignores `cost_obstacles`.
+  /// ignores `cost_obstacles`. Throws std::invalid_argument when the two
+  /// sets differ in size.
   Planner(const kinematics::KinematicModel& model, const geometry::ObstacleSet& obstacles,
           const geometry::ObstacleSet& cost_obstacles, double clearance, PlannerOptions options);
 
