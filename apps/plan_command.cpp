@@ -78,7 +78,7 @@ int runPlan(const PlanArgs& args) {
   if (args.seed >= 0) {
     options.seed = static_cast<std::uint64_t>(args.seed);
   }
-  const planner::Planner planner(problem->model, problem->obstacles, problem->scene.clearance, options);
+  const planner::Planner planner = problem->plannerWith(options);
   const planner::PlanResult plan = planner.plan(target);
   const std::string json = io::planToJson(plan, args.scene) + "\n";
   if (args.output.empty() || args.output == "-") {

@@ -218,8 +218,7 @@ BatchSummary runBatch(const std::vector<BatchScene>& scenes, const BatchOptions&
     PlannerOptions o = s.problem->planner.options();
     if (options.time_limit) o.time_limit = *options.time_limit;
     if (options.seed) o.seed = *options.seed;
-    planners.push_back(std::make_unique<Planner>(s.problem->model, s.problem->obstacles,
-                                                 s.problem->scene.clearance, o));
+    planners.push_back(std::make_unique<Planner>(s.problem->plannerWith(o)));
   }
 
   int fd = STDOUT_FILENO;

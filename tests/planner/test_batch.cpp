@@ -9,6 +9,7 @@
 #include "cannula/core/error.h"
 #include "cannula/io/results.h"
 #include "cannula/planner/batch.h"
+#include "geometry/mesh_test_util.h"
 #include "test_util.h"
 
 namespace cannula::planner {
@@ -236,6 +237,43 @@ TEST(Manifest, AMissingSceneNamesTheManifestLine) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find(m + ": line 2"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("not-there.json"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace cannula::planner
+
+namespace cannula::planner {
+namespace {
+
+// A batch plans as the scene's own planner does, distance fields included
+// (a planner built with other options must keep the problem's stand-ins).
+TEST(BatchMesh, RowsMatchTheScenesOwnPlannerWithDistanceFields) {
+  test::TempDir dir;
+  test::writeStl(dir.file("box.stl"),
+                 test::boxMesh(Eigen::Vector3d(9.0, 9.5, 5.0), Eigen::Vector3d(11.0, 11.5, 7.0)), true);
+  dir.write("mesh.json", R"({"name": "mesh", "units": "cm",
+  "robot": {"tubes": [{"radius_of_curvature": 10, "max_length": 20},
+                      {"radius_of_curvature": 5, "max_length": 20},
+                      {"radius_of_curvature": 2, "max_length": 20}]},
+  "start": {"position": [10, 10, 0], "direction": [0, 0, 1], "reference": [1, 0, 0]},
+  "obstacles": [{"type": "mesh", "file": "box.stl", "units": "cm"}],
+  "targets": [[11, 9, 14], [9, 11, 13]],
+  "planner": {"restarts": 4, "seed": 3, "field_cell": 0.2}})");
+  std::vector<BatchScene> scenes = loadBatchScenes({dir.file("mesh.json")});
+  ASSERT_EQ(scenes[0].problem->fields.size(), 1u);
+  BatchOptions options;
+  options.threads = 1;
+  options.output = dir.file("rows.jsonl");
+  runBatch(scenes, options);
+  const io::ResultsFile rows = io::readResults(options.output, false);
+  ASSERT_EQ(rows.rows.size(), 2u);
+  for (const io::ResultRow& row : rows.rows) {
+    const PlanResult plan = scenes[0].problem->planner.plan(row.target);
+    const auto j = nlohmann::json::parse(row.line);
+    EXPECT_EQ(j["evaluations"].get<long>(), plan.evaluations) << row.line;
+    EXPECT_NEAR(row.cost, plan.cost, 1e-9 * std::abs(plan.cost)) << row.line;
+    EXPECT_EQ(row.success, plan.success());
   }
 }
 

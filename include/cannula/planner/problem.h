@@ -31,6 +31,13 @@ struct Problem {
   Planner planner;
 
   explicit Problem(io::Scene scene);
+
+  /// A planner of this problem with other options (seed, time limit, ...):
+  /// the same obstacles for validation and the same stand-ins for the cost
+  /// as `planner`. It refers into the problem, which must outlive it.
+  Planner plannerWith(PlannerOptions options) const {
+    return Planner(model, obstacles, cost_obstacles, scene.clearance, std::move(options));
+  }
   Problem(const Problem&) = delete;
   Problem& operator=(const Problem&) = delete;
 };
