@@ -48,7 +48,7 @@ TUBES = [
     {"name": "inner", "radius_of_curvature": 30.0, "max_length": 30.0, "outer_diameter": 1.0},
 ]
 CLEARANCE = 0.5  # mm, beyond each tube's radius
-PLANNER = {"method": "paper", "tolerance": 1.0, "spacing": 2.0, "restarts": 10, "seed": 1}
+PLANNER = {"tolerance": 1.0, "spacing": 2.0, "restarts": 10, "seed": 1}
 
 
 def log(msg):
