@@ -15,6 +15,12 @@ struct ArcSearch {
   bool certified = true;  // every piece's lower bound above zero
 };
 
+// Distance from p to the box (0 inside): a lower bound on the distance to
+// anything the box contains.
+double boxDistance(const geometry::Aabb& box, const Eigen::Vector3d& p) {
+  return (box.min - p).cwiseMax(p - box.max).cwiseMax(Eigen::Vector3d::Zero()).norm();
+}
+
 // A lower bound on the distance to the obstacle over the chord from a to b
 // (length `chord`) given the exact distances da, db >= 0 of its ends. The
 // obstacle misses the open balls B(a, da) and B(b, db), so a point of the
@@ -105,6 +111,24 @@ ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstac
   return out;
 }
 
+// A lower bound on the distance from the arc to anything inside `box`: each
+// piece of at most one radian lies in the ball about its chord's midpoint of
+// radius half the chord plus the sagitta.
+double arcBoxLowerBound(const kinematics::Arc& arc, const geometry::Aabb& box) {
+  const auto pieces = static_cast<std::size_t>(
+      std::max(1.0, std::ceil(arc.length * std::max(arc.curvature, 0.0))));
+  double lower = std::numeric_limits<double>::infinity();
+  Eigen::Vector3d a = arc.point(0.0);
+  for (std::size_t j = 1; j <= pieces; ++j) {
+    const Eigen::Vector3d b = arc.point(arc.length * j / pieces);
+    const Eigen::Vector3d m = 0.5 * (a + b);
+    const double radius = 0.5 * (b - a).norm() + sagitta(arc.length / pieces, arc.curvature);
+    lower = std::min(lower, boxDistance(box, m) - radius);
+    a = b;
+  }
+  return lower;
+}
+
 std::string format(double v) {
   std::ostringstream s;
   s.precision(4);
@@ -143,6 +167,11 @@ ValidationReport validate(const kinematics::KinematicModel& model,
     // (or the base, checked here for the first arc).
     if (!(arcs[i].length > 0.0) && i > 0) continue;
     for (std::size_t j = 0; j < obstacles.size(); ++j) {
+      // An obstacle whose box is too far from the whole arc to violate the
+      // requirement, or (reporting the minimum) to come closer than the
+      // minimum found so far, needs no distance query at all.
+      const double box_lower = arcBoxLowerBound(arcs[i], obstacles[j].bounds()) - required;
+      if (box_lower > 0.0 && (options.certify_only || box_lower >= report.min_clearance)) continue;
       const ArcSearch s =
           searchArc(arcs[i], obstacles[j], required, options.spacing, options.accuracy,
                     options.certify_only);

@@ -187,3 +187,67 @@ TEST(Validation, RandomArcsAgreeWithDenseSampling) {
 
 }  // namespace
 }  // namespace cannula::planner
+
+namespace cannula::planner {
+namespace {
+
+// A sphere that counts its distance queries.
+class CountingSphere final : public geometry::Obstacle {
+ public:
+  CountingSphere(const Eigen::Vector3d& c, double r) : sphere_(c, r) {}
+  double signedDistance(const Eigen::Vector3d& p) const override {
+    ++calls;
+    return sphere_.signedDistance(p);
+  }
+  geometry::Aabb bounds() const override { return sphere_.bounds(); }
+  std::string type() const override { return "sphere"; }
+  mutable int calls = 0;
+
+ private:
+  Sphere sphere_;
+};
+
+TEST(Validation, ObstaclesFarFromAnArcAreClearedByTheirBoxes) {
+  Tube t;
+  t.curvature = 0.1;
+  t.max_length = 20.0;
+  t.outer_diameter = 0.5;
+  const CircularArcModel model({t}, BasePose::fromDirection({0, 0, 0}, {0, 0, 1}));
+  const Eigen::VectorXd q = q1(12.0);
+  const Eigen::Vector3d tip = model.tip(q);
+  auto near = std::make_shared<CountingSphere>(Eigen::Vector3d(-1.5, 0, 4), 0.5);
+  auto far = std::make_shared<CountingSphere>(Eigen::Vector3d(-30, 5, 40), 2.0);
+  ValidationOptions o = opts();
+  o.tolerance = 1.0;
+  const ValidationReport alone = validate(model, ObstacleSet({near}), q, tip, o);
+  ASSERT_TRUE(alone.valid) << alone.reason;
+  for (bool certify : {false, true}) {
+    o.certify_only = certify;
+    far->calls = 0;
+    const ValidationReport both = validate(model, ObstacleSet({near, far}), q, tip, o);
+    EXPECT_TRUE(both.valid);
+    EXPECT_EQ(far->calls, 0) << certify;  // never asked
+    if (!certify) {
+      EXPECT_EQ(both.min_clearance, alone.min_clearance);
+    }
+    // Listed first, the far sphere still needs no query to be certified.
+    far->calls = 0;
+    const ValidationReport first = validate(model, ObstacleSet({far, near}), q, tip, o);
+    EXPECT_TRUE(first.valid);
+    if (certify) {
+      EXPECT_EQ(far->calls, 0);
+    } else {
+      EXPECT_GT(far->calls, 0);  // nothing found yet to compare its box with
+      EXPECT_NEAR(first.min_clearance, alone.min_clearance, 1e-9);
+    }
+  }
+  // A box near enough is searched, and a violation inside it found.
+  const Eigen::Vector3d on_arc = model.backbone(q).arcs()[0].point(6.0);
+  auto touching = std::make_shared<CountingSphere>(on_arc + Eigen::Vector3d(0.5, 0, 0), 0.6);
+  o.certify_only = true;
+  EXPECT_FALSE(validate(model, ObstacleSet({far, touching}), q, tip, o).valid);
+  EXPECT_GT(touching->calls, 0);
+}
+
+}  // namespace
+}  // namespace cannula::planner

@@ -25,7 +25,8 @@ struct ValidationOptions {
   double accuracy = 1e-4;
   /// Stop as soon as validity is decided: the verdict is the same, but
   /// min_clearance is then only the smallest value met (>= the true minimum,
-  /// not to `accuracy`) and, for an invalid plan, the first violation found.
+  /// not to `accuracy`; obstacles cleared by their bounding box alone add
+  /// none) and, for an invalid plan, the first violation found.
   bool certify_only = false;
 };
 
@@ -55,8 +56,11 @@ struct ValidationReport {
 /// sagitta of the chord. A piece is certified when that bound minus the
 /// sagitta exceeds the requirement, and split at its midpoint otherwise,
 /// until it is certified, a violating point is found, or the reported minimum
-/// is within `accuracy`. The valid/invalid decision is exact up to floating
-/// point, for every obstacle type.
+/// is within `accuracy`. Before any of that, an obstacle whose bounding box
+/// is provably farther from the arc than the requirement (and, when the
+/// minimum is wanted, than the minimum found so far) is skipped. The
+/// valid/invalid decision is exact up to floating point, for every obstacle
+/// type.
 ValidationReport validate(const kinematics::KinematicModel& model,
                           const geometry::ObstacleSet& obstacles, const Eigen::VectorXd& q,
                           const Eigen::Vector3d& target, const ValidationOptions& options);
