@@ -192,16 +192,6 @@ std::vector<BenchScene> paperProtocolScenes(const io::PaperProtocolOptions& opti
 
 namespace {
 
-// The same draws as src/io/paper_protocol.cpp, so 6 spheres reproduce it.
-double uniform01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
-double uniform(std::mt19937_64& rng, double lo, double hi) {
-  return lo + (hi - lo) * uniform01(rng);
-}
-double round4(double v) { return std::round(v * 1e4) / 1e4; }
-Eigen::Vector3d round4(const Eigen::Vector3d& v) {
-  return {round4(v.x()), round4(v.y()), round4(v.z())};
-}
-
 const Eigen::Vector3d kStart(10.0, 10.0, 0.0);
 
 std::string num(double v) {
@@ -219,41 +209,16 @@ io::PaperEnvironment scaledPaperEnvironment(std::uint64_t seed, int environment,
                                             int targets) {
   if (spheres < 1) throwInputError("", "spheres", "expected at least 1");
   if (targets < 1) throwInputError("", "targets", "expected at least 1");
-  std::seed_seq seq{static_cast<std::uint32_t>(seed & 0xffffffffu),
-                    static_cast<std::uint32_t>(seed >> 32),
-                    static_cast<std::uint32_t>(environment)};
-  std::mt19937_64 rng(seq);
-  const double scale =
-      spheres == io::kPaperSpheres ? 1.0 : std::cbrt(double(io::kPaperSpheres) / spheres);
-  io::PaperEnvironment env;
-  env.name = "spheres" + std::to_string(spheres) + "-" + static_cast<char>('a' + environment % 26) +
-             (environment >= 26 ? std::to_string(environment / 26) : "");
-  while (static_cast<int>(env.centers.size()) < spheres) {
-    const Eigen::Vector3d c = round4(
-        Eigen::Vector3d(uniform(rng, 4.0, 16.0), uniform(rng, 4.0, 16.0), uniform(rng, 3.0, 17.5)));
-    const double r = round4(scale * uniform(rng, io::kPaperRadiusMin, io::kPaperRadiusMax));
-    if ((c - kStart).norm() - r < io::kPaperStartKeepOut) continue;
-    env.centers.push_back(c);
-    env.radii.push_back(r);
-  }
-  env.box_min = round4(
-      Eigen::Vector3d(uniform(rng, 5.0, 10.0), uniform(rng, 5.0, 10.0), uniform(rng, 8.0, 13.0)));
-  env.box_max = env.box_min + Eigen::Vector3d::Constant(io::kPaperBoxSide);
-  const long max_draws = 1000L * targets;
-  for (long draw = 0; static_cast<int>(env.targets.size()) < targets; ++draw) {
-    if (draw == max_draws)
-      throwInputError("", "spheres", env.name + ": target box is filled by obstacles");
-    Eigen::Vector3d p;
-    for (int k = 0; k < 3; ++k) p[k] = uniform(rng, env.box_min[k], env.box_max[k]);
-    p = round4(p);
-    bool inside = false;
-    for (std::size_t s = 0; s < env.centers.size() && !inside; ++s)
-      inside = (p - env.centers[s]).norm() <= env.radii[s];
-    if (inside)
-      ++env.rejected;
-    else
-      env.targets.push_back(p);
-  }
+  if (environment < 0 || environment >= 26) throwInputError("", "environment", "expected 0 to 25");
+  // Environment e has its own random stream (seed, e), so drawing 0..e and
+  // keeping the last is environment e alone.
+  io::PaperProtocolOptions options;
+  options.seed = seed;
+  options.environments = environment + 1;
+  options.targets = targets;
+  options.spheres = spheres;
+  io::PaperEnvironment env = io::paperEnvironments(options).back();
+  env.name = "spheres" + std::to_string(spheres) + "-" + static_cast<char>('a' + environment);
   return env;
 }
 

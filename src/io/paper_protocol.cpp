@@ -34,6 +34,10 @@ std::vector<PaperEnvironment> paperEnvironments(const PaperProtocolOptions& opti
   if (options.environments < 1 || options.environments > 26)
     throwInputError("", "--environments", "expected 1 to 26");
   if (options.targets < 1) throwInputError("", "--targets", "expected at least 1");
+  if (options.spheres < 1) throwInputError("", "spheres", "expected at least 1");
+  const double scale = options.spheres == kPaperSpheres
+                           ? 1.0
+                           : std::cbrt(static_cast<double>(kPaperSpheres) / options.spheres);
   std::vector<PaperEnvironment> out;
   for (int e = 0; e < options.environments; ++e) {
     std::seed_seq seq{static_cast<std::uint32_t>(options.seed & 0xffffffffu),
@@ -44,10 +48,10 @@ std::vector<PaperEnvironment> paperEnvironments(const PaperProtocolOptions& opti
     env.name = std::string("paper-") + static_cast<char>('a' + e);
     // Spheres: centres in the central column above the start, where paths
     // run; none may swallow or crowd the insertion point.
-    while (static_cast<int>(env.centers.size()) < kPaperSpheres) {
+    while (static_cast<int>(env.centers.size()) < options.spheres) {
       const Eigen::Vector3d c = round4(Eigen::Vector3d(
           uniform(rng, 4.0, 16.0), uniform(rng, 4.0, 16.0), uniform(rng, 3.0, 17.5)));
-      const double r = round4(uniform(rng, kPaperRadiusMin, kPaperRadiusMax));
+      const double r = round4(scale * uniform(rng, kPaperRadiusMin, kPaperRadiusMax));
       if ((c - kStart).norm() - r < kPaperStartKeepOut) continue;
       env.centers.push_back(c);
       env.radii.push_back(r);

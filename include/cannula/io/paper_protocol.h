@@ -17,6 +17,11 @@ struct PaperProtocolOptions {
   std::uint64_t seed = 1;  ///< draws everything; also written as planner.seed
   int environments = 5;    ///< named paper-a, paper-b, ... (at most 26)
   int targets = 100;       ///< per environment
+  /// Spheres per environment. Other than the paper's 6 (scaling studies),
+  /// radii are the paper's scaled by (spheres / 6)^(-1/3), so the expected
+  /// occupied volume stays that of 6 paper spheres; with 6 the draws are
+  /// exactly the protocol's.
+  int spheres = 6;
 };
 
 /// One generated environment. Everything in cm, world frame.

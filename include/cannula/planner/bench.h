@@ -147,7 +147,8 @@ struct ScalingOptions {
 /// radii are the paper's [1, 2.5] cm scaled by (spheres / 6)^(-1/3), so the
 /// expected occupied volume stays that of 6 paper spheres; centres, keep-out
 /// around the start, target box and target rejection as in the paper. With
-/// 6 spheres it is exactly io::paperEnvironments(seed)[environment].
+/// 6 spheres it is exactly io::paperEnvironments(seed)[environment]. It is
+/// io::paperEnvironments with PaperProtocolOptions::spheres, environment 0..25.
 io::PaperEnvironment scaledPaperEnvironment(std::uint64_t seed, int environment, int spheres,
                                             int targets);
 
