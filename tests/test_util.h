@@ -8,7 +8,9 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <sstream>
 #include <string>
+#include <vector>
 
 namespace cannula::test {
 
@@ -52,6 +54,14 @@ struct CliOutcome {
   std::string out;  ///< standard output
   std::string err;  ///< standard error
 };
+
+/// The lines of `s`, without their newlines.
+inline std::vector<std::string> splitLines(const std::string& s) {
+  std::vector<std::string> out;
+  std::istringstream in(s);
+  for (std::string l; std::getline(in, l);) out.push_back(l);
+  return out;
+}
 
 /// Runs `cannula ARGS` through the shell (no standard input).
 inline CliOutcome runCannula(const std::string& args) {

@@ -17,12 +17,7 @@ using Outcome = cannula::test::CliOutcome;
 
 Outcome runCli(const std::string& args) { return cannula::test::runCannula(args); }
 
-std::vector<std::string> lines(const std::string& s) {
-  std::vector<std::string> out;
-  std::istringstream in(s);
-  for (std::string l; std::getline(in, l);) out.push_back(l);
-  return out;
-}
+std::vector<std::string> lines(const std::string& s) { return cannula::test::splitLines(s); }
 
 std::vector<std::string> words(const std::string& line) {
   std::vector<std::string> out;
