@@ -37,7 +37,7 @@ struct DistanceFieldInfo {
   std::size_t bytes = 0;           ///< memory of the values
   bool from_cache = false;         ///< read from the cache instead of built
   std::string cache_file;          ///< where it was read or written; empty: no cache
-  std::string method;              ///< "triangles" or "sampled" (see DistanceField::build)
+  std::string method;              ///< "triangles" or "sampled" (see DistanceField::build), "cache" when read
 };
 
 /// A signed distance sampled on a regular grid and interpolated trilinearly.
