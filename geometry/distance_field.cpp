@@ -274,14 +274,13 @@ std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g) {
 
 // "sampled": see the class comment.
 std::vector<float> buildBySampling(const Obstacle& source, const Grid& g) {
-  constexpr int kBlock = 4;
+  constexpr int kBlock = 8;  // cells; refined by halving down to single cells
   const std::size_t count = g.count();
-  std::vector<float> values(count, std::numeric_limits<float>::quiet_NaN());
+  std::vector<float> values(count, 0.0f);
   std::array<int, 3> blocks{};
   for (int a = 0; a < 3; ++a) blocks[a] = (g.n[a] - 1 + kBlock - 1) / kBlock;
   auto corner = [&](int b, int a) { return std::min(b * kBlock, g.n[a] - 1); };
-  // Corners first (each thread a share of the corner lattice's z layers).
-  const int cz = blocks[2] + 1;
+  // The corner lattice first (each thread a share of its z layers): exact.
   auto corners = [&](int z_begin, int z_end) {
     for (int bz = z_begin; bz < z_end; ++bz)
       for (int by = 0; by <= blocks[1]; ++by)
@@ -290,52 +289,93 @@ std::vector<float> buildBySampling(const Obstacle& source, const Grid& g) {
           values[g.index(i, j, k)] = static_cast<float>(source.signedDistance(g.point(i, j, k)));
         }
   };
+  // Then each block on its own: a box whose eight corners are known is
+  // interpolated when no surface can cross it (every corner farther from it
+  // than the box's diagonal) and its centre is predicted to 0.05 cells, else
+  // split in halves with exact values at the new corners. The block keeps its
+  // values locally and writes only the nodes it owns (its half-open box, and
+  // the grid's last layers), so blocks never write the same node.
   auto fill = [&](int z_begin, int z_end) {
+    constexpr int kSide = kBlock + 1;
+    std::vector<double> local(kSide * kSide * kSide);
+    std::vector<std::uint8_t> known(local.size());
     for (int bz = z_begin; bz < z_end; ++bz)
       for (int by = 0; by < blocks[1]; ++by)
         for (int bx = 0; bx < blocks[0]; ++bx) {
-          const int i0 = corner(bx, 0), i1 = corner(bx + 1, 0), j0 = corner(by, 1),
-                    j1 = corner(by + 1, 1), k0 = corner(bz, 2), k1 = corner(bz + 1, 2);
-          double c[8], smallest = std::numeric_limits<double>::infinity();
+          const int o[3] = {corner(bx, 0), corner(by, 1), corner(bz, 2)};
+          const int e[3] = {corner(bx + 1, 0) - o[0], corner(by + 1, 1) - o[1],
+                            corner(bz + 1, 2) - o[2]};  // extents in cells
+          std::fill(known.begin(), known.end(), 0);
+          auto at = [&](int i, int j, int k) -> double& {
+            return local[static_cast<std::size_t>((k * kSide + j) * kSide + i)];
+          };
+          auto exact = [&](int i, int j, int k) {
+            if (!known[static_cast<std::size_t>((k * kSide + j) * kSide + i)]) {
+              at(i, j, k) = source.signedDistance(g.point(o[0] + i, o[1] + j, o[2] + k));
+              known[static_cast<std::size_t>((k * kSide + j) * kSide + i)] = 1;
+            }
+          };
           for (int q = 0; q < 8; ++q) {
-            c[q] = values[g.index(q & 1 ? i1 : i0, q & 2 ? j1 : j0, q & 4 ? k1 : k0)];
-            smallest = std::min(smallest, std::abs(c[q]));
+            const int i = q & 1 ? e[0] : 0, j = q & 2 ? e[1] : 0, k = q & 4 ? e[2] : 0;
+            at(i, j, k) = values[g.index(o[0] + i, o[1] + j, o[2] + k)];
+            known[static_cast<std::size_t>((k * kSide + j) * kSide + i)] = 1;
           }
-          const double diagonal =
-              g.cell * std::sqrt(double((i1 - i0) * (i1 - i0) + (j1 - j0) * (j1 - j0) +
-                                        (k1 - k0) * (k1 - k0)));
-          // No surface inside the block, and the corners predict its centre
-          // (so no kink, such as a medial axis, spoils the interpolation).
-          bool far = smallest > diagonal;
-          if (far) {
-            double predicted = 0.0;
-            for (int q = 0; q < 8; ++q) predicted += 0.125 * c[q];
-            const Vec3 centre = 0.5 * (g.point(i0, j0, k0) + g.point(i1, j1, k1));
-            far = std::abs(source.signedDistance(centre) - predicted) <= 0.05 * g.cell;
-          }
-          // Each block writes the nodes of its half-open box, plus its far
-          // faces on the grid's last layers.
-          const int ie = bx + 1 == blocks[0] ? i1 : i1 - 1, je = by + 1 == blocks[1] ? j1 : j1 - 1,
-                    ke = bz + 1 == blocks[2] ? k1 : k1 - 1;
-          for (int k = k0; k <= ke; ++k)
-            for (int j = j0; j <= je; ++j)
-              for (int i = i0; i <= ie; ++i) {
-                const std::size_t idx = g.index(i, j, k);
-                if (!std::isnan(values[idx]) &&
-                    ((i == i0 || i == i1) && (j == j0 || j == j1) && (k == k0 || k == k1)))
-                  continue;  // a corner
-                if (far) {
-                  const double x = double(i - i0) / std::max(1, i1 - i0),
-                               y = double(j - j0) / std::max(1, j1 - j0),
-                               z = double(k - k0) / std::max(1, k1 - k0);
-                  double v = 0.0;
-                  for (int q = 0; q < 8; ++q)
-                    v += c[q] * (q & 1 ? x : 1 - x) * (q & 2 ? y : 1 - y) * (q & 4 ? z : 1 - z);
-                  values[idx] = static_cast<float>(v);
-                } else {
-                  values[idx] = static_cast<float>(source.signedDistance(g.point(i, j, k)));
+          auto refine = [&](auto&& self, int i0, int j0, int k0, int i1, int j1, int k1) -> void {
+            double c[8], smallest = std::numeric_limits<double>::infinity();
+            for (int q = 0; q < 8; ++q) {
+              c[q] = at(q & 1 ? i1 : i0, q & 2 ? j1 : j0, q & 4 ? k1 : k0);
+              smallest = std::min(smallest, std::abs(c[q]));
+            }
+            if (i1 - i0 <= 1 && j1 - j0 <= 1 && k1 - k0 <= 1) return;  // corners only
+            const double diagonal =
+                g.cell * std::sqrt(double((i1 - i0) * (i1 - i0) + (j1 - j0) * (j1 - j0) +
+                                          (k1 - k0) * (k1 - k0)));
+            bool smooth = smallest > diagonal;
+            if (smooth) {
+              double predicted = 0.0;
+              for (double v : c) predicted += 0.125 * v;
+              const Vec3 centre = 0.5 * (g.point(o[0] + i0, o[1] + j0, o[2] + k0) +
+                                         g.point(o[0] + i1, o[1] + j1, o[2] + k1));
+              smooth = std::abs(source.signedDistance(centre) - predicted) <= 0.05 * g.cell;
+            }
+            if (smooth) {
+              for (int k = k0; k <= k1; ++k)
+                for (int j = j0; j <= j1; ++j)
+                  for (int i = i0; i <= i1; ++i) {
+                    const auto flag = static_cast<std::size_t>((k * kSide + j) * kSide + i);
+                    if (known[flag]) continue;
+                    const double x = double(i - i0) / std::max(1, i1 - i0),
+                                 y = double(j - j0) / std::max(1, j1 - j0),
+                                 z = double(k - k0) / std::max(1, k1 - k0);
+                    double v = 0.0;
+                    for (int q = 0; q < 8; ++q)
+                      v += c[q] * (q & 1 ? x : 1 - x) * (q & 2 ? y : 1 - y) * (q & 4 ? z : 1 - z);
+                    at(i, j, k) = v;
+                    known[flag] = 1;
+                  }
+              return;
+            }
+            // Split every axis longer than one cell; exact values at the new corners.
+            const int im = i1 - i0 > 1 ? (i0 + i1) / 2 : i1, jm = j1 - j0 > 1 ? (j0 + j1) / 2 : j1,
+                      km = k1 - k0 > 1 ? (k0 + k1) / 2 : k1;
+            const int is[3] = {i0, im, i1}, js[3] = {j0, jm, j1}, ks[3] = {k0, km, k1};
+            for (int kk : ks)
+              for (int jj : js)
+                for (int ii : is) exact(ii, jj, kk);
+            for (int a = 0; a < 2; ++a)
+              for (int b = 0; b < 2; ++b)
+                for (int d = 0; d < 2; ++d) {
+                  if (is[d] == is[d + 1] || js[b] == js[b + 1] || ks[a] == ks[a + 1]) continue;
+                  self(self, is[d], js[b], ks[a], is[d + 1], js[b + 1], ks[a + 1]);
                 }
-              }
+          };
+          refine(refine, 0, 0, 0, e[0], e[1], e[2]);
+          const int ie = bx + 1 == blocks[0] ? e[0] : e[0] - 1, je = by + 1 == blocks[1] ? e[1] : e[1] - 1,
+                    ke = bz + 1 == blocks[2] ? e[2] : e[2] - 1;
+          for (int k = 0; k <= ke; ++k)
+            for (int j = 0; j <= je; ++j)
+              for (int i = 0; i <= ie; ++i)
+                values[g.index(o[0] + i, o[1] + j, o[2] + k)] = static_cast<float>(at(i, j, k));
         }
   };
   auto parallel = [&](int layers, auto&& job) {
@@ -345,7 +385,7 @@ std::vector<float> buildBySampling(const Obstacle& source, const Grid& g) {
       pool.emplace_back([&, w] { job(layers * w / workers, layers * (w + 1) / workers); });
     for (std::thread& t : pool) t.join();
   };
-  parallel(cz, corners);
+  parallel(blocks[2] + 1, corners);
   parallel(blocks[2], fill);
   return values;
 }

@@ -170,9 +170,11 @@ TEST(DistanceField, SampledBuildOfAnyObstacleMatchesIt) {
     for (int j = 0; j < field->nodes()[1]; ++j)
       for (int i = 0; i < field->nodes()[0]; ++i) {
         const double exact = ball.signedDistance(gridPoint(*field, i, j, k));
-        // Within one block diagonal (4 cells * sqrt(3)) of the surface,
-        // every node was sampled exactly.
-        if (std::abs(exact) < 4 * field->cell()) {
+        // A node not sampled lies in an interpolated box of at least 2
+        // cells, whose corners are farther from the surface than its
+        // diagonal (2 sqrt(3) cells) and at most sqrt(3) cells from the node:
+        // so every node within sqrt(3) cells of the surface was sampled.
+        if (std::abs(exact) < 1.7 * field->cell()) {
           EXPECT_NEAR(field->node(i, j, k), exact, 1e-6);
           ++exact_nodes;
         }

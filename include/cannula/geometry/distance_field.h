@@ -60,10 +60,11 @@ struct DistanceFieldInfo {
 ///   nodes farther apart in distance than one cell cannot lie on opposite
 ///   sides of the surface.
 /// - "sampled" (any other obstacle, e.g. OctoMap grids): the exact
-///   signedDistance at the corners and centre of blocks of 4^3 cells, and at
-///   every node of each block the surface may cross (a corner within one
-///   block diagonal of it) or whose centre the corners do not predict to
-///   0.05 cells; the other blocks' nodes are interpolated from their corners.
+///   signedDistance at the corners of blocks of 8^3 cells; a block (or half,
+///   quarter, ... of one) is interpolated from its corners when no surface
+///   can cross it (every corner farther from the surface than its diagonal)
+///   and its centre, sampled too, is predicted to 0.05 cells; else it is
+///   halved, with exact samples at the new corners, down to single cells.
 ///
 /// Thread safety: immutable after construction; queries are const and safe
 /// from many threads.
