@@ -56,9 +56,6 @@ bool resetPeakResident() {
   return out.good();
 }
 
-// The planner reports a run-out limit as the start of its reason (planner.cpp).
-bool isLimitReason(const std::string& reason) { return reason.rfind("time limit", 0) == 0; }
-
 }  // namespace
 
 double median(std::vector<double> v) {
@@ -159,9 +156,7 @@ BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
         t.scene = i;
         t.target = k;
         t.success = plan.success();
-        const double limit = problem->planner.options().time_limit;
-        t.limit_hit =
-            (!t.success && isLimitReason(plan.reason)) || (limit > 0.0 && plan.time_s >= limit);
+        t.limit_hit = plan.timed_out;
         t.cost = plan.hasAttempt() ? plan.cost : kNaN;
         t.reason = plan.reason;
         ok += t.success ? 1 : 0;

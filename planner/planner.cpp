@@ -243,6 +243,7 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
     result.min_clearance = chosen->report.min_clearance;
     result.closest_obstacle = chosen->report.closest_obstacle;
   }
+  result.timed_out = timed_out;
   if (have_valid && chosen->report.valid) {
     result.status = PlanStatus::kSuccess;
   } else {

@@ -209,3 +209,19 @@ TEST(SqpPlanner, SuccessNeverRestsOnTheOptimizersObstacles) {
 
 }  // namespace
 }  // namespace cannula::planner
+
+namespace cannula::planner {
+namespace {
+
+TEST(SqpPlanner, TimedOutSaysWhetherTheLimitStoppedTheRestarts) {
+  const auto problem = loadProblem(kExample);
+  PlannerOptions o = sqpOptions(*problem);
+  EXPECT_FALSE(problem->plannerWith(o).plan(*problem->scene.target).timed_out);
+  o.time_limit = 1e-9;
+  const PlanResult cut = problem->plannerWith(o).plan(*problem->scene.target);
+  EXPECT_TRUE(cut.timed_out);
+  EXPECT_LT(cut.restarts, o.restarts);
+}
+
+}  // namespace
+}  // namespace cannula::planner

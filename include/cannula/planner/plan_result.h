@@ -52,6 +52,9 @@ struct PlanResult {
   int checked_restarts = 0;  ///< restarts whose validity was checked (see RestartOutcome)
   int valid_restarts = 0;    ///< checked restarts that ended in a valid plan
   long evaluations = 0;    ///< objective evaluations, all restarts
+  /// The time limit stopped the restarts (the plan may still be a success:
+  /// a valid plan found in time counts).
+  bool timed_out = false;
   std::vector<RestartOutcome> outcomes;  ///< one per restart, in order
 
   bool success() const { return status == PlanStatus::kSuccess; }
