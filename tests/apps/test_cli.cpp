@@ -146,16 +146,11 @@ TEST(Cli, HelpDocumentsEveryPlanFlag) {
     EXPECT_NE(r.out.find(flag), std::string::npos) << flag;
 }
 
-}  // namespace
-
-namespace cannula {
-namespace {
-
 // `plan` and `batch` plan a mesh scene alike: both use the scene's distance
 // field (the batch's rows are checked against the library's planner in
 // test_batch), and `plan` says it built one.
 TEST(Cli, PlanAndBatchAgreeOnAMeshSceneWithADistanceField) {
-  test::TempDir dir;
+  cannula::test::TempDir dir;
   dir.write("box.off", "OFF\n8 12 0\n9 9.5 5\n11 9.5 5\n9 11.5 5\n11 11.5 5\n9 9.5 7\n11 9.5 7\n9 11.5 7\n11 11.5 7\n"
                        "3 0 2 1\n3 1 2 3\n3 4 5 6\n3 5 7 6\n3 0 1 4\n3 1 5 4\n"
                        "3 2 6 3\n3 3 6 7\n3 0 4 2\n3 2 4 6\n3 1 3 5\n3 3 7 5\n");
@@ -167,10 +162,10 @@ TEST(Cli, PlanAndBatchAgreeOnAMeshSceneWithADistanceField) {
   "obstacles": [{"type": "mesh", "file": "box.off", "units": "cm", "name": "box"}],
   "targets": [[11, 9, 14]],
   "planner": {"restarts": 4, "seed": 3, "field_cell": 0.2}})");
-  const test::CliOutcome plan = test::runCannula("plan " + dir.file("mesh.json") + " --target=11,9,14");
+  const cannula::test::CliOutcome plan = cannula::test::runCannula("plan " + dir.file("mesh.json") + " --target=11,9,14");
   ASSERT_EQ(plan.code, 0) << plan.err;
   EXPECT_NE(plan.err.find("distance field of box:"), std::string::npos) << plan.err;
-  const test::CliOutcome batch = test::runCannula("batch " + dir.file("mesh.json") + " -q");
+  const cannula::test::CliOutcome batch = cannula::test::runCannula("batch " + dir.file("mesh.json") + " -q");
   ASSERT_EQ(batch.code, 0) << batch.err;
   const auto a = nlohmann::json::parse(plan.out);
   const auto b = nlohmann::json::parse(batch.out.substr(0, batch.out.find('\n')));
@@ -180,4 +175,3 @@ TEST(Cli, PlanAndBatchAgreeOnAMeshSceneWithADistanceField) {
 }
 
 }  // namespace
-}  // namespace cannula

@@ -240,11 +240,6 @@ TEST(Manifest, AMissingSceneNamesTheManifestLine) {
   }
 }
 
-}  // namespace
-}  // namespace cannula::planner
-
-namespace cannula::planner {
-namespace {
 
 // A batch plans as the scene's own planner does, distance fields included
 // (a planner built with other options must keep the problem's stand-ins).

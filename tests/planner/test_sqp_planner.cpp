@@ -167,11 +167,6 @@ TEST(SqpScene, RejectsBadValues) {
   }
 }
 
-}  // namespace
-}  // namespace cannula::planner
-
-namespace cannula::planner {
-namespace {
 
 // The optimizer may see any stand-in for the obstacles (distance fields in
 // practice); validity is always decided on the exact ones. Here the stand-in
@@ -207,11 +202,6 @@ TEST(SqpPlanner, SuccessNeverRestsOnTheOptimizersObstacles) {
   EXPECT_GT(successes, 0);  // and it does not fail everything
 }
 
-}  // namespace
-}  // namespace cannula::planner
-
-namespace cannula::planner {
-namespace {
 
 TEST(SqpPlanner, TimedOutSaysWhetherTheLimitStoppedTheRestarts) {
   const auto problem = loadProblem(kExample);

@@ -119,11 +119,6 @@ TEST(Validation, TipAndLengthBounds) {
             std::numeric_limits<double>::infinity());
 }
 
-}  // namespace
-}  // namespace cannula::planner
-
-namespace cannula::planner {
-namespace {
 
 // Random three-tube plans against spheres set just beside the backbone (some
 // clear it, some cut it), checked against dense sampling: the reported
@@ -185,11 +180,6 @@ TEST(Validation, RandomArcsAgreeWithDenseSampling) {
   EXPECT_GT(invalid, 20);
 }
 
-}  // namespace
-}  // namespace cannula::planner
-
-namespace cannula::planner {
-namespace {
 
 // A sphere that counts its distance queries.
 class CountingSphere final : public geometry::Obstacle {
