@@ -20,6 +20,7 @@ struct BatchArgs {
   unsigned threads = 0;
   std::string shard;
   double time_limit = -1.0;
+  int max_restarts = -1;
   long long seed = -1;
   bool resume = false;
   bool quiet = false;
@@ -78,6 +79,7 @@ int runBatchCommand(const BatchArgs& args) {
   options.threads = args.threads;
   if (args.time_limit >= 0) options.time_limit = args.time_limit;
   if (args.seed >= 0) options.seed = static_cast<std::uint64_t>(args.seed);
+  if (args.max_restarts >= 0) options.max_restarts = args.max_restarts;
   options.output = args.output == "-" ? "" : args.output;
   options.resume = args.resume;
 
@@ -128,6 +130,11 @@ void addBatchCommand(CLI::App& app, Run& run) {
       ->check(CLI::NonNegativeNumber);
   cmd->add_option("--seed", args->seed, "Restart seed, replacing planner.seed")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_option(
+         "--max-restarts", args->max_restarts,
+         "Most restarts per target when the first planner.restarts find no valid plan, "
+         "replacing planner.max_restarts (0: 100, or until the time limit when one is set)")
+      ->check(CLI::Range(0, 1000000));
   cmd->add_flag("--resume", args->resume,
                 "Keep rows already in OUT and OUT.partial and plan only the missing targets "
                 "(also merges concatenated shard outputs)");

@@ -19,6 +19,8 @@ struct PlanArgs {
   std::string output;
   std::string figure;
   long long seed = -1;
+  double time_limit = -1.0;
+  int max_restarts = -1;
   bool quiet = false;
 };
 
@@ -69,15 +71,18 @@ int runPlan(const PlanArgs& args) {
   } else if (problem->scene.target) {
     target = *problem->scene.target;
   } else {
-    throwInputError(args.scene, "target",
-                    problem->scene.targets.empty()
-                        ? "missing (give `target` in the scene or --target X,Y,Z)"
-                        : "missing (the scene lists `targets`: use `cannula batch`, or --target X,Y,Z)");
+    throwInputError(
+        args.scene, "target",
+        problem->scene.targets.empty()
+            ? "missing (give `target` in the scene or --target X,Y,Z)"
+            : "missing (the scene lists `targets`: use `cannula batch`, or --target X,Y,Z)");
   }
   planner::PlannerOptions options = problem->planner.options();
   if (args.seed >= 0) {
     options.seed = static_cast<std::uint64_t>(args.seed);
   }
+  if (args.time_limit >= 0) options.time_limit = args.time_limit;
+  if (args.max_restarts >= 0) options.max_restarts = args.max_restarts;
   const planner::Planner planner = problem->plannerWith(options);
   const planner::PlanResult plan = planner.plan(target);
   const std::string json = io::planToJson(plan, args.scene) + "\n";
@@ -91,7 +96,8 @@ int runPlan(const PlanArgs& args) {
                                              problem->scene, problem->model, problem->obstacles,
                                              plan, args.output.empty() ? "-" : args.output)));
   if (!args.quiet) printSummary(*problem, plan, args.output == "-" ? "" : args.output);
-  if (!args.quiet && !args.figure.empty()) std::cerr << "  figure written to " << args.figure << "\n";
+  if (!args.quiet && !args.figure.empty())
+    std::cerr << "  figure written to " << args.figure << "\n";
   return plan.success() ? kExitOk : kExitNoPlan;
 }
 
@@ -133,9 +139,19 @@ void addPlanCommand(CLI::App& app, Run& run) {
                   "(write --target=X,Y,Z when X is negative)");
   cmd->add_option("-o,--output", args->output,
                   "Write the plan JSON here (atomically) instead of standard output");
-  cmd->add_option("--figure", args->figure,
-                  "Also draw the plan (or the failed attempt) as an SVG figure (see `cannula render`)");
-  cmd->add_option("--seed", args->seed, "Restart seed, replacing planner.seed")->check(CLI::NonNegativeNumber);
+  cmd->add_option(
+      "--figure", args->figure,
+      "Also draw the plan (or the failed attempt) as an SVG figure (see `cannula render`)");
+  cmd->add_option("--seed", args->seed, "Restart seed, replacing planner.seed")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--time-limit", args->time_limit,
+                  "Seconds for the target, replacing planner.time_limit (0: none); restarts go on "
+                  "until a valid plan or the limit")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--max-restarts", args->max_restarts,
+                  "Most restarts when the first planner.restarts find no valid plan, replacing "
+                  "planner.max_restarts (0: 100, or until the time limit when one is set)")
+      ->check(CLI::Range(0, 1000000));
   cmd->add_flag("-q,--quiet", args->quiet, "No human summary on standard error");
   cmd->callback([args, &run] { run = [args] { return runPlan(*args); }; });
 }

@@ -218,6 +218,7 @@ BatchSummary runBatch(const std::vector<BatchScene>& scenes, const BatchOptions&
     PlannerOptions o = s.problem->planner.options();
     if (options.time_limit) o.time_limit = *options.time_limit;
     if (options.seed) o.seed = *options.seed;
+    if (options.max_restarts) o.max_restarts = *options.max_restarts;
     planners.push_back(std::make_unique<Planner>(s.problem->plannerWith(o)));
   }
 

@@ -2,11 +2,11 @@
 
 #include <algorithm>
 #include <chrono>
-#include <exception>
 #include <cmath>
+#include <exception>
 #include <limits>
-#include <random>
 #include <mutex>
+#include <random>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -55,12 +55,16 @@ Eigen::VectorXd initialConfiguration(const kinematics::KinematicModel& model,
                     static_cast<std::uint32_t>(options.seed >> 32),
                     static_cast<std::uint32_t>(restart)};
   std::mt19937_64 rng(seq);
+  // Restarts past the minimum that are odd-numbered beyond it spread wider:
+  // lengths up to twice the paper's range (within max_length).
+  const bool wide = restart >= options.restarts && (restart - options.restarts) % 2 == 1;
   Eigen::VectorXd q(static_cast<Eigen::Index>(model.dof()));
   for (std::size_t i = 0; i < model.tubeCount(); ++i) {
     const kinematics::Tube& tube = model.tube(i);
-    const double range = tube.curvature > 0.0
-                             ? tube.radiusOfCurvature()
-                             : std::min(tube.max_length, options.straight_initial_length);
+    double range = tube.curvature > 0.0
+                       ? tube.radiusOfCurvature()
+                       : std::min(tube.max_length, options.straight_initial_length);
+    if (wide) range = std::min(tube.max_length, 2.0 * range);
     const double l = uniform01(rng) * range;
     q[2 * i] = std::min(std::max(l, tube.min_length), tube.max_length);
     q[2 * i + 1] = uniform01(rng) * kTwoPi;
@@ -97,7 +101,7 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   const CostFunction cost(model_, optimized, options_.spacing, options_.barrier_distance);
   const Bounds bounds = detail::configurationBounds(model_);
   detail::SolveContext context{model_, cost, bounds, target_W, options_, std::nullopt};
-  if (options_.time_limit > 0.0)
+  if (options_.hasTimeLimit())
     context.deadline = started + std::chrono::duration_cast<detail::Clock::duration>(
                                      std::chrono::duration<double>(options_.time_limit));
   ValidationOptions vopts;
@@ -127,20 +131,25 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
     long evaluations = 0;
     bool timed_out = false;
   };
-  std::vector<Slot> slots(static_cast<std::size_t>(std::max(options_.restarts, 0)));
+  // Restarts [0, restarts) always count. When none of them is valid the run
+  // is extended, restart by restart, up to restartCap(): `end` grows to the
+  // cap once restart restarts-1 has been judged without a valid plan.
+  const int minimum = std::max(options_.restarts, 1);
+  const int cap = std::max(options_.restartCap(), minimum);
+  std::vector<Slot> slots(static_cast<std::size_t>(minimum));
   std::mutex mutex;
-  int next = 0;                  // next restart to hand out
-  int end = options_.restarts;   // restarts that count: [0, end)
-  int decided = 0;               // restarts [0, decided) have been judged
-  bool rule_valid = false;       // the best valid cost so far
+  int next = 0;             // next restart to hand out
+  int end = minimum;        // restarts that count: [0, end)
+  bool extended = false;    // past the minimum, looking for a first valid plan
+  int decided = 0;          // restarts [0, decided) have been judged
+  bool rule_valid = false;  // the best valid cost so far
   double rule_best = 0.0;
   int since_improvement = 0;
   std::exception_ptr failure;
-  auto beats = [&](double c) {
-    return !rule_valid || c < rule_best - 1e-6 * std::abs(rule_best);
-  };
+  auto beats = [&](double c) { return !rule_valid || c < rule_best - 1e-6 * std::abs(rule_best); };
   auto judge = [&]() {  // under the lock: apply the rule to finished restarts in order
-    while (decided < end && slots[static_cast<std::size_t>(decided)].done) {
+    while (decided < end && static_cast<std::size_t>(decided) < slots.size() &&
+           slots[static_cast<std::size_t>(decided)].done) {
       Slot& slot = slots[static_cast<std::size_t>(decided)];
       ++decided;
       if (!slot.checked && beats(slot.attempt.cost)) {
@@ -162,6 +171,16 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
         end = decided;
         break;
       }
+      // Past the minimum only a first valid plan was wanted: stop once one
+      // exists and `patience` restarts did not improve it (at once for 0).
+      if (extended && rule_valid && since_improvement >= patience) {
+        end = decided;
+        break;
+      }
+      if (decided == end && !rule_valid && !extended && end < cap) {
+        extended = true;
+        end = cap;
+      }
     }
   };
   auto worker = [&]() {
@@ -171,6 +190,8 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
         std::lock_guard<std::mutex> lock(mutex);
         if (failure || next >= end) return;
         r = next++;
+        if (static_cast<std::size_t>(r) >= slots.size())
+          slots.resize(static_cast<std::size_t>(r) + 1);
       }
       try {
         Slot slot;
@@ -194,7 +215,9 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
       }
     }
   };
-  const int threads = std::max(1, std::min(options_.threads, options_.restarts));
+  // Each worker runs one restart at a time, so at most threads - 1 restarts
+  // past the decided end are wasted.
+  const int threads = std::max(1, std::min(options_.threads, cap));
   std::vector<std::thread> pool;
   for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
   worker();
@@ -211,10 +234,10 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
     timed_out = timed_out || slot.timed_out;
     ++result.restarts;
     if (slot.checked) ++result.checked_restarts;
-    result.outcomes.push_back({attempt.q, attempt.report.valid, slot.checked, attempt.cost,
-                               (model_.tip(attempt.q) - target_W).norm(),
-                               slot.checked ? attempt.report.min_clearance
-                                            : std::numeric_limits<double>::quiet_NaN()});
+    result.outcomes.push_back(
+        {attempt.q, attempt.report.valid, slot.checked, attempt.cost,
+         (model_.tip(attempt.q) - target_W).norm(),
+         slot.checked ? attempt.report.min_clearance : std::numeric_limits<double>::quiet_NaN()});
     if (!slot.checked) continue;
     if (attempt.report.valid) {
       ++result.valid_restarts;
@@ -248,15 +271,18 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
     result.status = PlanStatus::kSuccess;
   } else {
     result.status = PlanStatus::kFailed;
-    const std::string ran = timed_out ? "time limit of " + formatSeconds(options_.time_limit) +
-                                            " s reached after " + std::to_string(result.restarts) +
-                                            " of " + std::to_string(options_.restarts) + " restarts"
-                                      : "no valid plan in " + std::to_string(result.restarts) +
-                                            " restarts";
+    const std::string past = result.restarts > minimum
+                                 ? " (none of the first " + std::to_string(minimum) + " valid)"
+                                 : "";
+    const std::string ran =
+        timed_out ? "time limit of " + formatSeconds(options_.time_limit) + " s reached after " +
+                        std::to_string(result.restarts) +
+                        (result.restarts > minimum ? " restarts" + past
+                                                   : " of " + std::to_string(minimum) + " restarts")
+                  : "no valid plan in " + std::to_string(result.restarts) + " restarts" + past;
     result.reason = chosen == nullptr ? ran : ran + "; best attempt: " + chosen->report.reason;
   }
-  result.time_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  result.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   return result;
 }
 

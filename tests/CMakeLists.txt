@@ -36,6 +36,7 @@ cannula_add_test(test_planner
           planner/test_sqp_planner.cpp
           planner/test_octree_scenes.cpp
           planner/test_mesh_scenes.cpp
+          planner/test_restarts.cpp
   LIBS cannula_planner)
 target_link_libraries(test_planner PRIVATE ${OCTOMAP_LIBRARIES} nlohmann_json::nlohmann_json)
 target_include_directories(test_planner SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})

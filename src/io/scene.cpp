@@ -114,7 +114,7 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
   const std::string where = "planner";
   r.object(j, where);
   r.warnUnknown(j, where,
-                {"method", "tolerance", "spacing", "time_limit", "restarts", "seed", "straight_initial_length",
+                {"method", "tolerance", "spacing", "time_limit", "restarts", "max_restarts", "seed", "straight_initial_length",
                  "mu0", "beta", "mu_max_factor", "max_penalty_iterations", "initial_step",
                  "armijo_sigma", "max_iterations", "function_tolerance", "gradient_step",
                  "gradient_step_rotation", "barrier_distance", "validation_tolerance",
@@ -136,6 +136,7 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
   positive("spacing", o.spacing);
   if (const Json* v = r.find(j, "time_limit")) o.time_limit = r.nonNegative(*v, key("time_limit"));
   count("restarts", o.restarts, 1);
+  count("max_restarts", o.max_restarts, 0);
   if (const Json* v = r.find(j, "seed"))
     o.seed = static_cast<std::uint64_t>(r.integer(*v, key("seed"), 0, std::numeric_limits<long long>::max()));
   positive("straight_initial_length", o.straight_initial_length);

@@ -71,8 +71,10 @@ TEST(Planner, ValidPlanOfLowestCostWins) {
 
 TEST(Planner, InitialConfigurationsFollowThePaper) {
   const auto problem = loadPaperExample();
+  PlannerOptions o = problem->scene.planner;
+  o.restarts = 200;  // restarts past the minimum spread wider (below)
   for (int r = 0; r < 200; ++r) {
-    const Eigen::VectorXd q = initialConfiguration(problem->model, problem->scene.planner, r);
+    const Eigen::VectorXd q = initialConfiguration(problem->model, o, r);
     for (std::size_t i = 0; i < 3; ++i) {
       EXPECT_GE(q[2 * i], 0.0);
       EXPECT_LE(q[2 * i], problem->model.tube(i).radiusOfCurvature());
@@ -80,6 +82,25 @@ TEST(Planner, InitialConfigurationsFollowThePaper) {
       EXPECT_LT(q[2 * i + 1], 2 * M_PI);
     }
   }
+}
+
+// Restarts past planner.restarts alternate between the paper's range and
+// twice it (within max_length).
+TEST(Planner, InitialConfigurationsPastTheMinimumSpreadWider) {
+  const auto problem = loadPaperExample();
+  const PlannerOptions o = problem->scene.planner;
+  bool beyond = false;
+  for (int r = o.restarts; r < o.restarts + 200; ++r) {
+    const Eigen::VectorXd q = initialConfiguration(problem->model, o, r);
+    const bool wide = (r - o.restarts) % 2 == 1;
+    for (std::size_t i = 0; i < 3; ++i) {
+      const kinematics::Tube& tube = problem->model.tube(i);
+      EXPECT_GE(q[2 * i], 0.0);
+      EXPECT_LE(q[2 * i], std::min(tube.max_length, (wide ? 2.0 : 1.0) * tube.radiusOfCurvature()));
+      beyond = beyond || q[2 * i] > tube.radiusOfCurvature();
+    }
+  }
+  EXPECT_TRUE(beyond);
 }
 
 TEST(Planner, UnreachableTargetFailsWithReason) {

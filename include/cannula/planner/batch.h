@@ -71,6 +71,8 @@ struct BatchOptions {
   std::optional<double> time_limit;
   /// Replaces every scene's planner.seed.
   std::optional<std::uint64_t> seed;
+  /// Replaces every scene's planner.max_restarts (0: the automatic cap).
+  std::optional<int> max_restarts;
   /// Results file. Empty: rows go to standard output, in job order. Else rows
   /// are appended, each complete line with one write, to `output + ".partial"`
   /// as they finish (in job order); once every job of the shard is done the

@@ -26,10 +26,23 @@ struct PlannerOptions {
   /// Wall-clock limit for one target in seconds; 0 means none. When it runs
   /// out, restarts stop and the plan is judged on what was found so far (a
   /// valid plan found in time is still a success).
+  /// Limits of kMaxTimeLimit (about 31 years) or more mean none.
   double time_limit = 0.0;
+  static constexpr double kMaxTimeLimit = 1e9;
 
   // --- Restarts ---
+  /// Restarts every target gets (the paper's 10): the minimum.
   int restarts = 10;
+  /// When no valid plan exists after `restarts`, restarting goes on (restart
+  /// k >= restarts draws from its own seed, every other one from a wider
+  /// length range, see initialConfiguration) until a valid plan is found and
+  /// `patience` further restarts did not improve it, the time limit runs out,
+  /// or this many restarts have run in all. 0 (the default): 100 without a
+  /// time limit (so an unreachable target costs at most ~10x a reachable
+  /// one), 1'000'000 with one (the limit decides); for the "paper" method,
+  /// the reference, `restarts` (it runs as published unless max_restarts is
+  /// given). Set it to `restarts` for exactly `restarts` restarts.
+  int max_restarts = 0;
   std::uint64_t seed = 1;
   /// Initial length range of a straight tube without max_length (cm): the
   /// paper draws l_i in [0, r_i], which a straight tube does not have.
@@ -113,6 +126,11 @@ struct PlannerOptions {
 
   /// The paper's defaults converted to a scene whose unit is `unit_in_cm` cm.
   static PlannerOptions forUnits(double unit_in_cm);
+
+  /// Whether time_limit sets a deadline.
+  bool hasTimeLimit() const { return time_limit > 0.0 && time_limit < kMaxTimeLimit; }
+  /// The cap on restarts in all that max_restarts stands for (>= restarts).
+  int restartCap() const;
 };
 
 inline PlannerOptions PlannerOptions::forUnits(double unit_in_cm) {
@@ -128,6 +146,12 @@ inline PlannerOptions PlannerOptions::forUnits(double unit_in_cm) {
   o.field_cell *= s;
   o.field_margin *= s;
   return o;
+}
+
+inline int PlannerOptions::restartCap() const {
+  const int automatic = method == "paper" ? restarts : (hasTimeLimit() ? 1000000 : 100);
+  const int cap = max_restarts > 0 ? max_restarts : automatic;
+  return cap > restarts ? cap : restarts;
 }
 
 }  // namespace cannula::planner
