@@ -139,10 +139,27 @@ TEST(Cli, BadMeshOrTetMeshFileIsOneLineExitTwoNamingTheFile) {
                  dir.file("bad.msh") + ": line 6: \"zero\" is not a number", out);
 }
 
+// --time-limit and --max-restarts reach the planner: a huge limit means
+// none (not "time limit reached"), and the cap counts the restarts run.
+TEST(Cli, PlanTakesATimeLimitAndARestartCap) {
+  const Outcome huge = runCli("plan " + kExample + " --quiet --time-limit 1e300");
+  EXPECT_EQ(huge.code, 0) << huge.err;
+  const auto plan = nlohmann::json::parse(huge.out);
+  EXPECT_EQ(plan["status"], "success");
+  const Outcome capped = runCli("plan " + kExample + " --quiet --target=10,10,500 --max-restarts 13");
+  EXPECT_EQ(capped.code, 3) << capped.err;
+  const auto failed = nlohmann::json::parse(capped.out);
+  EXPECT_EQ(failed["restarts"], 13);
+  EXPECT_NE(failed["reason"].get<std::string>().find("no valid plan in 13 restarts"), std::string::npos)
+      << failed["reason"];
+  EXPECT_EQ(runCli("plan " + kExample + " --quiet --max-restarts -1").code, 2);
+  EXPECT_EQ(runCli("plan " + kExample + " --quiet --time-limit -5").code, 2);
+}
+
 TEST(Cli, HelpDocumentsEveryPlanFlag) {
   const Outcome r = runCli("plan --help");
   EXPECT_EQ(r.code, 0);
-  for (const char* flag : {"--target", "--output", "--seed", "--quiet"})
+  for (const char* flag : {"--target", "--output", "--seed", "--time-limit", "--max-restarts", "--quiet"})
     EXPECT_NE(r.out.find(flag), std::string::npos) << flag;
 }
 
