@@ -1,0 +1,78 @@
+// Private to the geometry layer: a bounding-volume tree over triangles for
+// MeshObstacle's two queries, the exact nearest triangle and the fast
+// generalised winding number (Jacobson et al. 2013, evaluated as in Barill
+// et al. 2018, "Fast winding numbers for soups and clouds").
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <vector>
+
+#include "triangle_distance.h"
+
+namespace cannula::geometry::detail {
+
+/// Axis-aligned boxes, split at the median centroid of the longest axis
+/// down to leaves of at most 4 triangles (depth about log2(n / 4)). Each node
+/// also stores the three terms of Barill et al.'s second-order far-field
+/// expansion of its triangles' winding number about their area-weighted
+/// centroid (the integrals of the normal, and of the normal times the first
+/// and second powers of the offset from the centroid), and the radius of a
+/// ball about that centroid holding them. Immutable after construction;
+/// queries are const and thread safe.
+class TriangleBvh {
+ public:
+  using Tri = std::array<int, 3>;
+  TriangleBvh() = default;
+  /// Triangles index `vertices` (copied into the tree's own order).
+  TriangleBvh(const std::vector<Eigen::Vector3d>& vertices, const std::vector<Tri>& triangles);
+
+  struct Nearest {
+    int triangle = -1;  ///< index into the constructor's triangles; -1: none
+    double distance2 = INFINITY;
+    TrianglePoint point;  ///< on that triangle, feature by its corners
+  };
+  /// The nearest triangle to p (branch and bound: exact). triangle = -1 when
+  /// no triangle's squared distance compares below infinity (p not finite,
+  /// or so far away that squares overflow).
+  Nearest nearest(const Eigen::Vector3d& p) const;
+
+  /// Generalised winding number of p: the solid angles of the triangles
+  /// over 4 pi (1 inside a closed outward surface, 0 outside, an integer
+  /// off the surface of any closed cycle of triangles). A node whose ball
+  /// (radius r about its centroid) is farther than beta * r from p counts by
+  /// its expansion (error about (1 / beta)^3 of its solid angle),
+  /// every other triangle exactly. beta <= 0: every triangle exactly.
+  double windingNumber(const Eigen::Vector3d& p, double beta) const;
+
+  bool empty() const { return nodes_.empty(); }
+
+ private:
+  struct Node {
+    Eigen::Vector3d lo, hi;  // box of the node's triangles
+    int first = 0;           // leaf: first triangle; inner: right child (left is next)
+    int count = 0;           // leaf: triangle count; inner: 0
+  };
+  struct Expansion {
+    Eigen::Vector3d centre = Eigen::Vector3d::Zero();  // area-weighted centroid
+    Eigen::Vector3d normal = Eigen::Vector3d::Zero();  // sum of area * unit normal
+    Eigen::Matrix3d moment = Eigen::Matrix3d::Zero();  // integral of n (x - centre)^T
+    // integral of n_i (x - centre)(x - centre)^T, one matrix per component i
+    std::array<Eigen::Matrix3d, 3> second{Eigen::Matrix3d::Zero(), Eigen::Matrix3d::Zero(),
+                                          Eigen::Matrix3d::Zero()};
+    double radius = 0.0;
+    double area = 0.0;
+  };
+  struct Corners {
+    Eigen::Vector3d a, b, c;
+  };
+  int build(std::vector<int>& order, int begin, int end,
+            const std::vector<Eigen::Vector3d>& centroid);
+
+  std::vector<Node> nodes_;
+  std::vector<Expansion> expansion_;
+  std::vector<Corners> corners_;  // in tree order
+  std::vector<int> id_;           // tree order -> constructor index
+};
+
+}  // namespace cannula::geometry::detail
