@@ -242,23 +242,40 @@ std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g) {
       nearest[idx] = -1;
     }
 
-  if (!mesh.closed()) return dist;  // unsigned, like the mesh's own distance
+  // A surface: unsigned, like the mesh's own distance.
+  if (mesh.sign() == MeshSign::kUnsigned) return dist;
 
-  // 3. Signs: exact in the band (the nearest triangle's pseudonormal), then
-  // carried to every other node from a neighbour. A node outside the band
-  // is more than 1.5 cells from the surface, so it and any neighbour (one
-  // cell away) are on the same side.
+  // 3. Signs: exact in the band (the mesh's own sign at the node, from its
+  // nearest triangle: the pseudonormal, or the winding number of the
+  // triangles and caps, which tm includes), then carried to every other
+  // node from a neighbour. A node outside the band is more than 1.5 cells
+  // from the surface, so it and any neighbour (one cell away) are on the
+  // same side. Winding numbers cost a tree walk each: threads take shares.
   std::vector<std::uint8_t> sign(count, 0);  // 0 unknown, 1 outside, 2 inside
-  std::deque<std::uint32_t> front;
-  for (std::size_t idx = 0; idx < count; ++idx) {
-    if (!exact[idx] && nearest[idx] >= 0) continue;
-    const double d = nearest[idx] >= 0 ? mesh.signedDistanceToTriangle(
-                                             g.point(idx), static_cast<std::size_t>(nearest[idx]))
-                                       : mesh.signedDistance(g.point(idx));
-    dist[idx] = static_cast<float>(d);
-    sign[idx] = d < 0.0 ? 2 : 1;
-    front.push_back(static_cast<std::uint32_t>(idx));
+  std::vector<std::uint32_t> seeds;
+  for (std::size_t idx = 0; idx < count; ++idx)
+    if (exact[idx] || nearest[idx] < 0) seeds.push_back(static_cast<std::uint32_t>(idx));
+  auto signSeeds = [&](std::size_t begin, std::size_t end) {
+    for (std::size_t s = begin; s < end; ++s) {
+      const std::size_t idx = seeds[s];
+      const double d = nearest[idx] >= 0 ? mesh.signedDistanceToTriangle(
+                                               g.point(idx), static_cast<std::size_t>(nearest[idx]))
+                                         : mesh.signedDistance(g.point(idx));
+      dist[idx] = static_cast<float>(d);
+      sign[idx] = d < 0.0 ? 2 : 1;
+    }
+  };
+  if (mesh.sign() == MeshSign::kWindingNumber) {
+    const std::size_t workers =
+        std::min<std::size_t>(workerCount(), std::max<std::size_t>(seeds.size(), 1));
+    std::vector<std::thread> pool;
+    for (std::size_t w = 0; w < workers; ++w)
+      pool.emplace_back(signSeeds, seeds.size() * w / workers, seeds.size() * (w + 1) / workers);
+    for (std::thread& t : pool) t.join();
+  } else {
+    signSeeds(0, seeds.size());
   }
+  std::deque<std::uint32_t> front(seeds.begin(), seeds.end());
   while (!front.empty()) {
     const std::size_t idx = front.front();
     front.pop_front();
@@ -552,6 +569,7 @@ std::uint64_t distanceFieldKey(const Obstacle& obstacle, const ObstacleSpec& spe
   const std::string type = obstacle.type();
   h = fnv(h, type.data(), type.size());
   if (const auto* mesh = dynamic_cast<const MeshObstacle*>(&obstacle)) {
+    h = fnvValue(h, static_cast<int>(mesh->sign()));  // the same triangles, signed or not
     const TriangleMesh tm = *mesh->boundaryMesh();
     h = fnv(h, tm.vertices.data(), tm.vertices.size() * sizeof(tm.vertices[0]));
     h = fnv(h, tm.triangles.data(), tm.triangles.size() * sizeof(tm.triangles[0]));

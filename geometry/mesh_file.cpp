@@ -52,11 +52,13 @@ TriangleMesh readMeshFile(const std::string& path) {
                                   aiComponent_TEXTURES | aiComponent_LIGHTS |
                                   aiComponent_CAMERAS);
   importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
-  importer.SetPropertyBool(AI_CONFIG_PP_FD_REMOVE, true);
+  // No aiProcess_FindDegenerates: it drops triangles under an absolute area
+  // (AI_CONFIG_PP_FD_CHECKAREA, 1e-6 file units squared), which opens closed
+  // meshes and depends on the file's units; MeshObstacle keeps every
+  // triangle with three distinct vertices (see its class comment).
   const unsigned flags = aiProcess_RemoveComponent | aiProcess_JoinIdenticalVertices |
-                         aiProcess_Triangulate | aiProcess_FindDegenerates |
-                         aiProcess_SortByPType | aiProcess_PreTransformVertices |
-                         aiProcess_ValidateDataStructure;
+                         aiProcess_Triangulate | aiProcess_SortByPType |
+                         aiProcess_PreTransformVertices | aiProcess_ValidateDataStructure;
   const aiScene* scene = importer.ReadFile(path, flags);
   if (!scene) {
     std::string why = importer.GetErrorString();
@@ -99,13 +101,13 @@ std::shared_ptr<MeshObstacle> loadMeshObstacle(const ObstacleSpec& spec) {
   transformMesh(mesh, spec.file_scale, spec.transform);
   std::shared_ptr<MeshObstacle> obstacle;
   try {
-    obstacle = std::make_shared<MeshObstacle>(mesh, MeshObstacleOptions{"mesh", true});
+    obstacle =
+        std::make_shared<MeshObstacle>(mesh, MeshObstacleOptions{"mesh", true, spec.surface});
   } catch (const std::invalid_argument& e) {
     throwInputError(spec.file, "", std::string("degenerate mesh: ") + e.what());
   }
-  if (!obstacle->closed())
-    std::cerr << "cannula: warning: " << spec.file
-              << ": the mesh is not closed; it is taken as a surface (unsigned distance)\n";
+  if (obstacle->sign() == MeshSign::kWindingNumber)
+    std::cerr << "cannula: warning: " << spec.file << ": " << obstacle->describe() << "\n";
   return obstacle;
 }
 

@@ -482,8 +482,7 @@ std::shared_ptr<MeshObstacle> loadTetMeshObstacle(const ObstacleSpec& spec) {
   }
   if (!obstacle->closed())
     std::cerr << "cannula: warning: " << spec.file
-              << ": the tetrahedral mesh's boundary is not a closed manifold; it is taken as a"
-                 " surface (unsigned distance)\n";
+              << ": the tetrahedral mesh's boundary is " << obstacle->describe() << "\n";
   return obstacle;
 }
 

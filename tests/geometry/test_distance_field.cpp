@@ -119,11 +119,13 @@ TEST(DistanceField, CurvedMeshMatchesTheMeshesExactDistanceAndSign) {
   EXPECT_LT(worst_between, 0.5 * field->cell());
 }
 
-TEST(DistanceField, OpenMeshIsUnsignedLikeTheMesh) {
+TEST(DistanceField, SurfaceMeshIsUnsignedLikeTheMesh) {
   TriangleMesh open = test::boxMesh(kLo, kHi);
   open.triangles.pop_back();
   open.triangles.pop_back();  // one face gone
-  const MeshObstacle surface(open);
+  MeshObstacleOptions unsigned_sheet;
+  unsigned_sheet.surface = true;
+  const MeshObstacle surface(open, unsigned_sheet);
   ASSERT_FALSE(surface.closed());
   const auto field = DistanceField::build(surface, fieldOptions(0.1, 0.3));
   for (const Eigen::Vector3d& p : randomPoints(*field, 500, 0.0, 4)) {

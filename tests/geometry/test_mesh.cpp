@@ -178,11 +178,14 @@ TEST(MeshObstacle, TriangleSoupIsWeldedAndDegenerateTrianglesDropped) {
   EXPECT_NEAR(welded.signedDistance({0, 0, 0}), MeshObstacle(m).signedDistance({0, 0, 0}), 1e-15);
 }
 
-TEST(MeshObstacle, OpenMeshIsAnUnsignedSurface) {
+TEST(MeshObstacle, OpenMeshAskedToBeASurfaceIsUnsigned) {
   TriangleMesh m = icosphere(2, 1.0);
   m.triangles.pop_back();
-  const MeshObstacle open(m);
+  MeshObstacleOptions surface;
+  surface.surface = true;
+  const MeshObstacle open(m, surface);
   EXPECT_FALSE(open.closed());
+  EXPECT_EQ(open.sign(), MeshSign::kUnsigned);
   std::mt19937_64 rng(8);
   for (int n = 0; n < 200; ++n) {
     const Vec3 p = 1.5 * std::uniform_real_distribution<double>(0, 1)(rng) * randomDirection(rng);
@@ -399,7 +402,7 @@ TEST(MeshFile, UnreadableFileIsAnInputError) {
       ::testing::ExitedWithCode(2), "locked.stl: cannot be read: Permission denied");
 }
 
-TEST(MeshFile, OpenMeshWarnsOnceThatItIsUnsigned) {
+TEST(MeshFile, OpenMeshWarnsOnceHowItIsSigned) {
   test::TempDir dir;
   TriangleMesh m = icosphere(1);
   m.triangles.pop_back();
@@ -408,9 +411,12 @@ TEST(MeshFile, OpenMeshWarnsOnceThatItIsUnsigned) {
   ::testing::internal::CaptureStderr();
   const auto obstacle = loadObstacle(meshSpec(path));
   const std::string err = ::testing::internal::GetCapturedStderr();
-  EXPECT_NE(err.find(path + ": the mesh is not closed"), std::string::npos) << err;
+  EXPECT_NE(err.find(path + ": not closed (3 open edges, 0 non-manifold, 0 misoriented); inside decided"
+                     " by the generalised winding number"),
+            std::string::npos)
+      << err;
   EXPECT_EQ(err.find('\n'), err.size() - 1) << "one line";
-  EXPECT_GE(obstacle->signedDistance({0, 0, 0}), 0.0);
+  EXPECT_LT(obstacle->signedDistance({0, 0, 0}), -0.5);
 }
 
 }  // namespace

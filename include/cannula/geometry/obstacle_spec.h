@@ -26,6 +26,8 @@ struct ObstacleSpec {
   double file_scale = 1.0;
   /// Applied after unit conversion, scene units: p_scene = X * (scale * p_file).
   Eigen::Matrix4d transform = Eigen::Matrix4d::Identity();
+  /// mesh: `"surface": true`, the triangles are an unsigned sheet, not a solid.
+  bool surface = false;
 };
 
 }  // namespace cannula::geometry
