@@ -91,7 +91,10 @@ geometry::ObstacleSpec parseObstacle(const JsonReader& r, const Json& j, const s
     spec.center = r.vec3(r.require(j, "center", where), JsonReader::child(where, "center"));
     spec.radius = r.positive(r.require(j, "radius", where), JsonReader::child(where, "radius"));
   } else if (spec.type == "mesh" || spec.type == "tetmesh" || spec.type == "octomap") {
-    r.warnUnknown(j, where, {"type", "name", "file", "units", "transform"});
+    if (spec.type == "mesh")
+      r.warnUnknown(j, where, {"type", "name", "file", "units", "transform", "surface"});
+    else
+      r.warnUnknown(j, where, {"type", "name", "file", "units", "transform"});
     const std::string file_key = JsonReader::child(where, "file");
     spec.file_key_value = r.string(r.require(j, "file", where), file_key);
     if (spec.file_key_value.empty()) r.fail(file_key, "empty path");
@@ -103,6 +106,8 @@ geometry::ObstacleSpec parseObstacle(const JsonReader& r, const Json& j, const s
     spec.file_scale = file_unit_in_cm / scene_unit_in_cm;
     if (const Json* v = r.find(j, "transform"))
       spec.transform = parseTransform(r, *v, JsonReader::child(where, "transform"));
+    if (const Json* v = r.find(j, "surface"); v && spec.type == "mesh")
+      spec.surface = r.boolean(*v, JsonReader::child(where, "surface"));
   } else {
     r.fail(JsonReader::child(where, "type"),
            "unknown obstacle type \"" + spec.type + "\" (expected sphere, mesh, tetmesh or octomap)");
