@@ -24,6 +24,7 @@ cannula_add_test(test_geometry
           geometry/test_mesh.cpp
           geometry/test_tetmesh.cpp
           geometry/test_distance_field.cpp
+          geometry/test_mesh_sign.cpp
   LIBS cannula_geometry fcl ${OCTOMAP_LIBRARIES})
 # The octree tests build their maps with the OctoMap API.
 target_include_directories(test_geometry SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
@@ -36,6 +37,7 @@ cannula_add_test(test_planner
           planner/test_sqp_planner.cpp
           planner/test_octree_scenes.cpp
           planner/test_mesh_scenes.cpp
+          planner/test_mesh_sign_plans.cpp
           planner/test_restarts.cpp
   LIBS cannula_planner)
 target_link_libraries(test_planner PRIVATE ${OCTOMAP_LIBRARIES} nlohmann_json::nlohmann_json)
