@@ -49,6 +49,8 @@ add_library(cannula_geometry
   geometry/triangle_bvh.cpp
   geometry/distance_field.cpp
   geometry/mesh_file.cpp
+  geometry/file_check.cpp
+  geometry/safe_import.cpp
   geometry/tetmesh_file.cpp)
 add_library(cannula::geometry ALIAS cannula_geometry)
 target_link_libraries(cannula_geometry PUBLIC cannula_kinematics)

@@ -5,43 +5,21 @@
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
-#include <cerrno>
-#include <cstdio>
+#include <cstdint>
 #include <cstring>
-#include <filesystem>
 #include <iostream>
 #include <stdexcept>
 
 #include "cannula/core/error.h"
 #include "file_check.h"
+#include "safe_import.h"
 
 namespace cannula::geometry {
 
-namespace detail {
+namespace {
 
-// Missing, a folder or unreadable: say which, before a reader guesses.
-void checkReadable(const std::string& path) {
-  std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) throwInputError(path, "", "no such file");
-  if (std::filesystem::is_directory(path, ec)) throwInputError(path, "", "is a folder, not a file");
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) throwInputError(path, "", std::string("cannot be read: ") + std::strerror(errno));
-  std::fclose(f);
-}
-
-void checkSpecFile(const ObstacleSpec& spec) {
-  if (spec.scene_file.empty()) return checkReadable(spec.file);
-  try {
-    checkReadable(spec.file);
-  } catch (const InputError& e) {
-    throwInputError(spec.scene_file, spec.key + ".file", e.what());
-  }
-}
-
-}  // namespace detail
-
-TriangleMesh readMeshFile(const std::string& path) {
-  detail::checkReadable(path);
+// The import proper, run in a child process by readMeshFile.
+TriangleMesh importMesh(const std::string& path) {
   Assimp::Importer importer;
   // Per-face normals (STL) keep JoinIdenticalVertices from welding facets:
   // drop every vertex component but positions first.
@@ -87,6 +65,62 @@ TriangleMesh readMeshFile(const std::string& path) {
   }
   if (mesh.triangles.empty()) throwInputError(path, "", "the mesh has no triangles");
   return mesh;
+}
+
+// The child's answer: vertex and triangle counts, then the raw arrays.
+std::string packMesh(const TriangleMesh& mesh) {
+  const std::uint64_t counts[2] = {mesh.vertices.size(), mesh.triangles.size()};
+  const std::size_t vertex_bytes = mesh.vertices.size() * 3 * sizeof(double);
+  const std::size_t triangle_bytes = mesh.triangles.size() * 3 * sizeof(int);
+  std::string bytes(sizeof counts + vertex_bytes + triangle_bytes, '\0');
+  char* out = &bytes[0];
+  std::memcpy(out, counts, sizeof counts);
+  out += sizeof counts;
+  for (const Eigen::Vector3d& v : mesh.vertices) {
+    std::memcpy(out, v.data(), 3 * sizeof(double));
+    out += 3 * sizeof(double);
+  }
+  if (triangle_bytes > 0) std::memcpy(out, mesh.triangles.data(), triangle_bytes);
+  return bytes;
+}
+
+TriangleMesh unpackMesh(const std::string& bytes, const std::string& path) {
+  std::uint64_t counts[2] = {0, 0};
+  if (bytes.size() >= sizeof counts) std::memcpy(counts, bytes.data(), sizeof counts);
+  const std::uint64_t nv = counts[0], nt = counts[1];
+  const bool consistent =
+      bytes.size() >= sizeof counts && nv <= bytes.size() && nt <= bytes.size() &&
+      bytes.size() == sizeof counts + nv * 3 * sizeof(double) + nt * 3 * sizeof(int);
+  if (!consistent)
+    throwInputError(path, "", "cannot read the mesh: the importer's answer is garbled");
+  TriangleMesh mesh;
+  mesh.vertices.resize(nv);
+  mesh.triangles.resize(nt);
+  const char* in = bytes.data() + sizeof counts;
+  for (Eigen::Vector3d& v : mesh.vertices) {
+    std::memcpy(v.data(), in, 3 * sizeof(double));
+    in += 3 * sizeof(double);
+  }
+  if (nt > 0) std::memcpy(mesh.triangles.data(), in, nt * 3 * sizeof(int));
+  for (const auto& t : mesh.triangles)
+    for (int k : t)
+      if (k < 0 || static_cast<std::uint64_t>(k) >= nv)
+        throwInputError(path, "", "cannot read the mesh: the importer's answer is garbled");
+  return mesh;
+}
+
+}  // namespace
+
+// assimp is not trusted with the process: a malformed file can make it abort
+// (ai_assert), crash or allocate without bound. The header counts are
+// checked against the file's size first, then the import runs in a forked
+// child that sends the vertices and triangles back (safe_import.h).
+TriangleMesh readMeshFile(const std::string& path) {
+  const std::uint64_t size = detail::checkReadable(path);
+  detail::checkMeshHeader(path, size);
+  return unpackMesh(
+      detail::runIsolated(path, "cannot read the mesh", [&] { return packMesh(importMesh(path)); }),
+      path);
 }
 
 void transformMesh(TriangleMesh& mesh, double scale, const Eigen::Matrix4d& X_SF) {
