@@ -2,9 +2,11 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 #include <sstream>
@@ -35,25 +37,30 @@ std::string lowerExtension(const std::string& path) {
 class Lines {
  public:
   Lines(const std::string& path, char comment) : path_(path) {
-    detail::checkReadable(path);
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throwInputError(path, "", "cannot be read");
-    std::string line;
+    const std::string text = detail::readRegularFile(path);
     int number = 0;
-    while (std::getline(in, line)) {
+    for (std::size_t begin = 0; begin < text.size();) {
+      std::size_t end = text.find('\n', begin);
+      if (end == std::string::npos) end = text.size();
       ++number;
+      std::size_t stop = end;
       if (comment) {
-        const auto c = line.find(comment);
-        if (c != std::string::npos) line.erase(c);
+        const void* c = std::memchr(text.data() + begin, comment, end - begin);
+        if (c) stop = static_cast<std::size_t>(static_cast<const char*>(c) - text.data());
       }
-      std::istringstream words(line);
       std::vector<std::string> tokens;
-      std::string w;
-      while (words >> w) tokens.push_back(w);
+      for (std::size_t i = begin; i < stop;) {
+        while (i < stop && std::isspace(static_cast<unsigned char>(text[i]))) ++i;
+        const std::size_t first = i;
+        while (i < stop && !std::isspace(static_cast<unsigned char>(text[i]))) ++i;
+        if (i > first) tokens.emplace_back(text, first, i - first);
+      }
+      begin = end + 1;
       if (tokens.empty()) continue;
-      lines_.push_back({number, std::move(tokens)});
+      const std::size_t before = total_tokens_;
+      total_tokens_ += tokens.size();
+      lines_.push_back({number, std::move(tokens), before});
     }
-    if (in.bad()) throwInputError(path, "", "read error");
   }
 
   bool done() const { return next_ >= lines_.size(); }
@@ -87,14 +94,37 @@ class Lines {
     char* end = nullptr;
     errno = 0;
     const long long v = std::strtoll(s.c_str(), &end, 10);
-    if (end == s.c_str() || *end != '\0' || errno == ERANGE)
-      fail("\"" + s + "\" is not an integer");
+    if (end == s.c_str() || *end != '\0') fail("\"" + s + "\" is not an integer");
+    if (errno == ERANGE) fail("\"" + s + "\" is out of the integer range");
     return v;
   }
   long long count(const std::string& s) const {
     const long long v = integer(s);
     if (v < 0) fail("\"" + s + "\" is not a count");
     return v;
+  }
+  /// A header's count of items, each taking `lines_each` more lines, checked
+  /// against the lines the file has left before anything is allocated.
+  void checkLinesLeft(long long n, long long lines_each, const std::string& items) const {
+    const auto left = static_cast<unsigned long long>(lines_.size() - next_);
+    unsigned long long need = 0;
+    if (__builtin_mul_overflow(static_cast<unsigned long long>(n),
+                               static_cast<unsigned long long>(lines_each), &need) ||
+        need > left)
+      fail("unexpected end of file: the header says " + std::to_string(n) + " " + items +
+           ", only " + std::to_string(left) + (left == 1 ? " line follows" : " lines follow"));
+  }
+  /// Same for items of `tokens_each` values in a token stream.
+  void checkTokensLeft(long long n, long long tokens_each, const std::string& items) const {
+    std::size_t used = total_tokens_;
+    if (tok_line_ < lines_.size()) used = lines_[tok_line_].tokens_before + tok_index_;
+    const auto left = static_cast<unsigned long long>(total_tokens_ - used);
+    unsigned long long need = 0;
+    if (__builtin_mul_overflow(static_cast<unsigned long long>(n),
+                               static_cast<unsigned long long>(tokens_each), &need) ||
+        need > left)
+      fail("unexpected end of file: the header says " + std::to_string(n) + " " + items +
+           ", only " + std::to_string(left) + (left == 1 ? " value follows" : " values follow"));
   }
 
   /// Token stream view (for formats that do not care about lines).
@@ -126,9 +156,11 @@ class Lines {
   struct Line {
     int number;
     std::vector<std::string> tokens;
+    std::size_t tokens_before;  // in earlier lines
   };
   std::string path_;
   std::vector<Line> lines_;
+  std::size_t total_tokens_ = 0;
   std::size_t next_ = 0;
   std::size_t current_ = 0;
   std::size_t tok_line_ = 0;
@@ -196,6 +228,7 @@ TetMesh readGmsh(const std::string& path) {
       if (version_major == 0) in.fail("$Nodes before $MeshFormat");
       if (version_major == 2) {
         const long long n = in.count(in.next("the node count")[0]);
+        in.checkLinesLeft(n, 1, "nodes");
         for (long long i = 0; i < n; ++i) {
           const auto& t = in.next("a node");
           in.need(t, 4, "node-number x y z");
@@ -206,11 +239,13 @@ TetMesh readGmsh(const std::string& path) {
         const auto& h = in.next("the $Nodes header");
         in.need(h, 4, "numEntityBlocks numNodes minNodeTag maxNodeTag");
         const long long blocks = in.count(h[0]);
+        in.checkLinesLeft(blocks, 1, "node blocks");
         for (long long k = 0; k < blocks; ++k) {
           const auto& bh = in.next("an entity block header");
           in.need(bh, 4, "entityDim entityTag parametric numNodesInBlock");
           const bool parametric = in.integer(bh[2]) != 0;
           const long long n = in.count(bh[3]);
+          in.checkLinesLeft(n, 2, "nodes (a tag line and a coordinate line each)");
           std::vector<long long> tags;
           tags.reserve(static_cast<std::size_t>(n));
           for (long long i = 0; i < n; ++i) tags.push_back(in.integer(in.next("a node tag")[0]));
@@ -228,6 +263,7 @@ TetMesh readGmsh(const std::string& path) {
       if (!have_nodes) in.fail("$Elements before $Nodes");
       if (version_major == 2) {
         const long long n = in.count(in.next("the element count")[0]);
+        in.checkLinesLeft(n, 1, "elements");
         for (long long i = 0; i < n; ++i) {
           const auto& t = in.next("an element");
           in.need(t, 3, "elm-number elm-type number-of-tags");
@@ -235,18 +271,25 @@ TetMesh readGmsh(const std::string& path) {
           const long long ntags = in.count(t[2]);
           const int nn = gmshNodesPerElement(type);
           if (nn < 0) in.fail("unknown element type " + t[1]);
-          in.need(t, static_cast<std::size_t>(3 + ntags + nn), "the element's tags and nodes");
-          if (type == 4 || type == 11) addTet(t, static_cast<std::size_t>(3 + ntags));
+          // ntags may be anything up to 2^63: compare before adding.
+          if (ntags > static_cast<long long>(t.size()))
+            in.fail("the element says " + t[2] + " tags, the line has " + std::to_string(t.size()) +
+                    " values");
+          const std::size_t first_node = 3 + static_cast<std::size_t>(ntags);
+          in.need(t, first_node + static_cast<std::size_t>(nn), "the element's tags and nodes");
+          if (type == 4 || type == 11) addTet(t, first_node);
         }
       } else {
         const auto& h = in.next("the $Elements header");
         in.need(h, 4, "numEntityBlocks numElements minElementTag maxElementTag");
         const long long blocks = in.count(h[0]);
+        in.checkLinesLeft(blocks, 1, "element blocks");
         for (long long k = 0; k < blocks; ++k) {
           const auto& bh = in.next("an entity block header");
           in.need(bh, 4, "entityDim entityTag elementType numElementsInBlock");
           const long long type = in.integer(bh[2]);
           const long long n = in.count(bh[3]);
+          in.checkLinesLeft(n, 1, "elements");
           const int nn = gmshNodesPerElement(type);
           if (nn < 0) in.fail("unknown element type " + bh[2]);
           for (long long i = 0; i < n; ++i) {
@@ -281,13 +324,19 @@ TetMesh readTetGen(const std::string& path, const std::string& ext) {
     in.need(h, 1, "number-of-points");
     const long long n = in.count(h[0]);
     if (h.size() > 1 && in.integer(h[1]) != 3) in.fail("dimension must be 3");
+    in.checkLinesLeft(n, 1, "points");
+    mesh.nodes.reserve(static_cast<std::size_t>(n));
     for (long long i = 0; i < n; ++i) {
       const auto& t = in.next("a point");
       in.need(t, 4, "point-number x y z");
       const long long index = in.integer(t[0]);
       if (i == 0) first_index = index;
-      if (index != first_index + i)
-        in.fail("point number " + t[0] + ", expected " + std::to_string(first_index + i));
+      long long expected = 0;
+      if (__builtin_add_overflow(first_index, i, &expected))
+        in.fail("point number " + t[0] + " overflows: points are numbered from " +
+                std::to_string(first_index));
+      if (index != expected)
+        in.fail("point number " + t[0] + ", expected " + std::to_string(expected));
       mesh.nodes.emplace_back(in.number(t[1]), in.number(t[2]), in.number(t[3]));
     }
     if (n == 0) in.fail("no points");
@@ -298,13 +347,16 @@ TetMesh readTetGen(const std::string& path, const std::string& ext) {
   const long long n = in.count(h[0]);
   const long long per = in.integer(h[1]);
   if (per != 4 && per != 10) in.fail("nodes per tetrahedron must be 4 or 10, got " + h[1]);
+  in.checkLinesLeft(n, 1, "tetrahedra");
+  mesh.tets.reserve(static_cast<std::size_t>(n));
   for (long long i = 0; i < n; ++i) {
     const auto& t = in.next("a tetrahedron");
     in.need(t, static_cast<std::size_t>(1 + per), "tetrahedron-number and its nodes");
     std::array<int, 4> tet{};
     for (int k = 0; k < 4; ++k) {
-      const long long node = in.integer(t[1 + k]) - first_index;
-      if (node < 0 || node >= static_cast<long long>(mesh.nodes.size()))
+      long long node = 0;
+      if (__builtin_sub_overflow(in.integer(t[1 + k]), first_index, &node) || node < 0 ||
+          node >= static_cast<long long>(mesh.nodes.size()))
         in.fail("node " + t[1 + k] + " is not in " + node_path);
       tet[k] = static_cast<int>(node);
     }
@@ -337,6 +389,7 @@ TetMesh readVtk(const std::string& path) {
     } else if (tok == "POINTS") {
       const long long n = in.count(in.token("the point count"));
       in.token("the point data type");
+      in.checkTokensLeft(n, 3, "points (3 values each)");
       mesh.nodes.reserve(static_cast<std::size_t>(n));
       for (long long i = 0; i < n; ++i) {
         const double x = in.number(in.token("a coordinate"));
@@ -348,13 +401,16 @@ TetMesh readVtk(const std::string& path) {
     } else if (tok == "CELLS") {
       const long long a = in.count(in.token("the cell count"));
       const long long size = in.count(in.token("the cell list size"));
+      in.checkTokensLeft(size, 1, "values in the cell list");
       std::string t = in.token("cell data");
       if (t == "OFFSETS") {  // format 5.x: offsets then connectivity
         in.token("the offsets' data type");
+        in.checkTokensLeft(a, 1, "cell offsets");
         std::vector<long long> offsets;
         for (long long i = 0; i < a; ++i) offsets.push_back(in.count(in.token("an offset")));
         if (in.token("CONNECTIVITY") != "CONNECTIVITY") in.fail("expected CONNECTIVITY");
         in.token("the connectivity's data type");
+        in.checkTokensLeft(size, 1, "connectivity entries");
         std::vector<long long> conn;
         std::vector<int> conn_lines;
         for (long long i = 0; i < size; ++i) {
@@ -368,10 +424,16 @@ TetMesh readVtk(const std::string& path) {
           cell_lines.push_back(lo < hi ? conn_lines[lo] : in.line());
         }
       } else {
+        if (a > size)
+          in.fail("CELLS says " + std::to_string(a) + " cells in " + std::to_string(size) +
+                  " values");
         long long read = 0;
         for (long long i = 0; i < a; ++i) {
           const long long n = in.count(i == 0 ? t : in.token("a cell's point count"));
           cell_lines.push_back(in.line());
+          if (n >= size - read)
+            in.fail("a cell of " + std::to_string(n) + " points overruns the CELLS size " +
+                    std::to_string(size));
           std::vector<long long> cell;
           for (long long k = 0; k < n; ++k) cell.push_back(in.count(in.token("a point index")));
           cells.push_back(std::move(cell));
@@ -382,6 +444,7 @@ TetMesh readVtk(const std::string& path) {
       have_cells = true;
     } else if (tok == "CELL_TYPES") {
       const long long n = in.count(in.token("the cell type count"));
+      in.checkTokensLeft(n, 1, "cell types");
       for (long long i = 0; i < n; ++i) types.push_back(in.integer(in.token("a cell type")));
       have_types = true;
     } else if (tok == "POINT_DATA" || tok == "CELL_DATA") {
