@@ -10,14 +10,13 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
-#include <filesystem>
-#include <fstream>
 #include <limits>
 #include <sstream>
 #include <utility>
 #include <vector>
 
 #include "cannula/core/error.h"
+#include "file_check.h"
 
 namespace cannula::geometry {
 namespace {
@@ -26,25 +25,22 @@ constexpr const char* kBinaryHeader = "# Octomap OcTree binary file";
 constexpr const char* kFullHeader = "# Octomap OcTree file";
 // OctoMap's fixed tree depth: the root is depth 0, the finest leaves depth 16.
 constexpr unsigned kTreeDepth = 16;
+// Resolutions whose map cube (res * 2^16) and cells stay normal floats.
+constexpr double kMinResolution = 1e-20;
+constexpr double kMaxResolution = 1e20;
 // Largest relative spread of the transform's singular values still taken for
 // a uniform scale (rotation matrices typed with a few decimals).
 constexpr double kUniformScaleTolerance = 1e-6;
 
+// Only a regular file (stat() first: a FIFO or /dev/zero would never end).
 std::string readWholeFile(const ObstacleSpec& spec) {
-  std::error_code ec;
-  if (std::filesystem::is_directory(spec.file, ec))
+  std::uint64_t size = 0;
+  std::string why = detail::unreadableReason(spec.file, size);
+  if (why == "no such file") why = std::strerror(ENOENT);
+  if (!why.empty())
     throwInputError(spec.scene_file, spec.key + ".file",
-                    "\"" + spec.file + "\" is a folder, not an OctoMap file");
-  std::ifstream in(spec.file, std::ios::binary);
-  if (!in)
-    throwInputError(spec.scene_file, spec.key + ".file",
-                    "cannot read \"" + spec.file + "\": " + std::strerror(errno));
-  std::ostringstream content;
-  content << in.rdbuf();
-  if (in.bad())
-    throwInputError(spec.scene_file, spec.key + ".file",
-                    "cannot read \"" + spec.file + "\": read error");
-  return content.str();
+                    "cannot read \"" + spec.file + "\": " + why);
+  return detail::readRegularFile(spec.file);
 }
 
 struct Header {
@@ -98,11 +94,18 @@ Header parseHeader(const std::string& bytes, const std::string& file) {
       h.resolution = std::strtod(value.c_str(), &stop);
       if (*stop != '\0' || !std::isfinite(h.resolution) || h.resolution <= 0.0)
         throwInputError(file, where, "res must be a positive number, got \"" + value + "\"");
+      // OctoMap keeps coordinates in float: the map's cube (res * 2^16) and
+      // its finest cells must stay finite and non-zero there.
+      if (!(h.resolution >= kMinResolution && h.resolution <= kMaxResolution))
+        throwInputError(
+            file, where,
+            "res " + value + " is outside what OctoMap's float coordinates hold (1e-20 to 1e20)");
       has_res = true;
     } else if (keyword == "size") {
       char* stop = nullptr;
+      errno = 0;
       h.size = std::strtoull(value.c_str(), &stop, 10);
-      if (*stop != '\0' || value[0] == '-')
+      if (*stop != '\0' || value[0] == '-' || errno == ERANGE)
         throwInputError(file, where, "size must be a node count, got \"" + value + "\"");
       has_size = true;
     } else {
