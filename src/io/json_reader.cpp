@@ -2,14 +2,30 @@
 
 #include <cmath>
 #include <iostream>
+#include <new>
 
 #include "cannula/core/error.h"
 
 namespace cannula::io::detail {
 
+namespace {
+
+// The largest JSON document parsed (a scene, a plan, a result line). Its tree
+// takes some ten to twenty times the text, so a bigger one (a scene listing
+// ten million spheres is half a gigabyte) would exhaust memory before any key
+// is checked.
+constexpr std::size_t kMaxJsonBytes = std::size_t{64} << 20;
+
+}  // namespace
+
 Json JsonReader::parse(const std::string& text) const {
+  if (text.size() > kMaxJsonBytes)
+    fail("", "the file has " + std::to_string(text.size()) +
+                 " bytes of JSON; a scene or plan may have at most 64 MiB (67108864 bytes)");
   try {
     return Json::parse(text);
+  } catch (const std::bad_alloc&) {
+    fail("", "not enough memory to parse its " + std::to_string(text.size()) + " bytes of JSON");
   } catch (const Json::parse_error& e) {
     // Line and column of the byte the parser stopped at (1-based).
     std::size_t line = 1, column = 1;

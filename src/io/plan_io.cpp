@@ -6,6 +6,7 @@
 #include <cstring>
 #include <fstream>
 #include <sstream>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "cannula/core/error.h"
@@ -88,6 +89,14 @@ planner::PlanResult loadPlan(const std::string& path) {
 }
 
 std::string readFile(const std::string& path) {
+  // Only regular files: opening a FIFO blocks, and /dev/zero never ends.
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode))
+    throwInputError(path, "",
+                    S_ISDIR(st.st_mode) ? "cannot read file: it is a folder"
+                    : S_ISFIFO(st.st_mode)
+                        ? "cannot read file: it is a FIFO (named pipe), not a regular file"
+                        : "cannot read file: it is a device or socket, not a regular file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throwInputError(path, "", std::string("cannot read file: ") + std::strerror(errno));
   std::ostringstream s;
