@@ -13,11 +13,15 @@ namespace {
 struct ArcSearch {
   double min_clearance = std::numeric_limits<double>::infinity();
   bool certified = true;  // every piece's lower bound above zero
+  bool finite = true;     // every distance the obstacle answered was a finite number
 };
 
 // Distance from p to the box (0 inside): a lower bound on the distance to
 // anything the box contains.
 double boxDistance(const geometry::Aabb& box, const Eigen::Vector3d& p) {
+  // (cwiseMax of a NaN may give either operand, so a NaN box says so here.)
+  if (box.min.hasNaN() || box.max.hasNaN() || p.hasNaN())
+    return std::numeric_limits<double>::quiet_NaN();
   return (box.min - p).cwiseMax(p - box.max).cwiseMax(Eigen::Vector3d::Zero()).norm();
 }
 
@@ -54,6 +58,14 @@ double sagitta(double length, double k) {
   return (1.0 - std::cos(0.5 * length * k)) / k;
 }
 
+// The part of an arc whose points are all of its points: an arc bent through
+// more than a full turn retraces its circle, so one turn is searched (a tube
+// of tiny radius of curvature cannot make the search take millions of pieces).
+double searchedLength(const kinematics::Arc& arc) {
+  if (!(arc.curvature > 0.0)) return arc.length;
+  return std::min(arc.length, 2.0 * M_PI / arc.curvature);
+}
+
 // Branch and bound over one arc against one obstacle; see validate()'s comment.
 ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstacle,
                     double required, double spacing, double accuracy, bool certify_only) {
@@ -62,22 +74,41 @@ ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstac
     double a, b;    // arc length interval
     double da, db;  // signed distances of its ends
   };
-  auto distance_at = [&](double t) { return obstacle.signedDistance(arc.point(t)); };
+  // A NaN or infinite distance certifies nothing: std::min would keep the
+  // other operand and every comparison with NaN is false, so it would pass
+  // as clear. It fails the arc (and an infinite one too: a real obstacle is
+  // at a finite distance from every finite point).
+  auto distance_at = [&](double t) {
+    const double d = obstacle.signedDistance(arc.point(t));
+    if (!std::isfinite(d)) out.finite = false;
+    return d;
+  };
+  auto nonFinite = [&]() {
+    out.finite = false;
+    out.certified = false;
+    out.min_clearance = -std::numeric_limits<double>::infinity();
+    return out;
+  };
   std::vector<Piece> stack;
   // Pieces of at most one radian, so each is a minor arc within its sagitta
-  // of its chord, and at most `spacing` long.
-  double count = std::ceil(arc.length * std::max(arc.curvature, 0.0));
-  if (spacing > 0.0 && std::isfinite(spacing)) count = std::max(count, std::ceil(arc.length / spacing));
+  // of its chord, and at most `spacing` long (the first alone matters for the
+  // verdict, so the second is capped: a tiny spacing costs no more than that).
+  constexpr double kMostPieces = 1e6;
+  const double length = searchedLength(arc);
+  double count = std::ceil(length * std::max(arc.curvature, 0.0));
+  if (spacing > 0.0 && std::isfinite(spacing))
+    count = std::max(count, std::min(std::ceil(length / spacing), kMostPieces));
   const auto pieces = static_cast<std::size_t>(std::max(1.0, count));
   std::vector<double> ends(pieces + 1);
   for (std::size_t j = 0; j <= pieces; ++j) {
-    ends[j] = distance_at(arc.length * j / pieces);
+    ends[j] = distance_at(length * j / pieces);
+    if (!out.finite) return nonFinite();
     out.min_clearance = std::min(out.min_clearance, ends[j] - required);
   }
   for (std::size_t j = pieces; j-- > 0;)
-    stack.push_back({arc.length * j / pieces, arc.length * (j + 1) / pieces, ends[j], ends[j + 1]});
+    stack.push_back({length * j / pieces, length * (j + 1) / pieces, ends[j], ends[j + 1]});
   // Below this length a piece is not split further (floating point floor).
-  const double floor_length = 2e-12 * std::max(1.0, arc.length);
+  const double floor_length = 2e-12 * std::max(1.0, length);
   // Splitting only to sharpen the reported minimum stops after this many
   // evaluations (a flat stretch, such as an arc concentric with a sphere,
   // needs many of them); certifying never stops.
@@ -86,22 +117,23 @@ ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstac
     if (certify_only && out.min_clearance <= 0.0) break;  // decided: a violation
     const Piece piece = stack.back();
     stack.pop_back();
-    const double length = piece.b - piece.a;
+    const double piece_length = piece.b - piece.a;
     const double chord = (arc.point(piece.b) - arc.point(piece.a)).norm();
-    const double lower =
-        chordLowerBound(piece.da, piece.db, chord) - sagitta(length, arc.curvature) - required;
+    const double lower = chordLowerBound(piece.da, piece.db, chord) -
+                         sagitta(piece_length, arc.curvature) - required;
     const bool undecided = lower <= 0.0 && out.min_clearance > 0.0;
     // The reported minimum is wanted to `accuracy`, or to 0.1 % of its size.
     const double wanted = std::max(accuracy, 1e-3 * std::abs(out.min_clearance));
     const bool may_hold_lower =
         !certify_only && budget > 0 && lower < out.min_clearance - wanted;
     if (!undecided && !may_hold_lower) continue;
-    if (length <= floor_length) {
+    if (piece_length <= floor_length) {
       if (undecided) out.certified = false;
       continue;
     }
-    const double mid = piece.a + 0.5 * length;
+    const double mid = piece.a + 0.5 * piece_length;
     const double dm = distance_at(mid);
+    if (!out.finite) return nonFinite();
     --budget;
     out.min_clearance = std::min(out.min_clearance, dm - required);
     stack.push_back({mid, piece.b, dm, piece.db});
@@ -113,20 +145,42 @@ ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstac
 
 // A lower bound on the distance from the arc to anything inside `box`: each
 // piece of at most one radian lies in the ball about its chord's midpoint of
-// radius half the chord plus the sagitta.
+// radius half the chord plus the sagitta. -inf when the box has NaN bounds.
 double arcBoxLowerBound(const kinematics::Arc& arc, const geometry::Aabb& box) {
-  const auto pieces = static_cast<std::size_t>(
-      std::max(1.0, std::ceil(arc.length * std::max(arc.curvature, 0.0))));
+  const double length = searchedLength(arc);
+  const auto pieces =
+      static_cast<std::size_t>(std::max(1.0, std::ceil(length * std::max(arc.curvature, 0.0))));
   double lower = std::numeric_limits<double>::infinity();
   Eigen::Vector3d a = arc.point(0.0);
   for (std::size_t j = 1; j <= pieces; ++j) {
-    const Eigen::Vector3d b = arc.point(arc.length * j / pieces);
+    const Eigen::Vector3d b = arc.point(length * j / pieces);
     const Eigen::Vector3d m = 0.5 * (a + b);
-    const double radius = 0.5 * (b - a).norm() + sagitta(arc.length / pieces, arc.curvature);
-    lower = std::min(lower, boxDistance(box, m) - radius);
+    const double radius = 0.5 * (b - a).norm() + sagitta(length / pieces, arc.curvature);
+    const double d = boxDistance(box, m) - radius;
+    // A box with NaN bounds clears nothing (std::min would drop the NaN).
+    if (std::isnan(d)) return -std::numeric_limits<double>::infinity();
+    lower = std::min(lower, d);
     a = b;
   }
   return lower;
+}
+
+bool finiteCurve(const kinematics::Backbone& backbone) {
+  if (!backbone.tip().allFinite() || !std::isfinite(backbone.totalLength())) return false;
+  for (const kinematics::Arc& arc : backbone.arcs())
+    if (!arc.p_WS.allFinite() || !arc.R_WS.allFinite() || !std::isfinite(arc.length) ||
+        !std::isfinite(arc.curvature))
+      return false;
+  return true;
+}
+
+// An invalid report for a number that is NaN or infinite (see validate()).
+ValidationReport nonFiniteReport(ValidationReport report, const std::string& why) {
+  report.valid = report.tip_ok = report.lengths_ok = report.clearance_ok = false;
+  report.min_clearance = -std::numeric_limits<double>::infinity();
+  if (!std::isfinite(report.tip_error)) report.tip_error = std::numeric_limits<double>::infinity();
+  report.reason = why;
+  return report;
 }
 
 std::string format(double v) {
@@ -142,9 +196,20 @@ ValidationReport validate(const kinematics::KinematicModel& model,
                           const geometry::ObstacleSet& obstacles, const Eigen::VectorXd& q,
                           const Eigen::Vector3d& target, const ValidationOptions& options) {
   ValidationReport report;
+  // A NaN or infinite number anywhere (the configuration, the curve it
+  // gives, the target, the requirements) decides nothing but failure: no
+  // comparison below may see one, as every comparison with NaN is false.
+  if (!q.allFinite()) return nonFiniteReport(report, "the configuration is not a finite number");
   const kinematics::Backbone backbone = model.backbone(q);
   report.tip = backbone.tip();
+  if (!finiteCurve(backbone)) return nonFiniteReport(report, "the backbone is not a finite curve");
+  if (!target.allFinite()) return nonFiniteReport(report, "the target is not a finite point");
   report.tip_error = (backbone.tip() - target).norm();
+  if (!std::isfinite(report.tip_error))
+    return nonFiniteReport(report, "the tip's distance to the target is not a finite number");
+  // (An infinite tolerance is a choice: any tip will do.)
+  if (!std::isfinite(options.clearance) || std::isnan(options.tolerance))
+    return nonFiniteReport(report, "the tolerance or clearance is not a finite number");
   report.tip_ok = report.tip_error <= options.tolerance;
 
   report.lengths_ok = true;
@@ -160,9 +225,14 @@ ValidationReport validate(const kinematics::KinematicModel& model,
 
   report.min_clearance = std::numeric_limits<double>::infinity();
   report.clearance_ok = true;
+  bool finite = true;  // every distance asked was a finite number
   const auto& arcs = backbone.arcs();
-  for (std::size_t i = 0; i < arcs.size(); ++i) {
+  for (std::size_t i = 0; i < arcs.size() && finite; ++i) {
     const double required = 0.5 * model.tube(i).outer_diameter + options.clearance;
+    if (!std::isfinite(required)) {
+      return nonFiniteReport(report, "the clearance required of tube " + std::to_string(i + 1) +
+                                         " is not a finite number");
+    }
     // A zero-length arc is its start point, already covered by the arc before
     // (or the base, checked here for the first arc).
     if (!(arcs[i].length > 0.0) && i > 0) continue;
@@ -175,6 +245,13 @@ ValidationReport validate(const kinematics::KinematicModel& model,
       const ArcSearch s =
           searchArc(arcs[i], obstacles[j], required, options.spacing, options.accuracy,
                     options.certify_only);
+      if (!s.finite) {
+        report.clearance_ok = false;
+        report.min_clearance = s.min_clearance;  // -inf: the worst of failures
+        report.closest_obstacle = obstacles[j].name();
+        finite = false;
+        break;  // decided, and no later number could mean anything more
+      }
       if (!s.certified) report.clearance_ok = false;
       if (s.min_clearance < report.min_clearance) {
         report.min_clearance = s.min_clearance;
@@ -185,8 +262,10 @@ ValidationReport validate(const kinematics::KinematicModel& model,
     if (options.certify_only && !report.clearance_ok) break;
   }
 
-  report.valid = report.tip_ok && report.lengths_ok && report.clearance_ok;
-  if (!report.tip_ok) {
+  report.valid = report.tip_ok && report.lengths_ok && report.clearance_ok && finite;
+  if (!finite) {
+    report.reason = "distance to obstacle '" + report.closest_obstacle + "' is not a finite number";
+  } else if (!report.tip_ok) {
     report.reason = "tip is " + format(report.tip_error) + " from the target (tolerance " +
                     format(options.tolerance) + ")";
   } else if (!report.lengths_ok) {

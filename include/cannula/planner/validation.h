@@ -40,7 +40,9 @@ struct ValidationReport {
   double tip_error = 0.0;
   Eigen::Vector3d tip = Eigen::Vector3d::Zero();
   /// Smallest (signed distance - required clearance) found along the backbone,
-  /// within `accuracy` of the true minimum; +inf without obstacles.
+  /// within `accuracy` of the true minimum; +inf without obstacles (or when
+  /// every obstacle's box is too far to need a query); -inf when a number
+  /// was not finite (see validate()).
   double min_clearance = 0.0;
   std::string closest_obstacle;
   std::string reason;  ///< why not valid; empty when valid
@@ -61,6 +63,14 @@ struct ValidationReport {
 /// minimum is wanted, than the minimum found so far) is skipped. The
 /// valid/invalid decision is exact up to floating point, for every obstacle
 /// type.
+///
+/// Every number that is NaN or infinite fails the plan, never passes it: a
+/// configuration, backbone, tip or target that is not finite, a required
+/// clearance that is not, and any distance an obstacle answers that is not
+/// a finite number (an obstacle is at a finite distance from every finite
+/// point; an overflowing transform or a corrupt obstacle gives such
+/// answers). The reason says which, e.g. "distance to obstacle 'x' is not a
+/// finite number", and min_clearance is then -inf.
 ValidationReport validate(const kinematics::KinematicModel& model,
                           const geometry::ObstacleSet& obstacles, const Eigen::VectorXd& q,
                           const Eigen::Vector3d& target, const ValidationOptions& options);
