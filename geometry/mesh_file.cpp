@@ -5,6 +5,7 @@
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
+#include <algorithm>
 #include <cstdint>
 #include <cstring>
 #include <iostream>
@@ -17,6 +18,9 @@
 namespace cannula::geometry {
 
 namespace {
+
+constexpr const char* kOutOfMemory =
+    "out of memory: the file asks for more than its import may take (corrupt counts or sizes?)";
 
 // The import proper, run in a child process by readMeshFile.
 TriangleMesh importMesh(const std::string& path) {
@@ -41,6 +45,8 @@ TriangleMesh importMesh(const std::string& path) {
   if (!scene) {
     std::string why = importer.GetErrorString();
     if (why.empty()) why = "unknown error";
+    // assimp's message for a count or size it could not allocate.
+    if (why.find("bad_alloc") != std::string::npos) why = kOutOfMemory;
     throwInputError(path, "", "cannot read the mesh: " + why);
   }
   TriangleMesh mesh;
@@ -118,9 +124,13 @@ TriangleMesh unpackMesh(const std::string& bytes, const std::string& path) {
 TriangleMesh readMeshFile(const std::string& path) {
   const std::uint64_t size = detail::checkReadable(path);
   detail::checkMeshHeader(path, size);
-  return unpackMesh(
-      detail::runIsolated(path, "cannot read the mesh", [&] { return packMesh(importMesh(path)); }),
-      path);
+  // assimp takes some 12 times a binary STL's size (300 MB for 500k
+  // triangles); zipped formats expand more. Beyond this a malformed count
+  // (a PLY list of 2^32 values) fails fast instead of filling the memory.
+  detail::IsolationLimits limits;
+  limits.memory_bytes = (std::uint64_t{2} << 30) + 64 * std::min<std::uint64_t>(size, 1ull << 40);
+  const auto import = [&] { return packMesh(importMesh(path)); };
+  return unpackMesh(detail::runIsolated(path, "cannot read the mesh", import, limits), path);
 }
 
 void transformMesh(TriangleMesh& mesh, double scale, const Eigen::Matrix4d& X_SF) {

@@ -260,38 +260,44 @@ bool writeAll(int fd, const void* data, std::size_t n) {
   return true;
 }
 
-// The child's limit on its address space: what it has now plus the machine's
-// memory, so a runaway allocation fails (std::bad_alloc, reported) instead of
+// The child's limit on its address space: what it has now plus `extra`
+// (at most the machine's memory), so a runaway allocation fails
+// (std::bad_alloc, reported) instead of taking the machine's memory and
 // waking the kernel's OOM killer.
-void limitMemory() {
+void limitMemory(std::uint64_t extra) {
 #ifndef CANNULA_SANITIZED
   const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGESIZE);
   if (pages <= 0 || page <= 0) return;
+  const std::uint64_t physical =
+      static_cast<std::uint64_t>(pages) * static_cast<std::uint64_t>(page);
+  if (extra == 0 || extra > physical) extra = physical;
   std::uint64_t current = 0;
   if (std::FILE* f = std::fopen("/proc/self/statm", "r")) {
     unsigned long long vm = 0;
     if (std::fscanf(f, "%llu", &vm) == 1) current = vm * static_cast<std::uint64_t>(page);
     std::fclose(f);
   }
-  const rlim_t limit = static_cast<rlim_t>(current + static_cast<std::uint64_t>(pages) *
-                                                         static_cast<std::uint64_t>(page));
+  const rlim_t limit = static_cast<rlim_t>(current + extra);
   rlimit r{};
   if (::getrlimit(RLIMIT_AS, &r) != 0) return;
   if (r.rlim_cur != RLIM_INFINITY && r.rlim_cur <= limit) return;
   r.rlim_cur = limit;
   ::setrlimit(RLIMIT_AS, &r);
+#else
+  (void)extra;
 #endif
 }
 
 // Everything the child does after fork(): the work, its answer down the pipe
 // (a tag, a length, the bytes), then _exit without running the parent's
 // atexit handlers or flushing its stdio buffers.
-[[noreturn]] void childMain(int out, int capture, const std::function<std::string()>& work) {
+[[noreturn]] void childMain(int out, int capture, const std::function<std::string()>& work,
+                            std::uint64_t memory_bytes) {
   if (capture >= 0) {
     ::dup2(capture, STDOUT_FILENO);
     ::dup2(capture, STDERR_FILENO);
   }
-  limitMemory();
+  limitMemory(memory_bytes);
   char tag = 'R';
   std::string answer;
   try {
@@ -301,7 +307,7 @@ void limitMemory() {
     answer = e.what();
   } catch (const std::bad_alloc&) {
     tag = 'X';
-    answer = "out of memory";
+    answer = "out of memory: more than the import may take (corrupt counts or sizes?)";
   } catch (const std::exception& e) {
     tag = 'X';
     answer = e.what();
@@ -354,7 +360,8 @@ void checkMeshHeader(const std::string& path, std::uint64_t size) {
 }
 
 std::string runIsolated(const std::string& file, const std::string& what,
-                        const std::function<std::string()>& work, double timeout_s) {
+                        const std::function<std::string()>& work, const IsolationLimits& limits) {
+  const double timeout_s = limits.timeout_s;
   int fds[2];
   if (::pipe2(fds, O_CLOEXEC) != 0) return work();
 #ifdef F_SETPIPE_SZ
@@ -371,7 +378,7 @@ std::string runIsolated(const std::string& file, const std::string& what,
   }
   if (pid == 0) {
     ::close(fds[0]);
-    childMain(fds[1], capture ? ::fileno(capture) : -1, work);
+    childMain(fds[1], capture ? ::fileno(capture) : -1, work, limits.memory_bytes);
   }
   ::close(fds[1]);
 
