@@ -46,6 +46,16 @@ target_include_directories(test_planner SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 cannula_add_test(test_anatomy
   SOURCES anatomy/test_anatomy_scenes.cpp
   LIBS cannula_geometry cannula_kinematics nlohmann_json::nlohmann_json)
+# Hostile and malformed files (issue 10): regular files only, header counts,
+# the isolated assimp import (its private header), overflow-safe parsing.
+cannula_add_test(test_malformed
+  SOURCES geometry/test_malformed_files.cpp
+  LIBS cannula_geometry)
+target_include_directories(test_malformed PRIVATE ${PROJECT_SOURCE_DIR}/geometry)
+cannula_add_test(test_cli_malformed
+  SOURCES apps/test_cli_malformed.cpp
+  LIBS cannula_kinematics nlohmann_json::nlohmann_json)
+add_dependencies(test_cli_malformed cannula)
 cannula_add_test(test_cli
   SOURCES apps/test_cli.cpp
   LIBS cannula_kinematics nlohmann_json::nlohmann_json)
