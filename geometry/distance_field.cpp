@@ -1,5 +1,6 @@
 #include "cannula/geometry/distance_field.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -52,40 +53,76 @@ struct Grid {
   }
 };
 
+// Largest coordinate a field's grid may reach: its float values hold
+// distances of that order.
+constexpr double kMaxFieldCoordinate = 1e30;
+// Most nodes along one axis (what load() accepts).
+constexpr double kMaxAxisNodes = double(1 << 20);
+
+// Computed in double and checked before any cast to int: extents, cells and
+// node counts from an obstacle's bounds can be anything a file holds.
 Grid layout(const Aabb& box, const DistanceFieldOptions& o) {
   if (!(o.cell > 0.0) || !std::isfinite(o.cell))
     throw std::invalid_argument("distance field cell must be positive");
   if (!(o.margin > 0.0) || !std::isfinite(o.margin))
     throw std::invalid_argument("distance field margin must be positive");
   const Vec3 lo = box.min - Vec3::Constant(o.margin);
-  const Vec3 extent = box.max - box.min + Vec3::Constant(2.0 * o.margin);
+  const Vec3 hi = box.max + Vec3::Constant(o.margin);
+  const Vec3 extent = hi - lo;
+  if (!lo.allFinite() || !hi.allFinite() || !extent.allFinite() || !(extent.array() > 0.0).all() ||
+      lo.cwiseAbs().maxCoeff() > kMaxFieldCoordinate ||
+      hi.cwiseAbs().maxCoeff() > kMaxFieldCoordinate)
+    throw std::invalid_argument(
+        "distance field of an obstacle whose bounds are not finite numbers "
+        "within 1e30");
   Grid g;
   g.origin = lo;
-  g.cell = o.cell;
+  // A cell wider than the whole box adds nothing but nodes far from it.
+  g.cell = std::min(o.cell, extent.maxCoeff());
   const double max_nodes = static_cast<double>(std::max<std::size_t>(o.max_nodes, 8));
+  double n[3];
   for (;;) {
-    double total = 1.0;
+    double total = 1.0, longest = 0.0;
     for (int a = 0; a < 3; ++a) {
-      g.n[a] = static_cast<int>(std::ceil(extent[a] / g.cell)) + 1;
-      total *= g.n[a];
+      n[a] = std::max(2.0, std::ceil(extent[a] / g.cell) + 1.0);
+      total *= n[a];
+      longest = std::max(longest, n[a]);
     }
-    if (total <= max_nodes) break;
-    g.cell *= std::max(1.001, std::cbrt(total / max_nodes));
+    if (total <= max_nodes && longest <= kMaxAxisNodes) break;
+    if (!std::isfinite(total)) {  // a tiny cell in a vast box: start from a fitting one
+      g.cell = std::max(2.0 * g.cell, extent.maxCoeff() / std::cbrt(max_nodes));
+      continue;
+    }
+    g.cell *= std::max({1.001, std::cbrt(total / max_nodes), longest / kMaxAxisNodes});
   }
+  for (int a = 0; a < 3; ++a) g.n[a] = static_cast<int>(n[a]);
   return g;
 }
 
+// The cell holding u (grid units) along an axis of n >= 2 nodes, clamped
+// into the grid; a NaN counts as the grid's first node (the caller answers
+// NaN for a point that is not finite).
 double clampedIndex(double u, int n, int* i) {
-  u = std::min(std::max(u, 0.0), static_cast<double>(n - 1));
+  const double top = static_cast<double>(n - 1);
+  if (!(u > 0.0)) u = 0.0;
+  if (u > top) u = top;
   *i = std::min(static_cast<int>(u), n - 2);
   return u - *i;
 }
 
-// Nodes whose box [lo, hi] overlaps, per axis.
+// Nodes whose box [lo, hi] overlaps, per axis; empty (first > last) when it
+// misses the grid or is not finite.
 void nodeRange(const Grid& g, const Vec3& lo, const Vec3& hi, int* first, int* last) {
   for (int a = 0; a < 3; ++a) {
-    first[a] = std::max(0, static_cast<int>(std::ceil((lo[a] - g.origin[a]) / g.cell)));
-    last[a] = std::min(g.n[a] - 1, static_cast<int>(std::floor((hi[a] - g.origin[a]) / g.cell)));
+    const double f = std::ceil((lo[a] - g.origin[a]) / g.cell);
+    const double l = std::floor((hi[a] - g.origin[a]) / g.cell);
+    if (!(f <= l) || !(l >= 0.0) || !(f <= g.n[a] - 1)) {
+      first[a] = 0;
+      last[a] = -1;
+      continue;
+    }
+    first[a] = static_cast<int>(std::max(f, 0.0));
+    last[a] = static_cast<int>(std::min(l, static_cast<double>(g.n[a] - 1)));
   }
 }
 
@@ -518,6 +555,11 @@ std::shared_ptr<const DistanceField> DistanceField::load(const std::string& path
 }
 
 double DistanceField::interpolate(const Eigen::Vector3d& p, Eigen::Vector3d* gradient) const {
+  if (!p.allFinite()) {  // no grid index for it: an answer that fails validation, not a node
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    if (gradient != nullptr) *gradient = Vec3::Constant(nan);
+    return nan;
+  }
   const Vec3 u = (p - origin_) / cell_;
   int i[3];
   double f[3];
