@@ -327,122 +327,323 @@ std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g) {
 }
 
 // "sampled": see the class comment.
-std::vector<float> buildBySampling(const Obstacle& source, const Grid& g) {
-  constexpr int kBlock = 8;  // cells; refined by halving down to single cells
-  const std::size_t count = g.count();
-  std::vector<float> values(count, 0.0f);
-  std::array<int, 3> blocks{};
-  for (int a = 0; a < 3; ++a) blocks[a] = (g.n[a] - 1 + kBlock - 1) / kBlock;
-  auto corner = [&](int b, int a) { return std::min(b * kBlock, g.n[a] - 1); };
-  // The corner lattice first (each thread a share of its z layers): exact.
-  auto corners = [&](int z_begin, int z_end) {
-    for (int bz = z_begin; bz < z_end; ++bz)
-      for (int by = 0; by <= blocks[1]; ++by)
-        for (int bx = 0; bx <= blocks[0]; ++bx) {
-          const int i = corner(bx, 0), j = corner(by, 1), k = corner(bz, 2);
-          values[g.index(i, j, k)] = static_cast<float>(source.signedDistance(g.point(i, j, k)));
-        }
-  };
-  // Then each block on its own: a box whose eight corners are known is
-  // interpolated when no surface can cross it (every corner farther from it
-  // than the box's diagonal) and its centre is predicted to 0.05 cells, else
-  // split in halves with exact values at the new corners. The block keeps its
-  // values locally and writes only the nodes it owns (its half-open box, and
-  // the grid's last layers), so blocks never write the same node.
-  auto fill = [&](int z_begin, int z_end) {
-    constexpr int kSide = kBlock + 1;
-    std::vector<double> local(kSide * kSide * kSide);
-    std::vector<std::uint8_t> known(local.size());
-    for (int bz = z_begin; bz < z_end; ++bz)
-      for (int by = 0; by < blocks[1]; ++by)
-        for (int bx = 0; bx < blocks[0]; ++bx) {
-          const int o[3] = {corner(bx, 0), corner(by, 1), corner(bz, 2)};
-          const int e[3] = {corner(bx + 1, 0) - o[0], corner(by + 1, 1) - o[1],
-                            corner(bz + 1, 2) - o[2]};  // extents in cells
-          std::fill(known.begin(), known.end(), 0);
-          auto at = [&](int i, int j, int k) -> double& {
-            return local[static_cast<std::size_t>((k * kSide + j) * kSide + i)];
-          };
-          auto exact = [&](int i, int j, int k) {
-            if (!known[static_cast<std::size_t>((k * kSide + j) * kSide + i)]) {
-              at(i, j, k) = source.signedDistance(g.point(o[0] + i, o[1] + j, o[2] + k));
-              known[static_cast<std::size_t>((k * kSide + j) * kSide + i)] = 1;
-            }
-          };
-          for (int q = 0; q < 8; ++q) {
-            const int i = q & 1 ? e[0] : 0, j = q & 2 ? e[1] : 0, k = q & 4 ? e[2] : 0;
-            at(i, j, k) = values[g.index(o[0] + i, o[1] + j, o[2] + k)];
-            known[static_cast<std::size_t>((k * kSide + j) * kSide + i)] = 1;
+class SampledBuild {
+ public:
+  SampledBuild(const Obstacle& source, const Grid& g, std::size_t max_samples)
+      : source_(source), g_(g), max_samples_(max_samples) {
+    for (int a = 0; a < 3; ++a) blocks_[a] = (g.n[a] - 1 + kBlock - 1) / kBlock;
+  }
+
+  // Phases 1 and 2: the corner lattice and each block's verdict.
+  void judge() {
+    const std::size_t lx = static_cast<std::size_t>(blocks_[0]) + 1,
+                      ly = static_cast<std::size_t>(blocks_[1]) + 1;
+    const std::size_t block_count = static_cast<std::size_t>(blocks_[0]) * blocks_[1] * blocks_[2];
+    // 1. The corner lattice, exact, in an array of its own: written here,
+    // only read afterwards (blocks on other threads share these corners).
+    lattice_.assign(lx * ly * (static_cast<std::size_t>(blocks_[2]) + 1), 0.0);
+    parallel(blocks_[2] + 1, [&](int z_begin, int z_end, std::size_t* taken) {
+      for (int bz = z_begin; bz < z_end; ++bz)
+        for (int by = 0; by <= blocks_[1]; ++by)
+          for (int bx = 0; bx <= blocks_[0]; ++bx) {
+            lattice_[latticeIndex(bx, by, bz)] =
+                source_.signedDistance(g_.point(corner(bx, 0), corner(by, 1), corner(bz, 2)));
+            ++*taken;
           }
-          auto refine = [&](auto&& self, int i0, int j0, int k0, int i1, int j1, int k1) -> void {
-            double c[8], smallest = std::numeric_limits<double>::infinity();
-            for (int q = 0; q < 8; ++q) {
-              c[q] = at(q & 1 ? i1 : i0, q & 2 ? j1 : j0, q & 4 ? k1 : k0);
-              smallest = std::min(smallest, std::abs(c[q]));
+    });
+    // 2. Each block's verdict from its corners and (sampled) centre.
+    centres_.assign(block_count, 0.0);
+    has_centre_.assign(block_count, 0);
+    refine_.assign(block_count, 0);
+    parallel(blocks_[2], [&](int z_begin, int z_end, std::size_t* taken) {
+      for (int bz = z_begin; bz < z_end; ++bz)
+        for (int by = 0; by < blocks_[1]; ++by)
+          for (int bx = 0; bx < blocks_[0]; ++bx) {
+            Block b = block(bx, by, bz);
+            double c[8];
+            for (int q = 0; q < 8; ++q)
+              c[q] = lattice_[latticeIndex(bx + (q & 1), by + ((q >> 1) & 1), bz + ((q >> 2) & 1))];
+            const std::size_t id = blockIndex(bx, by, bz);
+            if (b.e[0] <= 1 && b.e[1] <= 1 && b.e[2] <= 1) continue;  // corners only
+            if (!far(c, b.e)) {
+              refine_[id] = 1;
+              continue;
             }
-            if (i1 - i0 <= 1 && j1 - j0 <= 1 && k1 - k0 <= 1) return;  // corners only
-            const double diagonal =
-                g.cell * std::sqrt(double((i1 - i0) * (i1 - i0) + (j1 - j0) * (j1 - j0) +
-                                          (k1 - k0) * (k1 - k0)));
-            bool smooth = smallest > diagonal;
-            if (smooth) {
-              double predicted = 0.0;
-              for (double v : c) predicted += 0.125 * v;
-              const Vec3 centre = 0.5 * (g.point(o[0] + i0, o[1] + j0, o[2] + k0) +
-                                         g.point(o[0] + i1, o[1] + j1, o[2] + k1));
-              smooth = std::abs(source.signedDistance(centre) - predicted) <= 0.05 * g.cell;
-            }
-            if (smooth) {
-              for (int k = k0; k <= k1; ++k)
-                for (int j = j0; j <= j1; ++j)
-                  for (int i = i0; i <= i1; ++i) {
-                    const auto flag = static_cast<std::size_t>((k * kSide + j) * kSide + i);
-                    if (known[flag]) continue;
-                    const double x = double(i - i0) / std::max(1, i1 - i0),
-                                 y = double(j - j0) / std::max(1, j1 - j0),
-                                 z = double(k - k0) / std::max(1, k1 - k0);
-                    double v = 0.0;
-                    for (int q = 0; q < 8; ++q)
-                      v += c[q] * (q & 1 ? x : 1 - x) * (q & 2 ? y : 1 - y) * (q & 4 ? z : 1 - z);
-                    at(i, j, k) = v;
-                    known[flag] = 1;
-                  }
-              return;
-            }
-            // Split every axis longer than one cell; exact values at the new corners.
-            const int im = i1 - i0 > 1 ? (i0 + i1) / 2 : i1, jm = j1 - j0 > 1 ? (j0 + j1) / 2 : j1,
-                      km = k1 - k0 > 1 ? (k0 + k1) / 2 : k1;
-            const int is[3] = {i0, im, i1}, js[3] = {j0, jm, j1}, ks[3] = {k0, km, k1};
-            for (int kk : ks)
-              for (int jj : js)
-                for (int ii : is) exact(ii, jj, kk);
-            for (int a = 0; a < 2; ++a)
-              for (int b = 0; b < 2; ++b)
-                for (int d = 0; d < 2; ++d) {
-                  if (is[d] == is[d + 1] || js[b] == js[b + 1] || ks[a] == ks[a + 1]) continue;
-                  self(self, is[d], js[b], ks[a], is[d + 1], js[b + 1], ks[a + 1]);
-                }
+            has_centre_[id] = 1;
+            centres_[id] = source_.signedDistance(
+                0.5 * (g_.point(b.o[0], b.o[1], b.o[2]) +
+                       g_.point(b.o[0] + b.e[0], b.o[1] + b.e[1], b.o[2] + b.e[2])));
+            ++*taken;
+            refine_[id] = !predicted(c, centres_[id]);
+          }
+    });
+    // Whatever the budget leaves goes in equal shares to the blocks that
+    // need refining, so the result does not depend on the threads.
+    refining_ =
+        static_cast<std::size_t>(std::count(refine_.begin(), refine_.end(), std::uint8_t{1}));
+    share_ = refining_ > 0 && max_samples_ > taken_ ? (max_samples_ - taken_) / refining_ : 0;
+  }
+
+  // Whether refining every block that asks for it is expected to fit the
+  // budget (at kExpected samples each), or the grid cannot be coarser.
+  bool fits() const {
+    const double remaining = max_samples_ > taken_ ? double(max_samples_ - taken_) : 0.0;
+    return double(refining_) * kExpected <= remaining ||
+           static_cast<std::size_t>(blocks_[0]) * blocks_[1] * blocks_[2] <= 1;
+  }
+  // How much coarser a cell should be to fit: the samples near a surface go
+  // with its area in cells, i.e. 1 / cell^2.
+  double coarsening() const {
+    const double remaining = max_samples_ > taken_ ? double(max_samples_ - taken_) : 1.0;
+    return std::clamp(std::sqrt(double(refining_) * kExpected / remaining), 1.1, 4.0);
+  }
+  std::size_t taken() const { return taken_; }
+
+  // Phase 3: every block filled.
+  std::vector<float> finish() {
+    // 3. Every block on its own, writing only the nodes it owns.
+    values_.assign(g_.count(), 0.0f);
+    parallel(blocks_[2],
+             [&](int z_begin, int z_end, std::size_t* taken) { fill(z_begin, z_end, taken); });
+    return std::move(values_);
+  }
+
+ private:
+  static constexpr int kBlock = 8;  // cells; refined by halving down to single cells
+  static constexpr int kSide = kBlock + 1;
+  // Samples a block that needs refining typically takes (measured 350 to
+  // 480 on octree maps; at most about 800).
+  static constexpr double kExpected = 400.0;
+
+  struct Block {
+    int o[3];  // first node
+    int e[3];  // extents in cells, 1..kBlock
+  };
+  struct Box {
+    int lo[3], hi[3];  // block-local nodes
+    double nearest;    // smallest |corner value|: boxes nearest the surface are refined first
+  };
+
+  int corner(int b, int a) const { return std::min(b * kBlock, g_.n[a] - 1); }
+  Block block(int bx, int by, int bz) const {
+    Block b{{corner(bx, 0), corner(by, 1), corner(bz, 2)}, {0, 0, 0}};
+    b.e[0] = corner(bx + 1, 0) - b.o[0];
+    b.e[1] = corner(by + 1, 1) - b.o[1];
+    b.e[2] = corner(bz + 1, 2) - b.o[2];
+    return b;
+  }
+  std::size_t latticeIndex(int bx, int by, int bz) const {
+    const std::size_t lx = static_cast<std::size_t>(blocks_[0]) + 1,
+                      ly = static_cast<std::size_t>(blocks_[1]) + 1;
+    return (static_cast<std::size_t>(bz) * ly + static_cast<std::size_t>(by)) * lx +
+           static_cast<std::size_t>(bx);
+  }
+  std::size_t blockIndex(int bx, int by, int bz) const {
+    return (static_cast<std::size_t>(bz) * static_cast<std::size_t>(blocks_[1]) +
+            static_cast<std::size_t>(by)) *
+               static_cast<std::size_t>(blocks_[0]) +
+           static_cast<std::size_t>(bx);
+  }
+  static std::size_t localIndex(int i, int j, int k) {
+    return static_cast<std::size_t>((k * kSide + j) * kSide + i);
+  }
+
+  // No surface crosses a box whose corners are all farther from it than half
+  // the box's diagonal (each point of the box is that close to a corner),
+  // and every node of it is then more than sqrt(3) cells from the surface
+  // when the corners are that much farther still.
+  bool far(const double* c, const int* e) const {
+    double smallest = std::numeric_limits<double>::infinity();
+    for (int q = 0; q < 8; ++q) smallest = std::min(smallest, std::abs(c[q]));
+    const double half_diagonal = 0.5 * std::sqrt(double(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]));
+    return smallest > g_.cell * (half_diagonal + std::sqrt(3.0));
+  }
+  // The centre is predicted by the corners' mean to 0.05 cells.
+  bool predicted(const double* c, double centre) const {
+    double mean = 0.0;
+    for (int q = 0; q < 8; ++q) mean += 0.125 * c[q];
+    return std::abs(centre - mean) <= 0.05 * g_.cell;
+  }
+
+  template <class Job>
+  void parallel(int layers, Job&& job) {
+    const int workers = static_cast<int>(
+        std::min<unsigned>(workerCount(), static_cast<unsigned>(std::max(layers, 1))));
+    std::vector<std::size_t> taken(static_cast<std::size_t>(workers), 0);
+    std::vector<std::thread> pool;
+    for (int w = 0; w < workers; ++w)
+      pool.emplace_back([&, w] {
+        job(layers * w / workers, layers * (w + 1) / workers, &taken[static_cast<std::size_t>(w)]);
+      });
+    for (std::thread& t : pool) t.join();
+    for (std::size_t t : taken) taken_ += t;
+  }
+
+  // A box whose eight corners are known is interpolated when it passes far()
+  // and predicted() (its centre sampled), else split in halves with exact
+  // values at the new corners, down to single cells. Level by level, nearest
+  // the surface first, while the block's share of samples lasts; a box the
+  // share cannot split is interpolated.
+  void fill(int z_begin, int z_end, std::size_t* taken) {
+    std::vector<double> local(kSide * kSide * kSide);
+    std::vector<std::uint8_t> exact(local.size());
+    std::vector<Box> level, next, leaves;
+    for (int bz = z_begin; bz < z_end; ++bz)
+      for (int by = 0; by < blocks_[1]; ++by)
+        for (int bx = 0; bx < blocks_[0]; ++bx) {
+          const Block b = block(bx, by, bz);
+          const std::size_t id = blockIndex(bx, by, bz);
+          std::fill(exact.begin(), exact.end(), 0);
+          for (int q = 0; q < 8; ++q) {
+            const int i = q & 1 ? b.e[0] : 0, j = q & 2 ? b.e[1] : 0, k = q & 4 ? b.e[2] : 0;
+            local[localIndex(i, j, k)] =
+                lattice_[latticeIndex(bx + (q & 1), by + ((q >> 1) & 1), bz + ((q >> 2) & 1))];
+            exact[localIndex(i, j, k)] = 1;
+          }
+          if (has_centre_[id] && b.e[0] % 2 == 0 && b.e[1] % 2 == 0 && b.e[2] % 2 == 0) {
+            local[localIndex(b.e[0] / 2, b.e[1] / 2, b.e[2] / 2)] = centres_[id];
+            exact[localIndex(b.e[0] / 2, b.e[1] / 2, b.e[2] / 2)] = 1;
+          }
+          std::size_t budget = refine_[id] ? share_ : 0;
+          auto sample = [&](int i, int j, int k) {
+            local[localIndex(i, j, k)] =
+                source_.signedDistance(g_.point(b.o[0] + i, b.o[1] + j, b.o[2] + k));
+            exact[localIndex(i, j, k)] = 1;
+            ++*taken;
           };
-          refine(refine, 0, 0, 0, e[0], e[1], e[2]);
-          const int ie = bx + 1 == blocks[0] ? e[0] : e[0] - 1, je = by + 1 == blocks[1] ? e[1] : e[1] - 1,
-                    ke = bz + 1 == blocks[2] ? e[2] : e[2] - 1;
+          auto cornerValues = [&](const Box& box, double* c) {
+            double nearest = std::numeric_limits<double>::infinity();
+            for (int q = 0; q < 8; ++q) {
+              c[q] = local[localIndex(q & 1 ? box.hi[0] : box.lo[0], q & 2 ? box.hi[1] : box.lo[1],
+                                      q & 4 ? box.hi[2] : box.lo[2])];
+              nearest = std::min(nearest, std::abs(c[q]));
+            }
+            return nearest;
+          };
+          leaves.clear();
+          level.assign(1, Box{{0, 0, 0}, {b.e[0], b.e[1], b.e[2]}, 0.0});
+          bool judged = true;  // the whole block's verdict is refine_[id]
+          while (!level.empty()) {
+            std::stable_sort(level.begin(), level.end(),
+                             [](const Box& x, const Box& y) { return x.nearest < y.nearest; });
+            next.clear();
+            for (const Box& box : level) {
+              const int e[3] = {box.hi[0] - box.lo[0], box.hi[1] - box.lo[1],
+                                box.hi[2] - box.lo[2]};
+              if (e[0] <= 1 && e[1] <= 1 && e[2] <= 1) continue;  // corners only, all exact
+              double c[8];
+              cornerValues(box, c);
+              bool split;
+              if (judged) {
+                split = refine_[id] != 0;
+              } else if (!far(c, e)) {
+                split = true;
+              } else if (budget == 0) {
+                split = false;  // no sample left for the centre: interpolated
+              } else {
+                --budget;
+                const bool node = e[0] % 2 == 0 && e[1] % 2 == 0 && e[2] % 2 == 0;
+                double centre;
+                if (node) {
+                  const int ci = (box.lo[0] + box.hi[0]) / 2, cj = (box.lo[1] + box.hi[1]) / 2,
+                            ck = (box.lo[2] + box.hi[2]) / 2;
+                  sample(ci, cj, ck);  // kept: the split below would sample it again
+                  centre = local[localIndex(ci, cj, ck)];
+                } else {
+                  centre = source_.signedDistance(
+                      0.5 * (g_.point(b.o[0] + box.lo[0], b.o[1] + box.lo[1], b.o[2] + box.lo[2]) +
+                             g_.point(b.o[0] + box.hi[0], b.o[1] + box.hi[1], b.o[2] + box.hi[2])));
+                  ++*taken;
+                }
+                split = !predicted(c, centre);
+              }
+              if (!split) {
+                leaves.push_back(box);
+                continue;
+              }
+              // Split every axis longer than one cell; exact values at the new corners.
+              int cut[3][3];
+              for (int a = 0; a < 3; ++a) {
+                cut[a][0] = box.lo[a];
+                cut[a][1] = e[a] > 1 ? (box.lo[a] + box.hi[a]) / 2 : box.hi[a];
+                cut[a][2] = box.hi[a];
+              }
+              std::size_t cost = 0;
+              for (int kk : cut[2])
+                for (int jj : cut[1])
+                  for (int ii : cut[0]) cost += exact[localIndex(ii, jj, kk)] ? 0 : 1;
+              if (cost > budget) {  // counts repeated points more than once: conservative
+                leaves.push_back(box);
+                continue;
+              }
+              for (int kk : cut[2])
+                for (int jj : cut[1])
+                  for (int ii : cut[0])
+                    if (!exact[localIndex(ii, jj, kk)]) {
+                      sample(ii, jj, kk);
+                      --budget;
+                    }
+              for (int z = 0; z < 2; ++z)
+                for (int y = 0; y < 2; ++y)
+                  for (int x = 0; x < 2; ++x) {
+                    if (cut[0][x] == cut[0][x + 1] || cut[1][y] == cut[1][y + 1] ||
+                        cut[2][z] == cut[2][z + 1])
+                      continue;
+                    Box child{{cut[0][x], cut[1][y], cut[2][z]},
+                              {cut[0][x + 1], cut[1][y + 1], cut[2][z + 1]},
+                              0.0};
+                    double cc[8];
+                    child.nearest = cornerValues(child, cc);
+                    next.push_back(child);
+                  }
+            }
+            judged = false;
+            std::swap(level, next);
+          }
+          // Interpolated boxes, coarse before fine (a finer box's values win
+          // on the faces they share), fill the nodes not sampled.
+          for (const Box& box : leaves) {
+            double c[8];
+            cornerValues(box, c);
+            const int e[3] = {box.hi[0] - box.lo[0], box.hi[1] - box.lo[1], box.hi[2] - box.lo[2]};
+            for (int k = box.lo[2]; k <= box.hi[2]; ++k)
+              for (int j = box.lo[1]; j <= box.hi[1]; ++j)
+                for (int i = box.lo[0]; i <= box.hi[0]; ++i) {
+                  if (exact[localIndex(i, j, k)]) continue;
+                  const double x = double(i - box.lo[0]) / std::max(1, e[0]),
+                               y = double(j - box.lo[1]) / std::max(1, e[1]),
+                               z = double(k - box.lo[2]) / std::max(1, e[2]);
+                  double v = 0.0;
+                  for (int q = 0; q < 8; ++q)
+                    v += c[q] * (q & 1 ? x : 1 - x) * (q & 2 ? y : 1 - y) * (q & 4 ? z : 1 - z);
+                  local[localIndex(i, j, k)] = v;
+                }
+          }
+          // The block owns its half-open box, and the grid's last layers.
+          const int ie = bx + 1 == blocks_[0] ? b.e[0] : b.e[0] - 1,
+                    je = by + 1 == blocks_[1] ? b.e[1] : b.e[1] - 1,
+                    ke = bz + 1 == blocks_[2] ? b.e[2] : b.e[2] - 1;
           for (int k = 0; k <= ke; ++k)
             for (int j = 0; j <= je; ++j)
               for (int i = 0; i <= ie; ++i)
-                values[g.index(o[0] + i, o[1] + j, o[2] + k)] = static_cast<float>(at(i, j, k));
+                values_[g_.index(b.o[0] + i, b.o[1] + j, b.o[2] + k)] =
+                    static_cast<float>(local[localIndex(i, j, k)]);
         }
-  };
-  auto parallel = [&](int layers, auto&& job) {
-    const int workers = static_cast<int>(std::min<unsigned>(workerCount(), static_cast<unsigned>(layers)));
-    std::vector<std::thread> pool;
-    for (int w = 0; w < workers; ++w)
-      pool.emplace_back([&, w] { job(layers * w / workers, layers * (w + 1) / workers); });
-    for (std::thread& t : pool) t.join();
-  };
-  parallel(blocks[2] + 1, corners);
-  parallel(blocks[2], fill);
-  return values;
-}
+  }
+
+  const Obstacle& source_;
+  const Grid& g_;
+  const std::size_t max_samples_;
+  std::array<int, 3> blocks_{};
+  std::vector<double> lattice_;  // block corners, exact
+  std::vector<double> centres_;  // block centres where sampled
+  std::vector<std::uint8_t> has_centre_;
+  std::vector<std::uint8_t> refine_;  // per block: its corners and centre call for refining
+  std::size_t refining_ = 0;          // blocks that call for refining
+  std::size_t share_ = 0;             // samples each refining block may take
+  std::size_t taken_ = 0;             // samples taken so far
+  std::vector<float> values_;
+};
 
 std::uint64_t fnv(std::uint64_t h, const void* data, std::size_t size) {
   const auto* bytes = static_cast<const unsigned char*>(data);
@@ -474,16 +675,37 @@ std::shared_ptr<const DistanceField> DistanceField::build(const Obstacle& source
                                                           const DistanceFieldOptions& options,
                                                           DistanceFieldInfo* info) {
   const auto started = std::chrono::steady_clock::now();
-  const Grid g = layout(source.bounds(), options);
+  Grid g = layout(source.bounds(), options);
   std::shared_ptr<DistanceField> field(new DistanceField());
+  const auto* mesh = dynamic_cast<const MeshObstacle*>(&source);
+  std::size_t samples = 0;
+  if (mesh != nullptr) {
+    field->values_ = buildFromTriangles(*mesh, g);
+  } else {
+    // A coarser grid refined fully is far more accurate than a fine one the
+    // budget cuts short, so the cell grows until the refinement is expected
+    // to fit; each try costs only its corners and block centres. The shares
+    // keep the budget even when the expectation is exceeded.
+    for (int attempt = 0;; ++attempt) {
+      SampledBuild sampled(source, g, options.max_samples);
+      sampled.judge();
+      if (sampled.fits() || attempt == 16) {
+        field->values_ = sampled.finish();
+        samples += sampled.taken();
+        break;
+      }
+      samples += sampled.taken();
+      DistanceFieldOptions coarser = options;
+      coarser.cell = g.cell * sampled.coarsening();
+      g = layout(source.bounds(), coarser);
+    }
+  }
   field->origin_ = g.origin;
   field->cell_ = g.cell;
   field->n_ = g.n;
   field->bounds_ = source.bounds();
   field->type_ = source.type();
   field->setName(source.name());
-  const auto* mesh = dynamic_cast<const MeshObstacle*>(&source);
-  field->values_ = mesh != nullptr ? buildFromTriangles(*mesh, g) : buildBySampling(source, g);
   if (info != nullptr) {
     info->obstacle = source.name();
     info->nodes = g.n;
@@ -491,6 +713,7 @@ std::shared_ptr<const DistanceField> DistanceField::build(const Obstacle& source
     info->bytes = field->values_.size() * sizeof(float);
     info->from_cache = false;
     info->method = mesh != nullptr ? "triangles" : "sampled";
+    info->samples = samples;
     info->seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   }
@@ -625,6 +848,7 @@ std::uint64_t distanceFieldKey(const Obstacle& obstacle, const ObstacleSpec& spe
   h = fnv(h, spec.transform.data(), 16 * sizeof(double));
   h = fnv(h, spec.center.data(), 3 * sizeof(double));
   h = fnvValue(h, spec.radius);
+  h = fnvValue(h, static_cast<std::uint64_t>(options.max_samples));  // only sampled fields use it
   return h;
 }
 

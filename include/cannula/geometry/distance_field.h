@@ -26,6 +26,12 @@ struct DistanceFieldOptions {
   double margin = 10.0;
   /// Most grid nodes (4 bytes each once built, about 10 while building).
   std::size_t max_nodes = std::size_t{1} << 25;
+  /// "sampled" builds: most exact queries of the source beyond the block
+  /// corners and centres (at most 2 per 512 nodes), so the build time is
+  /// bounded whatever the obstacle (an octree query costs microseconds; a
+  /// large, dense voxel map would otherwise ask one for every node near its
+  /// surface). See DistanceField for how it is shared.
+  std::size_t max_samples = std::size_t{1} << 20;
 };
 
 /// What was built or loaded, for messages and benchmarks.
@@ -38,6 +44,7 @@ struct DistanceFieldInfo {
   bool from_cache = false;         ///< read from the cache instead of built
   std::string cache_file;          ///< where it was read or written; empty: no cache
   std::string method;              ///< "triangles" or "sampled" (see DistanceField::build), "cache" when read
+  std::size_t samples = 0;         ///< "sampled": exact queries of the obstacle made (else 0)
 };
 
 /// A signed distance sampled on a regular grid and interpolated trilinearly.
@@ -62,16 +69,31 @@ struct DistanceFieldInfo {
 /// - "sampled" (any other obstacle, e.g. OctoMap grids): the exact
 ///   signedDistance at the corners of blocks of 8^3 cells; a block (or half,
 ///   quarter, ... of one) is interpolated from its corners when no surface
-///   can cross it (every corner farther from the surface than its diagonal)
-///   and its centre, sampled too, is predicted to 0.05 cells; else it is
-///   halved, with exact samples at the new corners, down to single cells.
+///   can cross it and no node in it is within sqrt(3) cells of the surface
+///   (every corner farther from the surface than half its diagonal plus
+///   sqrt(3) cells) and its centre, sampled too, is predicted to 0.05 cells;
+///   else it is halved, with exact samples at the new corners, down to
+///   single cells. So every node within sqrt(3) cells of the surface is
+///   exact. The samples near a surface go with its area in cells, so the
+///   build is bounded: beyond the corners and block centres at most
+///   DistanceFieldOptions::max_samples queries are made. When the blocks
+///   that need refining would need more (400 each expected), the cell grows
+///   until they fit (a coarser grid refined fully beats a fine one cut
+///   short); and each such block gets an equal share of what is left, spent
+///   level by level, nearest the surface first, a box its share cannot split
+///   being interpolated. The result does not depend on the number of
+///   threads; every thread reads only what earlier phases wrote.
 ///
 /// Thread safety: immutable after construction; queries are const and safe
 /// from many threads.
 class DistanceField final : public Obstacle {
  public:
   /// Builds the field of `source` (see the class comment for how). Throws
-  /// std::invalid_argument for a non-positive cell or margin.
+  /// std::invalid_argument for a non-positive cell or margin, or bounds of
+  /// `source` that are not finite or reach beyond 1e30 (float values could
+  /// not hold the distances). The grid is laid out in double precision, so
+  /// no extent, cell or node count overflows: at most max_nodes nodes and
+  /// 2^20 along any axis, the cell no wider than the grid's longest side.
   static std::shared_ptr<const DistanceField> build(const Obstacle& source,
                                                     const DistanceFieldOptions& options,
                                                     DistanceFieldInfo* info = nullptr);
