@@ -31,6 +31,10 @@ constexpr double kMaxResolution = 1e20;
 // Largest relative spread of the transform's singular values still taken for
 // a uniform scale (rotation matrices typed with a few decimals).
 constexpr double kUniformScaleTolerance = 1e-6;
+// Scales (transform times unit conversion) an octomap obstacle accepts: the
+// scene loader's bounds on every length, 1e-9 to 1e9 scene units.
+constexpr double kMinScale = 1e-9;
+constexpr double kMaxScale = 1e9;
 
 // Only a regular file (stat() first: a FIFO or /dev/zero would never end).
 std::string readWholeFile(const ObstacleSpec& spec) {
@@ -375,7 +379,12 @@ struct OctreeObstacle::Impl {
 
 OctreeObstacle::OctreeObstacle(const ObstacleSpec& spec) {
   auto impl = std::make_unique<Impl>();
+  const std::string transform_key = spec.key + ".transform";
   const Eigen::Matrix3d A = spec.transform.topLeftCorner<3, 3>() * spec.file_scale;
+  const Eigen::Vector3d t = spec.transform.topRightCorner<3, 1>();
+  if (!A.allFinite() || !t.allFinite())
+    throwInputError(spec.scene_file, transform_key,
+                    "the transform times the unit conversion is not a finite matrix");
   const Eigen::Vector3d singular = Eigen::JacobiSVD<Eigen::Matrix3d>(A).singularValues();
   if (!(singular.minCoeff() > 0.0) ||
       singular.maxCoeff() > singular.minCoeff() * (1.0 + kUniformScaleTolerance)) {
@@ -383,11 +392,25 @@ OctreeObstacle::OctreeObstacle(const ObstacleSpec& spec) {
     what << "an octomap obstacle takes only a rotation, translation and uniform scale (the linear "
             "part's singular values are "
          << singular.transpose() << "): non-uniform scale or shear would distort voxel distances";
-    throwInputError(spec.scene_file, spec.key + ".transform", what.str());
+    throwInputError(spec.scene_file, transform_key, what.str());
+  }
+  // Every query maps its point into the map's frame by the inverse and
+  // scales distances back: beyond these scales the inverse (cofactors of
+  // order scale^2 over a determinant of order scale^3) or the distances
+  // overflow or underflow, and every answer would be NaN or infinite.
+  if (!(singular.minCoeff() >= kMinScale && singular.maxCoeff() <= kMaxScale)) {
+    std::ostringstream what;
+    what << "the transform scales the map by " << singular.maxCoeff()
+         << " (with the unit conversion); an octomap obstacle takes a scale between " << kMinScale
+         << " and " << kMaxScale;
+    throwInputError(spec.scene_file, transform_key, what.str());
   }
   impl->A_WM = A;
   impl->A_MW = A.inverse();
-  impl->t_WM = spec.transform.topRightCorner<3, 1>();
+  impl->t_WM = t;
+  if (!impl->A_MW.allFinite())
+    throwInputError(spec.scene_file, transform_key,
+                    "the transform cannot be inverted in floating point");
   // The smallest singular value keeps the distance 1-Lipschitz when the
   // matrix is a similarity only up to rounding.
   impl->scale = singular.minCoeff();
@@ -419,6 +442,9 @@ OctreeObstacle::OctreeObstacle(const ObstacleSpec& spec) {
     impl->bounds_W.min = impl->bounds_W.min.cwiseMin(p_W);
     impl->bounds_W.max = impl->bounds_W.max.cwiseMax(p_W);
   }
+  if (!impl->bounds_W.min.allFinite() || !impl->bounds_W.max.allFinite())
+    throwInputError(spec.scene_file, transform_key,
+                    "the transformed map reaches coordinates that are not finite numbers");
 
   impl_ = std::move(impl);
 }
