@@ -1,9 +1,11 @@
 #include "cannula/io/scene.h"
 
 #include <Eigen/LU>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <sstream>
 
 #include "cannula/core/error.h"
 #include "cannula/core/units.h"
@@ -17,6 +19,39 @@ namespace {
 using detail::describe;
 using detail::Json;
 using detail::JsonReader;
+
+// Magnitudes (see kMaxSceneMagnitude and kMinSceneLength): a number past
+// them is bad input, named by its key, before anything computes with it.
+std::string magnitudeLimits() {
+  return "every coordinate and length must be within 1e9 scene units (and a positive length at "
+         "least 1e-9)";
+}
+
+// A number of the scene with magnitude at most kMaxSceneMagnitude.
+double bounded(const JsonReader& r, const Json& j, double v, const std::string& where) {
+  if (!(std::abs(v) <= kMaxSceneMagnitude))
+    r.fail(where, describe(j) + " is too large: " + magnitudeLimits());
+  return v;
+}
+
+// A length >= 0 (0 allowed).
+double length(const JsonReader& r, const Json& j, const std::string& where) {
+  return bounded(r, j, r.nonNegative(j, where), where);
+}
+
+// A length > 0 that something divides by or counts steps of.
+double positiveLength(const JsonReader& r, const Json& j, const std::string& where) {
+  const double v = bounded(r, j, r.positive(j, where), where);
+  if (v < kMinSceneLength) r.fail(where, describe(j) + " is too small: " + magnitudeLimits());
+  return v;
+}
+
+Eigen::Vector3d point(const JsonReader& r, const Json& j, const std::string& where) {
+  const Eigen::Vector3d v = r.vec3(j, where);
+  for (std::size_t i = 0; i < 3; ++i)
+    bounded(r, j[i], v[static_cast<Eigen::Index>(i)], JsonReader::element(where, i));
+  return v;
+}
 
 std::string unitsOf(const JsonReader& r, const Json& j, const std::string& where, double& in_cm) {
   const std::string units = r.string(j, where);
@@ -36,20 +71,22 @@ kinematics::Tube parseTube(const JsonReader& r, const Json& j, const std::string
   if (const Json* v = r.find(j, "name")) tube.name = r.string(*v, JsonReader::child(where, "name"));
   if (const Json* v = r.find(j, "radius_of_curvature")) {
     const std::string key = JsonReader::child(where, "radius_of_curvature");
-    const double radius = r.nonNegative(*v, key);
+    const double radius = length(r, *v, key);
+    if (radius > 0.0 && radius < kMinSceneLength)
+      r.fail(key, describe(*v) + " is too small: " + magnitudeLimits());
     // 0, like null or absence, means straight (as the contract's reference checker reads it).
     tube.curvature = radius > 0.0 ? 1.0 / radius : 0.0;
   }
   if (const Json* v = r.find(j, "min_length"))
-    tube.min_length = r.nonNegative(*v, JsonReader::child(where, "min_length"));
+    tube.min_length = length(r, *v, JsonReader::child(where, "min_length"));
   if (const Json* v = r.find(j, "max_length")) {
     const std::string key = JsonReader::child(where, "max_length");
-    tube.max_length = r.nonNegative(*v, key);
+    tube.max_length = length(r, *v, key);
     if (tube.max_length < tube.min_length)
       r.fail(key, "max_length " + describe(*v) + " is below min_length");
   }
   if (const Json* v = r.find(j, "outer_diameter"))
-    tube.outer_diameter = r.nonNegative(*v, JsonReader::child(where, "outer_diameter"));
+    tube.outer_diameter = length(r, *v, JsonReader::child(where, "outer_diameter"));
   return tube;
 }
 
@@ -65,8 +102,9 @@ Eigen::Matrix4d parseTransform(const JsonReader& r, const Json& j, const std::st
       r.fail(JsonReader::element(where, row), "expected a row of 4 numbers, got " + describe(j[row]));
     for (int col = 0; col < 4; ++col) {
       const Json& v = nested ? j[row][col] : j[row * 4 + col];
-      X(row, col) = r.number(v, nested ? JsonReader::element(JsonReader::element(where, row), col)
-                                       : JsonReader::element(where, row * 4 + col));
+      const std::string at = nested ? JsonReader::element(JsonReader::element(where, row), col)
+                                    : JsonReader::element(where, row * 4 + col);
+      X(row, col) = bounded(r, v, r.number(v, at), at);
     }
   }
   if (X.row(3) != Eigen::RowVector4d(0, 0, 0, 1))
@@ -74,6 +112,31 @@ Eigen::Matrix4d parseTransform(const JsonReader& r, const Json& j, const std::st
   if (std::abs(X.topLeftCorner<3, 3>().determinant()) < 1e-12)
     r.fail(where, "the transform is singular");
   return X;
+}
+
+// The linear map from file to scene coordinates (transform times unit
+// conversion) must scale by 1e-9 to 1e9 in every direction, and by no more
+// than 1e9 times as much in one as in another: outside that its products or
+// its inverse (octomaps map every query back) overflow, or lose every digit.
+void checkScale(const JsonReader& r, const geometry::ObstacleSpec& spec, const std::string& where) {
+  const Eigen::Matrix3d A = spec.transform.topLeftCorner<3, 3>() * spec.file_scale;
+  const Eigen::Vector3d singular = Eigen::JacobiSVD<Eigen::Matrix3d>(A).singularValues();
+  const double largest = singular.maxCoeff(), smallest = singular.minCoeff();
+  std::ostringstream what;
+  what.precision(3);
+  if (!(largest <= kMaxSceneMagnitude)) {
+    what << "scales file coordinates by " << largest
+         << " (with the unit conversion), more than 1e9";
+  } else if (!(smallest >= kMinSceneLength)) {
+    what << "scales file coordinates by " << smallest
+         << " (with the unit conversion), less than 1e-9";
+  } else if (largest > 1e9 * smallest) {
+    what << "is too ill-conditioned: it scales by " << largest << " in one direction and by "
+         << smallest << " in another (at most 1e9 times apart)";
+  } else {
+    return;
+  }
+  r.fail(where, "the transform " + what.str());
 }
 
 geometry::ObstacleSpec parseObstacle(const JsonReader& r, const Json& j, const std::string& where,
@@ -88,8 +151,9 @@ geometry::ObstacleSpec parseObstacle(const JsonReader& r, const Json& j, const s
   if (const Json* v = r.find(j, "name")) spec.name = r.string(*v, JsonReader::child(where, "name"));
   if (spec.type == "sphere") {
     r.warnUnknown(j, where, {"type", "name", "center", "radius"});
-    spec.center = r.vec3(r.require(j, "center", where), JsonReader::child(where, "center"));
-    spec.radius = r.positive(r.require(j, "radius", where), JsonReader::child(where, "radius"));
+    spec.center = point(r, r.require(j, "center", where), JsonReader::child(where, "center"));
+    spec.radius =
+        positiveLength(r, r.require(j, "radius", where), JsonReader::child(where, "radius"));
   } else if (spec.type == "mesh" || spec.type == "tetmesh" || spec.type == "octomap") {
     if (spec.type == "mesh")
       r.warnUnknown(j, where, {"type", "name", "file", "units", "transform", "surface"});
@@ -104,8 +168,10 @@ geometry::ObstacleSpec parseObstacle(const JsonReader& r, const Json& j, const s
     if (const Json* v = r.find(j, "units"))
       unitsOf(r, *v, JsonReader::child(where, "units"), file_unit_in_cm);
     spec.file_scale = file_unit_in_cm / scene_unit_in_cm;
-    if (const Json* v = r.find(j, "transform"))
+    if (const Json* v = r.find(j, "transform")) {
       spec.transform = parseTransform(r, *v, JsonReader::child(where, "transform"));
+      checkScale(r, spec, JsonReader::child(where, "transform"));
+    }
     if (const Json* v = r.find(j, "surface"); v && spec.type == "mesh")
       spec.surface = r.boolean(*v, JsonReader::child(where, "surface"));
   } else {
@@ -129,6 +195,10 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
   auto positive = [&](const char* k, double& out) {
     if (const Json* v = r.find(j, k)) out = r.positive(*v, key(k));
   };
+  // Lengths (and the steps of the search): within kMinSceneLength and kMaxSceneMagnitude.
+  auto positiveLen = [&](const char* k, double& out) {
+    if (const Json* v = r.find(j, k)) out = positiveLength(r, *v, key(k));
+  };
   auto count = [&](const char* k, int& out, long long min) {
     if (const Json* v = r.find(j, k)) out = static_cast<int>(r.integer(*v, key(k), min, 1000000));
   };
@@ -137,30 +207,34 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
     if (o.method != "paper" && o.method != "sqp")
       r.fail(key("method"), "unknown method \"" + o.method + "\" (expected \"paper\" or \"sqp\")");
   }
-  positive("tolerance", o.tolerance);
-  positive("spacing", o.spacing);
+  positiveLen("tolerance", o.tolerance);
+  positiveLen("spacing", o.spacing);
   if (const Json* v = r.find(j, "time_limit")) o.time_limit = r.nonNegative(*v, key("time_limit"));
   count("restarts", o.restarts, 1);
   count("max_restarts", o.max_restarts, 0);
   if (const Json* v = r.find(j, "seed"))
     o.seed = static_cast<std::uint64_t>(r.integer(*v, key("seed"), 0, std::numeric_limits<long long>::max()));
-  positive("straight_initial_length", o.straight_initial_length);
+  positiveLen("straight_initial_length", o.straight_initial_length);
   positive("mu0", o.mu0);
   positive("beta", o.beta);
   positive("mu_max_factor", o.mu_max_factor);
   if (o.beta < 1.0) r.fail(key("beta"), "expected a number >= 1");
   if (o.mu_max_factor < 1.0) r.fail(key("mu_max_factor"), "expected a number >= 1");
+  // The penalty reaches mu0 * mu_max_factor times a squared distance.
+  if (!(o.mu0 * o.mu_max_factor <= 1e100))
+    r.fail(key(r.find(j, "mu0") ? "mu0" : "mu_max_factor"),
+           "mu0 times mu_max_factor must be at most 1e100 (the penalty would overflow)");
   count("max_penalty_iterations", o.max_penalty_iterations, 1);
-  positive("initial_step", o.initial_step);
+  positiveLen("initial_step", o.initial_step);
   positive("armijo_sigma", o.armijo_sigma);
   if (o.armijo_sigma >= 1.0) r.fail(key("armijo_sigma"), "expected a number in (0, 1)");
   count("max_iterations", o.max_iterations, 1);
   if (const Json* v = r.find(j, "function_tolerance"))
     o.function_tolerance = r.nonNegative(*v, key("function_tolerance"));
-  positive("gradient_step", o.gradient_step);
-  positive("gradient_step_rotation", o.gradient_step_rotation);
-  positive("barrier_distance", o.barrier_distance);
-  positive("validation_tolerance", o.validation_tolerance);
+  positiveLen("gradient_step", o.gradient_step);
+  positiveLen("gradient_step_rotation", o.gradient_step_rotation);
+  positiveLen("barrier_distance", o.barrier_distance);
+  positiveLen("validation_tolerance", o.validation_tolerance);
   positive("tip_fraction", o.tip_fraction);
   if (o.tip_fraction > 1.0) r.fail(key("tip_fraction"), "expected a number in (0, 1]");
   if (const Json* v = r.find(j, "cost_settle")) o.cost_settle = r.nonNegative(*v, key("cost_settle"));
@@ -168,8 +242,8 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
   count("patience", o.patience, 0);
   count("threads", o.threads, 1);
   if (const Json* v = r.find(j, "distance_fields")) o.distance_fields = r.boolean(*v, key("distance_fields"));
-  positive("field_cell", o.field_cell);
-  positive("field_margin", o.field_margin);
+  positiveLen("field_cell", o.field_cell);
+  positiveLen("field_margin", o.field_margin);
   if (const Json* v = r.find(j, "field_max_nodes"))
     o.field_max_nodes = static_cast<int>(r.integer(*v, key("field_max_nodes"), 8, 1 << 30));
   if (const Json* v = r.find(j, "field_cache")) {
@@ -202,11 +276,13 @@ Scene parseScene(const std::string& text, const std::string& path) {
 
   const Json& start = r.object(r.require(root, "start", ""), "start");
   r.warnUnknown(start, "start", {"position", "direction", "reference"});
-  const Eigen::Vector3d position = r.vec3(r.require(start, "position", "start"), "start.position");
-  const Eigen::Vector3d direction = r.vec3(r.require(start, "direction", "start"), "start.direction");
+  const Eigen::Vector3d position =
+      point(r, r.require(start, "position", "start"), "start.position");
+  const Eigen::Vector3d direction =
+      point(r, r.require(start, "direction", "start"), "start.direction");
   if (!(direction.norm() > 1e-12)) r.fail("start.direction", "the direction is zero");
   if (const Json* v = r.find(start, "reference")) {
-    const Eigen::Vector3d reference = r.vec3(*v, "start.reference");
+    const Eigen::Vector3d reference = point(r, *v, "start.reference");
     const Eigen::Vector3d z = direction.normalized();
     if (!((reference - reference.dot(z) * z).norm() > 1e-9 * std::max(1.0, reference.norm())))
       r.fail("start.reference", reference.norm() > 0.0 ? "the reference is parallel to the direction"
@@ -216,7 +292,7 @@ Scene parseScene(const std::string& text, const std::string& path) {
     scene.base = kinematics::BasePose::fromDirection(position, direction);
   }
 
-  if (const Json* v = r.find(root, "clearance")) scene.clearance = r.nonNegative(*v, "clearance");
+  if (const Json* v = r.find(root, "clearance")) scene.clearance = length(r, *v, "clearance");
 
   const std::filesystem::path folder = std::filesystem::path(path).parent_path();
   if (const Json* v = r.find(root, "obstacles")) {
@@ -226,11 +302,11 @@ Scene parseScene(const std::string& text, const std::string& path) {
                                               scene.unit_in_cm, folder));
   }
 
-  if (const Json* v = r.find(root, "target")) scene.target = r.vec3(*v, "target");
+  if (const Json* v = r.find(root, "target")) scene.target = point(r, *v, "target");
   if (const Json* v = r.find(root, "targets")) {
     r.array(*v, "targets");
     for (std::size_t i = 0; i < v->size(); ++i)
-      scene.targets.push_back(r.vec3((*v)[i], JsonReader::element("targets", i)));
+      scene.targets.push_back(point(r, (*v)[i], JsonReader::element("targets", i)));
   }
 
   scene.planner = planner::PlannerOptions::forUnits(scene.unit_in_cm);

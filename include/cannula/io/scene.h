@@ -13,6 +13,15 @@
 
 namespace cannula::io {
 
+/// Largest magnitude of any coordinate or length a scene may hold, in its
+/// own units (1000 km in mm): beyond it squares, sums and unit conversions
+/// inside the planner would lose every digit or overflow. Obstacle files are
+/// held to it too once scaled and transformed (planner::Problem checks).
+inline constexpr double kMaxSceneMagnitude = 1e9;
+/// Smallest positive length (a radius, tolerance, step, spacing or cell):
+/// reciprocals and counts of smaller ones overflow.
+inline constexpr double kMinSceneLength = 1e-9;
+
 /// A checked scene. Every length is in the scene's units.
 struct Scene {
   std::string file;  ///< the path it was read from (as given)
