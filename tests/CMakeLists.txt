@@ -24,6 +24,7 @@ cannula_add_test(test_geometry
           geometry/test_mesh.cpp
           geometry/test_tetmesh.cpp
           geometry/test_distance_field.cpp
+          geometry/test_field_overflow.cpp
           geometry/test_mesh_sign.cpp
   LIBS cannula_geometry fcl ${OCTOMAP_LIBRARIES})
 # The octree tests build their maps with the OctoMap API.
@@ -38,6 +39,7 @@ cannula_add_test(test_planner
           planner/test_octree_scenes.cpp
           planner/test_mesh_scenes.cpp
           planner/test_mesh_sign_plans.cpp
+          planner/test_nonfinite.cpp
           planner/test_restarts.cpp
   LIBS cannula_planner)
 target_link_libraries(test_planner PRIVATE ${OCTOMAP_LIBRARIES} nlohmann_json::nlohmann_json)
@@ -57,7 +59,7 @@ cannula_add_test(test_cli_malformed
   LIBS cannula_kinematics nlohmann_json::nlohmann_json)
 add_dependencies(test_cli_malformed cannula)
 cannula_add_test(test_cli
-  SOURCES apps/test_cli.cpp
+  SOURCES apps/test_cli.cpp apps/test_cli_numbers.cpp
   LIBS cannula_kinematics nlohmann_json::nlohmann_json)
 add_dependencies(test_cli cannula)
 # visual: mesh export read back by our own readers and by assimp; the SVG
