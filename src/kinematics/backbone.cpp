@@ -45,8 +45,13 @@ std::vector<BackbonePoint> Backbone::sample(double spacing) const {
   for (std::size_t i = 0; i < arcs_.size(); ++i) {
     const Arc& arc = arcs_[i];
     if (!(arc.length > 0.0)) continue;
-    const auto pieces =
-        static_cast<std::size_t>(std::max(1.0, std::ceil(arc.length / spacing - 1e-12)));
+    // Counted in double and capped before the cast: an infinite length (a
+    // diverged configuration, whose points are not finite anyway: one piece)
+    // or a tiny spacing must not overflow it.
+    constexpr double kMostPieces = 1e6;
+    const double count = std::ceil(arc.length / spacing - 1e-12);
+    const auto pieces = static_cast<std::size_t>(
+        count >= 1.0 && std::isfinite(count) ? std::min(count, kMostPieces) : 1.0);
     const double h = arc.length / static_cast<double>(pieces);
     points.back().weight += 0.5 * h;
     for (std::size_t j = 1; j <= pieces; ++j) {

@@ -153,6 +153,18 @@ TEST(NonFinite, ConfigurationTargetOrRequirementThatIsNotFiniteFails) {
   expectNonFiniteFailure(validate(fat, sphere, q1(5.0), {0, 0, 5}, o), "not a finite number");
 }
 
+TEST(NonFinite, AnInfiniteLengthIsSampledWithoutOverflow) {
+  // ceil(inf / spacing) was cast to a size: undefined, in practice a huge
+  // vector or none.
+  const auto model = straightModel();
+  const kinematics::Backbone backbone = model.backbone(q1(kInf));
+  const std::vector<kinematics::BackbonePoint> points = backbone.sample(0.5);
+  EXPECT_EQ(points.size(), 2u);
+  EXPECT_FALSE(points.back().p_W.allFinite());
+  expectNonFiniteFailure(validate(model, ObstacleSet(), q1(kInf), {0, 0, 5}, opts(false)),
+                         "configuration");
+}
+
 TEST(NonFinite, WithoutObstaclesTheClearanceStaysInfiniteAndThePlanValid) {
   const auto model = straightModel();
   const ValidationReport r = validate(model, ObstacleSet(), q1(5.0), {0, 0, 5}, opts(false));

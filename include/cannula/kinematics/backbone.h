@@ -48,8 +48,9 @@ class Backbone {
   Eigen::Vector3d pointAt(double s) const;
 
   /// Points at most `spacing` apart along every arc, every arc end included
-  /// (each arc of length L is cut into ceil(L / spacing) equal pieces; shared
-  /// ends appear once; zero-length arcs add nothing). Always holds the start.
+  /// (each arc of length L is cut into ceil(L / spacing) equal pieces, at
+  /// most 1e6, one when L is infinite; shared ends appear once; zero-length
+  /// arcs add nothing). Always holds the start.
   std::vector<BackbonePoint> sample(double spacing) const;
 
  private:
