@@ -9,8 +9,8 @@ namespace cannula::geometry::detail {
 namespace {
 
 using Vec3 = Eigen::Vector3d;
-constexpr int kLeafSize = 4;
-constexpr int kStackSize = 128;  // the tree's depth is about log2(n / 4) + 1
+constexpr int kLeafSize = 8;
+constexpr int kStackSize = 128;  // the tree's depth is about log2(n / 8) + 1
 
 double boxDistance2(const Vec3& p, const Vec3& lo, const Vec3& hi) {
   const Vec3 below = (lo - p).cwiseMax(0.0), above = (p - hi).cwiseMax(0.0);
@@ -29,8 +29,15 @@ TriangleBvh::TriangleBvh(const std::vector<Vec3>& vertices, const std::vector<Tr
     corners_[static_cast<std::size_t>(f)] = {vertices[static_cast<std::size_t>(t[0])],
                                              vertices[static_cast<std::size_t>(t[1])],
                                              vertices[static_cast<std::size_t>(t[2])]};
-    const Corners& k = corners_[static_cast<std::size_t>(f)];
+    Corners& k = corners_[static_cast<std::size_t>(f)];
     centroid[static_cast<std::size_t>(f)] = (k.a + k.b + k.c) / 3.0;
+    const Vec3 n = (k.b - k.a).cross(k.c - k.a);
+    const double longest2 =
+        std::max({(k.b - k.a).squaredNorm(), (k.c - k.a).squaredNorm(), (k.c - k.b).squaredNorm()});
+    if (n.squaredNorm() >= 1e-6 * longest2 * longest2 && std::isfinite(n.squaredNorm())) {
+      k.normal = n.normalized();
+      k.offset = k.normal.dot(k.a);
+    }
   }
   std::vector<int> order(triangles.size());
   for (int f = 0; f < n; ++f) order[static_cast<std::size_t>(f)] = f;
@@ -39,6 +46,10 @@ TriangleBvh::TriangleBvh(const std::vector<Vec3>& vertices, const std::vector<Tr
   // Corners in tree order: the build permutes `order`; copy afterwards.
   const std::vector<Corners> given = corners_;
   build(order, 0, n, centroid);
+  root_lo_ = nodes_[0].lo;
+  root_hi_ = nodes_[0].hi;
+  near_.reserve(nodes_.size() / 2 + 1);
+  if (nodes_[0].count == 0) buildNear(0);
   id_ = order;
   for (int i = 0; i < n; ++i)
     corners_[static_cast<std::size_t>(i)] =
@@ -141,45 +152,86 @@ int TriangleBvh::build(std::vector<int>& order, int begin, int end,
   return index;
 }
 
+std::int32_t TriangleBvh::buildNear(int node) {
+  const auto index = static_cast<std::int32_t>(near_.size());
+  near_.emplace_back();
+  const int children[2] = {node + 1, nodes_[static_cast<std::size_t>(node)].first};
+  NearNode out{};
+  for (int k = 0; k < 2; ++k) {
+    const Node& c = nodes_[static_cast<std::size_t>(children[k])];
+    for (int a = 0; a < 3; ++a) {
+      // Rounded outward: the float box contains the double one.
+      const auto lo = static_cast<float>(c.lo[a]), hi = static_cast<float>(c.hi[a]);
+      out.lo[k][a] = static_cast<double>(lo) > c.lo[a] ? std::nextafter(lo, -INFINITY) : lo;
+      out.hi[k][a] = static_cast<double>(hi) < c.hi[a] ? std::nextafter(hi, INFINITY) : hi;
+    }
+    if (c.count > 0) {
+      out.child[k] = ~c.first;
+      out.count[k] = static_cast<std::uint8_t>(c.count);
+    } else {
+      out.child[k] = buildNear(children[k]);
+    }
+  }
+  near_[static_cast<std::size_t>(index)] = out;
+  return index;
+}
+
 TriangleBvh::Nearest TriangleBvh::nearest(const Vec3& p) const {
   Nearest best;
   if (nodes_.empty()) return best;
+  // A leaf's triangles; the plane bound |n . p - offset| skips most of
+  // them cheaply (its rounding, about 1e-12 of the triangle's size, is far
+  // below what the distance itself carries).
+  auto leaf = [&](int first, int count) {
+    for (int i = first; i < first + count; ++i) {
+      const Corners& k = corners_[static_cast<std::size_t>(i)];
+      const double plane = k.normal.dot(p) - k.offset;
+      if (!(plane * plane < best.distance2)) continue;
+      const TrianglePoint c = closestOnTriangle(p, k.a, k.b, k.c);
+      const double d2 = (p - c.point).squaredNorm();
+      if (d2 < best.distance2) {
+        best.distance2 = d2;
+        best.point = c;
+        best.triangle = id_[static_cast<std::size_t>(i)];
+      }
+    }
+  };
+  if (nodes_[0].count > 0) {
+    leaf(nodes_[0].first, nodes_[0].count);
+    return best;
+  }
+  if (!(boxDistance2(p, root_lo_, root_hi_) < best.distance2)) return best;
   struct Entry {
-    int node;
+    std::int32_t ref;  // as NearNode::child
+    std::int32_t count;
     double d2;
   };
   Entry stack[kStackSize];
   int top = 0;
-  stack[top++] = {0, boxDistance2(p, nodes_[0].lo, nodes_[0].hi)};
+  stack[top++] = {0, 0, 0.0};
   while (top > 0) {
     const Entry e = stack[--top];
     if (!(e.d2 < best.distance2)) continue;
-    const Node& node = nodes_[static_cast<std::size_t>(e.node)];
-    if (node.count > 0) {
-      for (int i = node.first; i < node.first + node.count; ++i) {
-        const Corners& k = corners_[static_cast<std::size_t>(i)];
-        const TrianglePoint c = closestOnTriangle(p, k.a, k.b, k.c);
-        const double d2 = (p - c.point).squaredNorm();
-        if (d2 < best.distance2) {
-          best.distance2 = d2;
-          best.point = c;
-          best.triangle = id_[static_cast<std::size_t>(i)];
-        }
-      }
+    if (e.ref < 0) {
+      leaf(~e.ref, e.count);
       continue;
     }
-    const int left = e.node + 1, right = node.first;
-    const Node &l = nodes_[static_cast<std::size_t>(left)],
-               &r = nodes_[static_cast<std::size_t>(right)];
-    const double dl = boxDistance2(p, l.lo, l.hi), dr = boxDistance2(p, r.lo, r.hi);
-    // The nearer child is popped first; the depth bounds the stack.
-    if (dl < dr) {
-      if (dr < best.distance2) stack[top++] = {right, dr};
-      if (dl < best.distance2) stack[top++] = {left, dl};
-    } else {
-      if (dl < best.distance2) stack[top++] = {left, dl};
-      if (dr < best.distance2) stack[top++] = {right, dr};
+    const NearNode& node = near_[static_cast<std::size_t>(e.ref)];
+    double d[2];
+    for (int k = 0; k < 2; ++k) {
+      double sum = 0.0;
+      for (int a = 0; a < 3; ++a) {
+        const double below = static_cast<double>(node.lo[k][a]) - p[a];
+        const double above = p[a] - static_cast<double>(node.hi[k][a]);
+        const double out = below > 0 ? below : above > 0 ? above : 0.0;
+        sum += out * out;
+      }
+      d[k] = sum;
     }
+    // The nearer child is popped first; the depth bounds the stack.
+    const int first = d[0] < d[1] ? 1 : 0;
+    for (int k : {first, 1 - first})
+      if (d[k] < best.distance2) stack[top++] = {node.child[k], node.count[k], d[k]};
   }
   return best;
 }

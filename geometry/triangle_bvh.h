@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <cstdint>
 #include <vector>
 
 #include "triangle_distance.h"
@@ -13,7 +14,7 @@
 namespace cannula::geometry::detail {
 
 /// Axis-aligned boxes, split at the median centroid of the longest axis
-/// down to leaves of at most 4 triangles (depth about log2(n / 4)). Each node
+/// down to leaves of at most 8 triangles (depth about log2(n / 8)). Each node
 /// also stores the three terms of Barill et al.'s second-order far-field
 /// expansion of its triangles' winding number about their area-weighted
 /// centroid (the integrals of the normal, and of the normal times the first
@@ -65,10 +66,25 @@ class TriangleBvh {
   };
   struct Corners {
     Eigen::Vector3d a, b, c;
+    // Unit normal and n . a: |n . p - offset| bounds the distance from below
+    // (zero normal for a sliver, whose normal rounding decides).
+    Eigen::Vector3d normal = Eigen::Vector3d::Zero();
+    double offset = 0.0;
+  };
+  // The nearest search's tree: per inner node both children's boxes (float,
+  // rounded outward), so a visit reads one cache line. A child >= 0 is an
+  // inner node of near_, < 0 the leaf of triangles ~child .. + count.
+  struct alignas(64) NearNode {
+    float lo[2][3], hi[2][3];
+    std::int32_t child[2];
+    std::uint8_t count[2];
   };
   int build(std::vector<int>& order, int begin, int end,
             const std::vector<Eigen::Vector3d>& centroid);
+  std::int32_t buildNear(int node);
 
+  std::vector<NearNode> near_;
+  Eigen::Vector3d root_lo_ = Eigen::Vector3d::Zero(), root_hi_ = Eigen::Vector3d::Zero();
   std::vector<Node> nodes_;
   std::vector<Expansion> expansion_;
   std::vector<Corners> corners_;  // in tree order

@@ -109,6 +109,66 @@ void BM_PointDistance(benchmark::State& state) {
 }
 BENCHMARK(BM_PointDistance)->ArgNames({"tet", "tris"})->Args({0, 20000})->Args({0, 200000})->Args({1, 20000})->Args({1, 200000});
 
+// A ~100k-triangle sphere with a hole at its north pole (triangles whose
+// centroid is above 0.9 R removed): not closed, so every query is signed by
+// the hierarchical winding number over the triangles and the hole's cap,
+// after the nearest-triangle search. Also the winding number alone, and the
+// build (orientation, caps, tree).
+TriangleMesh holedSphere(int triangles) {
+  TriangleMesh m = geodesicSphere(triangles);
+  std::vector<std::array<int, 3>> kept;
+  for (const auto& t : m.triangles)
+    if ((m.vertices[t[0]] + m.vertices[t[1]] + m.vertices[t[2]]).z() / 3.0 <= 0.9 * kRadius)
+      kept.push_back(t);
+  m.triangles = kept;
+  return m;
+}
+
+const MeshObstacle& holedObstacle(int triangles) {
+  static std::map<int, std::unique_ptr<MeshObstacle>> cache;
+  auto& o = cache[triangles];
+  if (!o) o = std::make_unique<MeshObstacle>(holedSphere(triangles));
+  return *o;
+}
+
+void BM_HoledPointDistance(benchmark::State& state) {
+  const MeshObstacle& mesh = holedObstacle(static_cast<int>(state.range(0)));
+  const auto points = queryPoints();
+  std::size_t i = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(mesh.signedDistance(points[i++ & 4095]));
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
+  state.counters["triangles"] = static_cast<double>(mesh.triangleCount());
+  state.counters["caps"] = static_cast<double>(mesh.topology().cap_triangles);
+}
+BENCHMARK(BM_HoledPointDistance)->ArgName("tris")->Arg(100000);
+
+void BM_HoledWindingNumber(benchmark::State& state) {
+  const MeshObstacle& mesh = holedObstacle(static_cast<int>(state.range(0)));
+  const auto points = queryPoints();
+  std::size_t i = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(mesh.windingNumber(points[i++ & 4095]));
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
+}
+BENCHMARK(BM_HoledWindingNumber)->ArgName("tris")->Arg(100000);
+
+void BM_HoledBuild(benchmark::State& state) {
+  const TriangleMesh m = holedSphere(static_cast<int>(state.range(0)));
+  for (auto _ : state) {
+    const MeshObstacle mesh(m);
+    benchmark::DoNotOptimize(&mesh);
+  }
+}
+BENCHMARK(BM_HoledBuild)->ArgName("tris")->Arg(100000)->Unit(benchmark::kMillisecond);
+
+void BM_ClosedBuild(benchmark::State& state) {
+  const TriangleMesh m = geodesicSphere(static_cast<int>(state.range(0)));
+  for (auto _ : state) {
+    const MeshObstacle mesh(m);
+    benchmark::DoNotOptimize(&mesh);
+  }
+}
+BENCHMARK(BM_ClosedBuild)->ArgName("tris")->Arg(100000)->Unit(benchmark::kMillisecond);
+
 // Load and build of a 300k-triangle binary STL (read, weld, BVH, normals).
 void BM_LoadBinaryStl(benchmark::State& state) {
   cannula::test::TempDir dir;
