@@ -81,16 +81,17 @@ inline TrianglePoint closestOnTriangle(const Eigen::Vector3d& p, const Eigen::Ve
                                        const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
   using Vec3 = Eigen::Vector3d;
   const Vec3 ab = b - a, ac = c - a, ap = p - a;
-  {
-    const double longest2 = std::max({ab.squaredNorm(), ac.squaredNorm(), (c - b).squaredNorm()});
-    if (!(ab.cross(ac).squaredNorm() >= 1e-6 * longest2 * longest2))
-      return closestOnSliver(p, a, b, c);
-  }
+  // Vertex regions are decided by dot products alone, exact for any shape.
   const double d1 = ab.dot(ap), d2 = ac.dot(ap);
   if (d1 <= 0 && d2 <= 0) return {a, Feature::kVertex, 0};
   const Vec3 bp = p - b;
   const double d3 = ab.dot(bp), d4 = ac.dot(bp);
   if (d3 >= 0 && d4 <= d3) return {b, Feature::kVertex, 1};
+  {
+    const double longest2 = std::max({ab.squaredNorm(), ac.squaredNorm(), (c - b).squaredNorm()});
+    if (!(ab.cross(ac).squaredNorm() >= 1e-6 * longest2 * longest2))
+      return closestOnSliver(p, a, b, c);
+  }
   const double vc = d1 * d4 - d3 * d2;
   if (vc <= 0 && d1 >= 0 && d3 <= 0) return {a + (d1 / (d1 - d3)) * ab, Feature::kEdge, 0};
   const Vec3 cp = p - c;
