@@ -4,6 +4,7 @@
 #include <poll.h>
 #include <signal.h>
 #include <sys/resource.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -288,11 +289,12 @@ void limitMemory(std::uint64_t extra) {
 #endif
 }
 
-// Everything the child does after fork(): the work, its answer down the pipe
-// (a tag, a length, the bytes), then _exit without running the parent's
-// atexit handlers or flushing its stdio buffers.
-[[noreturn]] void childMain(int out, int capture, const std::function<std::string()>& work,
-                            std::uint64_t memory_bytes) {
+// Everything the child does after fork(): the work, its answer (a tag, a
+// length, the bytes) to `out`, a byte down `done` when that is another file
+// (the parent need not wait for this process's teardown), then _exit
+// without running the parent's atexit handlers or flushing its stdio.
+[[noreturn]] void childMain(int out, int done, int capture,
+                            const std::function<std::string()>& work, std::uint64_t memory_bytes) {
   if (capture >= 0) {
     ::dup2(capture, STDOUT_FILENO);
     ::dup2(capture, STDERR_FILENO);
@@ -316,9 +318,27 @@ void limitMemory(std::uint64_t extra) {
     answer = "unknown exception";
   }
   const std::uint64_t n = answer.size();
-  const bool ok = writeAll(out, &tag, 1) && writeAll(out, &n, sizeof n) &&
-                  writeAll(out, answer.data(), answer.size());
+  bool ok = writeAll(out, &tag, 1) && writeAll(out, &n, sizeof n) &&
+            writeAll(out, answer.data(), answer.size());
+  if (ok && done != out) ok = writeAll(done, "D", 1);
   ::_exit(ok ? 0 : 3);
+}
+
+// A file's whole content from its start (pread: the child moved the shared offset).
+std::string readAll(int fd) {
+  struct stat st {};
+  std::string out;
+  if (::fstat(fd, &st) != 0 || st.st_size <= 0) return out;
+  out.resize(static_cast<std::size_t>(st.st_size));
+  std::size_t done = 0;
+  while (done < out.size()) {
+    const ssize_t n = ::pread(fd, &out[done], out.size() - done, static_cast<off_t>(done));
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    done += static_cast<std::size_t>(n);
+  }
+  out.resize(done);
+  return out;
 }
 
 // The last non-empty line the child printed, shortened.
@@ -362,28 +382,32 @@ void checkMeshHeader(const std::string& path, std::uint64_t size) {
 std::string runIsolated(const std::string& file, const std::string& what,
                         const std::function<std::string()>& work, const IsolationLimits& limits) {
   const double timeout_s = limits.timeout_s;
+  // The pipe only tells when the child is gone (end of file); the answer
+  // goes to an unlinked temporary file, written at once: streamed through
+  // the pipe, a 12 MB mesh cost some 200 ms of hand-overs on a busy machine.
   int fds[2];
   if (::pipe2(fds, O_CLOEXEC) != 0) return work();
-#ifdef F_SETPIPE_SZ
-  ::fcntl(fds[0], F_SETPIPE_SZ, 1 << 20);  // fewer wake-ups for a big mesh; best effort
-#endif
   std::FILE* capture = std::tmpfile();
+  std::FILE* answer_file = std::tmpfile();
   std::fflush(nullptr);  // nothing buffered is written twice
   const pid_t pid = ::fork();
   if (pid < 0) {
     ::close(fds[0]);
     ::close(fds[1]);
     if (capture) std::fclose(capture);
+    if (answer_file) std::fclose(answer_file);
     return work();
   }
   if (pid == 0) {
     ::close(fds[0]);
-    childMain(fds[1], capture ? ::fileno(capture) : -1, work, limits.memory_bytes);
+    childMain(answer_file ? ::fileno(answer_file) : fds[1], fds[1],
+              capture ? ::fileno(capture) : -1, work, limits.memory_bytes);
   }
   ::close(fds[1]);
 
-  // Read the answer as it comes (a pipe holds little), until the child
-  // closes it or the time is up.
+  // Read the pipe until the child's byte saying its answer is written (or,
+  // when no temporary file could be made, the answer itself until the child
+  // closes it) or the time is up.
   using Clock = std::chrono::steady_clock;
   const auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
                                            std::chrono::duration<double>(std::min(timeout_s, 1e6)));
@@ -406,11 +430,15 @@ std::string runIsolated(const std::string& file, const std::string& what,
     }
     const ssize_t n = ::read(fds[0], buf.data(), buf.size());
     if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) break;
+    if (n <= 0 || answer_file) break;
     data.append(buf.data(), static_cast<std::size_t>(n));
   }
   if (timed_out) ::kill(pid, SIGKILL);
   ::close(fds[0]);
+  if (answer_file) {
+    if (!timed_out) data = readAll(::fileno(answer_file));
+    std::fclose(answer_file);
+  }
   int status = 0;
   pid_t waited;
   do {
@@ -426,10 +454,11 @@ std::string runIsolated(const std::string& file, const std::string& what,
   // answer is then taken as it is.
   const bool exited_ok = waited < 0 || (WIFEXITED(status) && WEXITSTATUS(status) == 0);
   if (!timed_out && complete && exited_ok) {
-    std::string answer = data.substr(1 + sizeof n);
-    if (data[0] == 'R') return answer;
-    if (data[0] == 'E') throw InputError(answer);
-    throwInputError(file, "", what + ": " + answer);
+    const char tag = data[0];
+    data.erase(0, 1 + sizeof n);  // in place: the answer may be large
+    if (tag == 'R') return data;
+    if (tag == 'E') throw InputError(data);
+    throwInputError(file, "", what + ": " + data);
   }
   std::string why;
   if (timed_out) {
