@@ -110,7 +110,7 @@ double CostFunction::evaluate(const kinematics::Configuration& q,
   for (std::size_t i = 0; i < arcs.size(); ++i) {
     const kinematics::Arc& arc = arcs[i];
     const double l = arc.length > 0.0 ? arc.length : 0.0;
-    const auto pieces = static_cast<std::size_t>(std::max(1.0, std::ceil(l / spacing_ - 1e-12)));
+    const std::size_t pieces = kinematics::Backbone::samplePieces(l, spacing_);
     const double inv_n = 1.0 / static_cast<double>(pieces);
     const double h = l * inv_n;
     const auto li = static_cast<Eigen::Index>(2 * i);

@@ -38,6 +38,16 @@ Eigen::Vector3d Backbone::pointAt(double s) const {
   return p_W_tip_;
 }
 
+std::size_t Backbone::samplePieces(double length, double spacing) {
+  // Counted in double and capped before the cast: an infinite length (a
+  // diverged configuration, whose points are not finite anyway: one piece)
+  // or a tiny spacing must not overflow it.
+  constexpr double kMostPieces = 1e6;
+  const double count = std::ceil(length / spacing - 1e-12);
+  return static_cast<std::size_t>(count >= 1.0 && std::isfinite(count) ? std::min(count, kMostPieces)
+                                                                        : 1.0);
+}
+
 std::vector<BackbonePoint> Backbone::sample(double spacing) const {
   std::vector<BackbonePoint> points;
   const Eigen::Vector3d start = arcs_.empty() ? p_W_tip_ : arcs_.front().p_WS;
@@ -45,13 +55,7 @@ std::vector<BackbonePoint> Backbone::sample(double spacing) const {
   for (std::size_t i = 0; i < arcs_.size(); ++i) {
     const Arc& arc = arcs_[i];
     if (!(arc.length > 0.0)) continue;
-    // Counted in double and capped before the cast: an infinite length (a
-    // diverged configuration, whose points are not finite anyway: one piece)
-    // or a tiny spacing must not overflow it.
-    constexpr double kMostPieces = 1e6;
-    const double count = std::ceil(arc.length / spacing - 1e-12);
-    const auto pieces = static_cast<std::size_t>(
-        count >= 1.0 && std::isfinite(count) ? std::min(count, kMostPieces) : 1.0);
+    const std::size_t pieces = samplePieces(arc.length, spacing);
     const double h = arc.length / static_cast<double>(pieces);
     points.back().weight += 0.5 * h;
     for (std::size_t j = 1; j <= pieces; ++j) {

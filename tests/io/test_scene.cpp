@@ -219,6 +219,12 @@ TEST(SceneErrors, BadDistanceFieldKeys) {
   j["planner"]["field_cache"] = "";
   expectError(j, "planner.field_cache", "empty");
   j = validScene();
+  j["planner"]["field_max_nodes"] = 1 << 30;  // 4 GiB of floats: bad input, not bad_alloc
+  expectError(j, "planner.field_max_nodes", "");
+  j = validScene();
+  j["planner"]["max_restarts"] = -1;
+  expectError(j, "planner.max_restarts", "");
+  j = validScene();
   j["planner"]["field_max_nodes"] = 3;
   expectError(j, "planner.field_max_nodes", "");
 }

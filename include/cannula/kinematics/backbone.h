@@ -53,6 +53,10 @@ class Backbone {
   /// arcs add nothing). Always holds the start.
   std::vector<BackbonePoint> sample(double spacing) const;
 
+  /// The number of equal pieces sample() cuts an arc of length L into:
+  /// ceil(L / spacing), at least 1 and at most 1e6 (1 when not finite).
+  static std::size_t samplePieces(double length, double spacing);
+
  private:
   std::vector<Arc> arcs_;
   double total_length_ = 0.0;
