@@ -245,7 +245,7 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
   positiveLen("field_cell", o.field_cell);
   positiveLen("field_margin", o.field_margin);
   if (const Json* v = r.find(j, "field_max_nodes"))
-    o.field_max_nodes = static_cast<int>(r.integer(*v, key("field_max_nodes"), 8, 1 << 30));
+    o.field_max_nodes = static_cast<int>(r.integer(*v, key("field_max_nodes"), 8, 1 << 28));
   if (const Json* v = r.find(j, "field_cache")) {
     o.field_cache = r.string(*v, key("field_cache"));
     if (o.field_cache.empty()) r.fail(key("field_cache"), "expected a folder, got an empty string");
