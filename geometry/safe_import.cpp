@@ -33,6 +33,9 @@
 #endif
 #endif
 
+// Set by sanitizers (and libFuzzer, which dumps the input when one fires).
+extern "C" void __sanitizer_set_death_callback(void (*callback)(void)) __attribute__((weak));
+
 namespace cannula::geometry::detail {
 
 namespace {
@@ -299,6 +302,10 @@ void limitMemory(std::uint64_t extra) {
     ::dup2(capture, STDOUT_FILENO);
     ::dup2(capture, STDERR_FILENO);
   }
+  // The parent's crash handlers (a fuzzer's, a sanitizer's) are not for the
+  // child: its crash is reported by the parent, as bad input.
+  for (int sig : {SIGSEGV, SIGBUS, SIGABRT, SIGFPE, SIGILL}) ::signal(sig, SIG_DFL);
+  if (__sanitizer_set_death_callback != nullptr) __sanitizer_set_death_callback(nullptr);
   limitMemory(memory_bytes);
   char tag = 'R';
   std::string answer;
@@ -382,9 +389,10 @@ void checkMeshHeader(const std::string& path, std::uint64_t size) {
 std::string runIsolated(const std::string& file, const std::string& what,
                         const std::function<std::string()>& work, const IsolationLimits& limits) {
   const double timeout_s = limits.timeout_s;
-  // The pipe only tells when the child is gone (end of file); the answer
-  // goes to an unlinked temporary file, written at once: streamed through
-  // the pipe, a 12 MB mesh cost some 200 ms of hand-overs on a busy machine.
+  // The pipe tells when the answer is complete (a byte) or the child is gone
+  // (end of file); the answer goes to an unlinked temporary file, written at
+  // once: streamed through the pipe, a 12 MB mesh cost some 200 ms of
+  // hand-overs on a busy machine.
   int fds[2];
   if (::pipe2(fds, O_CLOEXEC) != 0) return work();
   std::FILE* capture = std::tmpfile();

@@ -20,6 +20,16 @@
 #include "safe_import.h"
 #include "test_util.h"
 
+// As in safe_import.cpp: sanitizers get no address-space limit.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define CANNULA_TEST_SANITIZED 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer) || \
+    __has_feature(memory_sanitizer)
+#define CANNULA_TEST_SANITIZED 1
+#endif
+#endif
+
 namespace cannula::geometry {
 namespace {
 
@@ -199,6 +209,9 @@ TEST(MalformedFiles, PlyListOfBillionsOfValuesFailsWithinTheImportsMemoryLimit) 
   // A face claiming 2e9 indices: assimp zero-fills a 16 GB list for it (the
   // machine's memory for a minute, until the time limit killed it); the
   // child's address-space limit makes it an out-of-memory error at once.
+#ifdef CANNULA_TEST_SANITIZED
+  GTEST_SKIP() << "no address-space limit under sanitizers (their shadow memory)";
+#endif
   test::TempDir dir;
   std::string text = std::string(kPlyHeader) + kPlyBody;
   text.replace(text.find("3 0 2 1\n"), 8, "2000000000 0 2 1\n");
