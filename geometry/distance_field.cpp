@@ -17,6 +17,7 @@
 #include "cannula/core/error.h"
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/io/plan_io.h"
+#include "file_check.h"
 #include "triangle_distance.h"
 
 namespace cannula::geometry {
@@ -742,9 +743,16 @@ void DistanceField::save(const std::string& path, std::uint64_t key) const {
 std::shared_ptr<const DistanceField> DistanceField::load(const std::string& path,
                                                          std::uint64_t key,
                                                          const Obstacle& source) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return nullptr;
-  const std::string data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // A cache entry that is missing, not a regular file (a FIFO would block)
+  // or unreadable is rebuilt, never waited on.
+  std::uint64_t size = 0;
+  if (!detail::unreadableReason(path, size).empty()) return nullptr;
+  std::string data;
+  try {
+    data = detail::readRegularFile(path);
+  } catch (const InputError&) {
+    return nullptr;
+  }
   if (data.size() < kHeader || std::memcmp(data.data(), kMagic, sizeof kMagic) != 0) return nullptr;
   const char* r = data.data() + sizeof kMagic;
   auto get = [&](void* p, std::size_t size) {

@@ -2,6 +2,7 @@
 // gradients against finite differences, signs, the sampled build and the
 // cache.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 
 #include <filesystem>
 #include <fstream>
@@ -221,6 +222,11 @@ TEST(DistanceField, SavedFieldLoadsIdenticallyOnlyWithItsKey) {
   EXPECT_EQ(DistanceField::load(dir.file("cut.sdf"), 42, box), nullptr);  // truncated
   std::ofstream(dir.file("junk.sdf"), std::ios::binary) << "not a field";
   EXPECT_EQ(DistanceField::load(dir.file("junk.sdf"), 42, box), nullptr);
+  // A FIFO or a folder in the cache is passed over (rebuilt), never waited on.
+  ASSERT_EQ(::mkfifo(dir.file("fifo.sdf").c_str(), 0600), 0);
+  EXPECT_EQ(DistanceField::load(dir.file("fifo.sdf"), 42, box), nullptr);
+  std::filesystem::create_directory(dir.file("folder.sdf"));
+  EXPECT_EQ(DistanceField::load(dir.file("folder.sdf"), 42, box), nullptr);
 }
 
 TEST(DistanceField, ObstacleSetSwapsFileBackedObstaclesAndCachesByContent) {
