@@ -116,3 +116,7 @@ add_executable(bench_planner benchmarks/bench_planner.cpp)
 target_link_libraries(bench_planner PRIVATE cannula_planner benchmark::benchmark)
 target_compile_options(bench_planner PRIVATE ${CANNULA_WARNINGS})
 target_compile_definitions(bench_planner PRIVATE CANNULA_ASSETS_DIR="${PROJECT_SOURCE_DIR}/assets")
+
+# Fuzz targets' entry functions, seeds and the crashers regression test
+# (and, with CANNULA_BUILD_FUZZ, the libFuzzer executables): tests/fuzz.
+add_subdirectory(fuzz)
