@@ -1,0 +1,97 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets (clang-14, ASan + UBSan, tests/fuzz) in
+# build-fuzz and fuzzes each for a bounded time; prints per target the
+# executions, the corpus size and the crashes, and exits 1 when any target
+# crashed, hung, leaked, ran out of memory or tripped a sanitizer (its input
+# is then in build-fuzz/artifacts/<target>/). See docs/robustness.md.
+#
+#   bash scripts/fuzz.sh [TARGET...]     (default: every target)
+#
+# Environment:
+#   FUZZ_SECONDS     seconds per target (default 30)
+#   FUZZ_JOBS        targets fuzzed at once (default: the number of cores)
+#   FUZZ_KEEP_GOING  1: go on after a finding (libFuzzer -fork=1 with
+#                    -ignore_crashes/-ignore_timeouts/-ignore_ooms), to
+#                    collect several findings per target in one run
+#   FUZZ_BUILD_DIR   build folder (default build-fuzz)
+set -euo pipefail
+top=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+build=${FUZZ_BUILD_DIR:-$top/build-fuzz}
+seconds=${FUZZ_SECONDS:-30}
+jobs=${FUZZ_JOBS:-$(nproc)}
+keep_going=${FUZZ_KEEP_GOING:-0}
+all_targets=(scene_parse scene_plan mesh_stl mesh_ply mesh_off mesh_obj
+             tetmesh_tetgen tetmesh_msh tetmesh_vtk octree_bt octree_ot)
+if [ $# -gt 0 ]; then targets=("$@"); else targets=("${all_targets[@]}"); fi
+
+cxx=${FUZZ_CXX:-clang++-14}
+command -v "$cxx" >/dev/null || { echo "fuzz.sh: $cxx not found (apt-get install clang-14 libclang-rt-14-dev)" >&2; exit 2; }
+launcher=()
+command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+flags="-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
+start=$SECONDS
+cmake -S "$top" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER="$cxx" \
+  -DCMAKE_CXX_FLAGS="$flags" -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1" \
+  -DCANNULA_BUILD_FUZZ=ON "${launcher[@]}" >/dev/null
+cmake --build "$build" -j "$(nproc)" --target cannula_fuzz_seeds \
+  $(printf 'fuzz_%s ' "${targets[@]}") >"$build/build.log" 2>&1 ||
+  { tail -40 "$build/build.log" >&2; echo "fuzz.sh: build failed ($build/build.log)" >&2; exit 2; }
+echo "fuzz.sh: built ${#targets[@]} targets in $((SECONDS - start)) s"
+
+# Seeds are regenerated every run (deterministic); the corpus accumulates
+# across runs in build-fuzz/corpus/<target>.
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:allocator_may_return_null=0}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+export TMPDIR="$build/tmp"
+rm -rf "$build/seeds" "$TMPDIR"
+mkdir -p "$TMPDIR"
+"$build/tests/fuzz/cannula_fuzz_seeds" "$build/seeds" >/dev/null
+
+fuzz_one() {
+  local t=$1 corpus="$build/corpus/$1" art="$build/artifacts/$1" log="$build/logs/$1.log"
+  mkdir -p "$corpus" "$art" "$build/logs"
+  local extra=()
+  [ "$keep_going" = 1 ] && extra=(-fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1)
+  local code=0
+  "$build/tests/fuzz/fuzz_$t" -max_total_time="$seconds" -rss_limit_mb=2048 -timeout=10 \
+    -print_final_stats=1 -artifact_prefix="$art/" "${extra[@]}" \
+    "$corpus" "$build/seeds/corpus/$t" >"$log" 2>&1 || code=$?
+  echo "$code" >"$build/logs/$t.code"
+}
+
+start=$SECONDS
+running=0
+for t in "${targets[@]}"; do
+  [ -x "$build/tests/fuzz/fuzz_$t" ] || { echo "fuzz.sh: unknown target $t" >&2; exit 2; }
+  rm -rf "$build/artifacts/$t"
+  fuzz_one "$t" &
+  running=$((running + 1))
+  if [ "$running" -ge "$jobs" ]; then wait -n || true; running=$((running - 1)); fi
+done
+wait || true
+
+status=0
+printf '%-16s %12s %10s %8s %s\n' target executions corpus crashes notes
+for t in "${targets[@]}"; do
+  log="$build/logs/$t.log"
+  code=$(cat "$build/logs/$t.code" 2>/dev/null || echo "?")
+  # -fork mode prints per-job stats; the last "#N" status line counts them all.
+  execs=$(grep -o 'stat::number_of_executed_units: [0-9]*' "$log" | awk '{s+=$2} END {print s+0}')
+  [ "$keep_going" = 1 ] && execs=$(grep -oE '^#[0-9]+' "$log" | tail -1 | tr -d '#')
+  files=$(find "$build/corpus/$t" -type f | wc -l)
+  kib=$(( $(du -sk "$build/corpus/$t" | cut -f1) ))
+  crashes=$(find "$build/artifacts/$t" -type f \( -name 'crash-*' -o -name 'timeout-*' \
+            -o -name 'oom-*' -o -name 'leak-*' \) | wc -l)
+  notes=""
+  if [ "$crashes" -gt 0 ] || [ "$code" != 0 ]; then
+    status=1
+    notes="exit $code; $(grep -m1 -E '^(==[0-9]+==ERROR|SUMMARY|cannula fuzz|.*runtime error)' "$log" | cut -c1-100 || true)"
+    [ "$crashes" -eq 0 ] && crashes="?"
+  fi
+  isolated=$(grep -oE '[0-9]+ imports died in their isolated child' "$log" | cut -d' ' -f1 || true)
+  [ -n "$isolated" ] && notes="$notes (importer deaths isolated: $isolated)"
+  printf '%-16s %12s %10s %8s %s\n' "$t" "${execs:-0}" "$files (${kib} KiB)" "$crashes" "$notes"
+done
+echo "fuzz.sh: fuzzed ${#targets[@]} targets for ${seconds} s each in $((SECONDS - start)) s" \
+     "(logs: $build/logs, findings: $build/artifacts)"
+exit $status
