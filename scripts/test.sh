@@ -1,9 +1,45 @@
 #!/usr/bin/env bash
 # The README's second command (and CI's): installs what is missing, builds, and
 # runs the whole test suite with ctest.
+#
+#   bash scripts/test.sh [--sanitizers] [--fuzz]
+#
+# --sanitizers then runs scripts/sanitize.sh (ASan+UBSan of the suite, TSan
+# of the threaded tests) and --fuzz scripts/fuzz.sh (every libFuzzer target
+# for FUZZ_SECONDS, default 30); CI (.ci/run) passes both. Every step runs
+# even when an earlier one failed; each prints its time, and the exit code is
+# non-zero when any failed. See docs/robustness.md.
 set -euo pipefail
 top=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+sanitizers=0
+fuzz=0
+for a in "$@"; do
+  case $a in
+    --sanitizers) sanitizers=1 ;;
+    --fuzz) fuzz=1 ;;
+    *) echo "usage: $0 [--sanitizers] [--fuzz]" >&2; exit 2 ;;
+  esac
+done
+failed=()
+step() {  # name, command...
+  local name=$1 start=$SECONDS
+  shift
+  echo "== $name"
+  if "$@"; then
+    echo "== $name: ok in $((SECONDS - start)) s"
+  else
+    echo "== $name: FAILED in $((SECONDS - start)) s"
+    failed+=("$name")
+  fi
+}
 bash "$top/scripts/install-deps.sh"
-bash "$top/scripts/build.sh"
-cd "$top/build"
-ctest --output-on-failure -j "$(nproc)" --timeout 600
+step build bash "$top/scripts/build.sh"
+if [ ${#failed[@]} -eq 0 ]; then
+  step tests bash -c "cd '$top/build' && ctest --output-on-failure -j '$(nproc)' --timeout 600"
+fi
+if [ "$sanitizers" -eq 1 ]; then step sanitizers bash "$top/scripts/sanitize.sh"; fi
+if [ "$fuzz" -eq 1 ]; then step fuzz bash "$top/scripts/fuzz.sh"; fi
+if [ ${#failed[@]} -gt 0 ]; then
+  echo "test.sh: failed: ${failed[*]}"
+  exit 1
+fi
