@@ -106,7 +106,7 @@ run_tsan() {
     fi
   }
   local t="$dir/tests"
-  step geometry "$t/test_geometry" --gtest_filter='*Thread*:DistanceField*'
+  step geometry "$t/test_geometry" --gtest_filter='*Thread*:*DistanceField*:FieldOverflow.*'
   step planner "$t/test_planner" \
     --gtest_filter='*ThreadCount*:*Threads*:MeshScenes*:OctreeScenes*:*DistanceField*'
   step batch "$t/test_batch"
