@@ -13,6 +13,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -50,9 +51,10 @@ std::string readAll(const fs::path& path) {
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
-// Exit codes of the child: 0 accepted, 1 clean InputError, 2 wrong outcome.
+// Exit codes of the child: 0 accepted, 1 clean InputError, 2 wrong outcome;
+// the message (or what is wrong) goes down `out`.
 [[noreturn]] void child(const std::string& target, const std::string& bytes, long timeout_s,
-                        long memory_mb) {
+                        long memory_mb, int out) {
   alarm(static_cast<unsigned>(timeout_s));
 #ifndef CANNULA_SANITIZED
   const rlim_t limit = static_cast<rlim_t>(memory_mb) << 20;
@@ -64,11 +66,15 @@ std::string readAll(const fs::path& path) {
   const cannula::fuzz::Result r = cannula::fuzz::runInput(
       target, reinterpret_cast<const std::uint8_t*>(bytes.data()), bytes.size());
   const std::string bad = cannula::fuzz::verdict(r);
-  if (!bad.empty()) {
-    std::fprintf(stderr, "%s\n", bad.c_str());
-    std::exit(2);
+  const std::string& say = bad.empty() ? r.message : bad;
+  for (std::size_t done = 0; done < say.size();) {
+    const ssize_t n = write(out, say.data() + done, say.size() - done);
+    if (n <= 0) break;
+    done += static_cast<std::size_t>(n);
   }
-  std::exit(r.outcome == Outcome::kAccepted ? 0 : 1);  // exit, not _exit: leak checks run
+  close(out);
+  // exit, not _exit: the leak checks run.
+  std::exit(!bad.empty() ? 2 : r.outcome == Outcome::kAccepted ? 0 : 1);
 }
 
 struct Tally {
@@ -80,14 +86,31 @@ void replay(const std::string& target, const fs::path& file, long timeout_s, lon
   const std::string bytes = readAll(file);
   std::fflush(stdout);
   std::fflush(stderr);
+  int fds[2];
+  if (pipe(fds) != 0) {
+    std::perror("pipe");
+    std::exit(3);
+  }
   const pid_t pid = fork();
   if (pid < 0) {
     std::perror("fork");
     std::exit(3);
   }
-  if (pid == 0) child(target, bytes, timeout_s, memory_mb);
+  if (pid == 0) {
+    close(fds[0]);
+    child(target, bytes, timeout_s, memory_mb, fds[1]);
+  }
+  close(fds[1]);
+  std::string message;
+  char buf[4096];
+  for (ssize_t n; (n = read(fds[0], buf, sizeof buf)) != 0;) {
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) break;
+    message.append(buf, static_cast<std::size_t>(n));
+  }
+  close(fds[0]);
   int status = 0;
-  while (waitpid(pid, &status, 0) < 0) {
+  while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
   }
   std::string what;
   if (WIFEXITED(status) && WEXITSTATUS(status) == 0) {
@@ -95,7 +118,7 @@ void replay(const std::string& target, const fs::path& file, long timeout_s, lon
     what = "accepted";
   } else if (WIFEXITED(status) && WEXITSTATUS(status) == 1) {
     ++tally.rejected;
-    what = "rejected (InputError)";
+    what = "rejected: " + message;
   } else {
     ++tally.failed;
     if (WIFSIGNALED(status) && WTERMSIG(status) == SIGALRM)
@@ -104,7 +127,7 @@ void replay(const std::string& target, const fs::path& file, long timeout_s, lon
       what = std::string("FAILED: killed by signal ") + std::to_string(WTERMSIG(status)) + " (" +
              strsignal(WTERMSIG(status)) + ")";
     else if (WEXITSTATUS(status) == 2)
-      what = "FAILED: not a clean InputError (message above)";
+      what = "FAILED: " + message;
     else
       what = "FAILED: exit code " + std::to_string(WEXITSTATUS(status)) + " (a sanitizer report?)";
   }
