@@ -54,7 +54,7 @@ fuzz_one() {
   [ "$keep_going" = 1 ] && extra=(-fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1)
   local code=0
   "$build/tests/fuzz/fuzz_$t" -max_total_time="$seconds" -rss_limit_mb=2048 -timeout=10 \
-    -print_final_stats=1 -artifact_prefix="$art/" "${extra[@]}" \
+    -print_final_stats=1 -print_funcs=0 -artifact_prefix="$art/" "${extra[@]}" \
     "$corpus" "$build/seeds/corpus/$t" >"$log" 2>&1 || code=$?
   echo "$code" >"$build/logs/$t.code"
 }
@@ -75,21 +75,31 @@ printf '%-16s %12s %10s %8s %s\n' target executions corpus crashes notes
 for t in "${targets[@]}"; do
   log="$build/logs/$t.log"
   code=$(cat "$build/logs/$t.code" 2>/dev/null || echo "?")
-  # -fork mode prints per-job stats; the last "#N" status line counts them all.
-  execs=$(grep -o 'stat::number_of_executed_units: [0-9]*' "$log" | awk '{s+=$2} END {print s+0}')
-  [ "$keep_going" = 1 ] && execs=$(grep -oE '^#[0-9]+' "$log" | tail -1 | tr -d '#')
   files=$(find "$build/corpus/$t" -type f | wc -l)
-  kib=$(( $(du -sk "$build/corpus/$t" | cut -f1) ))
-  crashes=$(find "$build/artifacts/$t" -type f \( -name 'crash-*' -o -name 'timeout-*' \
-            -o -name 'oom-*' -o -name 'leak-*' \) | wc -l)
+  kib=$(du -sk "$build/corpus/$t" | cut -f1)
+  artifacts=$(find "$build/artifacts/$t" -type f \( -name 'crash-*' -o -name 'timeout-*' \
+              -o -name 'oom-*' -o -name 'leak-*' \) | wc -l)
   notes=""
-  if [ "$crashes" -gt 0 ] || [ "$code" != 0 ]; then
-    status=1
-    notes="exit $code; $(grep -m1 -E '^(==[0-9]+==ERROR|SUMMARY|cannula fuzz|.*runtime error)' "$log" | cut -c1-100 || true)"
-    [ "$crashes" -eq 0 ] && crashes="?"
+  if [ "$keep_going" = 1 ]; then
+    # -fork mode: the last status line counts every job's executions and findings.
+    last=$(grep -oE '#[0-9]+: cov: .* oom/timeout/crash: [0-9]+/[0-9]+/[0-9]+' "$log" | tail -1 || true)
+    execs=$(echo "$last" | grep -oE '^#[0-9]+' | tr -d '#' || true)
+    crashes=$(echo "$last" | grep -oE '[0-9]+/[0-9]+/[0-9]+$' | awk -F/ '{print $1 + $2 + $3}' || true)
+    if [ -z "$crashes" ]; then crashes="?"; else notes="oom/timeout/crash ${last##* }"; fi
+  else
+    execs=$( (grep -o 'stat::number_of_executed_units: [0-9]*' "$log" || true) | awk '{s += $2} END {print s + 0}')
+    crashes=0
+    if [ "$code" != 0 ]; then crashes=$((artifacts > 0 ? artifacts : 1)); fi
   fi
-  isolated=$(grep -oE '[0-9]+ imports died in their isolated child' "$log" | cut -d' ' -f1 || true)
-  [ -n "$isolated" ] && notes="$notes (importer deaths isolated: $isolated)"
+  if [ "$crashes" != 0 ] || [ "$code" != 0 ]; then
+    status=1
+    notes="exit $code; $notes $(grep -m1 -E '^(==[0-9]+==.*ERROR|SUMMARY|cannula fuzz|.*runtime error)' "$log" | cut -c1-100 || true)"
+  fi
+  isolated=$( (grep -oE '[0-9]+ imports died in their isolated child' "$log" || true) | awk '{s += $1} END {print s + 0}')
+  if [ "$isolated" != 0 ]; then notes="$notes (importer deaths isolated: $isolated)"; fi
+  if [ "$code" = 0 ] && [ "$keep_going" != 1 ] && [ "$artifacts" -gt 0 ]; then
+    notes="$notes ($artifacts artifacts from isolated children, not findings)"
+  fi
   printf '%-16s %12s %10s %8s %s\n' "$t" "${execs:-0}" "$files (${kib} KiB)" "$crashes" "$notes"
 done
 echo "fuzz.sh: fuzzed ${#targets[@]} targets for ${seconds} s each in $((SECONDS - start)) s" \

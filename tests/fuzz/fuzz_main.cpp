@@ -9,10 +9,17 @@
 // The mesh reader imports through assimp in a forked child (safe_import.h),
 // whose crash becomes a clean InputError: the product's isolation working.
 // The child inherits libFuzzer's crash handlers, which would write a crash
-// artifact for it, so a fork handler takes them back in the child; the
-// number of imports that died in their child is printed at exit.
+// artifact for it, so a fork handler takes them back in the child, and caps
+// the child's address space 1.5 GiB above what it has (a sanitized child
+// has no cap of its own; without one an importer asking for 16 GB would
+// take the machine's memory, and libFuzzer's malloc limit would report the
+// child's allocation as the parent's out-of-memory). The number of imports
+// that died in their child is printed at exit.
+#include <fcntl.h>
 #include <pthread.h>
 #include <sanitizer/common_interface_defs.h>
+#include <sys/resource.h>
+#include <unistd.h>
 
 #include <csignal>
 #include <cstdint>
@@ -37,10 +44,30 @@ bool envSet(const char* name) {
 bool g_lenient = false;
 long g_isolated_deaths = 0;
 
-// In a forked child: die as the child would without libFuzzer.
+// The process's address space in bytes (/proc/self/statm, first field in
+// pages), read with async-signal-safe calls only: this runs after fork().
+unsigned long long addressSpaceBytes() {
+  const int fd = open("/proc/self/statm", O_RDONLY);
+  if (fd < 0) return 0;
+  char buf[64];
+  const ssize_t n = read(fd, buf, sizeof buf - 1);
+  close(fd);
+  unsigned long long pages = 0;
+  for (ssize_t i = 0; i < n && buf[i] >= '0' && buf[i] <= '9'; ++i)
+    pages = 10 * pages + (buf[i] - '0');
+  return pages * static_cast<unsigned long long>(sysconf(_SC_PAGESIZE));
+}
+
+// In a forked child: die as the child would without libFuzzer, within a
+// memory cap below libFuzzer's malloc limit (2 GB).
 void resetCrashHandlersInChild() {
   __sanitizer_set_death_callback(nullptr);
   for (int sig : {SIGABRT, SIGBUS, SIGFPE, SIGILL}) std::signal(sig, SIG_DFL);
+  if (const unsigned long long now = addressSpaceBytes(); now > 0) {
+    const rlim_t cap = static_cast<rlim_t>(now + (3ull << 29));
+    const rlimit r{cap, cap};
+    setrlimit(RLIMIT_AS, &r);
+  }
 }
 
 void printIsolatedDeaths() {
