@@ -50,8 +50,15 @@ mkdir -p "$TMPDIR"
 fuzz_one() {
   local t=$1 corpus="$build/corpus/$1" art="$build/artifacts/$1" log="$build/logs/$1.log"
   mkdir -p "$corpus" "$art" "$build/logs"
-  local extra=()
+  local extra=() dict
   [ "$keep_going" = 1 ] && extra=(-fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1)
+  case $t in
+    scene_*) dict=scene ;;
+    mesh_*) dict=${t#mesh_} ;;
+    tetmesh_*) dict=${t#tetmesh_} ;;
+    octree_*) dict=octree ;;
+  esac
+  [ -f "$top/tests/fuzz/dictionaries/$dict.dict" ] && extra+=(-dict="$top/tests/fuzz/dictionaries/$dict.dict")
   local code=0
   "$build/tests/fuzz/fuzz_$t" -max_total_time="$seconds" -rss_limit_mb=2048 -timeout=10 \
     -print_final_stats=1 -print_funcs=0 -artifact_prefix="$art/" "${extra[@]}" \
