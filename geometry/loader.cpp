@@ -1,9 +1,12 @@
 #include "cannula/geometry/loader.h"
 
+#include <algorithm>
 #include <new>
+#include <sstream>
 #include <stdexcept>
 
 #include "cannula/core/error.h"
+#include "cannula/core/units.h"
 #include "cannula/geometry/mesh_file.h"
 #include "cannula/geometry/octree_obstacle.h"
 #include "cannula/geometry/sphere.h"
@@ -38,6 +41,30 @@ std::shared_ptr<Obstacle> makeObstacle(const ObstacleSpec& spec) {
   throwInputError(spec.scene_file, spec.key + ".file", spec.file + ": " + what);
 }
 
+// A file's obstacle, scaled and transformed, is held to the magnitudes of the
+// scene's own numbers (kMaxSceneMagnitude): vertices of 1e100 or FLT_MAX, or
+// an octomap of resolution 2147483647, are bad input like a coordinate of
+// 1e100 in the scene, before any distance field or search computes with
+// them. (Spheres are their checked center and radius.)
+void checkReach(const ObstacleSpec& spec, const Obstacle& obstacle) {
+  if (spec.file.empty()) return;
+  const Aabb box = obstacle.bounds();
+  const bool finite = box.min.allFinite() && box.max.allFinite();
+  const double reach =
+      finite ? std::max(box.min.cwiseAbs().maxCoeff(), box.max.cwiseAbs().maxCoeff()) : 0.0;
+  if (finite && reach <= kMaxSceneMagnitude) return;
+  std::ostringstream what;
+  what.precision(3);
+  what << "\"" << spec.file << "\" (scaled and transformed) reaches ";
+  if (finite)
+    what << reach << " scene units from the origin";
+  else
+    what << "coordinates that are not finite numbers";
+  what << "; every coordinate must be within 1e9 scene units";
+  if (spec.scene_file.empty()) throwInputError(spec.file, "", what.str());
+  throwInputError(spec.scene_file, spec.key, what.str());
+}
+
 }  // namespace
 
 // Whatever goes wrong while loading is caused by the input: InputErrors pass
@@ -56,6 +83,7 @@ std::shared_ptr<const Obstacle> loadObstacle(const ObstacleSpec& spec) {
   } catch (const std::exception& e) {
     throwLoadError(spec, std::string("cannot be loaded: ") + e.what());
   }
+  checkReach(spec, *obstacle);
   obstacle->setName(spec.name);
   return obstacle;
 }

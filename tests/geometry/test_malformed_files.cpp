@@ -384,5 +384,46 @@ TEST(MalformedFiles, VtkCountsBeyondTheFileAreRefusedBeforeAllocating) {
   EXPECT_EQ(loadError(fileSpec("tetmesh", path)), "");
 }
 
+// The loader itself holds every file's obstacle to 1e9 scene units (the
+// fuzzer found a binary STL of 1e35 that loaded and then made the distance
+// field throw std::invalid_argument, not an InputError): each type, read
+// through loadObstacle as any library user would, is refused naming the file,
+// and a transform that carries a near file far is refused the same way.
+TEST(MalformedFiles, ObstaclesReachingPast1e9AreRefusedByTheLoader) {
+  test::TempDir dir;
+  // A tetrahedron of edge 1e35 as binary STL (normal, three corners, two
+  // attribute bytes per facet).
+  const float v[4][3] = {{0, 0, 0}, {1e35f, 0, 0}, {0, 1e35f, 0}, {0, 0, 1e35f}};
+  const int faces[4][3] = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}};
+  std::string stl = std::string(80, ' ') + le32(4);
+  for (const auto& f : faces) {
+    stl.append(12, '\0');
+    for (int k : f) stl.append(reinterpret_cast<const char*>(v[k]), sizeof v[k]);
+    stl.append(2, '\0');
+  }
+  const std::string far_stl = dir.write("far.stl", stl);
+  const std::string far_ply =
+      dir.write("far.ply", std::string(kPlyHeader) + "0 0 0\n2e9 0 0\n0 1 0\n0 0 1\n" +
+                               "3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n");
+  const std::string far_node = dir.write("far.node", "4 3 0 0\n1 0 0 0\n2 2e9 0 0\n3 0 2e9 0\n4 0 0 2e9\n");
+  dir.write("far.ele", "1 4 0\n1 1 2 3 4\n");
+  for (const auto& [type, path] : std::vector<std::pair<std::string, std::string>>{
+           {"mesh", far_stl}, {"mesh", far_ply}, {"tetmesh", far_node}}) {
+    const std::string e = loadError(fileSpec(type, path));
+    EXPECT_EQ(e.rfind(path + ": \"" + path + "\" (scaled and transformed) reaches ", 0), 0u) << e;
+    EXPECT_TRUE(has(e, "every coordinate must be within 1e9 scene units")) << e;
+  }
+  // A unit tetrahedron loads; scaled by 1e10 it is refused under its key.
+  const std::string near_ply = dir.write("near.ply", std::string(kPlyHeader) + kPlyBody);
+  ObstacleSpec spec = fileSpec("mesh", near_ply);
+  EXPECT_EQ(loadError(spec), "");
+  spec.scene_file = "scene.json";
+  spec.key = "obstacles[1]";
+  spec.file_scale = 1e10;
+  const std::string e = loadError(spec);
+  EXPECT_EQ(e.rfind("scene.json: obstacles[1]: ", 0), 0u) << e;
+  EXPECT_TRUE(has(e, "reaches 1e+10 scene units")) << e;
+}
+
 }  // namespace
 }  // namespace cannula::geometry

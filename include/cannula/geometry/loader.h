@@ -12,7 +12,9 @@
 namespace cannula::geometry {
 
 /// Builds one obstacle. Throws cannula::InputError naming the scene file and
-/// key (or the obstacle's own file and line) for a file that cannot be used.
+/// key (or the obstacle's own file and line) for a file that cannot be used,
+/// including one whose obstacle, scaled and transformed, reaches past
+/// kMaxSceneMagnitude from the origin.
 std::shared_ptr<const Obstacle> loadObstacle(const ObstacleSpec& spec);
 
 /// Builds every obstacle, in order.

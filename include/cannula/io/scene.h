@@ -7,17 +7,17 @@
 #include <string>
 #include <vector>
 
+#include "cannula/core/units.h"
 #include "cannula/geometry/obstacle_spec.h"
 #include "cannula/kinematics/tube_set.h"
 #include "cannula/planner/options.h"
 
 namespace cannula::io {
 
-/// Largest magnitude of any coordinate or length a scene may hold, in its
-/// own units (1000 km in mm): beyond it squares, sums and unit conversions
-/// inside the planner would lose every digit or overflow. Obstacle files are
-/// held to it too once scaled and transformed (planner::Problem checks).
-inline constexpr double kMaxSceneMagnitude = 1e9;
+/// Largest magnitude of any coordinate or length a scene may hold (see
+/// cannula::kMaxSceneMagnitude). Obstacle files are held to it too once
+/// scaled and transformed (geometry::loadObstacle checks).
+using cannula::kMaxSceneMagnitude;
 /// Smallest positive length (a radius, tolerance, step, spacing or cell):
 /// reciprocals and counts of smaller ones overflow.
 inline constexpr double kMinSceneLength = 1e-9;
