@@ -14,10 +14,23 @@
 #                    -ignore_crashes/-ignore_timeouts/-ignore_ooms), to
 #                    collect several findings per target in one run
 #   FUZZ_BUILD_DIR   build folder (default build-fuzz)
+#   FUZZ_RUNS        "fixed": a reproducible campaign instead of a timed one,
+#                    as CI runs it: libFuzzer -seed=FUZZ_SEED (default 1) and
+#                    a fixed number of inputs per target (fixed_runs below,
+#                    scaled by FUZZ_RUNS_SCALE, default 1), starting from the
+#                    generated seeds only (a fresh corpus each run), so the
+#                    same code fuzzes the same inputs on every machine and a
+#                    finding reproduces. FUZZ_SECONDS (default 300 then) only
+#                    caps a target that runs far slower than expected.
 set -euo pipefail
 top=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 build=${FUZZ_BUILD_DIR:-$top/build-fuzz}
-seconds=${FUZZ_SECONDS:-30}
+fixed=0
+[ "${FUZZ_RUNS:-}" = fixed ] && fixed=1
+[ -n "${FUZZ_RUNS:-}" ] && [ "$fixed" = 0 ] && { echo "fuzz.sh: FUZZ_RUNS must be 'fixed' or unset" >&2; exit 2; }
+if [ "$fixed" = 1 ]; then seconds=${FUZZ_SECONDS:-300}; else seconds=${FUZZ_SECONDS:-30}; fi
+fuzz_seed=${FUZZ_SEED:-1}
+runs_scale=${FUZZ_RUNS_SCALE:-1}
 jobs=${FUZZ_JOBS:-$(nproc)}
 keep_going=${FUZZ_KEEP_GOING:-0}
 all_targets=(scene_parse scene_plan mesh_stl mesh_ply mesh_off mesh_obj
@@ -47,11 +60,28 @@ rm -rf "$build/seeds" "$TMPDIR"
 mkdir -p "$TMPDIR"
 "$build/tests/fuzz/cannula_fuzz_seeds" "$build/seeds" >/dev/null
 
+# Inputs per target of a fixed campaign: about 30 s each on one core of the
+# CI machine (the mesh targets import every input in a forked child).
+fixed_runs() {
+  case $1 in
+    scene_parse) echo 40000 ;;
+    scene_plan) echo 5000 ;;
+    mesh_*) echo 300 ;;
+    tetmesh_*) echo 12000 ;;
+    octree_*) echo 20000 ;;
+  esac
+}
+
 fuzz_one() {
   local t=$1 corpus="$build/corpus/$1" art="$build/artifacts/$1" log="$build/logs/$1.log"
-  mkdir -p "$corpus" "$art" "$build/logs"
   local extra=() dict
-  [ "$keep_going" = 1 ] && extra=(-fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1)
+  if [ "$fixed" = 1 ]; then
+    corpus="$build/corpus-fixed/$1"
+    rm -rf "$corpus"
+    extra=(-seed="$fuzz_seed" -runs=$(( $(fixed_runs "$t") * runs_scale )))
+  fi
+  mkdir -p "$corpus" "$art" "$build/logs"
+  [ "$keep_going" = 1 ] && extra+=(-fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1)
   case $t in
     scene_*) dict=scene ;;
     mesh_*) dict=${t#mesh_} ;;
@@ -82,8 +112,10 @@ printf '%-16s %12s %10s %8s %s\n' target executions corpus crashes notes
 for t in "${targets[@]}"; do
   log="$build/logs/$t.log"
   code=$(cat "$build/logs/$t.code" 2>/dev/null || echo "?")
-  files=$(find "$build/corpus/$t" -type f | wc -l)
-  kib=$(du -sk "$build/corpus/$t" | cut -f1)
+  corpus="$build/corpus/$t"
+  [ "$fixed" = 1 ] && corpus="$build/corpus-fixed/$t"
+  files=$(find "$corpus" -type f | wc -l)
+  kib=$(du -sk "$corpus" | cut -f1)
   artifacts=$(find "$build/artifacts/$t" -type f \( -name 'crash-*' -o -name 'timeout-*' \
               -o -name 'oom-*' -o -name 'leak-*' \) | wc -l)
   notes=""
@@ -104,11 +136,20 @@ for t in "${targets[@]}"; do
   fi
   isolated=$( (grep -oE '[0-9]+ imports died in their isolated child' "$log" || true) | awk '{s += $1} END {print s + 0}')
   if [ "$isolated" != 0 ]; then notes="$notes (importer deaths isolated: $isolated)"; fi
+  if [ "$fixed" = 1 ] && [ "$code" = 0 ] &&
+     ! grep -q "^Done $(( $(fixed_runs "$t") * runs_scale )) runs" "$log"; then
+    notes="$notes (stopped by the ${seconds} s cap before its fixed runs: not reproducible)"
+  fi
   if [ "$code" = 0 ] && [ "$keep_going" != 1 ] && [ "$artifacts" -gt 0 ]; then
     notes="$notes ($artifacts artifacts from isolated children, not findings)"
   fi
   printf '%-16s %12s %10s %8s %s\n' "$t" "${execs:-0}" "$files (${kib} KiB)" "$crashes" "$notes"
 done
-echo "fuzz.sh: fuzzed ${#targets[@]} targets for ${seconds} s each in $((SECONDS - start)) s" \
+if [ "$fixed" = 1 ]; then
+  what="fixed runs (seed $fuzz_seed, at most ${seconds} s each)"
+else
+  what="${seconds} s each"
+fi
+echo "fuzz.sh: fuzzed ${#targets[@]} targets for $what in $((SECONDS - start)) s" \
      "(logs: $build/logs, findings: $build/artifacts)"
 exit $status

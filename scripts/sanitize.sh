@@ -78,7 +78,7 @@ run_asan() {
     ctest -j "$jobs" --timeout 1800 "${filter[@]}" >"$dir/ctest.log" 2>&1) || code=$?
   echo "sanitize.sh asan: ctest in $((SECONDS - start)) s:" \
        "$(grep -E 'tests passed' "$dir/ctest.log" || echo 'no summary')"
-  grep -E '^\s+[0-9]+ - ' "$dir/ctest.log" | sed 's/^/  failed: /' || true
+  awk '/tests FAILED:/ {f = 1; next} f && /^[ \t]+[0-9]+ - / {print "  failed: " $0}' "$dir/ctest.log"
   findings "$logs" || code=1
   [ "$code" -eq 0 ] || status=1
 }

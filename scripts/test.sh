@@ -38,7 +38,9 @@ if [ ${#failed[@]} -eq 0 ]; then
   step tests bash -c "cd '$top/build' && ctest --output-on-failure -j '$(nproc)' --timeout 600"
 fi
 if [ "$sanitizers" -eq 1 ]; then step sanitizers bash "$top/scripts/sanitize.sh"; fi
-if [ "$fuzz" -eq 1 ]; then step fuzz bash "$top/scripts/fuzz.sh"; fi
+# A test step is reproducible: the fuzz step runs its fixed campaign (fuzz.sh
+# FUZZ_RUNS=fixed) unless FUZZ_RUNS is set otherwise.
+if [ "$fuzz" -eq 1 ]; then step fuzz env FUZZ_RUNS="${FUZZ_RUNS-fixed}" bash "$top/scripts/fuzz.sh"; fi
 if [ ${#failed[@]} -gt 0 ]; then
   echo "test.sh: failed: ${failed[*]}"
   exit 1
