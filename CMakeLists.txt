@@ -12,6 +12,9 @@ endif()
 # Eigen types crossing into it must keep the same alignment.
 
 option(CANNULA_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(CANNULA_BUILD_BENCHMARKS "Build the Google Benchmark programs (tests/benchmarks)" ON)
+
+include(GNUInstallDirs)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.2 REQUIRED)
@@ -20,26 +23,32 @@ find_package(Threads REQUIRED)
 
 set(CANNULA_WARNINGS -Wall -Wextra -Wpedantic)
 
-# --- kinematics and io (with the shared core utilities) ---------------------
-add_library(cannula_kinematics
+# The layers, each one library and one folder, each linking only the layers
+# below it (tests/layering checks the includes):
+#   core <- kinematics <- geometry <- planner <- io <- {visual, evaluation} <- apps
+
+# --- core: errors, units, whole-file reading and atomic writing --------------
+add_library(cannula_core
   src/core/error.cpp
   src/core/units.cpp
+  src/core/files.cpp)
+add_library(cannula::core ALIAS cannula_core)
+target_include_directories(cannula_core PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_compile_options(cannula_core PRIVATE ${CANNULA_WARNINGS})
+
+# --- kinematics: tubes, backbones, Jacobians ----------------------------------
+add_library(cannula_kinematics
   src/kinematics/tube_set.cpp
   src/kinematics/backbone.cpp
   src/kinematics/kinematic_model.cpp
-  src/kinematics/jacobian.cpp
-  src/io/json_reader.cpp
-  src/io/scene.cpp
-  src/io/plan_io.cpp
-  src/io/results.cpp
-  src/io/paper_protocol.cpp
-  src/io/report.cpp)
+  src/kinematics/jacobian.cpp)
 add_library(cannula::kinematics ALIAS cannula_kinematics)
-target_include_directories(cannula_kinematics PUBLIC ${PROJECT_SOURCE_DIR}/include)
-target_link_libraries(cannula_kinematics PUBLIC Eigen3::Eigen PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(cannula_kinematics PUBLIC cannula_core Eigen3::Eigen)
 target_compile_options(cannula_kinematics PRIVATE ${CANNULA_WARNINGS})
 
-# --- geometry: the only layer that sees FCL, assimp or OctoMap ---------------
+# --- geometry: the only layer that sees assimp or OctoMap --------------------
 add_library(cannula_geometry
   geometry/sphere.cpp
   geometry/obstacle_set.cpp
@@ -54,11 +63,11 @@ add_library(cannula_geometry
   geometry/tetmesh_file.cpp)
 add_library(cannula::geometry ALIAS cannula_geometry)
 target_link_libraries(cannula_geometry PUBLIC cannula_kinematics)
-# OctoMap occupancy grids (octree_obstacle.cpp); its config defines plain variables.
+# OctoMap occupancy grids (octree_obstacle.cpp): its imported targets, whose
+# config also defines plain variables (include folders).
 find_package(octomap REQUIRED)
-find_package(fcl REQUIRED)
 target_include_directories(cannula_geometry SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
-target_link_libraries(cannula_geometry PRIVATE fcl ${OCTOMAP_LIBRARIES})
+target_link_libraries(cannula_geometry PRIVATE octomap octomath)
 # Triangle meshes (mesh_file.cpp) through assimp.
 find_package(assimp REQUIRED)
 target_link_libraries(cannula_geometry PRIVATE assimp::assimp)
@@ -71,18 +80,23 @@ add_library(cannula_planner
   planner/paper_solver.cpp
   planner/sqp_solver.cpp
   planner/validation.cpp
-  planner/planner.cpp
-  planner/problem.cpp
-  planner/batch.cpp
-  planner/bench.cpp)
+  planner/planner.cpp)
 add_library(cannula::planner ALIAS cannula_planner)
 target_link_libraries(cannula_planner PUBLIC cannula_geometry cannula_kinematics PRIVATE Threads::Threads)
 # SLSQP for the "sqp" method (planner/sqp_solver.cpp).
 find_package(NLopt REQUIRED)
 target_link_libraries(cannula_planner PRIVATE NLopt::nlopt)
-# The `cannula bench` JSON report (planner/bench.cpp).
-target_link_libraries(cannula_planner PRIVATE nlohmann_json::nlohmann_json)
 target_compile_options(cannula_planner PRIVATE ${CANNULA_WARNINGS})
+
+# --- io: scene, plan and result files (CONTRACT) -----------------------------
+add_library(cannula_io
+  src/io/json_reader.cpp
+  src/io/scene.cpp
+  src/io/plan_io.cpp
+  src/io/results.cpp)
+add_library(cannula::io ALIAS cannula_io)
+target_link_libraries(cannula_io PUBLIC cannula_planner PRIVATE nlohmann_json::nlohmann_json)
+target_compile_options(cannula_io PRIVATE ${CANNULA_WARNINGS})
 
 # --- visual: mesh export and SVG figures of plans ----------------------------
 add_library(cannula_visual
@@ -91,8 +105,20 @@ add_library(cannula_visual
   src/visual/mesh_export.cpp
   src/visual/figure.cpp)
 add_library(cannula::visual ALIAS cannula_visual)
-target_link_libraries(cannula_visual PUBLIC cannula_planner)
+target_link_libraries(cannula_visual PUBLIC cannula_io)
 target_compile_options(cannula_visual PRIVATE ${CANNULA_WARNINGS})
+
+# --- evaluation: problems from scenes, batch, bench, reports, the paper's protocol
+add_library(cannula_evaluation
+  src/evaluation/problem.cpp
+  src/evaluation/batch.cpp
+  src/evaluation/bench.cpp
+  src/evaluation/report.cpp
+  src/evaluation/paper_protocol.cpp)
+add_library(cannula::evaluation ALIAS cannula_evaluation)
+target_link_libraries(cannula_evaluation PUBLIC cannula_io
+  PRIVATE nlohmann_json::nlohmann_json Threads::Threads)
+target_compile_options(cannula_evaluation PRIVATE ${CANNULA_WARNINGS})
 
 # --- the command line --------------------------------------------------------
 add_executable(cannula
@@ -103,9 +129,31 @@ add_executable(cannula
   apps/generate_command.cpp
   apps/report_command.cpp
   apps/bench_command.cpp)
-target_link_libraries(cannula PRIVATE cannula_planner cannula_visual CLI11::CLI11 Threads::Threads)
+target_link_libraries(cannula PRIVATE cannula_evaluation cannula_visual CLI11::CLI11 Threads::Threads)
 target_compile_definitions(cannula PRIVATE CANNULA_VERSION="${PROJECT_VERSION}")
 target_compile_options(cannula PRIVATE ${CANNULA_WARNINGS})
+
+# --- install: headers, libraries, the executable and the CMake package -------
+set(CANNULA_LAYERS core kinematics geometry planner io visual evaluation)
+foreach(layer ${CANNULA_LAYERS})
+  set_target_properties(cannula_${layer} PROPERTIES EXPORT_NAME ${layer})
+endforeach()
+list(TRANSFORM CANNULA_LAYERS PREPEND cannula_ OUTPUT_VARIABLE CANNULA_LAYER_TARGETS)
+install(TARGETS ${CANNULA_LAYER_TARGETS} EXPORT cannulaTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(TARGETS cannula RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY include/cannula DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+set(CANNULA_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/cannula)
+install(EXPORT cannulaTargets NAMESPACE cannula:: DESTINATION ${CANNULA_CMAKE_DIR})
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/cannulaConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/cannulaConfig.cmake INSTALL_DESTINATION ${CANNULA_CMAKE_DIR})
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/cannulaConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/cannulaConfig.cmake ${PROJECT_BINARY_DIR}/cannulaConfigVersion.cmake
+  DESTINATION ${CANNULA_CMAKE_DIR})
 
 if(CANNULA_BUILD_TESTS)
   enable_testing()

@@ -6,7 +6,7 @@
 #include <thread>
 
 #include "cannula/core/error.h"
-#include "cannula/planner/batch.h"
+#include "cannula/evaluation/batch.h"
 #include "commands.h"
 
 namespace cannula::app {
@@ -45,7 +45,7 @@ class ProgressPrinter {
  public:
   explicit ProgressPrinter(bool terminal) : terminal_(terminal) {}
 
-  void operator()(const planner::BatchProgress& p) {
+  void operator()(const evaluation::BatchProgress& p) {
     const bool last = p.done == p.total;
     if (!last && p.elapsed_s - shown_ < (terminal_ ? 0.2 : kLineInterval)) return;
     shown_ = p.elapsed_s;
@@ -74,8 +74,8 @@ class ProgressPrinter {
 int runBatchCommand(const BatchArgs& args) {
   if (args.scenes.empty() == args.manifest.empty())
     throwInputError("", "", "give scene files or --manifest FILE (not both)");
-  planner::BatchOptions options;
-  if (!args.shard.empty()) options.shard = planner::Shard::parse(args.shard);
+  evaluation::BatchOptions options;
+  if (!args.shard.empty()) options.shard = evaluation::Shard::parse(args.shard);
   options.threads = args.threads;
   if (args.time_limit >= 0) options.time_limit = args.time_limit;
   if (args.seed >= 0) options.seed = static_cast<std::uint64_t>(args.seed);
@@ -83,13 +83,13 @@ int runBatchCommand(const BatchArgs& args) {
   options.output = args.output == "-" ? "" : args.output;
   options.resume = args.resume;
 
-  const std::vector<planner::BatchScene> scenes = args.manifest.empty()
-                                                      ? planner::loadBatchScenes(args.scenes)
-                                                      : planner::loadManifestScenes(args.manifest);
+  const std::vector<evaluation::BatchScene> scenes = args.manifest.empty()
+                                                      ? evaluation::loadBatchScenes(args.scenes, planningProblemOptions())
+                                                      : evaluation::loadManifestScenes(args.manifest, planningProblemOptions());
   ProgressPrinter printer(::isatty(STDERR_FILENO) != 0);
-  planner::BatchProgressFn progress;
-  if (!args.quiet) progress = [&printer](const planner::BatchProgress& p) { printer(p); };
-  const planner::BatchSummary s = planner::runBatch(scenes, options, progress);
+  evaluation::BatchProgressFn progress;
+  if (!args.quiet) progress = [&printer](const evaluation::BatchProgress& p) { printer(p); };
+  const evaluation::BatchSummary s = evaluation::runBatch(scenes, options, progress);
   if (!args.quiet) {
     if (s.dropped_torn_line)
       std::cerr << "cannula batch: dropped a torn last line of the earlier run\n";

@@ -1,13 +1,13 @@
 // `cannula bench`: the default method against the paper's on the paper
 // protocol (and anatomy scenes), and the scaling table. The work is in
-// planner/bench.cpp; this file parses options and prints.
+// src/evaluation/bench.cpp; this file parses options and prints.
 #include <filesystem>
 #include <iostream>
 #include <random>
 
 #include "cannula/core/error.h"
 #include "cannula/io/plan_io.h"
-#include "cannula/planner/bench.h"
+#include "cannula/evaluation/bench.h"
 #include "cannula/planner/options.h"
 #include "commands.h"
 
@@ -16,7 +16,7 @@ namespace cannula::app {
 namespace {
 
 struct BenchArgs {
-  io::PaperProtocolOptions protocol{1, 5, 20};
+  evaluation::PaperProtocolOptions protocol{1, 5, 20};
   std::string method = planner::PlannerOptions{}.method;
   std::size_t paper_targets = 0;
   bool no_protocol = false;
@@ -26,7 +26,7 @@ struct BenchArgs {
   double paper_time_limit = 60.0;
   double time_limit = -1.0;
   bool scaling = false;
-  planner::ScalingOptions scaling_options;
+  evaluation::ScalingOptions scaling_options;
   std::string scaling_dir;
   std::string json;
   bool quiet = false;
@@ -70,41 +70,43 @@ int runBenchCommand(const BenchArgs& args) {
   for (const std::string& a : args.anatomy)
     if (!std::filesystem::is_regular_file(a)) throwInputError(a, "--anatomy", "no such scene file");
 
-  planner::BenchLog log;
+  evaluation::BenchLog log;
   if (!args.quiet)
     log = [](const std::string& line) { std::cerr << "cannula bench: " << line << "\n"; };
 
-  planner::BenchMethod def{args.method, 0, std::nullopt};
+  evaluation::BenchMethod def{args.method, 0, std::nullopt};
   if (args.time_limit >= 0)
     def.time_limit = args.time_limit;
   else if (args.method == "paper")
     def.time_limit = args.paper_time_limit;
-  planner::BenchMethod paper{"paper", 0, args.paper_time_limit};
+  evaluation::BenchMethod paper{"paper", 0, args.paper_time_limit};
   auto methods = [&](std::size_t def_targets, std::size_t paper_targets) {
-    std::vector<planner::BenchMethod> m;
-    planner::BenchMethod d = def;
+    std::vector<evaluation::BenchMethod> m;
+    evaluation::BenchMethod d = def;
     d.max_targets = def_targets;
     m.push_back(d);
     if (args.method != "paper") {
-      planner::BenchMethod p = paper;
+      evaluation::BenchMethod p = paper;
       p.max_targets = paper_targets;
       m.push_back(p);
     }
     return m;
   };
 
-  std::vector<planner::BenchGroup> groups;
+  std::vector<evaluation::BenchGroup> groups;
   if (!args.no_protocol) {
-    const auto scenes = planner::paperProtocolScenes(args.protocol);
-    planner::BenchGroup g =
-        planner::runBenchGroup("paper protocol, seed " + std::to_string(args.protocol.seed),
-                               "protocol", scenes, methods(0, args.paper_targets), log);
+    const auto scenes = evaluation::paperProtocolScenes(args.protocol);
+    evaluation::BenchGroup g =
+        evaluation::runBenchGroup("paper protocol, seed " + std::to_string(args.protocol.seed),
+                               "protocol", scenes, methods(0, args.paper_targets), log,
+                               planningProblemOptions());
     groups.push_back(std::move(g));
   }
   for (const std::string& a : args.anatomy) {
-    planner::BenchGroup g = planner::runBenchGroup(
+    evaluation::BenchGroup g = evaluation::runBenchGroup(
         "anatomy " + std::filesystem::path(a).stem().string(), "anatomy", {{a, ""}},
-        methods(args.anatomy_targets, args.anatomy_paper_targets), log);
+        methods(args.anatomy_targets, args.anatomy_paper_targets), log,
+        planningProblemOptions());
     groups.push_back(std::move(g));
   }
   if (args.scaling) {
@@ -115,9 +117,10 @@ int runBenchCommand(const BenchArgs& args) {
     for (const auto& [dimension, value] : rows) {
       long triangles = 0;
       const auto scenes =
-          planner::scalingScenes(dimension, value, args.scaling_options, dir.path(), &triangles);
-      planner::BenchGroup g = planner::runBenchGroup(dimension + " " + std::to_string(value),
-                                                     "scaling", scenes, {def}, log);
+          evaluation::scalingScenes(dimension, value, args.scaling_options, dir.path(), &triangles);
+      evaluation::BenchGroup g = evaluation::runBenchGroup(dimension + " " + std::to_string(value),
+                                                     "scaling", scenes, {def}, log,
+                                                     planningProblemOptions());
       g.dimension = dimension;
       g.value = value;
       g.triangles = triangles;
@@ -131,9 +134,9 @@ int runBenchCommand(const BenchArgs& args) {
     }
   }
 
-  std::cout << planner::benchText(groups, args.method) << std::flush;
+  std::cout << evaluation::benchText(groups, args.method) << std::flush;
   if (!args.json.empty())
-    io::writeFileAtomically(args.json, planner::benchJson(groups, args.method));
+    io::writeFileAtomically(args.json, evaluation::benchJson(groups, args.method));
   return kExitOk;
 }
 

@@ -7,6 +7,8 @@
 #include <functional>
 #include <string>
 
+#include "cannula/evaluation/problem.h"
+
 namespace cannula::app {
 
 using Run = std::function<int()>;
@@ -24,6 +26,11 @@ void checkSvgOutput(const std::string& path, const std::string& option);
 
 /// Parses "X,Y,Z" (three finite numbers); throws InputError naming `option`.
 Eigen::Vector3d parseVector3(const std::string& text, const std::string& option);
+
+/// How the command line builds Problems for planning: distance fields on,
+/// their cache from CANNULA_FIELD_CACHE when the scene names none (main.cpp).
+/// Export and render build theirs with distance_fields off.
+evaluation::ProblemOptions planningProblemOptions();
 
 /// Exit codes (CONTRACT section 5).
 constexpr int kExitOk = 0;

@@ -1,6 +1,6 @@
 #include <iostream>
 
-#include "cannula/io/paper_protocol.h"
+#include "cannula/evaluation/paper_protocol.h"
 #include "commands.h"
 
 namespace cannula::app {
@@ -8,13 +8,13 @@ namespace cannula::app {
 namespace {
 
 struct GenerateArgs {
-  io::PaperProtocolOptions options;
+  evaluation::PaperProtocolOptions options;
   std::string output;
   bool quiet = false;
 };
 
 int runGeneratePaper(const GenerateArgs& args) {
-  const std::vector<std::string> files = io::writePaperProtocol(args.options, args.output);
+  const std::vector<std::string> files = evaluation::writePaperProtocol(args.options, args.output);
   if (!args.quiet)
     std::cerr << "cannula generate paper: " << files.size() - 1 << " scenes of "
               << args.options.targets << " targets (seed " << args.options.seed << ") and "

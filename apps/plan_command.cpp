@@ -1,11 +1,12 @@
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <sstream>
 
 #include "cannula/core/error.h"
 #include "cannula/io/plan_io.h"
-#include "cannula/planner/problem.h"
+#include "cannula/evaluation/problem.h"
 #include "cannula/visual/figure.h"
 #include "commands.h"
 
@@ -31,7 +32,7 @@ std::string fixed(double v, int digits) {
   return buf;
 }
 
-void printSummary(const planner::Problem& problem, const planner::PlanResult& plan,
+void printSummary(const evaluation::Problem& problem, const planner::PlanResult& plan,
                   const std::string& output) {
   const io::Scene& scene = problem.scene;
   const std::string& u = scene.units;
@@ -60,12 +61,12 @@ void printSummary(const planner::Problem& problem, const planner::PlanResult& pl
 }
 
 int runPlan(const PlanArgs& args) {
-  std::unique_ptr<planner::Problem> problem;
+  std::unique_ptr<evaluation::Problem> problem;
   Eigen::Vector3d target;
   std::optional<Eigen::Vector3d> given;
   if (!args.target.empty()) given = parseVector3(args.target, "--target");
   if (!args.figure.empty()) checkSvgOutput(args.figure, "--figure");
-  problem = planner::loadProblem(args.scene);
+  problem = evaluation::loadProblem(args.scene, planningProblemOptions());
   if (given) {
     target = *given;
   } else if (problem->scene.target) {
@@ -102,6 +103,12 @@ int runPlan(const PlanArgs& args) {
 }
 
 }  // namespace
+
+evaluation::ProblemOptions planningProblemOptions() {
+  evaluation::ProblemOptions options;
+  if (const char* cache = std::getenv("CANNULA_FIELD_CACHE")) options.default_field_cache = cache;
+  return options;
+}
 
 Eigen::Vector3d parseVector3(const std::string& text, const std::string& option) {
   Eigen::Vector3d v;

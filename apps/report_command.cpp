@@ -3,7 +3,7 @@
 
 #include "cannula/core/error.h"
 #include "cannula/io/plan_io.h"
-#include "cannula/io/report.h"
+#include "cannula/evaluation/report.h"
 #include "commands.h"
 
 namespace cannula::app {
@@ -26,7 +26,7 @@ int runReport(const ReportArgs& args) {
     if (f.rows.empty()) throwInputError(file, "", "holds no result rows");
     for (io::ResultRow& r : f.rows) rows.push_back(std::move(r));
   }
-  const io::Report report = io::buildReport(rows, args.results.size() == 1 ? args.results[0] : "");
+  const evaluation::Report report = evaluation::buildReport(rows, args.results.size() == 1 ? args.results[0] : "");
   std::string markdown = args.markdown, csv = args.csv, svg = args.svg;
   if (!args.folder.empty()) {
     std::error_code ec;
@@ -37,11 +37,11 @@ int runReport(const ReportArgs& args) {
     if (csv.empty()) csv = (dir / "report.csv").string();
     if (svg.empty()) svg = (dir / "report-times.svg").string();
   }
-  if (!markdown.empty()) io::writeFileAtomically(markdown, io::reportMarkdown(report));
-  if (!csv.empty()) io::writeFileAtomically(csv, io::reportCsv(report));
-  if (!svg.empty()) io::writeFileAtomically(svg, io::reportSvg(report));
+  if (!markdown.empty()) io::writeFileAtomically(markdown, evaluation::reportMarkdown(report));
+  if (!csv.empty()) io::writeFileAtomically(csv, evaluation::reportCsv(report));
+  if (!svg.empty()) io::writeFileAtomically(svg, evaluation::reportSvg(report));
   if (!args.quiet) {
-    std::cout << io::reportText(report) << std::flush;
+    std::cout << evaluation::reportText(report) << std::flush;
     for (const std::string& f : {markdown, csv, svg})
       if (!f.empty()) std::cerr << "cannula report: wrote " << f << "\n";
   }

@@ -6,7 +6,7 @@
 
 #include "cannula/core/error.h"
 #include "cannula/io/plan_io.h"
-#include "cannula/planner/problem.h"
+#include "cannula/evaluation/problem.h"
 #include "cannula/visual/figure.h"
 #include "cannula/visual/mesh_export.h"
 #include "commands.h"
@@ -14,6 +14,9 @@
 namespace cannula::app {
 
 namespace {
+
+// Export and render never plan: no distance fields are built for them.
+const evaluation::ProblemOptions kNoFields{false, ""};
 
 struct ExportArgs {
   std::string plan, scene, output;
@@ -44,7 +47,7 @@ int runExport(const ExportArgs& args) {
                                           " holds triangles only, not lines: write the backbone to a "
                                           ".vtk or .obj file");
   const planner::PlanResult plan = io::loadPlan(args.plan);
-  const std::unique_ptr<planner::Problem> problem = planner::loadProblem(args.scene);
+  const std::unique_ptr<evaluation::Problem> problem = evaluation::loadProblem(args.scene, kNoFields);
   const visual::PlanView view =
       visual::makePlanView(problem->scene, problem->model, problem->obstacles, plan, args.plan);
   visual::ExportOptions options;
@@ -77,7 +80,7 @@ int runExport(const ExportArgs& args) {
 int runRender(const RenderArgs& args) {
   checkSvgOutput(args.output, "-o");
   const planner::PlanResult plan = io::loadPlan(args.plan);
-  const std::unique_ptr<planner::Problem> problem = planner::loadProblem(args.scene);
+  const std::unique_ptr<evaluation::Problem> problem = evaluation::loadProblem(args.scene, kNoFields);
   const visual::PlanView view =
       visual::makePlanView(problem->scene, problem->model, problem->obstacles, plan, args.plan);
   io::writeFileAtomically(args.output, visual::renderFigure(view));

@@ -16,7 +16,7 @@
 
 #include "cannula/core/error.h"
 #include "cannula/geometry/mesh_obstacle.h"
-#include "cannula/io/plan_io.h"
+#include "cannula/core/files.h"
 #include "file_check.h"
 #include "triangle_distance.h"
 
@@ -737,7 +737,7 @@ void DistanceField::save(const std::string& path, std::uint64_t key) const {
   put(origin_.data(), 3 * sizeof(double));
   put(&cell_, sizeof cell_);
   put(values_.data(), values_.size() * sizeof(float));
-  io::writeFileAtomically(path, out);
+  writeFileAtomically(path, out);
 }
 
 std::shared_ptr<const DistanceField> DistanceField::load(const std::string& path,

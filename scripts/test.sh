@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # The README's second command (and CI's): installs what is missing, builds, and
-# runs the whole test suite with ctest.
+# runs the whole test suite with ctest, then installs cannula into a scratch
+# prefix and builds and runs tests/consumer against it (scripts/consumer-test.sh).
 #
 #   bash scripts/test.sh [--sanitizers] [--fuzz]
 #
 # --sanitizers then runs scripts/sanitize.sh (ASan+UBSan of the suite, TSan
-# of the threaded tests) and --fuzz scripts/fuzz.sh (every libFuzzer target
-# for FUZZ_SECONDS, default 30); CI (.ci/run) passes both. Every step runs
+# of the threaded tests) and --fuzz scripts/fuzz.sh (every libFuzzer target,
+# a fixed reproducible campaign); CI (.ci/run) passes both. Every step runs
 # even when an earlier one failed; each prints its time, and the exit code is
 # non-zero when any failed. See docs/robustness.md.
 set -euo pipefail
@@ -36,6 +37,7 @@ bash "$top/scripts/install-deps.sh"
 step build bash "$top/scripts/build.sh"
 if [ ${#failed[@]} -eq 0 ]; then
   step tests bash -c "cd '$top/build' && ctest --output-on-failure -j '$(nproc)' --timeout 600"
+  step consumer bash "$top/scripts/consumer-test.sh"
 fi
 if [ "$sanitizers" -eq 1 ]; then step sanitizers bash "$top/scripts/sanitize.sh"; fi
 # A test step is reproducible: the fuzz step runs its fixed campaign (fuzz.sh

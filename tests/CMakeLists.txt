@@ -1,5 +1,7 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
+# FCL is the tests' reference for the mesh distance (geometry/test_mesh_fcl_reference.cpp).
+find_package(fcl REQUIRED)
 
 # One executable per layer, mirroring include/cannula/.
 function(cannula_add_test name)
@@ -32,7 +34,7 @@ cannula_add_test(test_geometry
 target_include_directories(test_geometry SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 cannula_add_test(test_io
   SOURCES io/test_scene.cpp io/test_plan_io.cpp
-  LIBS cannula_kinematics nlohmann_json::nlohmann_json)
+  LIBS cannula_io nlohmann_json::nlohmann_json)
 cannula_add_test(test_planner
   SOURCES planner/test_cost.cpp planner/test_gradient_descent.cpp planner/test_validation.cpp
           planner/test_planner.cpp planner/test_cost_gradient.cpp
@@ -42,13 +44,13 @@ cannula_add_test(test_planner
           planner/test_mesh_sign_plans.cpp
           planner/test_nonfinite.cpp
           planner/test_restarts.cpp
-  LIBS cannula_planner)
+  LIBS cannula_evaluation)
 target_link_libraries(test_planner PRIVATE ${OCTOMAP_LIBRARIES} nlohmann_json::nlohmann_json)
 target_include_directories(test_planner SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 # assets/anatomy: scene files always; generated obstacle files (build.sh) when present.
 cannula_add_test(test_anatomy
   SOURCES anatomy/test_anatomy_scenes.cpp
-  LIBS cannula_geometry cannula_kinematics nlohmann_json::nlohmann_json)
+  LIBS cannula_evaluation nlohmann_json::nlohmann_json)
 # Hostile and malformed files (issue 10): regular files only, header counts,
 # the isolated assimp import (its private header), overflow-safe parsing.
 cannula_add_test(test_malformed
@@ -57,65 +59,74 @@ cannula_add_test(test_malformed
 target_include_directories(test_malformed PRIVATE ${PROJECT_SOURCE_DIR}/geometry)
 cannula_add_test(test_cli_malformed
   SOURCES apps/test_cli_malformed.cpp
-  LIBS cannula_kinematics nlohmann_json::nlohmann_json)
+  LIBS cannula_io nlohmann_json::nlohmann_json)
 add_dependencies(test_cli_malformed cannula)
 cannula_add_test(test_cli
   SOURCES apps/test_cli.cpp apps/test_cli_numbers.cpp
-  LIBS cannula_kinematics nlohmann_json::nlohmann_json)
+  LIBS cannula_io nlohmann_json::nlohmann_json)
 add_dependencies(test_cli cannula)
 # visual: mesh export read back by our own readers and by assimp; the SVG
 # figure parsed as XML by expat.
 find_package(EXPAT REQUIRED)
 cannula_add_test(test_visual
   SOURCES visual/test_export.cpp visual/test_render.cpp
-  LIBS cannula_visual assimp::assimp EXPAT::EXPAT)
+  LIBS cannula_visual cannula_evaluation assimp::assimp EXPAT::EXPAT)
 cannula_add_test(test_cli_visual
   SOURCES apps/test_cli_visual.cpp
-  LIBS cannula_kinematics)
+  LIBS cannula_io)
 add_dependencies(test_cli_visual cannula)
-
-# Benchmarks (Google Benchmark): speed is measured here, never by timed unit
-# tests; run by hand (not registered with ctest).
-find_package(benchmark REQUIRED)
-add_executable(bench_geometry
-  benchmarks/bench_octree.cpp
-  benchmarks/bench_mesh.cpp)
-target_link_libraries(bench_geometry PRIVATE cannula_geometry benchmark::benchmark)
-target_include_directories(bench_geometry PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_compile_options(bench_geometry PRIVATE ${CANNULA_WARNINGS})
 
 # Batch planning, reports, the paper's protocol and the sphere regression suite.
 cannula_add_test(test_batch
-  SOURCES planner/test_batch.cpp
-  LIBS cannula_planner nlohmann_json::nlohmann_json)
-# `cannula bench`: statistics, scaling scenes, reports (planner/bench.h).
+  SOURCES evaluation/test_batch.cpp
+  LIBS cannula_evaluation nlohmann_json::nlohmann_json)
+# `cannula bench`: statistics, scaling scenes, reports (evaluation/bench.h).
 cannula_add_test(test_bench
-  SOURCES planner/test_bench.cpp
-  LIBS cannula_planner nlohmann_json::nlohmann_json)
+  SOURCES evaluation/test_bench.cpp
+  LIBS cannula_evaluation nlohmann_json::nlohmann_json)
 cannula_add_test(test_cli_bench
   SOURCES apps/test_cli_bench.cpp
-  LIBS cannula_kinematics nlohmann_json::nlohmann_json)
+  LIBS cannula_io nlohmann_json::nlohmann_json)
 add_dependencies(test_cli_bench cannula)
 cannula_add_test(test_report
-  SOURCES io/test_report.cpp io/test_paper_protocol.cpp
-  LIBS cannula_kinematics)
+  SOURCES evaluation/test_report.cpp evaluation/test_paper_protocol.cpp
+  LIBS cannula_evaluation)
 cannula_add_test(test_cli_batch
   SOURCES apps/test_cli_batch.cpp
-  LIBS cannula_kinematics nlohmann_json::nlohmann_json)
+  LIBS cannula_io nlohmann_json::nlohmann_json)
 add_dependencies(test_cli_batch cannula)
 cannula_add_test(test_regression
   SOURCES regression/test_regression.cpp
-  LIBS cannula_planner)
+  LIBS cannula_evaluation)
 target_compile_definitions(test_regression PRIVATE
   CANNULA_REGRESSION_DIR="${CMAKE_CURRENT_SOURCE_DIR}/regression")
 
-# Planner speed: "sqp" against "paper" on the example and the paper's protocol
-# (run by hand, not registered with ctest).
-find_package(benchmark REQUIRED)
-add_executable(bench_planner benchmarks/bench_planner.cpp)
-target_link_libraries(bench_planner PRIVATE cannula_planner benchmark::benchmark)
-target_compile_options(bench_planner PRIVATE ${CANNULA_WARNINGS})
-target_compile_definitions(bench_planner PRIVATE CANNULA_ASSETS_DIR="${PROJECT_SOURCE_DIR}/assets")
+# The layers stay a stack: every source's includes go down it (layering/).
+add_test(NAME Layering.IncludesGoDownTheStack
+  COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layers.cmake)
+add_test(NAME Layering.CheckerRefusesUpwardSidewaysAndThirdPartyIncludes
+  COMMAND ${CMAKE_COMMAND} -DCHECKER=${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layers.cmake
+          -DWORK=${CMAKE_CURRENT_BINARY_DIR}/layering-work
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/layering/test_check_layers.cmake)
+
+if(CANNULA_BUILD_BENCHMARKS)
+  # Benchmarks (Google Benchmark): speed is measured here, never by timed unit
+  # tests; run by hand (not registered with ctest).
+  find_package(benchmark REQUIRED)
+  add_executable(bench_geometry
+    benchmarks/bench_octree.cpp
+    benchmarks/bench_mesh.cpp)
+  target_link_libraries(bench_geometry PRIVATE cannula_geometry benchmark::benchmark)
+  target_include_directories(bench_geometry PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_options(bench_geometry PRIVATE ${CANNULA_WARNINGS})
+
+  # Planner speed: "sqp" against "paper" on the example and the paper's protocol
+  # (run by hand, not registered with ctest).
+  add_executable(bench_planner benchmarks/bench_planner.cpp)
+  target_link_libraries(bench_planner PRIVATE cannula_evaluation benchmark::benchmark)
+  target_compile_options(bench_planner PRIVATE ${CANNULA_WARNINGS})
+  target_compile_definitions(bench_planner PRIVATE CANNULA_ASSETS_DIR="${PROJECT_SOURCE_DIR}/assets")
+endif()
 
 # Fuzz targets' entry functions, seeds and the crashers regression test
 # (and, with CANNULA_BUILD_FUZZ, the libFuzzer executables): tests/fuzz.

@@ -11,10 +11,10 @@
 #include <string>
 #include <vector>
 
-#include "cannula/io/paper_protocol.h"
+#include "cannula/evaluation/paper_protocol.h"
 #include "cannula/io/scene.h"
 #include "cannula/planner/cost.h"
-#include "cannula/planner/problem.h"
+#include "cannula/evaluation/problem.h"
 
 namespace {
 
@@ -30,7 +30,7 @@ double median(std::vector<double> v) {
 }
 
 // Plans every target once per iteration; counters per target.
-void planAll(benchmark::State& state, const std::vector<std::unique_ptr<planner::Problem>>& problems,
+void planAll(benchmark::State& state, const std::vector<std::unique_ptr<evaluation::Problem>>& problems,
              const std::string& method) {
   std::vector<double> times, costs;
   int success = 0, total = 0;
@@ -61,22 +61,22 @@ void planAll(benchmark::State& state, const std::vector<std::unique_ptr<planner:
   state.counters["median_cost"] = median(costs);
 }
 
-std::vector<std::unique_ptr<planner::Problem>> exampleProblems() {
-  std::vector<std::unique_ptr<planner::Problem>> out;
-  out.push_back(planner::loadProblem(kExample));
+std::vector<std::unique_ptr<evaluation::Problem>> exampleProblems() {
+  std::vector<std::unique_ptr<evaluation::Problem>> out;
+  out.push_back(evaluation::loadProblem(kExample));
   return out;
 }
 
 // The paper's protocol: 5 environments of 6 random spheres, 10 targets each.
-std::vector<std::unique_ptr<planner::Problem>> protocolProblems() {
-  io::PaperProtocolOptions options;
+std::vector<std::unique_ptr<evaluation::Problem>> protocolProblems() {
+  evaluation::PaperProtocolOptions options;
   options.seed = 1;
   options.environments = 5;
   options.targets = 10;
-  std::vector<std::unique_ptr<planner::Problem>> out;
-  for (const io::PaperEnvironment& e : io::paperEnvironments(options))
-    out.push_back(std::make_unique<planner::Problem>(
-        io::parseScene(io::paperSceneJson(e, options), "/bench/" + e.name + ".json")));
+  std::vector<std::unique_ptr<evaluation::Problem>> out;
+  for (const evaluation::PaperEnvironment& e : evaluation::paperEnvironments(options))
+    out.push_back(std::make_unique<evaluation::Problem>(
+        io::parseScene(evaluation::paperSceneJson(e, options), "/bench/" + e.name + ".json")));
   return out;
 }
 
@@ -92,7 +92,7 @@ BENCHMARK(BM_ProtocolPaper)->Unit(benchmark::kMillisecond)->Iterations(1);
 
 // One cost evaluation on the example, without and with the gradient.
 void costBenchmark(benchmark::State& state, bool with_gradient) {
-  const auto problem = planner::loadProblem(kExample);
+  const auto problem = evaluation::loadProblem(kExample);
   const auto& o = problem->scene.planner;
   const planner::CostFunction cost(problem->model, problem->obstacles, o.spacing, o.barrier_distance);
   Eigen::VectorXd q(6), g;

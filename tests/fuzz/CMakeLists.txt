@@ -19,7 +19,7 @@ set(CANNULA_FUZZ_TARGETS
   octree_bt octree_ot)
 
 add_library(cannula_fuzz_entry STATIC fuzz_targets.cpp)
-target_link_libraries(cannula_fuzz_entry PUBLIC cannula_planner PRIVATE ${OCTOMAP_LIBRARIES})
+target_link_libraries(cannula_fuzz_entry PUBLIC cannula_evaluation PRIVATE ${OCTOMAP_LIBRARIES})
 target_include_directories(cannula_fuzz_entry PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
   PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 target_include_directories(cannula_fuzz_entry SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})

@@ -19,7 +19,7 @@
 #include "cannula/geometry/loader.h"
 #include "cannula/io/scene.h"
 #include "cannula/kinematics/kinematic_model.h"
-#include "cannula/planner/problem.h"
+#include "cannula/evaluation/problem.h"
 #include "geometry/mesh_test_util.h"
 #include "octree_test_util.h"
 
@@ -128,7 +128,7 @@ void runScenePlan(const std::string& text, const std::string& path) {
   o.threads = std::min(o.threads, 2);
   o.field_max_nodes = std::min(o.field_max_nodes, 1 << 10);
   o.field_cache.clear();
-  const planner::Problem problem(std::move(scene));
+  const evaluation::Problem problem(std::move(scene));
   const std::vector<Eigen::Vector3d> targets = io::batchTargets(problem.scene);
   if (targets.empty()) return;
   const planner::PlanResult plan = problem.planner.plan(targets.front());

@@ -4,19 +4,23 @@
 // and every plan is also valid against the original spheres.
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "cannula/geometry/distance_field.h"
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/geometry/sphere.h"
-#include "cannula/planner/problem.h"
+#include "cannula/evaluation/problem.h"
 #include "cannula/planner/validation.h"
 #include "geometry/mesh_test_util.h"
 #include "test_util.h"
 
 namespace cannula::planner {
 namespace {
+
+using evaluation::loadProblem;
+using evaluation::Problem;
 
 const std::string kExample = std::string(CANNULA_ASSETS_DIR) + "/example/example.json";
 
@@ -94,6 +98,24 @@ void planEveryTargetValidAgainstTheSpheres(Kind kind) {
       EXPECT_TRUE(without->fields.empty()) << key;
       EXPECT_EQ(&without->cost_obstacles[0], &without->obstacles[0]) << key;
     }
+    // Nor a Problem built for work that never plans (export, render).
+    evaluation::ProblemOptions no_fields;
+    no_fields.distance_fields = false;
+    const auto unplanned = loadProblem(dir.file("meshes.json"), no_fields);
+    EXPECT_TRUE(unplanned->fields.empty());
+    EXPECT_EQ(&unplanned->cost_obstacles[0], &unplanned->obstacles[0]);
+    // The default cache folder (the command line's CANNULA_FIELD_CACHE) is
+    // used when the scene names none: the field is written there, then read.
+    evaluation::ProblemOptions cached;
+    cached.default_field_cache = dir.file("cache");
+    std::filesystem::create_directories(cached.default_field_cache);
+    const auto first = loadProblem(dir.file("meshes.json"), cached);
+    ASSERT_EQ(first->fields.size(), 1u);
+    EXPECT_FALSE(first->fields[0].from_cache);
+    EXPECT_FALSE(std::filesystem::is_empty(cached.default_field_cache));
+    const auto second = loadProblem(dir.file("meshes.json"), cached);
+    ASSERT_EQ(second->fields.size(), 1u);
+    EXPECT_TRUE(second->fields[0].from_cache);
   }
   const auto& mesh = dynamic_cast<const geometry::MeshObstacle&>(problem->obstacles[0]);
   EXPECT_TRUE(mesh.closed());

@@ -11,7 +11,7 @@
 
 #include "cannula/core/error.h"
 #include "cannula/geometry/mesh_obstacle.h"
-#include "cannula/planner/problem.h"
+#include "cannula/evaluation/problem.h"
 #include "cannula/planner/validation.h"
 #include "geometry/mesh_sign_test_util.h"
 #include "geometry/mesh_test_util.h"
@@ -19,6 +19,9 @@
 
 namespace cannula::planner {
 namespace {
+
+using evaluation::loadProblem;
+using evaluation::Problem;
 
 using Vec3 = Eigen::Vector3d;
 

@@ -10,13 +10,16 @@
 #include <nlohmann/json.hpp>
 
 #include "cannula/geometry/sphere.h"
-#include "cannula/planner/problem.h"
+#include "cannula/evaluation/problem.h"
 #include "cannula/planner/validation.h"
 #include "octree_test_util.h"
 #include "test_util.h"
 
 namespace cannula::planner {
 namespace {
+
+using evaluation::loadProblem;
+using evaluation::Problem;
 
 const std::string kExample = std::string(CANNULA_ASSETS_DIR) + "/example/example.json";
 

@@ -4,11 +4,14 @@
 
 #include "cannula/geometry/sphere.h"
 #include "cannula/io/scene.h"
-#include "cannula/planner/problem.h"
+#include "cannula/evaluation/problem.h"
 #include "cannula/planner/validation.h"
 
 namespace cannula::planner {
 namespace {
+
+using evaluation::loadProblem;
+using evaluation::Problem;
 
 const std::string kExample = std::string(CANNULA_ASSETS_DIR) + "/example/example.json";
 

@@ -8,11 +8,14 @@
 #include <string>
 #include <vector>
 
-#include "cannula/planner/problem.h"
+#include "cannula/evaluation/problem.h"
 #include "cannula/planner/validation.h"
 
 namespace cannula::planner {
 namespace {
+
+using evaluation::loadProblem;
+using evaluation::Problem;
 
 const std::string kExample = std::string(CANNULA_ASSETS_DIR) + "/example/example.json";
 

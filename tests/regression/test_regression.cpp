@@ -9,7 +9,7 @@
 #include <map>
 
 #include "cannula/io/results.h"
-#include "cannula/planner/batch.h"
+#include "cannula/evaluation/batch.h"
 #include "test_util.h"
 
 namespace cannula {
@@ -28,11 +28,11 @@ TEST(Regression, SphereScenesKeepTheirOutcomes) {
   const io::ResultsFile expected = io::readResults(kSuite + "/expected.jsonl", false);
   ASSERT_FALSE(expected.rows.empty());
   test::TempDir dir;
-  planner::BatchOptions options;
+  evaluation::BatchOptions options;
   options.threads = 2;
   options.output = dir.file("actual.jsonl");
-  const auto scenes = planner::loadManifestScenes(kSuite + "/manifest.txt");
-  planner::runBatch(scenes, options);
+  const auto scenes = evaluation::loadManifestScenes(kSuite + "/manifest.txt");
+  evaluation::runBatch(scenes, options);
   const io::ResultsFile actual = io::readResults(options.output, false);
   ASSERT_EQ(actual.rows.size(), expected.rows.size()) << kHint;
 

@@ -122,8 +122,8 @@ TEST(DrawnDiameters, OwnDiameterElseOnePercentOfTheSceneShrinkingInwards) {
 // --- a plan in the example scene ----------------------------------------------
 
 struct Fixture {
-  std::unique_ptr<planner::Problem> problem =
-      planner::loadProblem(std::string(CANNULA_ASSETS_DIR) + "/example/example.json");
+  std::unique_ptr<evaluation::Problem> problem =
+      evaluation::loadProblem(std::string(CANNULA_ASSETS_DIR) + "/example/example.json");
   planner::PlanResult plan;
   Fixture() {
     plan.q.resize(6);

@@ -83,8 +83,8 @@ Document parseXml(const std::string& text) {
 }
 
 struct Fixture {
-  std::unique_ptr<planner::Problem> problem =
-      planner::loadProblem(std::string(CANNULA_ASSETS_DIR) + "/example/example.json");
+  std::unique_ptr<evaluation::Problem> problem =
+      evaluation::loadProblem(std::string(CANNULA_ASSETS_DIR) + "/example/example.json");
   planner::PlanResult plan;
   Fixture() {
     plan.status = planner::PlanStatus::kSuccess;

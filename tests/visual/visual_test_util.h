@@ -8,7 +8,7 @@
 #include <utility>
 
 #include "cannula/geometry/obstacle.h"
-#include "cannula/planner/problem.h"
+#include "cannula/evaluation/problem.h"
 
 namespace cannula::visual::test {
 

@@ -1,9 +1,10 @@
 /// @file
-/// Plan output (CONTRACT section 4) and safe file writing.
+/// Plan output (CONTRACT section 4).
 #pragma once
 
 #include <string>
 
+#include "cannula/core/files.h"
 #include "cannula/planner/plan_result.h"
 
 namespace cannula::io {
@@ -17,11 +18,8 @@ std::string planToJson(const planner::PlanResult& plan, const std::string& scene
 /// Throws cannula::InputError naming the file and key.
 planner::PlanResult loadPlan(const std::string& path);
 
-/// Writes `content` to `path` through a temporary file in the same folder and
-/// a rename, so `path` is either untouched or complete. Throws InputError.
-void writeFileAtomically(const std::string& path, const std::string& content);
-
-/// Reads a whole file; throws InputError naming it when it cannot be read.
-std::string readFile(const std::string& path);
+// Kept in io's namespace for its callers (defined in core/files.h).
+using cannula::readFile;
+using cannula::writeFileAtomically;
 
 }  // namespace cannula::io

@@ -8,7 +8,7 @@
 /// Times are wall-clock (std::chrono::steady_clock) around each
 /// Planner::plan() call, validation included; a scene's setup (reading the
 /// scene, loading its obstacles, building any acceleration structure: the
-/// planner::Problem constructor) is timed separately, once per scene and
+/// evaluation::Problem constructor) is timed separately, once per scene and
 /// method, and never counted in the time per target. The functions hold no
 /// global state; running two benches at once only makes both slower.
 #pragma once
@@ -23,9 +23,10 @@
 #include <vector>
 
 #include "cannula/geometry/distance_field.h"
-#include "cannula/io/paper_protocol.h"
+#include "cannula/evaluation/paper_protocol.h"
+#include "cannula/evaluation/problem.h"
 
-namespace cannula::planner {
+namespace cannula::evaluation {
 
 /// A scene to bench: the file at `path`, or, when `text` is not empty, that
 /// scene JSON (then `path` only names it in messages and resolves files).
@@ -121,10 +122,12 @@ using BenchLog = std::function<void(const std::string& line)>;
 /// scene, builds a Problem from the scene with planner.method = the method,
 /// planner.threads = 1 and the method's time limit, then plans the first
 /// max_targets targets (io::batchTargets) one after the other. Throws
-/// cannula::InputError on a bad scene or one without targets.
+/// cannula::InputError on a bad scene or one without targets. `problem`
+/// says how each Problem is built (its field cache).
 BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
                          const std::vector<BenchScene>& scenes,
-                         const std::vector<BenchMethod>& methods, const BenchLog& log = {});
+                         const std::vector<BenchMethod>& methods, const BenchLog& log = {},
+                         const ProblemOptions& problem = {});
 
 /// Stats of `run` restricted to the (scene, target) pairs `reference` ran:
 /// the fair basis for ratios when the reference ran fewer targets.
@@ -132,8 +135,8 @@ BenchStats pairedStats(const BenchMethodRun& run, const BenchMethodRun& referenc
 
 // --- Scenes ------------------------------------------------------------------
 
-/// The paper protocol's environments as in-memory scenes (io::paperSceneJson).
-std::vector<BenchScene> paperProtocolScenes(const io::PaperProtocolOptions& options);
+/// The paper protocol's environments as in-memory scenes (evaluation::paperSceneJson).
+std::vector<BenchScene> paperProtocolScenes(const evaluation::PaperProtocolOptions& options);
 
 /// Options of the scaling scenes. Each row uses environments 0..environments-1
 /// of the paper protocol's random streams (seed), `targets` each.
@@ -147,9 +150,9 @@ struct ScalingOptions {
 /// radii are the paper's [1, 2.5] cm scaled by (spheres / 6)^(-1/3), so the
 /// expected occupied volume stays that of 6 paper spheres; centres, keep-out
 /// around the start, target box and target rejection as in the paper. With
-/// 6 spheres it is exactly io::paperEnvironments(seed)[environment]. It is
-/// io::paperEnvironments with PaperProtocolOptions::spheres, environment 0..25.
-io::PaperEnvironment scaledPaperEnvironment(std::uint64_t seed, int environment, int spheres,
+/// 6 spheres it is exactly evaluation::paperEnvironments(seed)[environment]. It is
+/// evaluation::paperEnvironments with PaperProtocolOptions::spheres, environment 0..25.
+evaluation::PaperEnvironment scaledPaperEnvironment(std::uint64_t seed, int environment, int spheres,
                                             int targets);
 
 /// Scene JSON (cm) of `env` with `tube_radii` (radius of curvature of each
@@ -157,7 +160,7 @@ io::PaperEnvironment scaledPaperEnvironment(std::uint64_t seed, int environment,
 /// spheres or, when `mesh_files` is not empty, one "mesh" obstacle per sphere
 /// naming mesh_files[s] (relative to the scene's folder). The planner block
 /// is the paper protocol's (method "paper"; the bench overrides it).
-std::string scalingSceneJson(const io::PaperEnvironment& env, std::uint64_t seed,
+std::string scalingSceneJson(const evaluation::PaperEnvironment& env, std::uint64_t seed,
                              const std::vector<double>& tube_radii,
                              const std::vector<std::string>& mesh_files = {});
 
@@ -202,4 +205,4 @@ std::string benchText(const std::vector<BenchGroup>& groups, const std::string& 
 std::string benchJson(const std::vector<BenchGroup>& groups, const std::string& default_method,
                       const std::string& reference_method = "paper");
 
-}  // namespace cannula::planner
+}  // namespace cannula::evaluation

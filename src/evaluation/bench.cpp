@@ -1,4 +1,4 @@
-#include "cannula/planner/bench.h"
+#include "cannula/evaluation/bench.h"
 
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -21,9 +21,9 @@
 #include "cannula/core/error.h"
 #include "cannula/io/plan_io.h"
 #include "cannula/io/scene.h"
-#include "cannula/planner/problem.h"
+#include "cannula/evaluation/problem.h"
 
-namespace cannula::planner {
+namespace cannula::evaluation {
 
 namespace {
 
@@ -106,7 +106,8 @@ BenchStats pairedStats(const BenchMethodRun& run, const BenchMethodRun& referenc
 
 BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
                          const std::vector<BenchScene>& scenes,
-                         const std::vector<BenchMethod>& methods, const BenchLog& log) {
+                         const std::vector<BenchMethod>& methods, const BenchLog& log,
+                         const ProblemOptions& problem_options) {
   BenchGroup group;
   group.name = name;
   group.kind = kind;
@@ -139,7 +140,7 @@ BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
       scene.planner.threads = 1;
       if (m.time_limit) scene.planner.time_limit = *m.time_limit;
       const std::vector<Eigen::Vector3d> targets = io::batchTargets(scene);
-      const auto problem = std::make_unique<Problem>(std::move(scene));
+      const auto problem = std::make_unique<Problem>(std::move(scene), problem_options);
       run.setup_s.push_back(seconds(setup_started));
       run.setup_peak_mib.push_back(peak_reset ? statusMiB("VmHWM") - rss_before : kNaN);
       run.fields.push_back(problem->fields);
@@ -150,7 +151,7 @@ BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
       std::size_t ok = 0;
       for (std::size_t k = 0; k < n; ++k) {
         const auto started = Clock::now();
-        const PlanResult plan = problem->planner.plan(targets[k]);
+        const planner::PlanResult plan = problem->planner.plan(targets[k]);
         BenchTarget t;
         t.time_s = seconds(started);
         t.scene = i;
@@ -178,10 +179,10 @@ BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
 
 // --- Scenes ------------------------------------------------------------------
 
-std::vector<BenchScene> paperProtocolScenes(const io::PaperProtocolOptions& options) {
+std::vector<BenchScene> paperProtocolScenes(const evaluation::PaperProtocolOptions& options) {
   std::vector<BenchScene> out;
-  for (const io::PaperEnvironment& e : io::paperEnvironments(options))
-    out.push_back({"<paper protocol>/" + e.name + ".json", io::paperSceneJson(e, options)});
+  for (const evaluation::PaperEnvironment& e : evaluation::paperEnvironments(options))
+    out.push_back({"<paper protocol>/" + e.name + ".json", evaluation::paperSceneJson(e, options)});
   return out;
 }
 
@@ -200,24 +201,24 @@ std::string vec(const Eigen::Vector3d& v) {
 
 }  // namespace
 
-io::PaperEnvironment scaledPaperEnvironment(std::uint64_t seed, int environment, int spheres,
+evaluation::PaperEnvironment scaledPaperEnvironment(std::uint64_t seed, int environment, int spheres,
                                             int targets) {
   if (spheres < 1) throwInputError("", "spheres", "expected at least 1");
   if (targets < 1) throwInputError("", "targets", "expected at least 1");
   if (environment < 0 || environment >= 26) throwInputError("", "environment", "expected 0 to 25");
   // Environment e has its own random stream (seed, e), so drawing 0..e and
   // keeping the last is environment e alone.
-  io::PaperProtocolOptions options;
+  evaluation::PaperProtocolOptions options;
   options.seed = seed;
   options.environments = environment + 1;
   options.targets = targets;
   options.spheres = spheres;
-  io::PaperEnvironment env = io::paperEnvironments(options).back();
+  evaluation::PaperEnvironment env = evaluation::paperEnvironments(options).back();
   env.name = "spheres" + std::to_string(spheres) + "-" + static_cast<char>('a' + environment);
   return env;
 }
 
-std::string scalingSceneJson(const io::PaperEnvironment& env, std::uint64_t seed,
+std::string scalingSceneJson(const evaluation::PaperEnvironment& env, std::uint64_t seed,
                              const std::vector<double>& tube_radii,
                              const std::vector<std::string>& mesh_files) {
   if (!mesh_files.empty() && mesh_files.size() != env.centers.size())
@@ -227,7 +228,7 @@ std::string scalingSceneJson(const io::PaperEnvironment& env, std::uint64_t seed
   for (std::size_t i = 0; i < tube_radii.size(); ++i)
     t += "    {\"name\": \"tube-" + std::to_string(i + 1) +
          "\", \"radius_of_curvature\": " + num(tube_radii[i]) +
-         ", \"max_length\": " + num(io::kPaperMaxLength) + "}" +
+         ", \"max_length\": " + num(evaluation::kPaperMaxLength) + "}" +
          (i + 1 < tube_radii.size() ? ",\n" : "\n");
   t += "  ]},\n";
   t += "  \"start\": {\"position\": " + vec(kStart) +
@@ -343,12 +344,12 @@ std::vector<BenchScene> scalingScenes(const std::string& dimension, long value,
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) throwInputError(dir, "", "cannot create folder: " + ec.message());
-  const int spheres = dimension == "spheres" ? static_cast<int>(value) : io::kPaperSpheres;
+  const int spheres = dimension == "spheres" ? static_cast<int>(value) : evaluation::kPaperSpheres;
   const std::vector<double> radii =
       scalingTubeRadii(dimension == "tubes" ? static_cast<int>(value) : 3);
   std::vector<BenchScene> out;
   for (int e = 0; e < options.environments; ++e) {
-    io::PaperEnvironment env = scaledPaperEnvironment(options.seed, e, spheres, options.targets);
+    evaluation::PaperEnvironment env = scaledPaperEnvironment(options.seed, e, spheres, options.targets);
     const std::string tag = dimension + std::to_string(value);
     env.name = tag + "-" + static_cast<char>('a' + e);
     std::vector<std::string> files;
@@ -614,4 +615,4 @@ std::string benchJson(const std::vector<BenchGroup>& groups, const std::string& 
   return root.dump(2) + "\n";
 }
 
-}  // namespace cannula::planner
+}  // namespace cannula::evaluation

@@ -12,7 +12,7 @@
 
 #include "cannula/io/results.h"
 
-namespace cannula::io {
+namespace cannula::evaluation {
 
 /// Summary of a sample. NaN where undefined (empty sample; sd of one value).
 struct SampleStats {
@@ -53,7 +53,7 @@ struct Report {
 /// Groups rows by `scene`. Throws InputError when two rows are the same
 /// target of the same scene (`target_index`, else the coordinates), i.e. a
 /// file was merged twice. `where` names the rows' origin in messages.
-Report buildReport(const std::vector<ResultRow>& rows, const std::string& where = "");
+Report buildReport(const std::vector<io::ResultRow>& rows, const std::string& where = "");
 
 /// A fixed-width table for a terminal.
 std::string reportText(const Report& report);
@@ -66,4 +66,4 @@ std::string reportCsv(const Report& report);
 /// (min-max) over jittered points, failed targets as red crosses.
 std::string reportSvg(const Report& report);
 
-}  // namespace cannula::io
+}  // namespace cannula::evaluation

@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-namespace cannula::io {
+namespace cannula::evaluation {
 
 struct PaperProtocolOptions {
   std::uint64_t seed = 1;  ///< draws everything; also written as planner.seed
@@ -60,4 +60,4 @@ std::string paperSceneJson(const PaperEnvironment& environment,
 std::vector<std::string> writePaperProtocol(const PaperProtocolOptions& options,
                                             const std::string& dir);
 
-}  // namespace cannula::io
+}  // namespace cannula::evaluation

@@ -1,4 +1,4 @@
-#include "cannula/io/report.h"
+#include "cannula/evaluation/report.h"
 
 #include <algorithm>
 #include <cmath>
@@ -10,7 +10,7 @@
 
 #include "cannula/core/error.h"
 
-namespace cannula::io {
+namespace cannula::evaluation {
 
 namespace {
 
@@ -129,13 +129,13 @@ SampleStats sampleStats(std::vector<double> values) {
   return s;
 }
 
-Report buildReport(const std::vector<ResultRow>& rows, const std::string& where) {
+Report buildReport(const std::vector<io::ResultRow>& rows, const std::string& where) {
   Report report;
   std::map<std::string, std::size_t> index;
   std::vector<std::vector<double>> costs, clearances;
   std::vector<double> all_costs, all_clearances;
   std::set<std::pair<std::string, std::string>> seen;
-  for (const ResultRow& row : rows) {
+  for (const io::ResultRow& row : rows) {
     std::ostringstream id;
     if (row.target_index >= 0) {
       id << "target " << row.target_index;
@@ -338,4 +338,4 @@ std::string reportSvg(const Report& report) {
   return out.str();
 }
 
-}  // namespace cannula::io
+}  // namespace cannula::evaluation

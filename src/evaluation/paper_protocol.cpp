@@ -1,4 +1,4 @@
-#include "cannula/io/paper_protocol.h"
+#include "cannula/evaluation/paper_protocol.h"
 
 #include <cmath>
 #include <filesystem>
@@ -9,7 +9,7 @@
 #include "cannula/core/error.h"
 #include "cannula/io/plan_io.h"
 
-namespace cannula::io {
+namespace cannula::evaluation {
 
 namespace {
 
@@ -150,4 +150,4 @@ std::vector<std::string> writePaperProtocol(const PaperProtocolOptions& options,
   return written;
 }
 
-}  // namespace cannula::io
+}  // namespace cannula::evaluation

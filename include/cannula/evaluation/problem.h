@@ -4,6 +4,7 @@
 #pragma once
 
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "cannula/geometry/distance_field.h"
@@ -12,7 +13,22 @@
 #include "cannula/kinematics/kinematic_model.h"
 #include "cannula/planner/planner.h"
 
-namespace cannula::planner {
+namespace cannula::evaluation {
+
+using planner::Planner;
+using planner::PlannerOptions;
+
+/// How a scene is made into a Problem, beyond what the scene itself says.
+struct ProblemOptions {
+  /// Build (or read from the cache) the distance fields the optimizer's cost
+  /// uses when the scene asks for them. Off for work that never plans
+  /// (export, render): cost_obstacles are then the exact obstacles.
+  bool distance_fields = true;
+  /// The field cache folder used when the scene's planner.field_cache is
+  /// empty; empty for none. The library reads no environment variable: the
+  /// command line passes CANNULA_FIELD_CACHE here.
+  std::string default_field_cache;
+};
 
 /// Owns what a Planner refers to. Not copyable or movable (the planner holds
 /// references into it); hand it around by unique_ptr.
@@ -25,12 +41,13 @@ struct Problem {
   /// before cost_obstacles, which fills it).
   std::vector<geometry::DistanceFieldInfo> fields;
   /// What the optimizer's cost sees: `obstacles` with distance fields for
-  /// the file-backed ones when the method is not "paper" and
-  /// planner.distance_fields is on (else the same obstacles).
+  /// the file-backed ones when the method is not "paper",
+  /// planner.distance_fields is on and ProblemOptions::distance_fields is
+  /// on (else the same obstacles).
   geometry::ObstacleSet cost_obstacles;
   Planner planner;
 
-  explicit Problem(io::Scene scene);
+  explicit Problem(io::Scene scene, const ProblemOptions& options = {});
 
   /// A planner of this problem with other options (seed, time limit, ...):
   /// the same obstacles for validation and the same stand-ins for the cost
@@ -44,6 +61,6 @@ struct Problem {
 
 /// Loads the scene at `path` and every obstacle it names. Throws
 /// cannula::InputError on bad input.
-std::unique_ptr<Problem> loadProblem(const std::string& path);
+std::unique_ptr<Problem> loadProblem(const std::string& path, const ProblemOptions& options = {});
 
-}  // namespace cannula::planner
+}  // namespace cannula::evaluation

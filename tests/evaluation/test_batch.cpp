@@ -8,11 +8,11 @@
 
 #include "cannula/core/error.h"
 #include "cannula/io/results.h"
-#include "cannula/planner/batch.h"
+#include "cannula/evaluation/batch.h"
 #include "geometry/mesh_test_util.h"
 #include "test_util.h"
 
-namespace cannula::planner {
+namespace cannula::evaluation {
 namespace {
 
 // Two small scenes (restarts 3 keeps this fast): 3 + 2 targets, the last one
@@ -264,7 +264,7 @@ TEST(BatchMesh, RowsMatchTheScenesOwnPlannerWithDistanceFields) {
   const io::ResultsFile rows = io::readResults(options.output, false);
   ASSERT_EQ(rows.rows.size(), 2u);
   for (const io::ResultRow& row : rows.rows) {
-    const PlanResult plan = scenes[0].problem->planner.plan(row.target);
+    const planner::PlanResult plan = scenes[0].problem->planner.plan(row.target);
     const auto j = nlohmann::json::parse(row.line);
     EXPECT_EQ(j["evaluations"].get<long>(), plan.evaluations) << row.line;
     EXPECT_NEAR(row.cost, plan.cost, 1e-9 * std::abs(plan.cost)) << row.line;
@@ -273,4 +273,4 @@ TEST(BatchMesh, RowsMatchTheScenesOwnPlannerWithDistanceFields) {
 }
 
 }  // namespace
-}  // namespace cannula::planner
+}  // namespace cannula::evaluation

@@ -1,4 +1,4 @@
-#include "cannula/planner/batch.h"
+#include "cannula/evaluation/batch.h"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -22,7 +22,7 @@
 #include "cannula/io/plan_io.h"
 #include "cannula/io/results.h"
 
-namespace cannula::planner {
+namespace cannula::evaluation {
 
 namespace {
 
@@ -52,10 +52,10 @@ std::vector<ManifestEntry> manifestEntries(const std::string& manifest) {
   return entries;
 }
 
-BatchScene loadOne(const std::string& path) {
+BatchScene loadOne(const std::string& path, const ProblemOptions& problem) {
   BatchScene s;
   s.path = path;
-  s.problem = loadProblem(path);
+  s.problem = loadProblem(path, problem);
   s.targets = io::batchTargets(s.problem->scene);
   if (s.targets.empty())
     throwInputError(path, "targets", "missing (a batch needs `targets` or `target`)");
@@ -148,18 +148,20 @@ std::vector<std::string> readManifest(const std::string& manifest) {
   return paths;
 }
 
-std::vector<BatchScene> loadBatchScenes(const std::vector<std::string>& paths) {
+std::vector<BatchScene> loadBatchScenes(const std::vector<std::string>& paths,
+                                        const ProblemOptions& problem) {
   if (paths.empty()) throwInputError("", "", "no scenes given");
   std::vector<BatchScene> scenes;
-  for (const std::string& p : paths) scenes.push_back(loadOne(p));
+  for (const std::string& p : paths) scenes.push_back(loadOne(p, problem));
   return scenes;
 }
 
-std::vector<BatchScene> loadManifestScenes(const std::string& manifest) {
+std::vector<BatchScene> loadManifestScenes(const std::string& manifest,
+                                           const ProblemOptions& problem) {
   std::vector<BatchScene> scenes;
   for (const ManifestEntry& e : manifestEntries(manifest)) {
     try {
-      scenes.push_back(loadOne(e.path));
+      scenes.push_back(loadOne(e.path, problem));
     } catch (const InputError& error) {
       throwInputError(manifest, "line " + std::to_string(e.line), error.what());
     }
@@ -259,7 +261,7 @@ BatchSummary runBatch(const std::vector<BatchScene>& scenes, const BatchOptions&
       if (i >= todo.size()) return;
       try {
         const BatchJob& job = todo[i];
-        const PlanResult plan = planners[job.scene]->plan(job.target);
+        const planner::PlanResult plan = planners[job.scene]->plan(job.target);
         std::string line =
             io::batchRowJson(plan, scenes[job.scene].path, job.target_index, job.job);
         const std::lock_guard<std::mutex> lock(mutex);
@@ -305,4 +307,4 @@ BatchSummary runBatch(const std::vector<BatchScene>& scenes, const BatchOptions&
   return summary;
 }
 
-}  // namespace cannula::planner
+}  // namespace cannula::evaluation

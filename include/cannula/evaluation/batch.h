@@ -13,9 +13,9 @@
 #include <string>
 #include <vector>
 
-#include "cannula/planner/problem.h"
+#include "cannula/evaluation/problem.h"
 
-namespace cannula::planner {
+namespace cannula::evaluation {
 
 /// A loaded scene of a batch. `path` is what rows carry as `scene` (and what
 /// --resume matches rows by).
@@ -51,10 +51,12 @@ struct Shard {
 std::vector<std::string> readManifest(const std::string& manifest);
 
 /// Loads each scene (errors name the scene). A scene without targets is bad input.
-std::vector<BatchScene> loadBatchScenes(const std::vector<std::string>& paths);
+std::vector<BatchScene> loadBatchScenes(const std::vector<std::string>& paths,
+                                        const ProblemOptions& problem = {});
 
 /// readManifest + loadBatchScenes; errors also name the manifest line.
-std::vector<BatchScene> loadManifestScenes(const std::string& manifest);
+std::vector<BatchScene> loadManifestScenes(const std::string& manifest,
+                                           const ProblemOptions& problem = {});
 
 /// All jobs of the scenes, in order, restricted to `shard`.
 std::vector<BatchJob> batchJobs(const std::vector<BatchScene>& scenes, const Shard& shard = {});
@@ -122,4 +124,4 @@ using BatchProgressFn = std::function<void(const BatchProgress&)>;
 BatchSummary runBatch(const std::vector<BatchScene>& scenes, const BatchOptions& options,
                       const BatchProgressFn& progress = {});
 
-}  // namespace cannula::planner
+}  // namespace cannula::evaluation

@@ -4,12 +4,12 @@
 
 #include <filesystem>
 
-#include "cannula/io/paper_protocol.h"
+#include "cannula/evaluation/paper_protocol.h"
 #include "cannula/io/plan_io.h"
 #include "cannula/io/scene.h"
 #include "test_util.h"
 
-namespace cannula::io {
+namespace cannula::evaluation {
 namespace {
 
 PaperProtocolOptions options(std::uint64_t seed, int targets) {
@@ -79,7 +79,7 @@ TEST(PaperProtocol, WritesScenesThatLoadAndAManifest) {
   EXPECT_EQ(readFile(dir.file("out/manifest.txt")).substr(0, 1), "#");
   const auto envs = paperEnvironments(o);
   for (int e = 0; e < 3; ++e) {
-    const Scene s = loadScene(files[e]);
+    const io::Scene s = io::loadScene(files[e]);
     EXPECT_EQ(s.name, envs[e].name);
     EXPECT_EQ(s.units, "cm");
     ASSERT_EQ(s.tubes.size(), 3u);
@@ -95,4 +95,4 @@ TEST(PaperProtocol, WritesScenesThatLoadAndAManifest) {
 }
 
 }  // namespace
-}  // namespace cannula::io
+}  // namespace cannula::evaluation

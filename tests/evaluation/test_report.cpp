@@ -6,11 +6,13 @@
 #include <vector>
 
 #include "cannula/core/error.h"
-#include "cannula/io/report.h"
+#include "cannula/evaluation/report.h"
 #include "xml_check.h"
 
-namespace cannula::io {
+namespace cannula::evaluation {
 namespace {
+
+using io::ResultRow;
 
 ResultRow row(const std::string& scene, long long index, bool success, double time, double cost,
               double clearance) {
@@ -141,4 +143,4 @@ TEST(XmlCheck, RejectsBrokenXml) {
 }
 
 }  // namespace
-}  // namespace cannula::io
+}  // namespace cannula::evaluation

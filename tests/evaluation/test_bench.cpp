@@ -1,4 +1,4 @@
-// planner/bench.h: statistics, one bench group end to end (tiny), the
+// evaluation/bench.h: statistics, one bench group end to end (tiny), the
 // scaling scenes (sphere counts, triangulated spheres against the analytic
 // ones, tube sets) and the text/JSON reports. No test looks at a time value.
 #include <gtest/gtest.h>
@@ -14,14 +14,14 @@
 #include "cannula/core/error.h"
 #include "cannula/geometry/mesh_file.h"
 #include "cannula/io/scene.h"
-#include "cannula/planner/bench.h"
-#include "cannula/planner/problem.h"
+#include "cannula/evaluation/bench.h"
+#include "cannula/evaluation/problem.h"
 #include "test_util.h"
 
 namespace {
 
 using namespace cannula;
-using planner::BenchTarget;
+using evaluation::BenchTarget;
 
 BenchTarget target(double time_s, bool success, double cost, bool limit = false) {
   BenchTarget t;
@@ -36,7 +36,7 @@ TEST(BenchStats, MedianMeanAndCostOverSuccessesOnly) {
   const std::vector<BenchTarget> ts = {target(3.0, true, 5.0), target(1.0, false, 100.0),
                                        target(2.0, true, 7.0), target(10.0, false, 1.0, true),
                                        target(4.0, true, 6.0), target(10.0, true, 6.5, true)};
-  const planner::BenchStats s = planner::benchStats(ts);
+  const evaluation::BenchStats s = evaluation::benchStats(ts);
   EXPECT_EQ(s.targets, 6u);
   EXPECT_EQ(s.successes, 4u);
   EXPECT_EQ(s.limit_hits, 2u);
@@ -50,32 +50,32 @@ TEST(BenchStats, MedianMeanAndCostOverSuccessesOnly) {
 }
 
 TEST(BenchStats, EvenCountsEmptyAndNoSuccess) {
-  EXPECT_NEAR(planner::median({4.0, 1.0, 3.0, 2.0}), 2.5, 1e-15);
-  EXPECT_TRUE(std::isnan(planner::median({})));
-  const planner::BenchStats s = planner::benchStats({target(1.0, false, 2.0)});
+  EXPECT_NEAR(evaluation::median({4.0, 1.0, 3.0, 2.0}), 2.5, 1e-15);
+  EXPECT_TRUE(std::isnan(evaluation::median({})));
+  const evaluation::BenchStats s = evaluation::benchStats({target(1.0, false, 2.0)});
   EXPECT_EQ(s.successes, 0u);
   EXPECT_NEAR(s.success_rate, 0.0, 0.0);
   EXPECT_TRUE(std::isnan(s.median_cost));
-  const planner::BenchStats none = planner::benchStats({});
+  const evaluation::BenchStats none = evaluation::benchStats({});
   EXPECT_EQ(none.targets, 0u);
   EXPECT_TRUE(std::isnan(none.median_s));
 }
 
 TEST(BenchRatios, QuotientsAndUndefinedCases) {
-  planner::BenchStats a, b;
+  evaluation::BenchStats a, b;
   a.median_s = 0.002;
   a.mean_s = 0.003;
   a.median_cost = 1.5;
   b.median_s = 0.4;
   b.mean_s = 0.5;
   b.median_cost = 2.0;
-  const planner::BenchRatios q = planner::benchRatios(a, b);
+  const evaluation::BenchRatios q = evaluation::benchRatios(a, b);
   EXPECT_NEAR(q.median_time, 0.005, 1e-15);
   EXPECT_NEAR(q.mean_time, 0.006, 1e-15);
   EXPECT_NEAR(q.median_cost, 0.75, 1e-15);
   b.median_cost = std::nan("");
   b.mean_s = 0.0;
-  const planner::BenchRatios u = planner::benchRatios(a, b);
+  const evaluation::BenchRatios u = evaluation::benchRatios(a, b);
   EXPECT_TRUE(std::isnan(u.median_cost));
   EXPECT_TRUE(std::isnan(u.mean_time));
 }
@@ -85,21 +85,21 @@ TEST(BenchRatios, QuotientsAndUndefinedCases) {
 class BenchGroupRun : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    io::PaperProtocolOptions o;
+    evaluation::PaperProtocolOptions o;
     o.seed = 3;
     o.environments = 1;
     o.targets = 2;
-    group_ = new planner::BenchGroup(
-        planner::runBenchGroup("tiny", "protocol", planner::paperProtocolScenes(o),
+    group_ = new evaluation::BenchGroup(
+        evaluation::runBenchGroup("tiny", "protocol", evaluation::paperProtocolScenes(o),
                                {{"sqp", 0, std::nullopt}, {"paper", 1, 120.0}}));
   }
   static void TearDownTestSuite() { delete group_; }
-  static planner::BenchGroup* group_;
+  static evaluation::BenchGroup* group_;
 };
-planner::BenchGroup* BenchGroupRun::group_ = nullptr;
+evaluation::BenchGroup* BenchGroupRun::group_ = nullptr;
 
 TEST_F(BenchGroupRun, RecordsEveryTargetAndCountsHonestly) {
-  const planner::BenchGroup& g = *group_;
+  const evaluation::BenchGroup& g = *group_;
   ASSERT_EQ(g.methods.size(), 2u);
   ASSERT_EQ(g.scene_names.size(), 1u);
   EXPECT_EQ(g.scene_names[0], "paper-a");
@@ -108,7 +108,7 @@ TEST_F(BenchGroupRun, RecordsEveryTargetAndCountsHonestly) {
   EXPECT_EQ(g.tubes, 3u);
   const std::size_t expected_targets[] = {2, 1};
   for (std::size_t m = 0; m < 2; ++m) {
-    const planner::BenchMethodRun& run = g.methods[m];
+    const evaluation::BenchMethodRun& run = g.methods[m];
     ASSERT_EQ(run.targets.size(), expected_targets[m]);
     ASSERT_EQ(run.setup_s.size(), 1u);
     ASSERT_EQ(run.setup_peak_mib.size(), 1u);
@@ -127,7 +127,7 @@ TEST_F(BenchGroupRun, RecordsEveryTargetAndCountsHonestly) {
       }
       successes += t.success ? 1 : 0;
     }
-    const planner::BenchStats& s = run.stats;
+    const evaluation::BenchStats& s = run.stats;
     EXPECT_EQ(s.targets, run.targets.size());
     EXPECT_EQ(s.successes, successes);
     EXPECT_GE(s.median_s, s.min_s);
@@ -138,7 +138,7 @@ TEST_F(BenchGroupRun, RecordsEveryTargetAndCountsHonestly) {
   EXPECT_EQ(g.methods[0].spec.method, "sqp");
   EXPECT_EQ(g.methods[1].spec.method, "paper");
   // Paired: the default method's stats over the one target the paper ran.
-  const planner::BenchStats paired = planner::pairedStats(g.methods[0], g.methods[1]);
+  const evaluation::BenchStats paired = evaluation::pairedStats(g.methods[0], g.methods[1]);
   EXPECT_EQ(paired.targets, 1u);
   EXPECT_NEAR(paired.median_s, g.methods[0].targets[0].time_s, 1e-15);
 }
@@ -146,16 +146,16 @@ TEST_F(BenchGroupRun, RecordsEveryTargetAndCountsHonestly) {
 TEST_F(BenchGroupRun, ThePlannedResultsMatchAPlainPlannerRun) {
   // Same scene, method and seed through loadProblem's path: the same
   // statuses and costs (planning is deterministic; only times differ).
-  io::PaperProtocolOptions o;
+  evaluation::PaperProtocolOptions o;
   o.seed = 3;
   o.environments = 1;
   o.targets = 2;
-  const auto scenes = planner::paperProtocolScenes(o);
+  const auto scenes = evaluation::paperProtocolScenes(o);
   io::Scene scene = io::parseScene(scenes[0].text, scenes[0].path);
   scene.planner.method = "sqp";
   scene.planner.threads = 1;
   const std::vector<Eigen::Vector3d> targets = io::batchTargets(scene);
-  const planner::Problem problem(std::move(scene));
+  const evaluation::Problem problem(std::move(scene));
   for (std::size_t k = 0; k < 2; ++k) {
     const planner::PlanResult r = problem.planner.plan(targets[k]);
     EXPECT_EQ(r.success(), group_->methods[0].targets[k].success);
@@ -183,8 +183,8 @@ std::map<std::string, std::vector<std::string>> tableRows(const std::string& tex
 }
 
 TEST_F(BenchGroupRun, TextAndJsonAgree) {
-  const std::string text = planner::benchText({*group_}, "sqp");
-  const nlohmann::json j = nlohmann::json::parse(planner::benchJson({*group_}, "sqp"));
+  const std::string text = evaluation::benchText({*group_}, "sqp");
+  const nlohmann::json j = nlohmann::json::parse(evaluation::benchJson({*group_}, "sqp"));
   const auto rows = tableRows(text);
   // sqp ran 2 targets and paper 1: the table adds "sqp (same targets)".
   EXPECT_NE(text.find("sqp (same targets)"), std::string::npos) << text;
@@ -213,13 +213,13 @@ TEST_F(BenchGroupRun, TextAndJsonAgree) {
 }
 
 TEST(ScaledEnvironment, SixSpheresIsThePaperProtocol) {
-  io::PaperProtocolOptions o;
+  evaluation::PaperProtocolOptions o;
   o.seed = 11;
   o.environments = 3;
   o.targets = 7;
-  const auto paper = io::paperEnvironments(o);
+  const auto paper = evaluation::paperEnvironments(o);
   for (int e = 0; e < 3; ++e) {
-    const io::PaperEnvironment s = planner::scaledPaperEnvironment(11, e, 6, 7);
+    const evaluation::PaperEnvironment s = evaluation::scaledPaperEnvironment(11, e, 6, 7);
     ASSERT_EQ(s.centers.size(), paper[e].centers.size());
     for (std::size_t i = 0; i < s.centers.size(); ++i) {
       EXPECT_EQ(s.centers[i], paper[e].centers[i]);
@@ -233,15 +233,15 @@ TEST(ScaledEnvironment, SixSpheresIsThePaperProtocol) {
 
 TEST(ScaledEnvironment, ManySpheresShrinkAndTargetsStayOutside) {
   for (int n : {60, 600}) {
-    const io::PaperEnvironment env = planner::scaledPaperEnvironment(2, 0, n, 20);
+    const evaluation::PaperEnvironment env = evaluation::scaledPaperEnvironment(2, 0, n, 20);
     ASSERT_EQ(env.centers.size(), static_cast<std::size_t>(n));
     const double scale = std::cbrt(6.0 / n);
     double volume = 0.0;
     for (std::size_t i = 0; i < env.centers.size(); ++i) {
-      EXPECT_GE(env.radii[i], scale * io::kPaperRadiusMin - 1e-4);
-      EXPECT_LE(env.radii[i], scale * io::kPaperRadiusMax + 1e-4);
+      EXPECT_GE(env.radii[i], scale * evaluation::kPaperRadiusMin - 1e-4);
+      EXPECT_LE(env.radii[i], scale * evaluation::kPaperRadiusMax + 1e-4);
       EXPECT_GE((env.centers[i] - Eigen::Vector3d(10, 10, 0)).norm() - env.radii[i],
-                io::kPaperStartKeepOut);
+                evaluation::kPaperStartKeepOut);
       volume += std::pow(env.radii[i], 3);
     }
     // Expected sum of r^3 for n spheres is 6 * E[r_paper^3] whatever n;
@@ -259,7 +259,7 @@ TEST(SphereMesh, ClosedOutwardAndOnTheSphere) {
   const Eigen::Vector3d c(1.0, -2.0, 3.0);
   const double r = 1.7;
   for (int rings : {2, 3, 12}) {
-    const planner::SphereMesh m = planner::sphereMesh(c, r, rings);
+    const evaluation::SphereMesh m = evaluation::sphereMesh(c, r, rings);
     EXPECT_EQ(m.triangles.size(), static_cast<std::size_t>(4 * rings * (rings - 1)));
     for (const Eigen::Vector3d& v : m.vertices) EXPECT_NEAR((v - c).norm(), r, 1e-12);
     // Closed and consistently oriented: every directed edge once, and its reverse once.
@@ -280,26 +280,26 @@ TEST(SphereMesh, ClosedOutwardAndOnTheSphere) {
       EXPECT_NEAR(volume, sphere, 0.03 * sphere);
     }
   }
-  EXPECT_THROW(planner::sphereMesh(c, r, 1), InputError);
+  EXPECT_THROW(evaluation::sphereMesh(c, r, 1), InputError);
 }
 
 TEST(SphereMesh, RingsForTriangleCounts) {
-  EXPECT_EQ(planner::ringsForTriangles(3333), 29);  // 3248 triangles
-  EXPECT_EQ(planner::ringsForTriangles(33333), 92);
-  EXPECT_EQ(planner::ringsForTriangles(166666), 205);
-  EXPECT_EQ(planner::ringsForTriangles(8), 2);
-  EXPECT_EQ(planner::ringsForTriangles(0), 2);
+  EXPECT_EQ(evaluation::ringsForTriangles(3333), 29);  // 3248 triangles
+  EXPECT_EQ(evaluation::ringsForTriangles(33333), 92);
+  EXPECT_EQ(evaluation::ringsForTriangles(166666), 205);
+  EXPECT_EQ(evaluation::ringsForTriangles(8), 2);
+  EXPECT_EQ(evaluation::ringsForTriangles(0), 2);
 }
 
 TEST(ScalingScenes, MeshSpheresAgreeWithTheAnalyticSpheres) {
   test::TempDir dir;
-  planner::ScalingOptions o;
+  evaluation::ScalingOptions o;
   o.seed = 5;
   o.environments = 1;
   o.targets = 3;
   long triangles = 0;
   const auto mesh_scenes =
-      planner::scalingScenes("triangles", 20000, o, dir.path().string(), &triangles);
+      evaluation::scalingScenes("triangles", 20000, o, dir.path().string(), &triangles);
   EXPECT_EQ(triangles, 6L * 4 * 29 * 28);
   ASSERT_EQ(mesh_scenes.size(), 1u);
   // The STL reads back (through assimp) with every triangle.
@@ -307,16 +307,16 @@ TEST(ScalingScenes, MeshSpheresAgreeWithTheAnalyticSpheres) {
       geometry::readMeshFile(dir.file("triangles20000-a-sphere-1.stl"));
   EXPECT_EQ(stl.triangles.size(), static_cast<std::size_t>(4 * 29 * 28));
 
-  const auto meshes = planner::loadProblem(mesh_scenes[0].path);
-  const auto spheres = planner::scalingScenes("spheres", 6, o, dir.path().string());
-  const auto analytic = planner::loadProblem(spheres[0].path);
+  const auto meshes = evaluation::loadProblem(mesh_scenes[0].path);
+  const auto spheres = evaluation::scalingScenes("spheres", 6, o, dir.path().string());
+  const auto analytic = evaluation::loadProblem(spheres[0].path);
   ASSERT_EQ(meshes->obstacles.size(), 6u);
   ASSERT_EQ(analytic->obstacles.size(), 6u);
   EXPECT_EQ(io::batchTargets(meshes->scene), io::batchTargets(analytic->scene));
   // Vertices on the sphere: the mesh lies inside it, at most the sagitta
   // r (1 - cos(pi / rings)) inward (plus float rounding), so its signed
   // distance is the sphere's plus [0, sagitta].
-  const io::PaperEnvironment env = planner::scaledPaperEnvironment(5, 0, 6, 3);
+  const evaluation::PaperEnvironment env = evaluation::scaledPaperEnvironment(5, 0, 6, 3);
   std::mt19937 rng(9);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   for (std::size_t s = 0; s < 6; ++s) {
@@ -336,21 +336,21 @@ TEST(ScalingScenes, MeshSpheresAgreeWithTheAnalyticSpheres) {
 
 TEST(ScalingScenes, TubeRowsAndBadDimensions) {
   test::TempDir dir;
-  planner::ScalingOptions o;
+  evaluation::ScalingOptions o;
   o.environments = 2;
   o.targets = 2;
-  const auto five = planner::scalingScenes("tubes", 5, o, dir.path().string());
+  const auto five = evaluation::scalingScenes("tubes", 5, o, dir.path().string());
   ASSERT_EQ(five.size(), 2u);
   const io::Scene s = io::loadScene(five[1].path);
   ASSERT_EQ(s.tubes.size(), 5u);
-  const std::vector<double> radii = planner::scalingTubeRadii(5);
+  const std::vector<double> radii = evaluation::scalingTubeRadii(5);
   for (std::size_t i = 0; i < 5; ++i) {
     EXPECT_NEAR(s.tubes[i].radiusOfCurvature(), radii[i], 1e-12);
-    EXPECT_NEAR(s.tubes[i].max_length, io::kPaperMaxLength, 1e-12);
+    EXPECT_NEAR(s.tubes[i].max_length, evaluation::kPaperMaxLength, 1e-12);
   }
   EXPECT_EQ(s.obstacles.size(), 6u);
-  EXPECT_THROW(planner::scalingScenes("wheels", 3, o, dir.path().string()), InputError);
-  EXPECT_THROW(planner::scalingScenes("tubes", 4, o, dir.path().string()), InputError);
+  EXPECT_THROW(evaluation::scalingScenes("wheels", 3, o, dir.path().string()), InputError);
+  EXPECT_THROW(evaluation::scalingScenes("tubes", 4, o, dir.path().string()), InputError);
 }
 
 }  // namespace
