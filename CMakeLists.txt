@@ -80,6 +80,7 @@ add_library(cannula_planner
   planner/paper_solver.cpp
   planner/sqp_solver.cpp
   planner/validation.cpp
+  planner/restart_schedule.cpp
   planner/planner.cpp)
 add_library(cannula::planner ALIAS cannula_planner)
 target_link_libraries(cannula_planner PUBLIC cannula_geometry cannula_kinematics PRIVATE Threads::Threads)

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <functional>
 #include <limits>
 #include <mutex>
 #include <random>
@@ -13,6 +14,7 @@
 #include <vector>
 
 #include "cannula/planner/validation.h"
+#include "restart_schedule.h"
 #include "solvers.h"
 
 namespace cannula::planner {
@@ -88,8 +90,177 @@ Planner::Planner(const kinematics::KinematicModel& model, const geometry::Obstac
     throw std::invalid_argument("Planner: cost_obstacles must stand one for one for obstacles");
 }
 
+namespace {
+
+// Seconds on the options' clock (std::chrono::steady_clock by default).
+std::function<double()> clockOf(const PlannerOptions& options) {
+  if (options.clock) return options.clock;
+  return [] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch())
+        .count();
+  };
+}
+
+// One restart's work as the stopping rule and the selection see it.
+struct Slot {
+  bool done = false;
+  bool checked = false;  // validity known (report valid)
+  Attempt attempt;
+  long evaluations = 0;
+  bool timed_out = false;
+};
+
+// What one target's restarts share: the optimizer's cost and context, the
+// validation options, the method's local solver.
+struct Search {
+  const kinematics::KinematicModel& model;
+  const geometry::ObstacleSet& obstacles;  // exact: validation
+  const Eigen::Vector3d& target;
+  const PlannerOptions& options;
+  const CostFunction& cost;
+  const detail::SolveContext& context;
+  ValidationOptions full;     // reports clearance to validation_tolerance
+  ValidationOptions certify;  // decides validity only
+  bool paper;
+};
+
+// Restart r from its own initial configuration: solved, costed, and (the
+// paper method, the reference) validated in full.
+Slot runRestart(const Search& search, int r) {
+  Slot slot;
+  detail::SolveOutcome solved =
+      (search.paper ? &detail::paperSolve : &detail::sqpSolve)(
+          search.context, initialConfiguration(search.model, search.options, r));
+  slot.evaluations = solved.evaluations;
+  slot.timed_out = solved.timed_out || search.context.pastDeadline();
+  slot.attempt.q = std::move(solved.q);
+  slot.attempt.cost = search.cost.cost(slot.attempt.q);
+  if (search.paper) {
+    slot.attempt.report =
+        validate(search.model, search.obstacles, slot.attempt.q, search.target, search.full);
+    slot.checked = true;
+  }
+  slot.done = true;
+  return slot;
+}
+
+// Applies the stopping rule to the finished restarts in order. The other
+// methods validate lazily: a restart is checked only when its cost beats the
+// best valid plan so far (else it could not be chosen), and only to decide
+// validity. Under the caller's lock.
+void judgeFinished(const Search& search, std::vector<Slot>& slots,
+                   detail::RestartSchedule& schedule) {
+  while (schedule.open() && static_cast<std::size_t>(schedule.decided()) < slots.size() &&
+         slots[static_cast<std::size_t>(schedule.decided())].done) {
+    Slot& slot = slots[static_cast<std::size_t>(schedule.decided())];
+    if (!slot.checked && schedule.wouldImprove(slot.attempt.cost)) {
+      slot.attempt.report =
+          validate(search.model, search.obstacles, slot.attempt.q, search.target, search.certify);
+      slot.checked = true;
+    }
+    schedule.record(slot.checked && slot.attempt.report.valid, slot.attempt.cost,
+                    slot.timed_out);
+  }
+}
+
+// Runs restarts on `threads` workers, each taking the next restart index,
+// until the schedule's end; returns the slots, of which [0, schedule.end())
+// count. Each worker runs one restart at a time, so at most threads - 1
+// restarts past the decided end are wasted (and discarded).
+std::vector<Slot> runRestarts(const Search& search, detail::RestartSchedule& schedule, int cap) {
+  std::vector<Slot> slots(static_cast<std::size_t>(schedule.end()));
+  std::mutex mutex;
+  int next = 0;  // next restart to hand out
+  std::exception_ptr failure;
+  auto worker = [&]() {
+    for (;;) {
+      int r;
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (failure || next >= schedule.end()) return;
+        r = next++;
+        if (static_cast<std::size_t>(r) >= slots.size()) slots.resize(static_cast<std::size_t>(r) + 1);
+      }
+      try {
+        Slot slot = runRestart(search, r);
+        std::lock_guard<std::mutex> lock(mutex);
+        slots[static_cast<std::size_t>(r)] = std::move(slot);
+        judgeFinished(search, slots, schedule);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (!failure) failure = std::current_exception();
+        return;
+      }
+    }
+  };
+  const int threads = std::max(1, std::min(search.options.threads, cap));
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (std::thread& t : pool) t.join();
+  if (failure) std::rethrow_exception(failure);
+  return slots;
+}
+
+// The counted restarts' tallies and outcomes in `result`, and the plan to
+// report: the valid plan of lowest cost, else the best failure (see
+// betterFailure), else none.
+struct Selection {
+  bool have_valid = false;
+  bool have_attempt = false;
+  Attempt best_valid;
+  Attempt best_failed;
+  bool timed_out = false;
+  Attempt* chosen() {
+    return have_valid ? &best_valid : (have_attempt ? &best_failed : nullptr);
+  }
+};
+
+Selection selectPlan(const Search& search, std::vector<Slot>& slots, int end, PlanResult& result) {
+  Selection s;
+  for (int r = 0; r < end; ++r) {
+    Slot& slot = slots[static_cast<std::size_t>(r)];
+    const Attempt& attempt = slot.attempt;
+    result.evaluations += slot.evaluations;
+    s.timed_out = s.timed_out || slot.timed_out;
+    ++result.restarts;
+    if (slot.checked) ++result.checked_restarts;
+    result.outcomes.push_back(
+        {attempt.q, attempt.report.valid, slot.checked, attempt.cost,
+         (search.model.tip(attempt.q) - search.target).norm(),
+         slot.checked ? attempt.report.min_clearance : std::numeric_limits<double>::quiet_NaN()});
+    if (!slot.checked) continue;
+    if (attempt.report.valid) {
+      ++result.valid_restarts;
+      if (!s.have_valid || attempt.cost < s.best_valid.cost) s.best_valid = attempt;
+      s.have_valid = true;
+    } else if (!s.have_attempt || betterFailure(attempt, s.best_failed)) {
+      s.best_failed = attempt;
+      s.have_attempt = true;
+    }
+  }
+  return s;
+}
+
+// Why no valid plan was found: how many restarts ran and what stopped them.
+std::string failureReason(const PlannerOptions& options, int restarts, int minimum,
+                          bool timed_out, const Attempt* best) {
+  const std::string past =
+      restarts > minimum ? " (none of the first " + std::to_string(minimum) + " valid)" : "";
+  const std::string ran =
+      timed_out ? "time limit of " + formatSeconds(options.time_limit) + " s reached after " +
+                      std::to_string(restarts) +
+                      (restarts > minimum ? " restarts" + past
+                                          : " of " + std::to_string(minimum) + " restarts")
+                : "no valid plan in " + std::to_string(restarts) + " restarts" + past;
+  return best == nullptr ? ran : ran + "; best attempt: " + best->report.reason;
+}
+
+}  // namespace
+
 PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
-  const auto started = std::chrono::steady_clock::now();
+  const std::function<double()> now = clockOf(options_);
+  const double started = now();
   PlanResult result;
   result.method = options_.method;
   result.target = target_W;
@@ -100,161 +271,29 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   const geometry::ObstacleSet& optimized = paper ? obstacles_ : cost_obstacles_;
   const CostFunction cost(model_, optimized, options_.spacing, options_.barrier_distance);
   const Bounds bounds = detail::configurationBounds(model_);
-  detail::SolveContext context{model_, cost, bounds, target_W, options_, std::nullopt};
-  if (options_.hasTimeLimit())
-    context.deadline = started + std::chrono::duration_cast<detail::Clock::duration>(
-                                     std::chrono::duration<double>(options_.time_limit));
-  ValidationOptions vopts;
-  vopts.tolerance = options_.tolerance;
-  vopts.clearance = clearance_;
-  vopts.accuracy = options_.validation_tolerance;
-  ValidationOptions certify = vopts;
-  certify.certify_only = true;
+  detail::SolveContext context{model_, cost, bounds, target_W, options_, now, std::nullopt};
+  if (options_.hasTimeLimit()) context.deadline = started + options_.time_limit;
+  Search search{model_, obstacles_, target_W, options_, cost, context, {}, {}, paper};
+  search.full.tolerance = options_.tolerance;
+  search.full.clearance = clearance_;
+  search.full.accuracy = options_.validation_tolerance;
+  search.certify = search.full;
+  search.certify.certify_only = true;
 
-  // Restarts run on `threads` workers, each taking the next restart index;
-  // restart k depends only on its own seed. Which restarts count is decided
-  // in restart order (the early-stopping rule and the time limit), so the
-  // result is the same whatever the thread count; work done past the
-  // decided end is discarded.
-  //
-  // The paper method validates every restart in full (the reference). The
-  // others validate lazily, in restart order: a restart is checked only when
-  // its cost beats the best valid plan so far (else it could not be chosen),
-  // and only to decide validity; the chosen plan is then validated once more
-  // to report its clearance to validation_tolerance.
-  auto solve = paper ? &detail::paperSolve : &detail::sqpSolve;
-  const int patience = paper ? 0 : options_.patience;
-  struct Slot {
-    bool done = false;
-    bool checked = false;
-    Attempt attempt;
-    long evaluations = 0;
-    bool timed_out = false;
-  };
-  // Restarts [0, restarts) always count. When none of them is valid the run
-  // is extended, restart by restart, up to restartCap(): `end` grows to the
-  // cap once restart restarts-1 has been judged without a valid plan.
+  // Restarts [0, restarts) always count; the paper method, the reference,
+  // never stops early (patience 0) and validates every restart in full.
   const int minimum = std::max(options_.restarts, 1);
   const int cap = std::max(options_.restartCap(), minimum);
-  std::vector<Slot> slots(static_cast<std::size_t>(minimum));
-  std::mutex mutex;
-  int next = 0;             // next restart to hand out
-  int end = minimum;        // restarts that count: [0, end)
-  bool extended = false;    // past the minimum, looking for a first valid plan
-  int decided = 0;          // restarts [0, decided) have been judged
-  bool rule_valid = false;  // the best valid cost so far
-  double rule_best = 0.0;
-  int since_improvement = 0;
-  std::exception_ptr failure;
-  auto beats = [&](double c) { return !rule_valid || c < rule_best - 1e-6 * std::abs(rule_best); };
-  auto judge = [&]() {  // under the lock: apply the rule to finished restarts in order
-    while (decided < end && static_cast<std::size_t>(decided) < slots.size() &&
-           slots[static_cast<std::size_t>(decided)].done) {
-      Slot& slot = slots[static_cast<std::size_t>(decided)];
-      ++decided;
-      if (!slot.checked && beats(slot.attempt.cost)) {
-        slot.attempt.report = validate(model_, obstacles_, slot.attempt.q, target_W, certify);
-        slot.checked = true;
-      }
-      if (slot.timed_out) {
-        end = decided;
-        break;
-      }
-      if (slot.checked && slot.attempt.report.valid && beats(slot.attempt.cost)) {
-        rule_valid = true;
-        rule_best = slot.attempt.cost;
-        since_improvement = 0;
-      } else if (rule_valid) {
-        ++since_improvement;
-      }
-      if (patience > 0 && rule_valid && since_improvement >= patience) {
-        end = decided;
-        break;
-      }
-      // Past the minimum only a first valid plan was wanted: stop once one
-      // exists and `patience` restarts did not improve it (at once for 0).
-      if (extended && rule_valid && since_improvement >= patience) {
-        end = decided;
-        break;
-      }
-      if (decided == end && !rule_valid && !extended && end < cap) {
-        extended = true;
-        end = cap;
-      }
-    }
-  };
-  auto worker = [&]() {
-    for (;;) {
-      int r;
-      {
-        std::lock_guard<std::mutex> lock(mutex);
-        if (failure || next >= end) return;
-        r = next++;
-        if (static_cast<std::size_t>(r) >= slots.size())
-          slots.resize(static_cast<std::size_t>(r) + 1);
-      }
-      try {
-        Slot slot;
-        detail::SolveOutcome solved = solve(context, initialConfiguration(model_, options_, r));
-        slot.evaluations = solved.evaluations;
-        slot.timed_out = solved.timed_out || context.pastDeadline();
-        slot.attempt.q = std::move(solved.q);
-        slot.attempt.cost = cost.cost(slot.attempt.q);
-        if (paper) {
-          slot.attempt.report = validate(model_, obstacles_, slot.attempt.q, target_W, vopts);
-          slot.checked = true;
-        }
-        slot.done = true;
-        std::lock_guard<std::mutex> lock(mutex);
-        slots[static_cast<std::size_t>(r)] = std::move(slot);
-        judge();
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(mutex);
-        if (!failure) failure = std::current_exception();
-        return;
-      }
-    }
-  };
-  // Each worker runs one restart at a time, so at most threads - 1 restarts
-  // past the decided end are wasted.
-  const int threads = std::max(1, std::min(options_.threads, cap));
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (std::thread& t : pool) t.join();
-  if (failure) std::rethrow_exception(failure);
+  detail::RestartSchedule schedule(minimum, cap, paper ? 0 : options_.patience);
+  std::vector<Slot> slots = runRestarts(search, schedule, cap);
+  Selection selection = selectPlan(search, slots, schedule.end(), result);
 
-  bool have_valid = false, have_attempt = false;
-  Attempt best_valid, best_failed;
-  bool timed_out = false;
-  for (int r = 0; r < end; ++r) {
-    Slot& slot = slots[static_cast<std::size_t>(r)];
-    Attempt& attempt = slot.attempt;
-    result.evaluations += slot.evaluations;
-    timed_out = timed_out || slot.timed_out;
-    ++result.restarts;
-    if (slot.checked) ++result.checked_restarts;
-    result.outcomes.push_back(
-        {attempt.q, attempt.report.valid, slot.checked, attempt.cost,
-         (model_.tip(attempt.q) - target_W).norm(),
-         slot.checked ? attempt.report.min_clearance : std::numeric_limits<double>::quiet_NaN()});
-    if (!slot.checked) continue;
-    if (attempt.report.valid) {
-      ++result.valid_restarts;
-      if (!have_valid || attempt.cost < best_valid.cost) best_valid = attempt;
-      have_valid = true;
-    } else if (!have_attempt || betterFailure(attempt, best_failed)) {
-      best_failed = attempt;
-      have_attempt = true;
-    }
-  }
-
-  Attempt* chosen = have_valid ? &best_valid : (have_attempt ? &best_failed : nullptr);
+  Attempt* chosen = selection.chosen();
   if (chosen != nullptr) {
     if (!paper) {
       // The lazy checks only decided validity: report the chosen plan's
       // clearance to accuracy (the verdict is the same), and its exact cost.
-      chosen->report = validate(model_, obstacles_, chosen->q, target_W, vopts);
+      chosen->report = validate(model_, obstacles_, chosen->q, target_W, search.full);
       if (optimized.obstacles() != obstacles_.obstacles())  // stand-ins were used
         chosen->cost = CostFunction(model_, obstacles_, options_.spacing, options_.barrier_distance)
                            .cost(chosen->q);
@@ -266,23 +305,14 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
     result.min_clearance = chosen->report.min_clearance;
     result.closest_obstacle = chosen->report.closest_obstacle;
   }
-  result.timed_out = timed_out;
-  if (have_valid && chosen->report.valid) {
+  result.timed_out = selection.timed_out;
+  if (selection.have_valid && chosen->report.valid) {
     result.status = PlanStatus::kSuccess;
   } else {
     result.status = PlanStatus::kFailed;
-    const std::string past = result.restarts > minimum
-                                 ? " (none of the first " + std::to_string(minimum) + " valid)"
-                                 : "";
-    const std::string ran =
-        timed_out ? "time limit of " + formatSeconds(options_.time_limit) + " s reached after " +
-                        std::to_string(result.restarts) +
-                        (result.restarts > minimum ? " restarts" + past
-                                                   : " of " + std::to_string(minimum) + " restarts")
-                  : "no valid plan in " + std::to_string(result.restarts) + " restarts" + past;
-    result.reason = chosen == nullptr ? ran : ran + "; best attempt: " + chosen->report.reason;
+    result.reason = failureReason(options_, result.restarts, minimum, selection.timed_out, chosen);
   }
-  result.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  result.time_s = now() - started;
   return result;
 }
 

@@ -3,7 +3,7 @@
 #pragma once
 
 #include <Eigen/Core>
-#include <chrono>
+#include <functional>
 #include <optional>
 
 #include "cannula/kinematics/kinematic_model.h"
@@ -13,8 +13,6 @@
 
 namespace cannula::planner::detail {
 
-using Clock = std::chrono::steady_clock;
-
 /// What every solver sees for one restart.
 struct SolveContext {
   const kinematics::KinematicModel& model;
@@ -22,9 +20,11 @@ struct SolveContext {
   const Bounds& bounds;
   const Eigen::Vector3d& target;
   const PlannerOptions& options;
-  std::optional<Clock::time_point> deadline;  ///< the target's time limit, if any
+  /// The options' clock, in seconds (Planner::plan resolves the default).
+  std::function<double()> now;
+  std::optional<double> deadline;  ///< the target's time limit on `now`, if any
 
-  bool pastDeadline() const { return deadline && Clock::now() >= *deadline; }
+  bool pastDeadline() const { return deadline && now() >= *deadline; }
 };
 
 struct SolveOutcome {

@@ -44,7 +44,10 @@ cannula_add_test(test_planner
           planner/test_mesh_sign_plans.cpp
           planner/test_nonfinite.cpp
           planner/test_restarts.cpp
+          planner/test_restart_schedule.cpp
   LIBS cannula_evaluation)
+# The stopping rule's private header (planner/restart_schedule.h).
+target_include_directories(test_planner PRIVATE ${PROJECT_SOURCE_DIR}/planner)
 target_link_libraries(test_planner PRIVATE ${OCTOMAP_LIBRARIES} nlohmann_json::nlohmann_json)
 target_include_directories(test_planner SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 # assets/anatomy: scene files always; generated obstacle files (build.sh) when present.

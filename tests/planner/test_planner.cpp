@@ -5,6 +5,7 @@
 #include "cannula/geometry/sphere.h"
 #include "cannula/io/scene.h"
 #include "cannula/evaluation/problem.h"
+#include "planner/step_clock.h"
 #include "cannula/planner/validation.h"
 
 namespace cannula::planner {
@@ -128,16 +129,33 @@ TEST(Planner, TargetInsideAnObstacleFails) {
 namespace cannula::planner {
 namespace {
 
+// On a clock that advances 1 ms a reading, a limit of 0.02 s lasts 20
+// readings: the paper method reads it every iteration, so the run stops
+// within the first restarts and says so, on any machine.
 TEST(Planner, TimeLimitStopsRestartsAndSaysSo) {
   const auto problem = loadPaperExample();
   PlannerOptions options = problem->scene.planner;
   options.time_limit = 0.02;
+  options.clock = test::stepClock(1e-3);
   const Planner planner(problem->model, problem->obstacles, problem->scene.clearance, options);
   const PlanResult plan = planner.plan({10, 10, -30});  // unreachable: every restart runs long
   EXPECT_FALSE(plan.success());
+  EXPECT_TRUE(plan.timed_out);
+  EXPECT_GE(plan.restarts, 1);
   EXPECT_LT(plan.restarts, 10);
-  EXPECT_NE(plan.reason.find("time limit of 0.02 s reached"), std::string::npos) << plan.reason;
-  EXPECT_LT(plan.time_s, 2.0);  // generous: the limit is checked between iterations
+  EXPECT_NE(plan.reason.find("time limit of 0.02 s reached after " +
+                             std::to_string(plan.restarts) + " of 10 restarts"),
+            std::string::npos)
+      << plan.reason;
+  // time_s is measured on the same clock.
+  EXPECT_GE(plan.time_s, 0.02);
+  // Without the limit the same clock changes nothing: all 10 restarts run.
+  options.time_limit = 0.0;
+  const PlanResult all =
+      Planner(problem->model, problem->obstacles, problem->scene.clearance, options)
+          .plan({10, 10, -30});
+  EXPECT_FALSE(all.timed_out);
+  EXPECT_EQ(all.restarts, 10);
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 
 #include "cannula/evaluation/problem.h"
 #include "cannula/planner/validation.h"
+#include "planner/step_clock.h"
 
 namespace cannula::planner {
 namespace {
@@ -161,17 +162,30 @@ TEST(Restarts, AHugeTimeLimitIsNoLimit) {
 }
 
 // With a time limit the run goes on until the limit (here: an unreachable
-// target, a short limit, no cap) and says so.
+// target, no cap) and says so. On a clock of 0.1 ms a reading a restart
+// reads it at most ~200 times (once per SQP evaluation), so a limit of 1 s
+// lasts dozens of restarts, on any machine.
 TEST(Restarts, ATimeLimitIsUsedWhenNoPlanIsFound) {
   const auto problem = loadProblem(kExample);
   PlannerOptions o = problem->scene.planner;
   o.time_limit = 1.0;
+  o.clock = test::stepClock(1e-4);
   const PlanResult plan = problem->plannerWith(o).plan(Eigen::Vector3d(10.0, 10.0, 500.0));
   EXPECT_FALSE(plan.success());
   EXPECT_TRUE(plan.timed_out);
-  EXPECT_NE(plan.reason.find("time limit of 1 s reached after"), std::string::npos) << plan.reason;
+  EXPECT_NE(plan.reason.find("time limit of 1 s reached after " + std::to_string(plan.restarts) +
+                             " restarts (none of the first 10 valid)"),
+            std::string::npos)
+      << plan.reason;
   EXPECT_GE(plan.time_s, 1.0);
-  EXPECT_GT(plan.restarts, o.restarts);  // 10 restarts take far less than 1 s
+  EXPECT_GT(plan.restarts, 2 * o.restarts);
+  // The same run with a cap below what the limit allows stops at the cap.
+  o.max_restarts = 15;
+  const PlanResult capped = problem->plannerWith(o).plan(Eigen::Vector3d(10.0, 10.0, 500.0));
+  EXPECT_FALSE(capped.timed_out);
+  EXPECT_EQ(capped.restarts, 15);
+  EXPECT_NE(capped.reason.find("no valid plan in 15 restarts"), std::string::npos)
+      << capped.reason;
 }
 
 }  // namespace

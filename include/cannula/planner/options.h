@@ -1,10 +1,12 @@
 /// @file
 /// Planner options. In-class defaults are the paper's values in centimetres
 /// (the method aside: the default is "sqp");
-/// forUnits() converts them to a scene's units. Plain data, no dependencies.
+/// forUnits() converts them to a scene's units. Plain data (and an optional
+/// clock), no dependencies.
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 
 namespace cannula::planner {
@@ -29,6 +31,12 @@ struct PlannerOptions {
   /// Limits of kMaxTimeLimit (about 31 years) or more mean none.
   double time_limit = 0.0;
   static constexpr double kMaxTimeLimit = 1e9;
+  /// The clock time_limit and PlanResult::time_s are measured on: seconds
+  /// from any origin, never decreasing, safe to call from several threads.
+  /// Empty (the default): std::chrono::steady_clock. A test or a simulation
+  /// passes its own (one that advances a fixed step per reading, say) to
+  /// make the time limit's effect deterministic.
+  std::function<double()> clock;
 
   // --- Restarts ---
   /// Restarts every target gets (the paper's 10): the minimum.
@@ -103,7 +111,8 @@ struct PlannerOptions {
   /// Most nodes per field (the spacing grows to fit): 4 bytes each.
   int field_max_nodes = 1 << 25;
   /// Folder caching built fields by content (CACHE/<key>.sdf); empty: the
-  /// CANNULA_FIELD_CACHE environment variable, or no cache when unset.
+  /// default of whoever builds the fields (the command line's
+  /// CANNULA_FIELD_CACHE environment variable), else no cache.
   /// A scene's value is relative to the scene's folder.
   std::string field_cache;
 

@@ -1,0 +1,51 @@
+// Private to the planner library: which restarts of one target count.
+#pragma once
+
+namespace cannula::planner::detail {
+
+/// The stopping rule of Planner::plan, applied to finished restarts in
+/// restart order (so the result does not depend on the thread count):
+/// - restarts [0, minimum) always count;
+/// - once a valid plan exists, `patience` restarts in a row that do not lower
+///   the best valid cost by more than a relative 1e-6 end the run (patience
+///   0: never early);
+/// - when none of the first `minimum` is valid, the run is extended restart
+///   by restart up to `cap`, and ends once a valid plan exists and `patience`
+///   further restarts did not improve it (at once for patience 0);
+/// - a restart stopped by the time limit ends the run with itself.
+/// Not thread safe: the planner calls it under its lock.
+class RestartSchedule {
+ public:
+  RestartSchedule(int minimum, int cap, int patience);
+
+  /// Restarts that count are [0, end()); end() only shrinks, except once
+  /// when the run is extended past the minimum.
+  int end() const { return end_; }
+  /// Restarts [0, decided()) have been recorded.
+  int decided() const { return decided_; }
+  /// Whether restart decided() still counts (is to be recorded).
+  bool open() const { return decided_ < end_; }
+  /// Whether the run was extended past the minimum.
+  bool extended() const { return extended_; }
+
+  /// Whether a valid plan of cost `cost` would improve on the best valid one
+  /// so far (always, before any): a restart that would not need no check.
+  bool wouldImprove(double cost) const;
+
+  /// Records restart decided(): whether it is known valid, its cost, and
+  /// whether the time limit stopped it. Requires open().
+  void record(bool valid, double cost, bool timed_out);
+
+ private:
+  int minimum_;
+  int cap_;
+  int patience_;
+  int end_;
+  int decided_ = 0;
+  bool extended_ = false;
+  bool have_valid_ = false;
+  double best_ = 0.0;
+  int since_improvement_ = 0;
+};
+
+}  // namespace cannula::planner::detail
