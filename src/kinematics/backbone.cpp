@@ -44,12 +44,35 @@ std::size_t Backbone::samplePieces(double length, double spacing) {
   // or a tiny spacing must not overflow it.
   constexpr double kMostPieces = 1e6;
   const double count = std::ceil(length / spacing - 1e-12);
-  return static_cast<std::size_t>(count >= 1.0 && std::isfinite(count) ? std::min(count, kMostPieces)
-                                                                        : 1.0);
+  return static_cast<std::size_t>(
+      count >= 1.0 && std::isfinite(count) ? std::min(count, kMostPieces) : 1.0);
+}
+
+void Backbone::clear() {
+  arcs_.clear();
+  total_length_ = 0.0;
+  R_W_tip_.setIdentity();
+  p_W_tip_.setZero();
+}
+
+void Backbone::appendArc(const Arc& arc) {
+  arcs_.push_back(arc);
+  total_length_ += arc.length;
+}
+
+void Backbone::setTip(const Eigen::Matrix3d& R_W_tip, const Eigen::Vector3d& p_W_tip) {
+  R_W_tip_ = R_W_tip;
+  p_W_tip_ = p_W_tip;
 }
 
 std::vector<BackbonePoint> Backbone::sample(double spacing) const {
   std::vector<BackbonePoint> points;
+  sample(spacing, points);
+  return points;
+}
+
+void Backbone::sample(double spacing, std::vector<BackbonePoint>& points) const {
+  points.clear();
   const Eigen::Vector3d start = arcs_.empty() ? p_W_tip_ : arcs_.front().p_WS;
   points.push_back({start, 0, 0.0});
   for (std::size_t i = 0; i < arcs_.size(); ++i) {
@@ -64,7 +87,6 @@ std::vector<BackbonePoint> Backbone::sample(double spacing) const {
     }
   }
   if (points.size() == 1) points.front().weight = 1.0;
-  return points;
 }
 
 }  // namespace cannula::kinematics

@@ -1,12 +1,16 @@
 #include "cannula/kinematics/jacobian.h"
 
-#include <algorithm>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cassert>
 
 namespace cannula::kinematics {
 
-BackboneJacobian::BackboneJacobian(const Backbone& backbone) : tip_(backbone.tip()) {
+BackboneJacobian::BackboneJacobian(const Backbone& backbone) { assign(backbone); }
+
+void BackboneJacobian::assign(const Backbone& backbone) {
+  tip_ = backbone.tip();
+  arcs_.clear();
   arcs_.reserve(backbone.arcs().size());
   for (const Arc& arc : backbone.arcs()) {
     ArcFrames f;
@@ -42,12 +46,38 @@ PointJacobian BackboneJacobian::point(std::size_t arc, double fraction) const {
 }
 
 PointJacobian BackboneJacobian::tip() const {
-  PointJacobian J = PointJacobian::Zero(3, static_cast<Eigen::Index>(dof()));
-  if (arcs_.empty()) return J;
+  PointJacobian J;
+  tip(J);
+  return J;
+}
+
+void BackboneJacobian::tip(PointJacobian& J) const {
+  J.setZero(3, static_cast<Eigen::Index>(dof()));
+  if (arcs_.empty()) return;
   const std::size_t m = arcs_.size() - 1;
   proximalColumns(m, tip_, J);
   J.col(2 * m) = arcs_[m].t;
-  return J;
+}
+
+void BackboneJacobian::addLengthGradient(std::size_t arc, double scale,
+                                         Eigen::Ref<Eigen::VectorXd> out) const {
+  assert(arc < arcs_.size() && static_cast<std::size_t>(out.size()) == dof());
+  out[static_cast<Eigen::Index>(2 * arc)] += scale;
+}
+
+void BackboneJacobian::addSampleGradients(std::size_t arc, const ArcSample* samples,
+                                          std::size_t count,
+                                          Eigen::Ref<Eigen::VectorXd> out) const {
+  Eigen::Vector3d force = Eigen::Vector3d::Zero(), moment = Eigen::Vector3d::Zero();
+  double slide = 0.0;  // sum_k fraction_k g_k . tangent_k: the d/dl_arc column
+  for (std::size_t k = 0; k < count; ++k) {
+    const ArcSample& s = samples[k];
+    force += s.g_W;
+    moment += s.p_W.cross(s.g_W);
+    slide += s.fraction * s.g_W.dot(s.tangent_W);
+  }
+  addWrench(arc, force, moment, out);
+  out[static_cast<Eigen::Index>(2 * arc)] += slide;
 }
 
 void BackboneJacobian::addGradient(std::size_t m, double fraction, const Eigen::Vector3d& g,
@@ -63,8 +93,8 @@ void BackboneJacobian::addGradient(std::size_t m, double fraction, const Eigen::
     if (i < m) {
       const Arc& next = arcs_[i + 1].arc;
       d_theta -= next.R_WS.col(2).dot((P - next.p_WS).cross(g));
-      out[2 * i] += g.dot(arcs_[i].t) +
-                    arc.curvature * arc.R_WS.col(1).dot((P - arcs_[i].e).cross(g));
+      out[2 * i] +=
+          g.dot(arcs_[i].t) + arc.curvature * arc.R_WS.col(1).dot((P - arcs_[i].e).cross(g));
     }
     out[2 * i + 1] += d_theta;
   }
@@ -107,8 +137,7 @@ PointJacobian BackboneJacobian::pointAt(double s) const {
   proximalColumns(m, a.point(t), J);
   // t = s * total - (l_1 + ... + l_(m-1)): dt/dl_j = s - 1 before arc m, s from arc m on.
   const Eigen::Vector3d tangent = a.frame(t).col(2);
-  for (std::size_t j = 0; j < arcs_.size(); ++j)
-    J.col(2 * j) += (j < m ? s - 1.0 : s) * tangent;
+  for (std::size_t j = 0; j < arcs_.size(); ++j) J.col(2 * j) += (j < m ? s - 1.0 : s) * tangent;
   return J;
 }
 

@@ -5,13 +5,73 @@
 
 namespace cannula::kinematics {
 
+std::unique_ptr<KinematicModel::Workspace> KinematicModel::makeWorkspace() const {
+  return std::make_unique<Workspace>();
+}
+
+void KinematicModel::backbone(const Configuration& q, Workspace&, Backbone& out) const {
+  out = backbone(q);
+}
+
+const BackboneDerivatives* KinematicModel::derivatives(const Configuration&, const Backbone&,
+                                                       Workspace&) const {
+  return nullptr;
+}
+
+void KinematicModel::tipAndJacobian(const Configuration& q, double length_scale, Workspace&,
+                                    Eigen::Vector3d& tip_W, PointJacobian& J) const {
+  tip_W = tip(q);
+  J.resize(3, q.size());
+  const double length_step = 1e-4 * length_scale;
+  Configuration x = q;
+  for (Eigen::Index i = 0; i < q.size(); ++i) {
+    const double h = i % 2 == 0 ? length_step : 1e-6;
+    x[i] = q[i] + h;
+    const Eigen::Vector3d hi = tip(x);
+    x[i] = q[i] - h;
+    const Eigen::Vector3d lo = tip(x);
+    x[i] = q[i];
+    J.col(i) = (hi - lo) / (2.0 * h);
+  }
+}
+
+PointJacobian KinematicModel::tipJacobian(const Configuration& q, double length_scale) const {
+  const std::unique_ptr<Workspace> workspace = makeWorkspace();
+  Eigen::Vector3d tip_W;
+  PointJacobian J;
+  tipAndJacobian(q, length_scale, *workspace, tip_W, J);
+  return J;
+}
+
+namespace {
+
+struct ArcWorkspace final : KinematicModel::Workspace {
+  Backbone backbone;
+  BackboneJacobian jacobian;
+};
+
+ArcWorkspace& arcWorkspace(KinematicModel::Workspace& workspace) {
+  // Only CircularArcModel::makeWorkspace() makes these (the interface's contract).
+  assert(dynamic_cast<ArcWorkspace*>(&workspace) != nullptr);
+  return static_cast<ArcWorkspace&>(workspace);
+}
+
+}  // namespace
+
 CircularArcModel::CircularArcModel(std::vector<Tube> tubes, BasePose base)
     : tubes_(std::move(tubes)), base_(std::move(base)) {}
 
 Backbone CircularArcModel::backbone(const Configuration& q) const {
+  Backbone out;
+  ArcWorkspace unused;
+  backbone(q, unused, out);
+  return out;
+}
+
+void CircularArcModel::backbone(const Configuration& q, Workspace&, Backbone& out) const {
   assert(static_cast<std::size_t>(q.size()) == dof());
-  std::vector<Arc> arcs;
-  arcs.reserve(tubes_.size());
+  out.clear();
+  out.reserve(tubes_.size());
   Eigen::Matrix3d R = base_.R_WB;
   Eigen::Vector3d p = base_.p_WB;
   double previous = 0.0;
@@ -29,9 +89,30 @@ Backbone CircularArcModel::backbone(const Configuration& q) const {
     arc.length = length(q, i);
     p = arc.point(arc.length);
     R = arc.frame(arc.length);
-    arcs.push_back(arc);
+    out.appendArc(arc);
   }
-  return Backbone(std::move(arcs), R, p);
+  out.setTip(R, p);
+}
+
+std::unique_ptr<KinematicModel::Workspace> CircularArcModel::makeWorkspace() const {
+  return std::make_unique<ArcWorkspace>();
+}
+
+const BackboneDerivatives* CircularArcModel::derivatives(const Configuration&,
+                                                         const Backbone& backbone,
+                                                         Workspace& workspace) const {
+  ArcWorkspace& w = arcWorkspace(workspace);
+  w.jacobian.assign(backbone);
+  return &w.jacobian;
+}
+
+void CircularArcModel::tipAndJacobian(const Configuration& q, double, Workspace& workspace,
+                                      Eigen::Vector3d& tip_W, PointJacobian& J) const {
+  ArcWorkspace& w = arcWorkspace(workspace);
+  backbone(q, w, w.backbone);
+  tip_W = w.backbone.tip();
+  w.jacobian.assign(w.backbone);
+  w.jacobian.tip(J);
 }
 
 }  // namespace cannula::kinematics

@@ -52,10 +52,23 @@ class Backbone {
   /// most 1e6, one when L is infinite; shared ends appear once; zero-length
   /// arcs add nothing). Always holds the start.
   std::vector<BackbonePoint> sample(double spacing) const;
+  /// The same points into `out` (replacing its contents, reusing its
+  /// capacity: no allocation when it has held as many points before).
+  void sample(double spacing, std::vector<BackbonePoint>& out) const;
 
   /// The number of equal pieces sample() cuts an arc of length L into:
   /// ceil(L / spacing), at least 1 and at most 1e6 (1 when not finite).
   static std::size_t samplePieces(double length, double spacing);
+
+  /// Rebuilding in place, for models that fill a backbone without allocating
+  /// (KinematicModel::backbone(q, workspace, out)): clear(), appendArc() for
+  /// each arc from the base, then setTip() gives what Backbone(arcs, R_W_tip,
+  /// p_W_tip) gives, keeping the arc storage's capacity.
+  void clear();
+  /// Room for `count` arcs without reallocating.
+  void reserve(std::size_t count) { arcs_.reserve(count); }
+  void appendArc(const Arc& arc);
+  void setTip(const Eigen::Matrix3d& R_W_tip, const Eigen::Vector3d& p_W_tip);
 
  private:
   std::vector<Arc> arcs_;

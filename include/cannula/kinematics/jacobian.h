@@ -29,24 +29,87 @@ namespace cannula::kinematics {
 /// d/dtheta_i (scene units per radian).
 using PointJacobian = Eigen::Matrix<double, 3, Eigen::Dynamic>;
 
-/// Derivatives of points of one backbone, which must come from
-/// CircularArcModel::backbone (its arcs chain as the contract's product of
-/// Rz and A factors, with absolute rotations). Precomputes the frames once;
-/// every query is const, O(N), and thread safe. Holds a copy of what it needs,
-/// not a reference to the backbone.
-class BackboneJacobian {
- public:
-  explicit BackboneJacobian(const Backbone& backbone);
+/// One sample of a scalar function along a backbone arc, for
+/// BackboneDerivatives::addSampleGradients: the point at arc length
+/// fraction * (the arc's length) from the arc's start (fraction held fixed as
+/// q changes), its position and unit tangent there, and the function's
+/// gradient at that point. Vectors in world; p_W in scene units.
+struct ArcSample {
+  double fraction = 0.0;
+  Eigen::Vector3d p_W = Eigen::Vector3d::Zero();
+  Eigen::Vector3d tangent_W = Eigen::Vector3d::UnitZ();
+  Eigen::Vector3d g_W = Eigen::Vector3d::Zero();
+};
 
-  std::size_t dof() const { return 2 * arcs_.size(); }
+/// Closed-form derivatives, with respect to q, of the points of one backbone
+/// (one configuration of one model): what a KinematicModel with an analytic
+/// Jacobian hands the planner (KinematicModel::derivatives). Arcs are indexed
+/// as in Backbone::arcs(); a model's arcs need not be one per tube. Queries
+/// are const and thread safe.
+class BackboneDerivatives {
+ public:
+  virtual ~BackboneDerivatives() = default;
+
+  /// The configuration's size: the number of columns of every Jacobian.
+  virtual std::size_t dof() const = 0;
 
   /// d f / d q: the tip's Jacobian.
-  PointJacobian tip() const;
+  virtual PointJacobian tip() const = 0;
+
+  /// d P / d q for the point P at arc length fraction * l_arc along arc
+  /// `arc` (fraction in [0, 1], held fixed, so P moves with l_arc).
+  virtual PointJacobian point(std::size_t arc, double fraction) const = 0;
+
+  /// out += scale * d l_arc / d q, l_arc the length of arc `arc` (scene
+  /// units). `out` must hold dof() values.
+  virtual void addLengthGradient(std::size_t arc, double scale,
+                                 Eigen::Ref<Eigen::VectorXd> out) const = 0;
+
+  /// out += sum_k g_k^T (d P_k / d q) over `count` samples of arc `arc`
+  /// (each P_k at its fixed fraction of the arc's length): the chain rule for
+  /// a sum of scalar functions of the points, with gradients g_k. The
+  /// samples' p_W and tangent_W must be the backbone's own. `out` must hold
+  /// dof() values.
+  virtual void addSampleGradients(std::size_t arc, const ArcSample* samples, std::size_t count,
+                                  Eigen::Ref<Eigen::VectorXd> out) const = 0;
+};
+
+/// Derivatives of points of one backbone, which must come from
+/// CircularArcModel::backbone (its arcs chain as the contract's product of
+/// Rz and A factors, with absolute rotations, and arc i's length is l_i).
+/// Precomputes the frames once; every query is const, O(N), and thread safe.
+/// Holds a copy of what it needs, not a reference to the backbone.
+class BackboneJacobian final : public BackboneDerivatives {
+ public:
+  /// Empty (dof() == 0) until assign().
+  BackboneJacobian() = default;
+  explicit BackboneJacobian(const Backbone& backbone);
+
+  /// Rebuilds for `backbone` in place, as BackboneJacobian(backbone) would;
+  /// allocates nothing when it has held as many arcs before.
+  void assign(const Backbone& backbone);
+
+  std::size_t dof() const override { return 2 * arcs_.size(); }
+
+  /// d f / d q: the tip's Jacobian.
+  PointJacobian tip() const override;
+  /// The same into `J` (resized to 3 x dof(); no allocation when it has that size).
+  void tip(PointJacobian& J) const;
 
   /// d P / d q for the point P at arc length fraction * l_arc along arc `arc`
   /// (fraction in [0, 1], held fixed, so P moves with l_arc). The cost's
   /// sample points are of this kind (fraction j / n for sample j of n).
-  PointJacobian point(std::size_t arc, double fraction) const;
+  PointJacobian point(std::size_t arc, double fraction) const override;
+
+  /// out[2 arc] += scale: arc i's length is l_i.
+  void addLengthGradient(std::size_t arc, double scale,
+                         Eigen::Ref<Eigen::VectorXd> out) const override;
+
+  /// By one addWrench over the samples (force = sum g_k, moment = sum p_k x
+  /// g_k) plus the samples' motion along the arc, sum fraction_k g_k .
+  /// tangent_k, in column 2 arc: O(N + count).
+  void addSampleGradients(std::size_t arc, const ArcSample* samples, std::size_t count,
+                          Eigen::Ref<Eigen::VectorXd> out) const override;
 
   /// out += g^T (d P / d q) for the same point, without forming the matrix:
   /// the chain rule for a scalar function of P with gradient g (world frame).
@@ -80,7 +143,7 @@ class BackboneJacobian {
   void proximalColumns(std::size_t m, const Eigen::Vector3d& P, PointJacobian& J) const;
 
   std::vector<ArcFrames> arcs_;
-  Eigen::Vector3d tip_;
+  Eigen::Vector3d tip_ = Eigen::Vector3d::Zero();
 };
 
 }  // namespace cannula::kinematics

@@ -1,14 +1,18 @@
 /// @file
-/// The narrow interface the planner sees: configuration space bounds and a map
-/// from a configuration to its backbone. A mechanics-based model can be added
-/// beside CircularArcModel without touching the planner.
+/// The narrow interface the planner sees: configuration space bounds, a map
+/// from a configuration to its backbone, and optional capabilities (closed-form
+/// derivatives, reusable per-thread scratch memory) that the planner asks for
+/// through virtual members, never by the model's type. A mechanics-based model
+/// can be added beside CircularArcModel without touching the planner.
 #pragma once
 
 #include <Eigen/Core>
 #include <cstddef>
+#include <memory>
 #include <vector>
 
 #include "cannula/kinematics/backbone.h"
+#include "cannula/kinematics/jacobian.h"
 #include "cannula/kinematics/tube_set.h"
 
 namespace cannula::kinematics {
@@ -21,9 +25,27 @@ inline double length(const Configuration& q, std::size_t tube) { return q[2 * tu
 inline double rotation(const Configuration& q, std::size_t tube) { return q[2 * tube + 1]; }
 
 /// Abstract kinematic model. Implementations are immutable; all methods are
-/// const and safe to call from several threads at once.
+/// const and safe to call from several threads at once (the overloads taking
+/// a Workspace: each thread with its own workspace).
+///
+/// Required: tubeCount(), tube(), base(), backbone(q). Optional, with working
+/// defaults:
+/// - tip(q), when the tip is cheaper than the whole backbone;
+/// - makeWorkspace() and backbone(q, workspace, out): scratch memory reused
+///   from call to call, so repeated queries allocate nothing (the default
+///   backbone(q, workspace, out) assigns backbone(q), which allocates);
+/// - hasAnalyticJacobian(), derivatives() and tipAndJacobian(): closed-form
+///   derivatives; without them callers take central differences.
 class KinematicModel {
  public:
+  /// Mutable scratch memory of one model for one thread at a time, made by
+  /// that model's makeWorkspace() and passed back to the same model only.
+  /// What it holds is the model's business; callers only keep it alive.
+  class Workspace {
+   public:
+    virtual ~Workspace() = default;
+  };
+
   virtual ~KinematicModel() = default;
   virtual std::size_t tubeCount() const = 0;
   std::size_t dof() const { return 2 * tubeCount(); }
@@ -33,6 +55,38 @@ class KinematicModel {
   virtual Backbone backbone(const Configuration& q) const = 0;
   /// f(q), the tip position in world; may be cheaper than backbone(q).tip().
   virtual Eigen::Vector3d tip(const Configuration& q) const { return backbone(q).tip(); }
+
+  /// A fresh workspace for this model (the default holds nothing).
+  virtual std::unique_ptr<Workspace> makeWorkspace() const;
+
+  /// Writes backbone(q) into `out`, reusing `out`'s storage and `workspace`
+  /// (which must come from this model's makeWorkspace()). The result equals
+  /// backbone(q) exactly. Models that override it allocate nothing once
+  /// `out` and `workspace` have held a backbone of the same size.
+  virtual void backbone(const Configuration& q, Workspace& workspace, Backbone& out) const;
+
+  /// The capability query: true when derivatives() answers closed-form
+  /// derivatives (and tipAndJacobian() uses them); false when callers must
+  /// take finite differences of backbone() or tip().
+  virtual bool hasAnalyticJacobian() const { return false; }
+
+  /// Closed-form derivatives of the points of `backbone`, which must be this
+  /// model's backbone(q), or nullptr when hasAnalyticJacobian() is false.
+  /// The object lives in `workspace` (from this model's makeWorkspace()) and
+  /// stays valid until the workspace's next use.
+  virtual const BackboneDerivatives* derivatives(const Configuration& q, const Backbone& backbone,
+                                                 Workspace& workspace) const;
+
+  /// f(q) into `tip` and d f / d q (3 x dof()) into `J`. The default takes
+  /// central differences of tip(q), with step 1e-4 * length_scale (scene
+  /// units) for lengths and 1e-6 rad for rotations; a model with an analytic
+  /// Jacobian overrides it with the closed form (and ignores length_scale).
+  /// `workspace` must come from this model's makeWorkspace().
+  virtual void tipAndJacobian(const Configuration& q, double length_scale, Workspace& workspace,
+                              Eigen::Vector3d& tip, PointJacobian& J) const;
+
+  /// d f / d q alone, as tipAndJacobian() gives it (with a fresh workspace).
+  PointJacobian tipJacobian(const Configuration& q, double length_scale) const;
 };
 
 /// The contract's simplified model: outer tubes dominate, tubes are
@@ -47,6 +101,19 @@ class CircularArcModel final : public KinematicModel {
   const std::vector<Tube>& tubes() const { return tubes_; }
   const BasePose& base() const override { return base_; }
   Backbone backbone(const Configuration& q) const override;
+
+  /// Holds a BackboneJacobian and a backbone, reused from call to call.
+  std::unique_ptr<Workspace> makeWorkspace() const override;
+  /// Allocates nothing once `out` and `workspace` have held tubeCount() arcs.
+  void backbone(const Configuration& q, Workspace& workspace, Backbone& out) const override;
+  /// True: BackboneJacobian's closed form.
+  bool hasAnalyticJacobian() const override { return true; }
+  /// A BackboneJacobian of `backbone`, built in `workspace`.
+  const BackboneDerivatives* derivatives(const Configuration& q, const Backbone& backbone,
+                                         Workspace& workspace) const override;
+  /// BackboneJacobian::tip() of backbone(q); length_scale is not used.
+  void tipAndJacobian(const Configuration& q, double length_scale, Workspace& workspace,
+                      Eigen::Vector3d& tip, PointJacobian& J) const override;
 
  private:
   std::vector<Tube> tubes_;
