@@ -1,10 +1,10 @@
 #include "cannula/planner/cost.h"
 
-#include <algorithm>
 #include <Eigen/Geometry>
+#include <algorithm>
+#include <cassert>
 #include <cmath>
-
-#include "cannula/kinematics/jacobian.h"
+#include <utility>
 
 namespace cannula::planner {
 
@@ -22,11 +22,40 @@ double barrierDerivative(double d, double eps) {
 CostFunction::CostFunction(const kinematics::KinematicModel& model,
                            const geometry::ObstacleSet& obstacles, double spacing,
                            double barrier_distance)
-    : model_(model), obstacles_(obstacles), spacing_(spacing), barrier_distance_(barrier_distance) {}
+    : model_(model),
+      obstacles_(obstacles),
+      spacing_(spacing),
+      barrier_distance_(barrier_distance) {}
+
+CostFunction::Workspace::Workspace(Workspace&&) noexcept = default;
+CostFunction::Workspace& CostFunction::Workspace::operator=(Workspace&&) noexcept = default;
+CostFunction::Workspace::~Workspace() = default;
+
+CostFunction::Workspace CostFunction::makeWorkspace() const {
+  Workspace workspace;
+  workspace.model_ = &model_;
+  workspace.model_workspace_ = model_.makeWorkspace();
+  return workspace;
+}
 
 double CostFunction::cost(const kinematics::Backbone& backbone) const {
   if (obstacles_.empty()) return 0.0;
-  const auto points = backbone.sample(spacing_);
+  return costOfPoints(backbone.sample(spacing_));
+}
+
+double CostFunction::cost(const kinematics::Backbone& backbone, Workspace& workspace) const {
+  if (obstacles_.empty()) return 0.0;
+  backbone.sample(spacing_, workspace.points_);
+  return costOfPoints(workspace.points_);
+}
+
+double CostFunction::cost(const kinematics::Configuration& q, Workspace& workspace) const {
+  assert(workspace.model_ == &model_);
+  model_.backbone(q, *workspace.model_workspace_, workspace.backbone_);
+  return cost(workspace.backbone_, workspace);
+}
+
+double CostFunction::costOfPoints(const std::vector<kinematics::BackbonePoint>& points) const {
   double total_weight = 0.0;
   double sum = 0.0;
   for (const auto& point : points) {
@@ -71,51 +100,65 @@ PointPotential pointPotential(const geometry::ObstacleSet& obstacles, const Eige
 
 }  // namespace
 
-double CostFunction::evaluate(const kinematics::Configuration& q,
-                              Eigen::VectorXd* gradient) const {
+double CostFunction::evaluate(const kinematics::Configuration& q, Eigen::VectorXd* gradient) const {
   if (gradient == nullptr) return cost(q);
+  Workspace workspace = makeWorkspace();
+  return evaluate(q, gradient, workspace);
+}
+
+double CostFunction::numericGradient(const kinematics::Configuration& q, Eigen::VectorXd& gradient,
+                                     Workspace& workspace) const {
+  // No closed-form derivatives from the model: central differences of c(q).
+  Eigen::VectorXd& x = workspace.x_;
+  x = q;
+  for (Eigen::Index i = 0; i < q.size(); ++i) {
+    const double h = i % 2 == 0 ? 1e-4 * spacing_ : 1e-6;
+    x[i] = q[i] + h;
+    const double hi = cost(x, workspace);
+    x[i] = q[i] - h;
+    const double lo = cost(x, workspace);
+    x[i] = q[i];
+    gradient[i] = (hi - lo) / (2.0 * h);
+  }
+  return cost(q, workspace);
+}
+
+double CostFunction::evaluate(const kinematics::Configuration& q, Eigen::VectorXd* gradient,
+                              Workspace& workspace) const {
+  assert(workspace.model_ == &model_);
+  if (gradient == nullptr) return cost(q, workspace);
   const auto n = static_cast<Eigen::Index>(model_.dof());
   gradient->setZero(n);
   if (obstacles_.empty()) return 0.0;
+  if (!model_.hasAnalyticJacobian()) return numericGradient(q, *gradient, workspace);
 
-  const auto* arc_model = dynamic_cast<const kinematics::CircularArcModel*>(&model_);
-  if (arc_model == nullptr) {
-    // No closed-form Jacobian for this model: central differences of c(q).
-    Eigen::VectorXd x = q;
-    for (Eigen::Index i = 0; i < n; ++i) {
-      const double h = i % 2 == 0 ? 1e-4 * spacing_ : 1e-6;
-      x[i] = q[i] + h;
-      const double hi = cost(x);
-      x[i] = q[i] - h;
-      const double lo = cost(x);
-      x[i] = q[i];
-      (*gradient)[i] = (hi - lo) / (2.0 * h);
-    }
-    return cost(q);
-  }
-
-  const kinematics::Backbone backbone = model_.backbone(q);
-  const kinematics::BackboneJacobian jacobian(backbone);
+  kinematics::KinematicModel::Workspace& model_workspace = *workspace.model_workspace_;
+  model_.backbone(q, model_workspace, workspace.backbone_);
+  const kinematics::Backbone& backbone = workspace.backbone_;
+  const kinematics::BackboneDerivatives* derivatives =
+      model_.derivatives(q, backbone, model_workspace);
+  if (derivatives == nullptr) return numericGradient(q, *gradient, workspace);
   const double fd_step = 1e-3 * spacing_;
   const auto& arcs = backbone.arcs();
+  std::vector<kinematics::ArcSample>& samples = workspace.samples_;
   // S = sum_k w_k P(p_k), W = sum_k w_k = total length, c = S / W. Arc i's
   // samples j = 0..n_i sit at fraction j / n_i and weigh h_i / 2, h_i, ...,
   // h_i, h_i / 2 with h_i = l_i / n_i; an arc's first sample is the previous
   // arc's last (the same point, the weights add up as in Backbone::sample).
-  // The point motion enters through one force/moment sum per arc
-  // (BackboneJacobian::addWrench) plus each sample's motion along its arc.
+  // The samples' motion enters through the model's derivatives, one call per
+  // arc (BackboneJacobian sums a force and moment), and the weights' through
+  // d l_i / d q.
   double S = 0.0, W = 0.0;
-  PointPotential shared = pointPotential(obstacles_, arcs.empty() ? backbone.tip() : arcs.front().p_WS,
-                                         barrier_distance_, fd_step);
+  PointPotential shared = pointPotential(
+      obstacles_, arcs.empty() ? backbone.tip() : arcs.front().p_WS, barrier_distance_, fd_step);
   for (std::size_t i = 0; i < arcs.size(); ++i) {
     const kinematics::Arc& arc = arcs[i];
     const double l = arc.length > 0.0 ? arc.length : 0.0;
     const std::size_t pieces = kinematics::Backbone::samplePieces(l, spacing_);
     const double inv_n = 1.0 / static_cast<double>(pieces);
     const double h = l * inv_n;
-    const auto li = static_cast<Eigen::Index>(2 * i);
-    Eigen::Vector3d force = Eigen::Vector3d::Zero(), moment = Eigen::Vector3d::Zero();
-    double own = 0.0;  // d S / d l_i from the samples sliding along arc i
+    samples.resize(pieces + 1);
+    double d_weights = 0.0;  // sum_j d S / d w_j * d w_j / d l_i
     for (std::size_t j = 0; j <= pieces; ++j) {
       const double share = (j == 0 || j == pieces) ? 0.5 : 1.0;  // weight = share * h
       const double t = h * static_cast<double>(j);
@@ -126,7 +169,8 @@ double CostFunction::evaluate(const kinematics::Configuration& q,
       } else {
         const double angle = arc.curvature * t;
         const double sa = std::sin(angle), ca = std::cos(angle), half = std::sin(0.5 * angle);
-        p = arc.p_WS + arc.R_WS * Eigen::Vector3d(2.0 * half * half / arc.curvature, 0.0, sa / arc.curvature);
+        p = arc.p_WS +
+            arc.R_WS * Eigen::Vector3d(2.0 * half * half / arc.curvature, 0.0, sa / arc.curvature);
         tangent = arc.R_WS * Eigen::Vector3d(sa, 0.0, ca);
       }
       const PointPotential here =
@@ -134,23 +178,24 @@ double CostFunction::evaluate(const kinematics::Configuration& q,
       const double w = share * h;
       S += w * here.value;
       W += w;
-      (*gradient)[li] += share * inv_n * here.value;  // d weight / d l_i
-      const Eigen::Vector3d g = w * here.gradient;
-      force += g;
-      moment += p.cross(g);
-      own += static_cast<double>(j) * inv_n * g.dot(tangent);
+      d_weights += share * inv_n * here.value;  // d weight / d l_i
+      kinematics::ArcSample& sample = samples[j];
+      sample.fraction = static_cast<double>(j) * inv_n;
+      sample.p_W = p;
+      sample.tangent_W = tangent;
+      sample.g_W = w * here.gradient;
       if (j == pieces) shared = here;
     }
-    jacobian.addWrench(i, force, moment, *gradient);
-    (*gradient)[li] += own;
+    derivatives->addLengthGradient(i, d_weights, *gradient);
+    derivatives->addSampleGradients(i, samples.data(), pieces + 1, *gradient);
   }
   if (!(W > 0.0)) {
     gradient->setZero(n);
     return shared.value;
   }
   const double c = S / W;
-  // gradient holds d S / d q; d W / d l_i = 1 for every arc.
-  for (std::size_t i = 0; i < arcs.size(); ++i) (*gradient)[static_cast<Eigen::Index>(2 * i)] -= c;
+  // gradient holds d S / d q; d W / d q = sum_i d l_i / d q.
+  for (std::size_t i = 0; i < arcs.size(); ++i) derivatives->addLengthGradient(i, -c, *gradient);
   *gradient /= W;
   return c;
 }

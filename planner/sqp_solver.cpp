@@ -1,50 +1,33 @@
 // The "sqp" method: min c(q) subject to f(q) = target and the length bounds,
 // by NLopt's SLSQP (sequential quadratic programming with a BFGS Hessian),
-// with the closed-form gradient of CostFunction::evaluate and the tip
-// Jacobian of kinematics::BackboneJacobian.
+// with the gradient of CostFunction::evaluate and the tip Jacobian of
+// KinematicModel::tipAndJacobian (closed form where the model has one).
 #include <nlopt.h>
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <vector>
 
-#include "cannula/kinematics/jacobian.h"
 #include "solvers.h"
 
 namespace cannula::planner::detail {
 
 namespace {
 
-// f(q) and d f / d q: closed form for the circular-arc model, else central
-// differences (lengths: 1e-4 * spacing, rotations: 1e-6 rad).
-void tipAndJacobian(const kinematics::KinematicModel& model, const Eigen::VectorXd& q,
-                    double length_step, Eigen::Vector3d& tip, Eigen::Matrix3Xd& J) {
-  if (dynamic_cast<const kinematics::CircularArcModel*>(&model) != nullptr) {
-    const kinematics::Backbone backbone = model.backbone(q);
-    tip = backbone.tip();
-    J = kinematics::BackboneJacobian(backbone).tip();
-    return;
-  }
-  tip = model.tip(q);
-  J.resize(3, q.size());
-  Eigen::VectorXd x = q;
-  for (Eigen::Index i = 0; i < q.size(); ++i) {
-    const double h = i % 2 == 0 ? length_step : 1e-6;
-    x[i] = q[i] + h;
-    const Eigen::Vector3d hi = model.tip(x);
-    x[i] = q[i] - h;
-    const Eigen::Vector3d lo = model.tip(x);
-    x[i] = q[i];
-    J.col(i) = (hi - lo) / (2.0 * h);
-  }
-}
-
 struct SqpData {
+  explicit SqpData(const SolveContext& c)
+      : context(&c), cost(c.cost.makeWorkspace()), model(c.model.makeWorkspace()) {}
   const SolveContext* context = nullptr;
   nlopt_opt opt = nullptr;
   long evaluations = 0;
   bool timed_out = false;
-  Eigen::VectorXd q;  // scratch
+  // Scratch, reused by every callback of this solve (one thread).
+  Eigen::VectorXd q, g;
+  Eigen::Vector3d tip;
+  kinematics::PointJacobian J;
+  CostFunction::Workspace cost;
+  std::unique_ptr<kinematics::KinematicModel::Workspace> model;
 };
 
 double sqpObjective(unsigned n, const double* x, double* grad, void* raw) {
@@ -55,24 +38,23 @@ double sqpObjective(unsigned n, const double* x, double* grad, void* raw) {
   }
   ++d->evaluations;
   d->q = Eigen::Map<const Eigen::VectorXd>(x, n);
-  if (grad == nullptr) return d->context->cost.cost(d->q);
-  Eigen::VectorXd g;
-  const double c = d->context->cost.evaluate(d->q, &g);
-  Eigen::Map<Eigen::VectorXd>(grad, n) = g;
+  if (grad == nullptr) return d->context->cost.cost(d->q, d->cost);
+  const double c = d->context->cost.evaluate(d->q, &d->g, d->cost);
+  Eigen::Map<Eigen::VectorXd>(grad, n) = d->g;
   return c;
 }
 
 void sqpTip(unsigned m, double* result, unsigned n, const double* x, double* grad, void* raw) {
   auto* d = static_cast<SqpData*>(raw);
   d->q = Eigen::Map<const Eigen::VectorXd>(x, n);
-  Eigen::Vector3d tip;
-  Eigen::Matrix3Xd J;
-  tipAndJacobian(d->context->model, d->q, 1e-4 * d->context->options.spacing, tip, J);
+  // Lengths are differenced (when the model has no closed form) with step
+  // 1e-4 * spacing.
+  d->context->model.tipAndJacobian(d->q, d->context->options.spacing, *d->model, d->tip, d->J);
   for (unsigned r = 0; r < m; ++r) {
-    result[r] = tip[r] - d->context->target[r];
+    result[r] = d->tip[r] - d->context->target[r];
     // NLopt wants row r, column c at grad[r * n + c].
     if (grad != nullptr)
-      for (unsigned c = 0; c < n; ++c) grad[r * n + c] = J(r, c);
+      for (unsigned c = 0; c < n; ++c) grad[r * n + c] = d->J(r, c);
   }
 }
 
@@ -93,8 +75,7 @@ SolveOutcome sqpSolve(const SolveContext& context, Eigen::VectorXd q) {
   for (unsigned i = 0; i < n; ++i) x[i] = std::min(std::max(q[i], lower[i]), upper[i]);
 
   nlopt_opt opt = nlopt_create(NLOPT_LD_SLSQP, n);
-  SqpData data;
-  data.context = &context;
+  SqpData data(context);
   data.opt = opt;
   nlopt_set_lower_bounds(opt, lower.data());
   nlopt_set_upper_bounds(opt, upper.data());

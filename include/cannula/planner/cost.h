@@ -4,7 +4,12 @@
 /// obstacles.
 #pragma once
 
+#include <Eigen/Core>
+#include <memory>
+#include <vector>
+
 #include "cannula/geometry/obstacle_set.h"
+#include "cannula/kinematics/jacobian.h"
 #include "cannula/kinematics/kinematic_model.h"
 
 namespace cannula::planner {
@@ -21,6 +26,29 @@ double barrierDerivative(double d, double eps);
 /// and obstacles, which must outlive it.
 class CostFunction {
  public:
+  /// Scratch memory for one thread's evaluations of one CostFunction (made by
+  /// its makeWorkspace()): the model's workspace, a backbone and the sample
+  /// buffers, reused from call to call. With a model that fills backbones in
+  /// place (KinematicModel::backbone(q, workspace, out)) and obstacles whose
+  /// queries allocate nothing, an evaluation with a warm workspace and a
+  /// gradient vector of size dof() allocates nothing. Movable, not copyable.
+  class Workspace {
+   public:
+    Workspace(Workspace&&) noexcept;
+    Workspace& operator=(Workspace&&) noexcept;
+    ~Workspace();
+
+   private:
+    friend class CostFunction;
+    Workspace() = default;
+    const kinematics::KinematicModel* model_ = nullptr;  // whose workspace model_workspace_ is
+    std::unique_ptr<kinematics::KinematicModel::Workspace> model_workspace_;
+    kinematics::Backbone backbone_;
+    std::vector<kinematics::BackbonePoint> points_;
+    std::vector<kinematics::ArcSample> samples_;
+    Eigen::VectorXd x_;
+  };
+
   /// `spacing`: largest distance between sample points (scene units);
   /// `barrier_distance`: eps of barrierPotential (scene units).
   CostFunction(const kinematics::KinematicModel& model, const geometry::ObstacleSet& obstacles,
@@ -31,6 +59,13 @@ class CostFunction {
   /// trapezoidal rule, so the cost does not jump as sample counts change).
   double cost(const kinematics::Backbone& backbone) const;
   double cost(const kinematics::Configuration& q) const { return cost(model_.backbone(q)); }
+  /// The same, with `workspace`'s buffers (it must come from this cost's
+  /// makeWorkspace()); equal to the overloads without one.
+  double cost(const kinematics::Backbone& backbone, Workspace& workspace) const;
+  double cost(const kinematics::Configuration& q, Workspace& workspace) const;
+
+  /// A fresh workspace for this cost function and its model.
+  Workspace makeWorkspace() const;
 
   /// c(q), and its gradient with respect to q in `gradient` when not null
   /// (resized to dof()). The value equals cost(q) up to rounding.
@@ -47,16 +82,27 @@ class CostFunction {
   ///
   /// Distance gradients come from each obstacle's Obstacle::distance(); an
   /// obstacle that answers a zero gradient is differentiated by central
-  /// differences of signedDistance() with step 1e-3 * spacing. With a model
-  /// other than kinematics::CircularArcModel (no closed-form Jacobian) the
-  /// whole gradient is taken by central differences.
+  /// differences of signedDistance() with step 1e-3 * spacing. The motion
+  /// of the samples comes from the model's closed-form derivatives
+  /// (KinematicModel::derivatives); with a model that has none
+  /// (hasAnalyticJacobian() false) the whole gradient is taken by central
+  /// differences of cost(q), step 1e-4 * spacing in lengths and 1e-6 rad in
+  /// rotations.
   double evaluate(const kinematics::Configuration& q, Eigen::VectorXd* gradient) const;
+  /// The same with `workspace` (from this cost's makeWorkspace(); one per
+  /// thread): see Workspace for when it allocates nothing. Equal results.
+  double evaluate(const kinematics::Configuration& q, Eigen::VectorXd* gradient,
+                  Workspace& workspace) const;
 
   const kinematics::KinematicModel& model() const { return model_; }
   const geometry::ObstacleSet& obstacles() const { return obstacles_; }
   double spacing() const { return spacing_; }
 
  private:
+  double costOfPoints(const std::vector<kinematics::BackbonePoint>& points) const;
+  double numericGradient(const kinematics::Configuration& q, Eigen::VectorXd& gradient,
+                         Workspace& workspace) const;
+
   const kinematics::KinematicModel& model_;
   const geometry::ObstacleSet& obstacles_;
   double spacing_;
