@@ -17,6 +17,7 @@ endfunction()
 
 cannula_add_test(test_kinematics
   SOURCES kinematics/test_backbone.cpp kinematics/test_jacobian.cpp
+          kinematics/test_kinematic_model.cpp
   LIBS cannula_kinematics)
 cannula_add_test(test_geometry
   SOURCES geometry/test_sphere.cpp
@@ -42,6 +43,7 @@ cannula_add_test(test_planner
           planner/test_mesh_sign_plans.cpp
           planner/test_nonfinite.cpp
           planner/test_restarts.cpp
+          planner/test_model_interface.cpp
   LIBS cannula_planner)
 target_link_libraries(test_planner PRIVATE ${OCTOMAP_LIBRARIES} nlohmann_json::nlohmann_json)
 target_include_directories(test_planner SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
