@@ -1,3 +1,5 @@
+#include <memory>
+
 #include "solvers.h"
 
 namespace cannula::planner::detail {
@@ -30,18 +32,24 @@ SolveOutcome paperSolve(const SolveContext& context, Eigen::VectorXd q) {
   gd.function_tolerance = options.function_tolerance;
   gd.gradient_step.resize(q.size());
   for (std::size_t i = 0; i < model.tubeCount(); ++i) {
-    gd.gradient_step[2 * i] = options.gradient_step;                   // scene units
-    gd.gradient_step[2 * i + 1] = options.gradient_step_rotation;      // radians
+    gd.gradient_step[2 * i] = options.gradient_step;               // scene units
+    gd.gradient_step[2 * i + 1] = options.gradient_step_rotation;  // radians
   }
   SolveOutcome outcome;
   std::function<bool(const Eigen::VectorXd&)> stop;
   if (context.deadline) stop = [&](const Eigen::VectorXd&) { return context.pastDeadline(); };
   double mu = options.mu0;
   const double mu_max = options.mu0 * options.mu_max_factor;
+  // Scratch reused by every evaluation of this solve (one thread).
+  const std::unique_ptr<kinematics::KinematicModel::Workspace> model_workspace =
+      model.makeWorkspace();
+  CostFunction::Workspace cost_workspace = context.cost.makeWorkspace();
+  kinematics::Backbone backbone;
   for (int k = 0; k < options.max_penalty_iterations; ++k) {
     auto objective = [&](const Eigen::VectorXd& x) {
-      const kinematics::Backbone backbone = model.backbone(x);
-      return context.cost.cost(backbone) + mu * (backbone.tip() - context.target).norm();
+      model.backbone(x, *model_workspace, backbone);
+      return context.cost.cost(backbone, cost_workspace) +
+             mu * (backbone.tip() - context.target).norm();
     };
     const GradientDescentSummary summary = gradientDescent(objective, context.bounds, q, gd, stop);
     outcome.evaluations += summary.evaluations;
