@@ -19,6 +19,7 @@ endfunction()
 
 cannula_add_test(test_kinematics
   SOURCES kinematics/test_backbone.cpp kinematics/test_jacobian.cpp
+          kinematics/test_kinematic_model.cpp
   LIBS cannula_kinematics)
 cannula_add_test(test_geometry
   SOURCES geometry/test_sphere.cpp
@@ -45,6 +46,7 @@ cannula_add_test(test_planner
           planner/test_nonfinite.cpp
           planner/test_restarts.cpp
           planner/test_restart_schedule.cpp
+          planner/test_model_interface.cpp
   LIBS cannula_evaluation)
 # The stopping rule's private header (planner/restart_schedule.h).
 target_include_directories(test_planner PRIVATE ${PROJECT_SOURCE_DIR}/planner)
