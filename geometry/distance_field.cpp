@@ -43,7 +43,8 @@ struct Grid {
   }
   std::size_t index(int i, int j, int k) const {
     return (static_cast<std::size_t>(k) * static_cast<std::size_t>(n[1]) +
-            static_cast<std::size_t>(j)) * static_cast<std::size_t>(n[0]) +
+            static_cast<std::size_t>(j)) *
+               static_cast<std::size_t>(n[0]) +
            static_cast<std::size_t>(i);
   }
   Vec3 point(int i, int j, int k) const { return origin + cell * Vec3(i, j, k); }
@@ -166,7 +167,8 @@ std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g) {
     }
   };
   {
-    const int workers = static_cast<int>(std::min<unsigned>(workerCount(), static_cast<unsigned>(g.n[2])));
+    const int workers =
+        static_cast<int>(std::min<unsigned>(workerCount(), static_cast<unsigned>(g.n[2])));
     std::vector<std::thread> pool;
     for (int w = 0; w < workers; ++w)
       pool.emplace_back(rasterize, g.n[2] * w / workers, g.n[2] * (w + 1) / workers);
@@ -209,7 +211,8 @@ std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g) {
   {
     std::vector<std::uint32_t> fill(ring_start.begin(), ring_start.end() - 1);
     for (std::size_t f = 0; f < tm.triangles.size(); ++f)
-      for (int v : tm.triangles[f]) ring[fill[static_cast<std::size_t>(v)]++] = static_cast<std::uint32_t>(f);
+      for (int v : tm.triangles[f])
+        ring[fill[static_cast<std::size_t>(v)]++] = static_cast<std::uint32_t>(f);
   }
   auto triangleDistance = [&](const Vec3& p, std::size_t f) {
     const auto& t = tm.triangles[f];
@@ -740,8 +743,7 @@ void DistanceField::save(const std::string& path, std::uint64_t key) const {
   io::writeFileAtomically(path, out);
 }
 
-std::shared_ptr<const DistanceField> DistanceField::load(const std::string& path,
-                                                         std::uint64_t key,
+std::shared_ptr<const DistanceField> DistanceField::load(const std::string& path, std::uint64_t key,
                                                          const Obstacle& source) {
   // A cache entry that is missing, not a regular file (a FIFO would block)
   // or unreadable is rebuilt, never waited on.
@@ -802,7 +804,8 @@ double DistanceField::interpolate(const Eigen::Vector3d& p, Eigen::Vector3d* gra
     if (u[a] > top) outside[a] = (u[a] - top) * cell_;
   }
   double c[8];
-  for (int q = 0; q < 8; ++q) c[q] = node(i[0] + (q & 1), i[1] + ((q >> 1) & 1), i[2] + ((q >> 2) & 1));
+  for (int q = 0; q < 8; ++q)
+    c[q] = node(i[0] + (q & 1), i[1] + ((q >> 1) & 1), i[2] + ((q >> 2) & 1));
   const double x = f[0], y = f[1], z = f[2];
   const double c00 = c[0] + x * (c[1] - c[0]), c10 = c[2] + x * (c[3] - c[2]);
   const double c01 = c[4] + x * (c[5] - c[4]), c11 = c[6] + x * (c[7] - c[6]);
@@ -894,7 +897,9 @@ ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<Obsta
         entry.cache_file = file;
         std::error_code ec;
         std::filesystem::create_directories(cache_dir, ec);
-        if (ec) throwInputError(cache_dir, "", "cannot create the distance field cache folder: " + ec.message());
+        if (ec)
+          throwInputError(cache_dir, "",
+                          "cannot create the distance field cache folder: " + ec.message());
         field->save(entry.cache_file, key);
       }
     } else {

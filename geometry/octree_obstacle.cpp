@@ -71,11 +71,13 @@ Header parseHeader(const std::string& bytes, const std::string& file) {
   }
   bool has_id = false, has_res = false, has_size = false;
   for (int line = 2;; ++line) {
-    if (end == std::string::npos) throwInputError(file, "line " + std::to_string(line),
-                                                  "the header ends before its \"data\" line");
+    if (end == std::string::npos)
+      throwInputError(file, "line " + std::to_string(line),
+                      "the header ends before its \"data\" line");
     const std::size_t begin = end + 1;
     end = bytes.find('\n', begin);
-    std::string text = bytes.substr(begin, end == std::string::npos ? std::string::npos : end - begin);
+    std::string text =
+        bytes.substr(begin, end == std::string::npos ? std::string::npos : end - begin);
     if (!text.empty() && text.back() == '\r') text.pop_back();
     std::istringstream words(text);
     std::string keyword;
@@ -173,8 +175,9 @@ class DataChecker {
 
   void finish(unsigned long long expected_nodes) {
     if (nodes_ != expected_nodes)
-      throwInputError(file_, "header", "size says " + std::to_string(expected_nodes) +
-                                           " nodes, the data holds " + std::to_string(nodes_));
+      throwInputError(file_, "header",
+                      "size says " + std::to_string(expected_nodes) + " nodes, the data holds " +
+                          std::to_string(nodes_));
     for (std::size_t i = pos_; i < bytes_.size(); ++i)
       if (!std::isspace(static_cast<unsigned char>(bytes_[i])))
         fail(pos_, std::to_string(bytes_.size() - pos_) + " bytes after the tree data");
@@ -223,8 +226,9 @@ std::shared_ptr<const octomap::OcTree> readTree(const ObstacleSpec& spec) {
       tree->readData(data);
   }
   if (tree->size() != header.size)
-    throwInputError(spec.file, "", "OctoMap read " + std::to_string(tree->size()) +
-                                       " nodes, the header says " + std::to_string(header.size));
+    throwInputError(spec.file, "",
+                    "OctoMap read " + std::to_string(tree->size()) + " nodes, the header says " +
+                        std::to_string(header.size));
   // Inner nodes must hold their children's maximum: the search prunes on them.
   // Merging identical siblings (a map saved unpruned) shortens the searches
   // and changes no cell.
@@ -246,7 +250,8 @@ Eigen::Vector3d boxClamp(const Eigen::Vector3d& p, const Eigen::Vector3d& center
 // Insertion sort of the (at most 8) children by distance.
 void sortByDistance(std::array<std::pair<double, unsigned>, 8>& order, int n) {
   for (int i = 1; i < n; ++i)
-    for (int j = i; j > 0 && order[j].first < order[j - 1].first; --j) std::swap(order[j], order[j - 1]);
+    for (int j = i; j > 0 && order[j].first < order[j - 1].first; --j)
+      std::swap(order[j], order[j - 1]);
 }
 
 Eigen::Vector3d childCenter(const Eigen::Vector3d& center, double half, unsigned i) {
@@ -356,7 +361,8 @@ struct OctreeObstacle::Impl {
     if (tree->nodeHasChildren(tree->getRoot()))
       dfsOccupied(tree->getRoot(), Eigen::Vector3d::Zero(), root_half, best);
     else  // the whole cube one occupied leaf (an empty map is rejected when loading)
-      best.offer(Eigen::Vector3d::Zero(), root_half, boxDistanceSq(p, Eigen::Vector3d::Zero(), root_half));
+      best.offer(Eigen::Vector3d::Zero(), root_half,
+                 boxDistanceSq(p, Eigen::Vector3d::Zero(), root_half));
     return {std::sqrt(best.distance_sq), best.point};
   }
 

@@ -67,8 +67,8 @@ double searchedLength(const kinematics::Arc& arc) {
 }
 
 // Branch and bound over one arc against one obstacle; see validate()'s comment.
-ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstacle,
-                    double required, double spacing, double accuracy, bool certify_only) {
+ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstacle, double required,
+                    double spacing, double accuracy, bool certify_only) {
   ArcSearch out;
   struct Piece {
     double a, b;    // arc length interval
@@ -124,8 +124,7 @@ ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstac
     const bool undecided = lower <= 0.0 && out.min_clearance > 0.0;
     // The reported minimum is wanted to `accuracy`, or to 0.1 % of its size.
     const double wanted = std::max(accuracy, 1e-3 * std::abs(out.min_clearance));
-    const bool may_hold_lower =
-        !certify_only && budget > 0 && lower < out.min_clearance - wanted;
+    const bool may_hold_lower = !certify_only && budget > 0 && lower < out.min_clearance - wanted;
     if (!undecided && !may_hold_lower) continue;
     if (piece_length <= floor_length) {
       if (undecided) out.certified = false;
@@ -242,9 +241,8 @@ ValidationReport validate(const kinematics::KinematicModel& model,
       // minimum found so far, needs no distance query at all.
       const double box_lower = arcBoxLowerBound(arcs[i], obstacles[j].bounds()) - required;
       if (box_lower > 0.0 && (options.certify_only || box_lower >= report.min_clearance)) continue;
-      const ArcSearch s =
-          searchArc(arcs[i], obstacles[j], required, options.spacing, options.accuracy,
-                    options.certify_only);
+      const ArcSearch s = searchArc(arcs[i], obstacles[j], required, options.spacing,
+                                    options.accuracy, options.certify_only);
       if (!s.finite) {
         report.clearance_ok = false;
         report.min_clearance = s.min_clearance;  // -inf: the worst of failures
@@ -271,11 +269,11 @@ ValidationReport validate(const kinematics::KinematicModel& model,
   } else if (!report.lengths_ok) {
     report.reason = "tube " + std::to_string(bad_tube + 1) + " length outside its bounds";
   } else if (!report.clearance_ok) {
-    report.reason = report.min_clearance <= 0.0
-                        ? "backbone violates the required clearance of obstacle '" +
-                              report.closest_obstacle + "' by " + format(-report.min_clearance)
-                        : "clearance from obstacle '" + report.closest_obstacle +
-                              "' could not be certified";
+    report.reason =
+        report.min_clearance <= 0.0
+            ? "backbone violates the required clearance of obstacle '" + report.closest_obstacle +
+                  "' by " + format(-report.min_clearance)
+            : "clearance from obstacle '" + report.closest_obstacle + "' could not be certified";
   }
   return report;
 }
