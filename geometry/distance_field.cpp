@@ -830,8 +830,18 @@ double DistanceField::signedDistance(const Eigen::Vector3d& p_W) const {
 }
 
 DistanceResult DistanceField::distance(const Eigen::Vector3d& p_W) const {
+  return distance(p_W, DistanceRequest::full());
+}
+
+DistanceResult DistanceField::distance(const Eigen::Vector3d& p_W,
+                                       const DistanceRequest& request) const {
   DistanceResult result;
-  result.distance = interpolate(p_W, &result.gradient_W);
+  if (request.gradient) {
+    result.distance = interpolate(p_W, &result.gradient_W);
+    result.has_gradient = true;
+  } else {
+    result.distance = interpolate(p_W, nullptr);
+  }
   return result;
 }
 

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <limits>
 #include <numeric>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <unordered_map>
@@ -352,17 +353,40 @@ struct MeshObstacle::Impl {
   Aabb box;
   double diagonal = 0.0;
   detail::TriangleBvh bvh;
+  // A closed mesh whose pseudonormal sign is positive far outside, so taken
+  // to bound a solid: there the winding number (0 outside, >= 1 inside, as
+  // for nested shells) says outside exactly where the pseudonormals do,
+  // and a bounded query may use it to sign a far point.
+  bool winding_agrees = false;
 
   struct Nearest {
     Vec3 point;
     double distance;  // signed unless a surface
     Vec3 normal;      // the feature's pseudonormal (closed) or face normal
+    int triangle = -1;
+    bool cut = false;  // distance is only a lower bound >= the upper bound asked
   };
 
-  Nearest nearest(const Vec3& p) const {
+  // As the unbounded query wherever |distance| <= bound (bound >= 0); else
+  // possibly cut short: a distance in [bound, the true one], no triangle.
+  Nearest nearest(const Vec3& p, double bound = INFINITY) const {
     if (!p.allFinite()) {
       const double nan = std::numeric_limits<double>::quiet_NaN();
       return {Vec3::Constant(nan), nan, Vec3::Zero()};
+    }
+    if (bound < INFINITY && bound >= 0.0) {
+      // Some margin over the square's rounding: a triangle at distance <=
+      // bound is always found.
+      const double bound2 = bound * bound * (1.0 + 1e-9);
+      const detail::TriangleBvh::Nearest hit = bvh.nearest(p, bound2);
+      if (hit.triangle >= 0) return onTriangle(p, hit.triangle, hit.point);
+      // Every triangle is farther than the bound: only the sign is needed,
+      // and only when p might be outside (inside, the bound does not apply).
+      if (const auto outside = outsideBeyond(p, bound)) {
+        Nearest out{p, *outside, Vec3::Zero()};
+        out.cut = true;
+        return out;
+      }
     }
     const detail::TriangleBvh::Nearest hit = bvh.nearest(p);
     if (hit.triangle >= 0) return onTriangle(p, hit.triangle, hit.point);
@@ -370,6 +394,24 @@ struct MeshObstacle::Impl {
     // within its diagonal (a lower bound, so still safe), and p is outside.
     const Vec3 q = p.cwiseMax(box.min).cwiseMin(box.max);
     return {q, (p - q).stableNorm(), Vec3::Zero()};
+  }
+
+  // For p farther than `bound` (> 0) from every triangle: a distance in
+  // [bound, the true one] when p is outside, nothing when it is inside or
+  // that is not known cheaply. Outside the box nothing is inside (the caps
+  // lie in it); in it, the winding number (which decides the sign of a mesh
+  // that is not closed, and agrees with the pseudonormals of a closed one
+  // that bounds a solid, see winding_agrees) decides.
+  std::optional<double> outsideBeyond(const Vec3& p, double bound) const {
+    if (sign == MeshSign::kUnsigned) return bound;
+    if (sign == MeshSign::kPseudonormal && !winding_agrees) return std::nullopt;
+    const double to_box = (box.min - p).cwiseMax(p - box.max).cwiseMax(0.0).norm();
+    if (to_box > 0.0) return std::max(bound, to_box);
+    // The hint: p is at least `bound` from the surface (below the on-surface
+    // tolerance, the exact distance is needed to decide as winding() does).
+    const double w = winding(p, bound > kOnSurface * diagonal ? bound : -1.0);
+    if (std::isfinite(w) && !(w > 0.5)) return bound;
+    return std::nullopt;
   }
 
   // Exact off the surface up to the expansion's error, which is checked:
@@ -391,6 +433,7 @@ struct MeshObstacle::Impl {
   // signed as the class comment says.
   Nearest onTriangle(const Vec3& p, int tri, const TrianglePoint& best) const {
     Nearest out;
+    out.triangle = tri;
     out.point = best.point;
     out.distance = (p - best.point).norm();
     out.normal = face_normal[tri];
@@ -630,6 +673,10 @@ MeshObstacle::MeshObstacle(const TriangleMesh& mesh_W, MeshObstacleOptions optio
       impl->sliver_edge[f][k] = impl->sliver_face[f] || (g >= 0 && impl->sliver_face[g]);
     }
   impl->bvh = detail::TriangleBvh(V, T);
+  if (impl->sign == MeshSign::kPseudonormal) {
+    const Vec3 far = impl->box.max + Vec3::Constant(impl->diagonal);
+    impl->winding_agrees = impl->nearest(far).distance > 0.0;
+  }
   impl_ = std::move(impl);
 }
 
@@ -640,11 +687,19 @@ double MeshObstacle::signedDistance(const Eigen::Vector3d& p_W) const {
 }
 
 DistanceResult MeshObstacle::distance(const Eigen::Vector3d& p_W) const {
-  const Impl::Nearest n = impl_->nearest(p_W);
+  return distance(p_W, DistanceRequest::full());
+}
+
+DistanceResult MeshObstacle::distance(const Eigen::Vector3d& p_W,
+                                      const DistanceRequest& request) const {
+  const Impl::Nearest n = impl_->nearest(p_W, request.upper_bound);
   DistanceResult result;
   result.distance = n.distance;
+  result.primitive_id = n.triangle;
+  if (n.cut || !(request.nearest_point || request.gradient)) return result;
   result.nearest_W = n.point;
   result.has_nearest = n.point.allFinite();
+  result.has_gradient = std::isfinite(n.distance);
   const Vec3 offset = p_W - n.point;
   const double norm = offset.norm();
   if (norm > 0.0 && std::isfinite(norm)) {

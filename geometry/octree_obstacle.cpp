@@ -298,8 +298,10 @@ struct OctreeObstacle::Impl {
     Eigen::Vector3d p;
     double distance_sq;  // squared distance to `point`
     Eigen::Vector3d point;
+    bool found = false;  // some cube offered below the initial distance_sq
     void offer(const Eigen::Vector3d& center, double half, double d_sq) {
       if (d_sq < distance_sq) {
+        found = true;
         distance_sq = d_sq;
         point = boxClamp(p, center, half);
       }
@@ -355,14 +357,19 @@ struct OctreeObstacle::Impl {
     }
   }
 
-  MapAnswer nearestOccupied(const Eigen::Vector3d& p) const {
+  // Cubes at a squared distance >= max_sq are pruned: nothing found leaves
+  // the answer at sqrt(max_sq) with `nearest` p itself.
+  MapAnswer nearestOccupied(const Eigen::Vector3d& p,
+                            double max_sq = std::numeric_limits<double>::infinity(),
+                            bool* found = nullptr) const {
     const double root_half = tree->getNodeSize(0) / 2;
-    Best best{p, std::numeric_limits<double>::infinity(), p};
+    Best best{p, max_sq, p};
     if (tree->nodeHasChildren(tree->getRoot()))
       dfsOccupied(tree->getRoot(), Eigen::Vector3d::Zero(), root_half, best);
     else  // the whole cube one occupied leaf (an empty map is rejected when loading)
       best.offer(Eigen::Vector3d::Zero(), root_half,
                  boxDistanceSq(p, Eigen::Vector3d::Zero(), root_half));
+    if (found != nullptr) *found = best.found;
     return {std::sqrt(best.distance_sq), best.point};
   }
 
@@ -378,8 +385,19 @@ struct OctreeObstacle::Impl {
     return {-std::sqrt(best.distance_sq), best.point};
   }
 
-  MapAnswer query(const Eigen::Vector3d& p_M) const {
-    return insideOccupied(p_M) ? nearestFree(p_M) : nearestOccupied(p_M);
+  // bound_M: the request's upper bound in map units. Inside, the answer is
+  // negative and always exact; outside, cubes beyond the bound are pruned
+  // (a margin over the square's rounding keeps a cube at distance <= bound).
+  MapAnswer query(const Eigen::Vector3d& p_M, bool* cut = nullptr,
+                  double bound_M = std::numeric_limits<double>::infinity()) const {
+    if (insideOccupied(p_M)) return nearestFree(p_M);
+    if (!(bound_M >= 0.0 && bound_M < std::numeric_limits<double>::infinity()))
+      return nearestOccupied(p_M);
+    const double max_sq = bound_M * bound_M * (1.0 + 1e-9);
+    bool found = false;
+    const MapAnswer answer = nearestOccupied(p_M, max_sq, &found);
+    if (cut != nullptr) *cut = !found;
+    return answer;
   }
 };
 
@@ -463,12 +481,27 @@ double OctreeObstacle::signedDistance(const Eigen::Vector3d& p_W) const {
 }
 
 DistanceResult OctreeObstacle::distance(const Eigen::Vector3d& p_W) const {
+  return distance(p_W, DistanceRequest::full());
+}
+
+DistanceResult OctreeObstacle::distance(const Eigen::Vector3d& p_W,
+                                        const DistanceRequest& request) const {
   const Eigen::Vector3d p_M = impl_->A_MW * (p_W - impl_->t_WM);
-  const Impl::MapAnswer answer = impl_->query(p_M);
+  bool cut = false;
+  // Map distances are scene ones over `scale`; the bound is only ever
+  // rounded up, so no answer below it is lost.
+  const double bound_M = request.upper_bound / impl_->scale * (1.0 + 1e-12);
+  const Impl::MapAnswer answer = impl_->query(p_M, &cut, bound_M);
   DistanceResult result;
   result.distance = impl_->scale * answer.distance;
+  if (cut) {
+    // Every occupied cube is beyond the bound, which is so a lower bound.
+    result.distance = request.upper_bound;
+    return result;
+  }
   result.nearest_W = impl_->A_WM * answer.nearest + impl_->t_WM;
   result.has_nearest = true;
+  result.has_gradient = true;
   const Eigen::Vector3d offset_M = p_M - answer.nearest;
   const double norm = offset_M.norm();
   if (norm > 0.0) {

@@ -7,6 +7,10 @@ double Sphere::signedDistance(const Eigen::Vector3d& p_W) const {
 }
 
 DistanceResult Sphere::distance(const Eigen::Vector3d& p_W) const {
+  return distance(p_W, DistanceRequest::full());
+}
+
+DistanceResult Sphere::distance(const Eigen::Vector3d& p_W, const DistanceRequest&) const {
   DistanceResult result;
   const Eigen::Vector3d offset = p_W - center_W_;
   const double norm = offset.norm();
@@ -18,6 +22,8 @@ DistanceResult Sphere::distance(const Eigen::Vector3d& p_W) const {
     result.nearest_W = center_W_ + Eigen::Vector3d(radius_, 0.0, 0.0);
   }
   result.has_nearest = true;
+  result.has_gradient = true;
+  result.primitive_id = 0;
   return result;
 }
 

@@ -176,9 +176,14 @@ std::int32_t TriangleBvh::buildNear(int node) {
   return index;
 }
 
-TriangleBvh::Nearest TriangleBvh::nearest(const Vec3& p) const {
+TriangleBvh::Nearest TriangleBvh::nearest(const Vec3& p, double max_distance2) const {
   Nearest best;
   if (nodes_.empty()) return best;
+  // Every comparison below is strict against the best so far, so starting
+  // from the bound finds the same triangle as an unbounded search whenever
+  // one lies below it (the nodes and triangles skipped are all at least
+  // that far), and none otherwise.
+  if (max_distance2 < best.distance2) best.distance2 = max_distance2;
   // A leaf's triangles; the plane bound |n . p - offset| skips most of
   // them cheaply (its rounding, about 1e-12 of the triangle's size, is far
   // below what the distance itself carries).

@@ -33,10 +33,13 @@ class TriangleBvh {
     double distance2 = INFINITY;
     TrianglePoint point;  ///< on that triangle, feature by its corners
   };
-  /// The nearest triangle to p (branch and bound: exact). triangle = -1 when
-  /// no triangle's squared distance compares below infinity (p not finite,
-  /// or so far away that squares overflow).
-  Nearest nearest(const Eigen::Vector3d& p) const;
+  /// The nearest triangle to p (branch and bound: exact) among those whose
+  /// squared distance is below max_distance2: the search prunes every node
+  /// at least that far, so a small bound makes a far point cheap.
+  /// triangle = -1 when no triangle's squared distance compares below
+  /// max_distance2 (for infinity: p not finite, or so far away that squares
+  /// overflow).
+  Nearest nearest(const Eigen::Vector3d& p, double max_distance2 = INFINITY) const;
 
   /// Generalised winding number of p: the solid angles of the triangles
   /// over 4 pi (1 inside a closed outward surface, 0 outside, an integer

@@ -27,6 +27,7 @@ cannula_add_test(test_geometry
           geometry/test_field_overflow.cpp
           geometry/test_mesh_sign.cpp
           geometry/test_mesh_fcl_reference.cpp
+          geometry/test_distance_request.cpp
   LIBS cannula_geometry fcl ${OCTOMAP_LIBRARIES})
 # The octree tests build their maps with the OctoMap API.
 target_include_directories(test_geometry SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})

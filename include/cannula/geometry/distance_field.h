@@ -112,6 +112,10 @@ class DistanceField final : public Obstacle {
   /// The value and its gradient (of the interpolant, not unit length in
   /// general); no nearest point.
   DistanceResult distance(const Eigen::Vector3d& p_W) const override;
+  /// The value, and its gradient when asked; an interpolation costs the same
+  /// whatever the bound, which is ignored. No nearest point, primitive_id -1.
+  DistanceResult distance(const Eigen::Vector3d& p_W,
+                          const DistanceRequest& request) const override;
   /// The source's bounds.
   Aabb bounds() const override { return bounds_; }
   /// The source's type.

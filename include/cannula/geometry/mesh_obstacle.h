@@ -126,6 +126,18 @@ class MeshObstacle final : public Obstacle {
   /// the surface itself the gradient is the feature's unit pseudonormal
   /// (closed) or the face normal.
   DistanceResult distance(const Eigen::Vector3d& p_W) const override;
+  /// As asked; primitive_id is the nearest triangle (an index into
+  /// boundaryMesh()'s triangles, caps included; -1 when cut off by the
+  /// bound or for a point too far for squared distances). A finite
+  /// upper_bound >= 0 prunes the tree search at that distance; a point
+  /// farther than it from every triangle is then answered without its
+  /// nearest triangle when it is outside the box, or the winding number says
+  /// it is outside (for a closed mesh this assumes, as its sign does, that
+  /// the surface bounds a solid: shells outward, cavities inward, no self
+  /// intersection), and by the full search otherwise. Upper bounds < 0 are
+  /// ignored (exact answers).
+  DistanceResult distance(const Eigen::Vector3d& p_W,
+                          const DistanceRequest& request) const override;
   /// Distance from p_W to one triangle (an index into boundaryMesh()'s
   /// triangles, caps included), signed as signedDistance() is: equal to
   /// signedDistance(p_W) when the triangle is a nearest one. Throws

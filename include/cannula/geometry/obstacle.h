@@ -3,6 +3,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <limits>
 #include <optional>
 #include <string>
 
@@ -16,16 +17,46 @@ struct Aabb {
   Eigen::Vector3d max = Eigen::Vector3d::Zero();
 };
 
-/// Answer of a full distance query.
+/// What a distance query asks for (after FCL's DistanceRequest). The
+/// default asks for the signed distance alone, exactly.
+struct DistanceRequest {
+  /// Also the nearest boundary point (DistanceResult::nearest_W).
+  bool nearest_point = false;
+  /// Also the gradient of the signed distance (DistanceResult::gradient_W).
+  bool gradient = false;
+  /// Scene units. Where the true signed distance d(p) exceeds it, the query
+  /// may stop early and answer any distance in [upper_bound, d(p)] (so
+  /// still a lower bound on d, and positive when the bound is), with
+  /// primitive_id -1 and neither nearest point nor gradient. Where d(p) <=
+  /// upper_bound (every point inside, for a bound >= 0) the answer is the
+  /// one an unbounded query gives. +inf: always exact.
+  double upper_bound = std::numeric_limits<double>::infinity();
+
+  /// Nearest point and gradient, no bound: what distance(p) answers.
+  static DistanceRequest full() { return {true, true, std::numeric_limits<double>::infinity()}; }
+  /// The distance alone, exact up to `bound`.
+  static DistanceRequest bounded(double bound) { return {false, false, bound}; }
+};
+
+/// Answer of a distance query (after FCL's DistanceResult).
 struct DistanceResult {
   /// Signed distance in scene units: > 0 outside, 0 on the boundary, < 0 inside.
+  /// Under a finite DistanceRequest::upper_bound, see there.
   double distance = 0.0;
   /// Nearest point on the obstacle's boundary, world frame (valid when has_nearest).
   Eigen::Vector3d nearest_W = Eigen::Vector3d::Zero();
-  /// Gradient of the signed distance at the query point (unit length where
-  /// defined; zero where it is not, e.g. at a sphere's centre).
+  /// Gradient of the signed distance at the query point (valid when
+  /// has_gradient): unit length where defined for exact obstacles (zero
+  /// where it is not, e.g. at a sphere's centre); the interpolant's for a
+  /// distance field.
   Eigen::Vector3d gradient_W = Eigen::Vector3d::Zero();
   bool has_nearest = false;
+  bool has_gradient = false;
+  /// The primitive the distance was measured to, where the obstacle has
+  /// primitives: for meshes (tetrahedral ones too) an index into
+  /// boundaryMesh()'s triangles; 0 for a sphere; -1 when none (octrees,
+  /// distance fields, an answer cut off by the upper bound).
+  int primitive_id = -1;
 };
 
 /// An obstacle of the scene. Immutable once built: every query is const and
@@ -40,8 +71,23 @@ class Obstacle {
   virtual double signedDistance(const Eigen::Vector3d& p_W) const = 0;
 
   /// Signed distance with the nearest boundary point and gradient where the
-  /// obstacle has them. The default answers the distance alone.
+  /// obstacle has them: distance(p_W, DistanceRequest::full()). The default
+  /// answers the distance alone.
   virtual DistanceResult distance(const Eigen::Vector3d& p_W) const {
+    DistanceResult result;
+    result.distance = signedDistance(p_W);
+    return result;
+  }
+
+  /// The query as `request` asks (see DistanceRequest for the contract of
+  /// its upper bound). The result's has_nearest / has_gradient say what was
+  /// filled in: never more than the obstacle has, possibly more than asked.
+  /// The default answers from distance(p_W) when a nearest point or gradient
+  /// is asked, else from signedDistance(p_W), ignoring the bound (which the
+  /// contract allows); obstacles with a search that can stop early override it.
+  virtual DistanceResult distance(const Eigen::Vector3d& p_W,
+                                  const DistanceRequest& request) const {
+    if (request.nearest_point || request.gradient) return distance(p_W);
     DistanceResult result;
     result.distance = signedDistance(p_W);
     return result;

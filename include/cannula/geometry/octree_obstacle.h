@@ -55,6 +55,12 @@ class OctreeObstacle final : public Obstacle {
   /// the nearest free or unknown point) and the gradient, unit length
   /// except where the point lies on the boundary (zero there).
   DistanceResult distance(const Eigen::Vector3d& p_W) const override;
+  /// As asked. Outside the occupied cells, a finite upper_bound >= 0 prunes
+  /// the search at that distance (an answer cut off is the bound itself,
+  /// without nearest point or gradient); inside, the answer is exact.
+  /// primitive_id is -1 (leaves have no stable index).
+  DistanceResult distance(const Eigen::Vector3d& p_W,
+                          const DistanceRequest& request) const override;
   /// A box containing every occupied cell (world, scene units).
   Aabb bounds() const override;
   std::string type() const override { return "octomap"; }

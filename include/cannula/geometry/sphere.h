@@ -16,6 +16,9 @@ class Sphere final : public Obstacle {
   /// Nearest point c + r (p - c)/|p - c|; at the centre the gradient is zero
   /// and the nearest point is taken along +x.
   DistanceResult distance(const Eigen::Vector3d& p_W) const override;
+  /// Always the full answer (nothing to save), primitive_id 0.
+  DistanceResult distance(const Eigen::Vector3d& p_W,
+                          const DistanceRequest& request) const override;
   Aabb bounds() const override;
   std::string type() const override { return "sphere"; }
 
