@@ -58,6 +58,37 @@ double sagitta(double length, double k) {
   return (1.0 - std::cos(0.5 * length * k)) / k;
 }
 
+// The upper bound for a distance query at a sample that will be an end of
+// pieces of at most `piece_length` (of at most one radian): at or beyond it
+// the exact value cannot change any decision of searchArc, so an obstacle
+// may stop early there (Obstacle::distance's DistanceRequest::upper_bound).
+// Why: with c and s a bound on such a piece's chord and sagitta, let a sample
+// answer d' >= B = required + max(c + s, minimum) + (c + s) + margin, with
+// true distance d >= d'. The other end's true distance is >= d - c (the
+// distance is 1-Lipschitz) and its answer, exact or itself cut at a bound
+// >= B, is >= B - c too; so, by true values and by the answers alike, the
+// piece's lower bound (da + db - c) / 2 - s - required is >= max(c + s,
+// minimum) + margin: > 0 (certified, never undecided) and above the minimum
+// (never split to sharpen it). The minimum only falls later and child pieces
+// are shorter, so that holds for every piece the sample ends. Neither does
+// the sample lower the minimum: d - required > minimum already (searchArc
+// does not count answers >= B, whose exact value could be larger).
+// certify_only passes minimum = -inf (only certification matters). The
+// margin covers the rounding of the distances (relative 1e-16 of the
+// coordinates' size `scale`) and of the chord, and the verdict and the
+// samples taken stay those of exact queries.
+double sampleBound(const kinematics::Arc& arc, double piece_length, double required, double minimum,
+                   double scale) {
+  const double k = std::max(arc.curvature, 0.0);
+  // Chord and sagitta of a piece of a circle (a line for k = 0), both
+  // increasing with the piece's length up to half a turn.
+  const double chord = k > 0.0 ? 2.0 * std::sin(0.5 * piece_length * k) / k : piece_length;
+  const double cs = chord + sagitta(piece_length, k);
+  const double margin = 1e-9 * (std::abs(required) + cs + scale);
+  const double bound = required + std::max(cs, minimum) + cs + margin;
+  return std::isnan(bound) ? std::numeric_limits<double>::infinity() : bound;
+}
+
 // The part of an arc whose points are all of its points: an arc bent through
 // more than a full turn retraces its circle, so one turn is searched (a tube
 // of tiny radius of curvature cannot make the search take millions of pieces).
@@ -78,11 +109,19 @@ ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstac
   // other operand and every comparison with NaN is false, so it would pass
   // as clear. It fails the arc (and an infinite one too: a real obstacle is
   // at a finite distance from every finite point).
-  auto distance_at = [&](double t) {
-    const double d = obstacle.signedDistance(arc.point(t));
+  // Each query carries the upper bound beyond which its exact value cannot
+  // change the search (see sampleBound); a value at or above it is not
+  // counted in the minimum.
+  auto distance_at = [&](double t, double bound) {
+    const double d =
+        obstacle.distance(arc.point(t), geometry::DistanceRequest::bounded(bound)).distance;
     if (!std::isfinite(d)) out.finite = false;
     return d;
   };
+  auto count = [&](double d, double bound) {
+    if (!(d >= bound)) out.min_clearance = std::min(out.min_clearance, d - required);
+  };
+  const double scale = arc.p_WS.norm() + arc.length;
   auto nonFinite = [&]() {
     out.finite = false;
     out.certified = false;
@@ -95,15 +134,20 @@ ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstac
   // verdict, so the second is capped: a tiny spacing costs no more than that).
   constexpr double kMostPieces = 1e6;
   const double length = searchedLength(arc);
-  double count = std::ceil(length * std::max(arc.curvature, 0.0));
+  double count_pieces = std::ceil(length * std::max(arc.curvature, 0.0));
   if (spacing > 0.0 && std::isfinite(spacing))
-    count = std::max(count, std::min(std::ceil(length / spacing), kMostPieces));
-  const auto pieces = static_cast<std::size_t>(std::max(1.0, count));
+    count_pieces = std::max(count_pieces, std::min(std::ceil(length / spacing), kMostPieces));
+  const auto pieces = static_cast<std::size_t>(std::max(1.0, count_pieces));
   std::vector<double> ends(pieces + 1);
+  // The minimum is wanted (not certify_only): the ends' exact values all count.
+  const double end_bound = certify_only
+                               ? sampleBound(arc, length / static_cast<double>(pieces), required,
+                                             -std::numeric_limits<double>::infinity(), scale)
+                               : std::numeric_limits<double>::infinity();
   for (std::size_t j = 0; j <= pieces; ++j) {
-    ends[j] = distance_at(length * j / pieces);
+    ends[j] = distance_at(length * j / pieces, end_bound);
     if (!out.finite) return nonFinite();
-    out.min_clearance = std::min(out.min_clearance, ends[j] - required);
+    count(ends[j], end_bound);
   }
   for (std::size_t j = pieces; j-- > 0;)
     stack.push_back({length * j / pieces, length * (j + 1) / pieces, ends[j], ends[j + 1]});
@@ -131,10 +175,13 @@ ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstac
       continue;
     }
     const double mid = piece.a + 0.5 * piece_length;
-    const double dm = distance_at(mid);
+    const double mid_bound = sampleBound(
+        arc, 0.5 * piece_length, required,
+        certify_only ? -std::numeric_limits<double>::infinity() : out.min_clearance, scale);
+    const double dm = distance_at(mid, mid_bound);
     if (!out.finite) return nonFinite();
     --budget;
-    out.min_clearance = std::min(out.min_clearance, dm - required);
+    count(dm, mid_bound);
     stack.push_back({mid, piece.b, dm, piece.db});
     stack.push_back({piece.a, mid, piece.da, dm});
   }

@@ -4,8 +4,10 @@
 #include <limits>
 #include <random>
 
+#include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/planner/validation.h"
+#include "geometry/mesh_test_util.h"
 
 namespace cannula::planner {
 namespace {
@@ -119,7 +121,6 @@ TEST(Validation, TipAndLengthBounds) {
             std::numeric_limits<double>::infinity());
 }
 
-
 // Random three-tube plans against spheres set just beside the backbone (some
 // clear it, some cut it), checked against dense sampling: the reported
 // minimum is a value actually met and within the accuracy of the sampled
@@ -143,10 +144,11 @@ TEST(Validation, RandomArcsAgreeWithDenseSampling) {
     const auto& arcs = backbone.arcs();
     // A sphere beside a random backbone point.
     std::size_t arc_index = 0;
-    do arc_index = static_cast<std::size_t>(u(rng) * 3); while (!(arcs[arc_index].length > 0));
+    do arc_index = static_cast<std::size_t>(u(rng) * 3);
+    while (!(arcs[arc_index].length > 0));
     const Eigen::Vector3d p = arcs[arc_index].point(u(rng) * arcs[arc_index].length);
-    const Eigen::Vector3d offset = Eigen::Vector3d(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5)
-                                       .normalized() * (1.0 + u(rng));
+    const Eigen::Vector3d offset =
+        Eigen::Vector3d(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5).normalized() * (1.0 + u(rng));
     const double radius = offset.norm() - 0.3 + 0.4 * (u(rng) - 0.5);
     ObstacleSet obstacles({std::make_shared<Sphere>(p + offset, radius)});
     ValidationOptions o;
@@ -159,14 +161,17 @@ TEST(Validation, RandomArcsAgreeWithDenseSampling) {
       if (!(arcs[i].length > 0)) continue;
       const double required = 0.5 * tubes[i].outer_diameter + o.clearance;
       for (int k = 0; k <= 20000; ++k)
-        sampled = std::min(sampled, obstacles[0].signedDistance(arcs[i].point(arcs[i].length * k / 20000.0)) - required);
+        sampled = std::min(
+            sampled,
+            obstacles[0].signedDistance(arcs[i].point(arcs[i].length * k / 20000.0)) - required);
     }
     const ValidationReport full = validate(model, obstacles, q, backbone.tip(), o);
     // The reported minimum is met somewhere, so it is at least the true one
     // (which sampling overestimates by < 1e-6 here), and within the accuracy
     // (1e-6, or 0.1 % of its size) above it.
     EXPECT_GE(full.min_clearance, sampled - 1e-6) << trial;
-    EXPECT_LE(full.min_clearance, sampled + std::max(o.accuracy, 1e-3 * std::abs(sampled)) + 1e-9) << trial;
+    EXPECT_LE(full.min_clearance, sampled + std::max(o.accuracy, 1e-3 * std::abs(sampled)) + 1e-9)
+        << trial;
     o.certify_only = true;
     const ValidationReport quick = validate(model, obstacles, q, backbone.tip(), o);
     if (std::abs(sampled) < 1e-4) continue;  // too close to call by sampling
@@ -179,7 +184,6 @@ TEST(Validation, RandomArcsAgreeWithDenseSampling) {
   EXPECT_GT(valid, 20);
   EXPECT_GT(invalid, 20);
 }
-
 
 // A sphere that counts its distance queries.
 class CountingSphere final : public geometry::Obstacle {
@@ -237,6 +241,122 @@ TEST(Validation, ObstaclesFarFromAnArcAreClearedByTheirBoxes) {
   o.certify_only = true;
   EXPECT_FALSE(validate(model, ObstacleSet({far, touching}), q, tip, o).valid);
   EXPECT_GT(touching->calls, 0);
+}
+
+// An obstacle's queries as validation makes them, counted: `exact` answers
+// every query unbounded (the answers validation got before requests carried
+// a bound), else the request goes to the obstacle as asked.
+class RequestCounter final : public geometry::Obstacle {
+ public:
+  RequestCounter(std::shared_ptr<const geometry::Obstacle> inner, bool exact)
+      : inner_(std::move(inner)), exact_(exact) {}
+  double signedDistance(const Eigen::Vector3d& p) const override {
+    ++calls;
+    return inner_->signedDistance(p);
+  }
+  geometry::DistanceResult distance(const Eigen::Vector3d& p,
+                                    const geometry::DistanceRequest& request) const override {
+    ++calls;
+    if (request.upper_bound < std::numeric_limits<double>::infinity()) ++bounded;
+    if (exact_) return inner_->distance(p, geometry::DistanceRequest{});
+    const geometry::DistanceResult r = inner_->distance(p, request);
+    if (r.distance < inner_->signedDistance(p)) ++cut;
+    return r;
+  }
+  geometry::Aabb bounds() const override { return inner_->bounds(); }
+  std::string type() const override { return inner_->type(); }
+  mutable long calls = 0, bounded = 0, cut = 0;
+
+ private:
+  std::shared_ptr<const geometry::Obstacle> inner_;
+  bool exact_;
+};
+
+// The upper bounds validation passes change nothing: random three-tube plans
+// among meshes and spheres near the backbone get the same report (verdict,
+// minimum, closest obstacle, reason) and make the same queries as with
+// exact answers, in full and certify_only mode, while many queries are cut
+// short.
+TEST(Validation, UpperBoundsChangeNoReport) {
+  std::vector<Tube> tubes(3);
+  const double radii[3] = {10.0, 5.0, 2.0};
+  for (int i = 0; i < 3; ++i) {
+    tubes[static_cast<std::size_t>(i)].curvature = 1.0 / radii[i];
+    tubes[static_cast<std::size_t>(i)].max_length = 20.0;
+    tubes[static_cast<std::size_t>(i)].outer_diameter = 0.4 - 0.1 * i;
+  }
+  const CircularArcModel model(tubes, BasePose::fromDirection({0, 0, 0}, {0, 0, 1}));
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  long cut = 0, bounded = 0;
+  int valid = 0, invalid = 0;
+  for (int trial = 0; trial < 80; ++trial) {
+    Eigen::VectorXd q(6);
+    for (int i = 0; i < 3; ++i) q[2 * i] = 8.0 * u(rng), q[2 * i + 1] = 2 * M_PI * u(rng);
+    const kinematics::Backbone backbone = model.backbone(q);
+    const auto& arcs = backbone.arcs();
+    std::vector<std::shared_ptr<const geometry::Obstacle>> inner;
+    for (int k = 0; k < 3; ++k) {
+      std::size_t a = 0;
+      do a = static_cast<std::size_t>(u(rng) * 3);
+      while (!(arcs[a].length > 0));
+      const Eigen::Vector3d p = arcs[a].point(u(rng) * arcs[a].length);
+      const Eigen::Vector3d dir =
+          Eigen::Vector3d(u(rng) - 0.5, u(rng) - 0.5, u(rng) - 0.5).normalized();
+      const double radius = 0.5 + u(rng);
+      // Every third plan has an obstacle reaching (or nearly) the backbone.
+      const double gap = trial % 3 == 0 && k == 0 ? 0.5 * u(rng) - 0.2 : 0.3 + u(rng);
+      const Eigen::Vector3d centre = p + dir * (radius + gap);
+      if (k == 2)
+        inner.push_back(std::make_shared<Sphere>(centre, radius));
+      else
+        inner.push_back(
+            std::make_shared<geometry::MeshObstacle>(test::icosphere(2, radius, centre)));
+    }
+    for (bool certify : {false, true}) {
+      ValidationOptions o;
+      o.tolerance = 1e9;
+      o.clearance = 0.05;
+      o.accuracy = 1e-6;
+      o.certify_only = certify;
+      if (trial % 2 == 1) o.spacing = 0.5;
+      std::vector<std::shared_ptr<const geometry::Obstacle>> exact, asked;
+      std::vector<const RequestCounter*> exact_c, asked_c;
+      for (const auto& obstacle : inner) {
+        auto e = std::make_shared<RequestCounter>(obstacle, true);
+        auto b = std::make_shared<RequestCounter>(obstacle, false);
+        exact_c.push_back(e.get());
+        asked_c.push_back(b.get());
+        exact.push_back(std::move(e));
+        asked.push_back(std::move(b));
+      }
+      const ValidationReport reference = validate(model, ObstacleSet(exact), q, backbone.tip(), o);
+      const ValidationReport report = validate(model, ObstacleSet(asked), q, backbone.tip(), o);
+      EXPECT_EQ(report.valid, reference.valid) << trial << " " << certify;
+      EXPECT_EQ(report.clearance_ok, reference.clearance_ok) << trial;
+      EXPECT_EQ(report.reason, reference.reason) << trial;
+      if (!certify) {
+        EXPECT_EQ(report.min_clearance, reference.min_clearance) << trial;
+        EXPECT_EQ(report.closest_obstacle, reference.closest_obstacle) << trial;
+      } else {
+        // Answers cut short are not counted: still a value met, >= the true minimum.
+        EXPECT_GE(report.min_clearance, reference.min_clearance) << trial;
+        if (report.min_clearance <= 0.0) {
+          EXPECT_EQ(report.min_clearance, reference.min_clearance);
+        }
+      }
+      for (std::size_t j = 0; j < inner.size(); ++j) {
+        EXPECT_EQ(asked_c[j]->calls, exact_c[j]->calls) << trial << " " << j;  // same samples
+        cut += asked_c[j]->cut;
+        bounded += asked_c[j]->bounded;
+      }
+      (reference.valid ? valid : invalid) += 1;
+    }
+  }
+  EXPECT_GT(valid, 20);
+  EXPECT_GT(invalid, 20);
+  EXPECT_GT(bounded, 1000);  // (printed below)
+  EXPECT_GT(cut, 100);
 }
 
 }  // namespace
