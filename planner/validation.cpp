@@ -58,34 +58,37 @@ double sagitta(double length, double k) {
   return (1.0 - std::cos(0.5 * length * k)) / k;
 }
 
-// The upper bound for a distance query at a sample that will be an end of
-// pieces of at most `piece_length` (of at most one radian): at or beyond it
-// the exact value cannot change any decision of searchArc, so an obstacle
-// may stop early there (Obstacle::distance's DistanceRequest::upper_bound).
-// Why: with c and s a bound on such a piece's chord and sagitta, let a sample
-// answer d' >= B = required + max(c + s, minimum) + (c + s) + margin, with
-// true distance d >= d'. The other end's true distance is >= d - c (the
-// distance is 1-Lipschitz) and its answer, exact or itself cut at a bound
-// >= B, is >= B - c too; so, by true values and by the answers alike, the
-// piece's lower bound (da + db - c) / 2 - s - required is >= max(c + s,
-// minimum) + margin: > 0 (certified, never undecided) and above the minimum
-// (never split to sharpen it). The minimum only falls later and child pieces
-// are shorter, so that holds for every piece the sample ends. Neither does
-// the sample lower the minimum: d - required > minimum already (searchArc
-// does not count answers >= B, whose exact value could be larger).
-// certify_only passes minimum = -inf (only certification matters). The
-// margin covers the rounding of the distances (relative 1e-16 of the
-// coordinates' size `scale`) and of the chord, and the verdict and the
-// samples taken stay those of exact queries.
-double sampleBound(const kinematics::Arc& arc, double piece_length, double required, double minimum,
-                   double scale) {
+// certify_only's upper bound for a distance query at a sample that will be
+// an end of pieces of at most `piece_length` (of at most one radian): at or
+// beyond it the exact value cannot change any decision of searchArc, so an
+// obstacle may stop early there (DistanceRequest::upper_bound). Why: with c
+// and s a bound on such a piece's chord and sagitta, let a sample answer
+// d' >= B = required + (c + s) + margin, with true distance d >= d'. The
+// other end's true distance is >= d - c (the distance is 1-Lipschitz) and
+// its answer, exact or itself cut at a bound >= B, is >= B - c too; so, by
+// true values and by the answers alike, the piece's lower bound, at least
+// (da + db - c) / 2 - s - required, is >= margin > 0: certified. Child
+// pieces are shorter, so that holds for every piece the sample ends; and
+// such a sample is no violation either way (searchArc does not count it in
+// the minimum, whose exact value could be larger). The margin covers the
+// rounding of the distances (relative 1e-16 of the coordinates' size
+// `scale`) and of the chord: the verdict and the samples taken stay those
+// of exact queries.
+//
+// (When the minimum is wanted, B = required + (c + s) + max(minimum, 0)
+// would do the same for the midpoints, but the samples it cuts lie close to
+// the obstacle, where deciding their sign without the nearest triangle (a
+// mesh's winding number) costs more than the exact query: measured slower
+// in bench_planner's BM_ValidateNearMesh, so full validation asks exactly.)
+double certifyBound(const kinematics::Arc& arc, double piece_length, double required,
+                    double scale) {
   const double k = std::max(arc.curvature, 0.0);
   // Chord and sagitta of a piece of a circle (a line for k = 0), both
   // increasing with the piece's length up to half a turn.
   const double chord = k > 0.0 ? 2.0 * std::sin(0.5 * piece_length * k) / k : piece_length;
   const double cs = chord + sagitta(piece_length, k);
   const double margin = 1e-9 * (std::abs(required) + cs + scale);
-  const double bound = required + std::max(cs, minimum) + cs + margin;
+  const double bound = required + cs + margin;
   return std::isnan(bound) ? std::numeric_limits<double>::infinity() : bound;
 }
 
@@ -110,7 +113,7 @@ ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstac
   // as clear. It fails the arc (and an infinite one too: a real obstacle is
   // at a finite distance from every finite point).
   // Each query carries the upper bound beyond which its exact value cannot
-  // change the search (see sampleBound); a value at or above it is not
+  // change the search (see certifyBound); a value at or above it is not
   // counted in the minimum.
   auto distance_at = [&](double t, double bound) {
     const double d =
@@ -139,11 +142,10 @@ ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstac
     count_pieces = std::max(count_pieces, std::min(std::ceil(length / spacing), kMostPieces));
   const auto pieces = static_cast<std::size_t>(std::max(1.0, count_pieces));
   std::vector<double> ends(pieces + 1);
-  // The minimum is wanted (not certify_only): the ends' exact values all count.
-  const double end_bound = certify_only
-                               ? sampleBound(arc, length / static_cast<double>(pieces), required,
-                                             -std::numeric_limits<double>::infinity(), scale)
-                               : std::numeric_limits<double>::infinity();
+  constexpr double kExact = std::numeric_limits<double>::infinity();
+  const double end_bound =
+      certify_only ? certifyBound(arc, length / static_cast<double>(pieces), required, scale)
+                   : kExact;
   for (std::size_t j = 0; j <= pieces; ++j) {
     ends[j] = distance_at(length * j / pieces, end_bound);
     if (!out.finite) return nonFinite();
@@ -175,9 +177,8 @@ ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstac
       continue;
     }
     const double mid = piece.a + 0.5 * piece_length;
-    const double mid_bound = sampleBound(
-        arc, 0.5 * piece_length, required,
-        certify_only ? -std::numeric_limits<double>::infinity() : out.min_clearance, scale);
+    const double mid_bound =
+        certify_only ? certifyBound(arc, 0.5 * piece_length, required, scale) : kExact;
     const double dm = distance_at(mid, mid_bound);
     if (!out.finite) return nonFinite();
     --budget;
