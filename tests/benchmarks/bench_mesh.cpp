@@ -5,8 +5,10 @@
 // binary STL (assimp read, weld, orientation, pseudonormals, BVH); and the
 // distance field of a 300k-triangle mesh (build time, memory, query speed).
 //
-//   cmake --build BUILD --target bench_geometry && BUILD/tests/bench_geometry --benchmark_filter=Mesh
+//   cmake --build BUILD --target bench_geometry && BUILD/tests/bench_geometry
+//   --benchmark_filter=Mesh
 #include <benchmark/benchmark.h>
+#include <sys/resource.h>
 
 #include <Eigen/Core>
 #include <array>
@@ -15,8 +17,6 @@
 #include <memory>
 #include <random>
 #include <vector>
-
-#include <sys/resource.h>
 
 #include "cannula/geometry/distance_field.h"
 #include "cannula/geometry/loader.h"
@@ -66,12 +66,13 @@ TriangleMesh geodesicSphere(int triangles) {
 
 /// Query points as a planner asks them: in a shell from 0.5 R inside to 1.5 R
 /// outside (uniform in radius), random directions.
-std::vector<Vec3> queryPoints() {
+std::vector<Vec3> queryPoints(double r0 = 0.5, double r1 = 1.5) {
   std::mt19937_64 rng(42);
   std::normal_distribution<double> g;
-  std::uniform_real_distribution<double> u(0.5, 1.5);
+  std::uniform_real_distribution<double> u(r0, r1);
   std::vector<Vec3> points;
-  for (int i = 0; i < 4096; ++i) points.push_back(Vec3(g(rng), g(rng), g(rng)).normalized() * kRadius * u(rng));
+  for (int i = 0; i < 4096; ++i)
+    points.push_back(Vec3(g(rng), g(rng), g(rng)).normalized() * kRadius * u(rng));
   return points;
 }
 
@@ -83,7 +84,8 @@ std::shared_ptr<const cannula::geometry::Obstacle> makeObstacle(bool tetmesh, in
   if (tetmesh) {
     // Through a real file, to include the parser's boundary extraction.
     cannula::test::TempDir dir;
-    cannula::test::writeMsh(dir.file("s.msh"), cannula::test::coneTetrahedra(m, Vec3::Zero()), "4.1");
+    cannula::test::writeMsh(dir.file("s.msh"), cannula::test::coneTetrahedra(m, Vec3::Zero()),
+                            "4.1");
     cannula::geometry::ObstacleSpec spec;
     spec.type = "tetmesh";
     spec.file = dir.file("s.msh");
@@ -107,7 +109,43 @@ void BM_PointDistance(benchmark::State& state) {
       static_cast<double>(dynamic_cast<const MeshObstacle&>(*obstacle).triangleCount());
   state.SetLabel(tetmesh ? "tetmesh" : "mesh");
 }
-BENCHMARK(BM_PointDistance)->ArgNames({"tet", "tris"})->Args({0, 20000})->Args({0, 200000})->Args({1, 20000})->Args({1, 200000});
+BENCHMARK(BM_PointDistance)
+    ->ArgNames({"tet", "tris"})
+    ->Args({0, 20000})
+    ->Args({0, 200000})
+    ->Args({1, 20000})
+    ->Args({1, 200000});
+
+// The same queries with DistanceRequest::upper_bound = bound_pct % of R
+// (100000: no bound, the unbounded search through the request): a point
+// farther from the surface than the bound stops early. outside = 1: points
+// from 1.02 R to 1.5 R only, as validation's samples of a valid plan are
+// (inside points are always answered exactly, after the cheap bounded
+// search and the winding number have found them inside).
+void BM_BoundedPointDistance(benchmark::State& state) {
+  const bool tetmesh = state.range(0) != 0;
+  const auto obstacle = makeObstacle(tetmesh, static_cast<int>(state.range(1)));
+  const auto points = state.range(3) != 0 ? queryPoints(1.02, 1.5) : queryPoints();
+  const double bound = state.range(2) >= 100000 ? INFINITY : 0.01 * state.range(2) * kRadius;
+  const auto request = cannula::geometry::DistanceRequest::bounded(bound);
+  std::size_t i = 0;
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(obstacle->distance(points[i++ & 4095], request).distance);
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
+  state.SetLabel(tetmesh ? "tetmesh" : "mesh");
+}
+BENCHMARK(BM_BoundedPointDistance)
+    ->ArgNames({"tet", "tris", "bound_pct", "outside"})
+    ->Args({0, 200000, 100000, 0})
+    ->Args({0, 200000, 20, 0})
+    ->Args({0, 200000, 5, 0})
+    ->Args({0, 200000, 1, 0})
+    ->Args({1, 200000, 5, 0})
+    ->Args({0, 200000, 100000, 1})
+    ->Args({0, 200000, 20, 1})
+    ->Args({0, 200000, 5, 1})
+    ->Args({0, 200000, 1, 1});
 
 // A ~100k-triangle sphere with a hole at its north pole (triangles whose
 // centroid is above 0.9 R removed): not closed, so every query is signed by
@@ -141,6 +179,17 @@ void BM_HoledPointDistance(benchmark::State& state) {
   state.counters["caps"] = static_cast<double>(mesh.topology().cap_triangles);
 }
 BENCHMARK(BM_HoledPointDistance)->ArgName("tris")->Arg(100000);
+
+void BM_HoledBoundedPointDistance(benchmark::State& state) {
+  const MeshObstacle& mesh = holedObstacle(static_cast<int>(state.range(0)));
+  const auto points = queryPoints();
+  const auto request = cannula::geometry::DistanceRequest::bounded(0.01 * state.range(1) * kRadius);
+  std::size_t i = 0;
+  for (auto _ : state)
+    benchmark::DoNotOptimize(mesh.distance(points[i++ & 4095], request).distance);
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
+}
+BENCHMARK(BM_HoledBoundedPointDistance)->ArgNames({"tris", "bound_pct"})->Args({100000, 5});
 
 void BM_HoledWindingNumber(benchmark::State& state) {
   const MeshObstacle& mesh = holedObstacle(static_cast<int>(state.range(0)));
@@ -221,7 +270,11 @@ void BM_DistanceFieldBuild(benchmark::State& state) {
   state.counters["peak_growth_MB"] = static_cast<double>(peakRssKb() - before) / 1e3;
   state.counters["peak_rss_MB"] = static_cast<double>(peakRssKb()) / 1e3;
 }
-BENCHMARK(BM_DistanceFieldBuild)->ArgName("tris")->Arg(300000)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_DistanceFieldBuild)
+    ->ArgName("tris")
+    ->Arg(300000)
+    ->Unit(benchmark::kSecond)
+    ->Iterations(1);
 
 // A field's point query, against BM_PointDistance's exact mesh query.
 void BM_DistanceFieldPointDistance(benchmark::State& state) {

@@ -7,14 +7,18 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <memory>
+#include <random>
 #include <string>
 #include <vector>
 
+#include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/io/paper_protocol.h"
 #include "cannula/io/scene.h"
 #include "cannula/planner/cost.h"
 #include "cannula/planner/problem.h"
+#include "cannula/planner/validation.h"
 
 namespace {
 
@@ -30,7 +34,8 @@ double median(std::vector<double> v) {
 }
 
 // Plans every target once per iteration; counters per target.
-void planAll(benchmark::State& state, const std::vector<std::unique_ptr<planner::Problem>>& problems,
+void planAll(benchmark::State& state,
+             const std::vector<std::unique_ptr<planner::Problem>>& problems,
              const std::string& method) {
   std::vector<double> times, costs;
   int success = 0, total = 0;
@@ -41,11 +46,13 @@ void planAll(benchmark::State& state, const std::vector<std::unique_ptr<planner:
     for (const auto& problem : problems) {
       planner::PlannerOptions options = problem->scene.planner;
       options.method = method;
-      const planner::Planner p(problem->model, problem->obstacles, problem->scene.clearance, options);
+      const planner::Planner p(problem->model, problem->obstacles, problem->scene.clearance,
+                               options);
       for (const Eigen::Vector3d& target : io::batchTargets(problem->scene)) {
         const auto started = std::chrono::steady_clock::now();
         const planner::PlanResult plan = p.plan(target);
-        times.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count());
+        times.push_back(
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count());
         ++total;
         if (plan.success()) {
           ++success;
@@ -94,7 +101,8 @@ BENCHMARK(BM_ProtocolPaper)->Unit(benchmark::kMillisecond)->Iterations(1);
 void costBenchmark(benchmark::State& state, bool with_gradient) {
   const auto problem = planner::loadProblem(kExample);
   const auto& o = problem->scene.planner;
-  const planner::CostFunction cost(problem->model, problem->obstacles, o.spacing, o.barrier_distance);
+  const planner::CostFunction cost(problem->model, problem->obstacles, o.spacing,
+                                   o.barrier_distance);
   Eigen::VectorXd q(6), g;
   q << 7.0, 1.0, 3.0, 2.0, 2.0, 3.0;
   for (auto _ : state) benchmark::DoNotOptimize(cost.evaluate(q, with_gradient ? &g : nullptr));
@@ -103,6 +111,103 @@ void BM_Cost(benchmark::State& state) { costBenchmark(state, false); }
 void BM_CostWithGradient(benchmark::State& state) { costBenchmark(state, true); }
 BENCHMARK(BM_Cost);
 BENCHMARK(BM_CostWithGradient);
+
+// validate() of 64 random three-tube plans beside a 200k-triangle sphere
+// mesh (radius 8 about (9.5, 0, 14); most plans pass near it, some cut it), in
+// full (certify 0) and certify_only (certify 1) mode, with whole arcs or
+// initial pieces of spacing_tenths / 10 scene units. bounded = 0 answers every
+// query exactly (the mesh behind an obstacle that only has
+// signedDistance(), so the request's upper bound is ignored: validation as
+// before requests carried one); 1 lets the mesh stop at the bound.
+class ExactOnly final : public geometry::Obstacle {
+ public:
+  explicit ExactOnly(std::shared_ptr<const geometry::Obstacle> inner) : inner_(std::move(inner)) {}
+  double signedDistance(const Eigen::Vector3d& p) const override {
+    return inner_->signedDistance(p);
+  }
+  geometry::Aabb bounds() const override { return inner_->bounds(); }
+  std::string type() const override { return inner_->type(); }
+
+ private:
+  std::shared_ptr<const geometry::Obstacle> inner_;
+};
+
+std::shared_ptr<const geometry::Obstacle> latLongSphere(int rings, double r,
+                                                        const Eigen::Vector3d& c) {
+  geometry::TriangleMesh m;
+  const int sectors = 2 * rings;
+  m.vertices.push_back(c + Eigen::Vector3d(0, 0, r));
+  for (int i = 1; i < rings; ++i)
+    for (int j = 0; j < sectors; ++j) {
+      const double theta = M_PI * i / rings, phi = 2 * M_PI * j / sectors;
+      m.vertices.push_back(c + r * Eigen::Vector3d(std::sin(theta) * std::cos(phi),
+                                                   std::sin(theta) * std::sin(phi),
+                                                   std::cos(theta)));
+    }
+  m.vertices.push_back(c - Eigen::Vector3d(0, 0, r));
+  const int south = static_cast<int>(m.vertices.size()) - 1;
+  auto at = [&](int i, int j) { return 1 + (i - 1) * sectors + (j % sectors); };
+  for (int j = 0; j < sectors; ++j) {
+    m.triangles.push_back({0, at(1, j), at(1, j + 1)});
+    m.triangles.push_back({south, at(rings - 1, j + 1), at(rings - 1, j)});
+    for (int i = 1; i + 1 < rings; ++i) {
+      m.triangles.push_back({at(i, j), at(i + 1, j), at(i + 1, j + 1)});
+      m.triangles.push_back({at(i, j), at(i + 1, j + 1), at(i, j + 1)});
+    }
+  }
+  return std::make_shared<geometry::MeshObstacle>(m);
+}
+
+void BM_ValidateNearMesh(benchmark::State& state) {
+  const bool bounded = state.range(0) != 0, certify = state.range(1) != 0;
+  const double spacing = state.range(2) > 0 ? 0.1 * static_cast<double>(state.range(2)) : INFINITY;
+  static const auto mesh = latLongSphere(224, 8.0, Eigen::Vector3d(9.5, 0, 14));  // ~200k triangles
+  const geometry::ObstacleSet obstacles({bounded ? mesh : std::make_shared<ExactOnly>(mesh)});
+  std::vector<kinematics::Tube> tubes(3);
+  const double radii[3] = {60.0, 30.0, 15.0};
+  for (int i = 0; i < 3; ++i) {
+    tubes[static_cast<std::size_t>(i)].curvature = 1.0 / radii[i];
+    tubes[static_cast<std::size_t>(i)].max_length = 20.0;
+    tubes[static_cast<std::size_t>(i)].outer_diameter = 1.2 - 0.3 * i;
+  }
+  const kinematics::CircularArcModel model(
+      tubes, kinematics::BasePose::fromDirection({0, 0, 0}, {0, 0, 1}));
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<Eigen::VectorXd> qs;
+  for (int k = 0; k < 64; ++k) {
+    Eigen::VectorXd q(6);
+    for (int i = 0; i < 3; ++i) q[2 * i] = 12.0 * u(rng), q[2 * i + 1] = 2 * M_PI * u(rng);
+    qs.push_back(q);
+  }
+  planner::ValidationOptions o;
+  o.tolerance = 1e9;
+  o.clearance = 0.5;
+  o.accuracy = 1e-3;
+  o.certify_only = certify;
+  o.spacing = spacing;
+  int valid = 0;
+  for (auto _ : state) {
+    valid = 0;
+    for (const Eigen::VectorXd& q : qs)
+      valid += planner::validate(model, obstacles, q, model.tip(q), o).valid ? 1 : 0;
+  }
+  state.counters["valid"] = valid;
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * qs.size()));
+  state.SetLabel(std::string(bounded ? "bounded" : "exact") +
+                 (certify ? " certify_only" : " full"));
+}
+BENCHMARK(BM_ValidateNearMesh)
+    ->ArgNames({"bounded", "certify", "spacing_tenths"})
+    ->Args({0, 1, 0})
+    ->Args({1, 1, 0})
+    ->Args({0, 0, 0})
+    ->Args({1, 0, 0})
+    ->Args({0, 1, 5})
+    ->Args({1, 1, 5})
+    ->Args({0, 0, 5})
+    ->Args({1, 0, 5})
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
