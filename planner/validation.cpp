@@ -58,6 +58,40 @@ double sagitta(double length, double k) {
   return (1.0 - std::cos(0.5 * length * k)) / k;
 }
 
+// certify_only's upper bound for a distance query at a sample that will be
+// an end of pieces of at most `piece_length` (of at most one radian): at or
+// beyond it the exact value cannot change any decision of searchArc, so an
+// obstacle may stop early there (DistanceRequest::upper_bound). Why: with c
+// and s a bound on such a piece's chord and sagitta, let a sample answer
+// d' >= B = required + (c + s) + margin, with true distance d >= d'. The
+// other end's true distance is >= d - c (the distance is 1-Lipschitz) and
+// its answer, exact or itself cut at a bound >= B, is >= B - c too; so, by
+// true values and by the answers alike, the piece's lower bound, at least
+// (da + db - c) / 2 - s - required, is >= margin > 0: certified. Child
+// pieces are shorter, so that holds for every piece the sample ends; and
+// such a sample is no violation either way (searchArc does not count it in
+// the minimum, whose exact value could be larger). The margin covers the
+// rounding of the distances (relative 1e-16 of the coordinates' size
+// `scale`) and of the chord: the verdict and the samples taken stay those
+// of exact queries.
+//
+// (When the minimum is wanted, B = required + (c + s) + max(minimum, 0)
+// would do the same for the midpoints, but the samples it cuts lie close to
+// the obstacle, where deciding their sign without the nearest triangle (a
+// mesh's winding number) costs more than the exact query: measured slower
+// in bench_planner's BM_ValidateNearMesh, so full validation asks exactly.)
+double certifyBound(const kinematics::Arc& arc, double piece_length, double required,
+                    double scale) {
+  const double k = std::max(arc.curvature, 0.0);
+  // Chord and sagitta of a piece of a circle (a line for k = 0), both
+  // increasing with the piece's length up to half a turn.
+  const double chord = k > 0.0 ? 2.0 * std::sin(0.5 * piece_length * k) / k : piece_length;
+  const double cs = chord + sagitta(piece_length, k);
+  const double margin = 1e-9 * (std::abs(required) + cs + scale);
+  const double bound = required + cs + margin;
+  return std::isnan(bound) ? std::numeric_limits<double>::infinity() : bound;
+}
+
 // The part of an arc whose points are all of its points: an arc bent through
 // more than a full turn retraces its circle, so one turn is searched (a tube
 // of tiny radius of curvature cannot make the search take millions of pieces).
@@ -67,8 +101,8 @@ double searchedLength(const kinematics::Arc& arc) {
 }
 
 // Branch and bound over one arc against one obstacle; see validate()'s comment.
-ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstacle,
-                    double required, double spacing, double accuracy, bool certify_only) {
+ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstacle, double required,
+                    double spacing, double accuracy, bool certify_only) {
   ArcSearch out;
   struct Piece {
     double a, b;    // arc length interval
@@ -78,11 +112,19 @@ ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstac
   // other operand and every comparison with NaN is false, so it would pass
   // as clear. It fails the arc (and an infinite one too: a real obstacle is
   // at a finite distance from every finite point).
-  auto distance_at = [&](double t) {
-    const double d = obstacle.signedDistance(arc.point(t));
+  // Each query carries the upper bound beyond which its exact value cannot
+  // change the search (see certifyBound); a value at or above it is not
+  // counted in the minimum.
+  auto distance_at = [&](double t, double bound) {
+    const double d =
+        obstacle.distance(arc.point(t), geometry::DistanceRequest::bounded(bound)).distance;
     if (!std::isfinite(d)) out.finite = false;
     return d;
   };
+  auto count = [&](double d, double bound) {
+    if (!(d >= bound)) out.min_clearance = std::min(out.min_clearance, d - required);
+  };
+  const double scale = arc.p_WS.norm() + arc.length;
   auto nonFinite = [&]() {
     out.finite = false;
     out.certified = false;
@@ -95,15 +137,19 @@ ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstac
   // verdict, so the second is capped: a tiny spacing costs no more than that).
   constexpr double kMostPieces = 1e6;
   const double length = searchedLength(arc);
-  double count = std::ceil(length * std::max(arc.curvature, 0.0));
+  double count_pieces = std::ceil(length * std::max(arc.curvature, 0.0));
   if (spacing > 0.0 && std::isfinite(spacing))
-    count = std::max(count, std::min(std::ceil(length / spacing), kMostPieces));
-  const auto pieces = static_cast<std::size_t>(std::max(1.0, count));
+    count_pieces = std::max(count_pieces, std::min(std::ceil(length / spacing), kMostPieces));
+  const auto pieces = static_cast<std::size_t>(std::max(1.0, count_pieces));
   std::vector<double> ends(pieces + 1);
+  constexpr double kExact = std::numeric_limits<double>::infinity();
+  const double end_bound =
+      certify_only ? certifyBound(arc, length / static_cast<double>(pieces), required, scale)
+                   : kExact;
   for (std::size_t j = 0; j <= pieces; ++j) {
-    ends[j] = distance_at(length * j / pieces);
+    ends[j] = distance_at(length * j / pieces, end_bound);
     if (!out.finite) return nonFinite();
-    out.min_clearance = std::min(out.min_clearance, ends[j] - required);
+    count(ends[j], end_bound);
   }
   for (std::size_t j = pieces; j-- > 0;)
     stack.push_back({length * j / pieces, length * (j + 1) / pieces, ends[j], ends[j + 1]});
@@ -124,18 +170,19 @@ ArcSearch searchArc(const kinematics::Arc& arc, const geometry::Obstacle& obstac
     const bool undecided = lower <= 0.0 && out.min_clearance > 0.0;
     // The reported minimum is wanted to `accuracy`, or to 0.1 % of its size.
     const double wanted = std::max(accuracy, 1e-3 * std::abs(out.min_clearance));
-    const bool may_hold_lower =
-        !certify_only && budget > 0 && lower < out.min_clearance - wanted;
+    const bool may_hold_lower = !certify_only && budget > 0 && lower < out.min_clearance - wanted;
     if (!undecided && !may_hold_lower) continue;
     if (piece_length <= floor_length) {
       if (undecided) out.certified = false;
       continue;
     }
     const double mid = piece.a + 0.5 * piece_length;
-    const double dm = distance_at(mid);
+    const double mid_bound =
+        certify_only ? certifyBound(arc, 0.5 * piece_length, required, scale) : kExact;
+    const double dm = distance_at(mid, mid_bound);
     if (!out.finite) return nonFinite();
     --budget;
-    out.min_clearance = std::min(out.min_clearance, dm - required);
+    count(dm, mid_bound);
     stack.push_back({mid, piece.b, dm, piece.db});
     stack.push_back({piece.a, mid, piece.da, dm});
   }
@@ -242,9 +289,8 @@ ValidationReport validate(const kinematics::KinematicModel& model,
       // minimum found so far, needs no distance query at all.
       const double box_lower = arcBoxLowerBound(arcs[i], obstacles[j].bounds()) - required;
       if (box_lower > 0.0 && (options.certify_only || box_lower >= report.min_clearance)) continue;
-      const ArcSearch s =
-          searchArc(arcs[i], obstacles[j], required, options.spacing, options.accuracy,
-                    options.certify_only);
+      const ArcSearch s = searchArc(arcs[i], obstacles[j], required, options.spacing,
+                                    options.accuracy, options.certify_only);
       if (!s.finite) {
         report.clearance_ok = false;
         report.min_clearance = s.min_clearance;  // -inf: the worst of failures
@@ -271,11 +317,11 @@ ValidationReport validate(const kinematics::KinematicModel& model,
   } else if (!report.lengths_ok) {
     report.reason = "tube " + std::to_string(bad_tube + 1) + " length outside its bounds";
   } else if (!report.clearance_ok) {
-    report.reason = report.min_clearance <= 0.0
-                        ? "backbone violates the required clearance of obstacle '" +
-                              report.closest_obstacle + "' by " + format(-report.min_clearance)
-                        : "clearance from obstacle '" + report.closest_obstacle +
-                              "' could not be certified";
+    report.reason =
+        report.min_clearance <= 0.0
+            ? "backbone violates the required clearance of obstacle '" + report.closest_obstacle +
+                  "' by " + format(-report.min_clearance)
+            : "clearance from obstacle '" + report.closest_obstacle + "' could not be certified";
   }
   return report;
 }

@@ -36,15 +36,15 @@ struct DistanceFieldOptions {
 
 /// What was built or loaded, for messages and benchmarks.
 struct DistanceFieldInfo {
-  std::string obstacle;            ///< the obstacle's name
-  std::array<int, 3> nodes{};      ///< grid nodes along x, y, z
-  double cell = 0.0;               ///< grid spacing used (scene units)
-  double seconds = 0.0;            ///< build or load time
-  std::size_t bytes = 0;           ///< memory of the values
-  bool from_cache = false;         ///< read from the cache instead of built
-  std::string cache_file;          ///< where it was read or written; empty: no cache
-  std::string method;              ///< "triangles" or "sampled" (see DistanceField::build), "cache" when read
-  std::size_t samples = 0;         ///< "sampled": exact queries of the obstacle made (else 0)
+  std::string obstacle;        ///< the obstacle's name
+  std::array<int, 3> nodes{};  ///< grid nodes along x, y, z
+  double cell = 0.0;           ///< grid spacing used (scene units)
+  double seconds = 0.0;        ///< build or load time
+  std::size_t bytes = 0;       ///< memory of the values
+  bool from_cache = false;     ///< read from the cache instead of built
+  std::string cache_file;      ///< where it was read or written; empty: no cache
+  std::string method;  ///< "triangles" or "sampled" (see DistanceField::build), "cache" when read
+  std::size_t samples = 0;  ///< "sampled": exact queries of the obstacle made (else 0)
 };
 
 /// A signed distance sampled on a regular grid and interpolated trilinearly.
@@ -112,6 +112,10 @@ class DistanceField final : public Obstacle {
   /// The value and its gradient (of the interpolant, not unit length in
   /// general); no nearest point.
   DistanceResult distance(const Eigen::Vector3d& p_W) const override;
+  /// The value, and its gradient when asked; an interpolation costs the same
+  /// whatever the bound, which is ignored. No nearest point, primitive_id -1.
+  DistanceResult distance(const Eigen::Vector3d& p_W,
+                          const DistanceRequest& request) const override;
   /// The source's bounds.
   Aabb bounds() const override { return bounds_; }
   /// The source's type.
