@@ -17,7 +17,7 @@ namespace {
 
 struct BenchArgs {
   evaluation::PaperProtocolOptions protocol{1, 5, 20};
-  std::string method = planner::PlannerOptions{}.method;
+  std::string method = planner::methodName(planner::PlannerOptions{}.method);
   std::size_t paper_targets = 0;
   bool no_protocol = false;
   std::vector<std::string> anatomy;
@@ -74,18 +74,21 @@ int runBenchCommand(const BenchArgs& args) {
   if (!args.quiet)
     log = [](const std::string& line) { std::cerr << "cannula bench: " << line << "\n"; };
 
-  evaluation::BenchMethod def{args.method, 0, std::nullopt};
+  const std::optional<planner::Method> parsed = planner::parseMethod(args.method);
+  if (!parsed) throwInputError("", "--method", planner::unknownMethodMessage(args.method));
+  const planner::Method method = *parsed;
+  evaluation::BenchMethod def{method, 0, std::nullopt};
   if (args.time_limit >= 0)
     def.time_limit = args.time_limit;
-  else if (args.method == "paper")
+  else if (method == planner::Method::kPaper)
     def.time_limit = args.paper_time_limit;
-  evaluation::BenchMethod paper{"paper", 0, args.paper_time_limit};
+  evaluation::BenchMethod paper{planner::Method::kPaper, 0, args.paper_time_limit};
   auto methods = [&](std::size_t def_targets, std::size_t paper_targets) {
     std::vector<evaluation::BenchMethod> m;
     evaluation::BenchMethod d = def;
     d.max_targets = def_targets;
     m.push_back(d);
-    if (args.method != "paper") {
+    if (method != planner::Method::kPaper) {
       evaluation::BenchMethod p = paper;
       p.max_targets = paper_targets;
       m.push_back(p);
@@ -134,9 +137,9 @@ int runBenchCommand(const BenchArgs& args) {
     }
   }
 
-  std::cout << evaluation::benchText(groups, args.method) << std::flush;
+  std::cout << evaluation::benchText(groups, method) << std::flush;
   if (!args.json.empty())
-    io::writeFileAtomically(args.json, evaluation::benchJson(groups, args.method));
+    io::writeFileAtomically(args.json, evaluation::benchJson(groups, method));
   return kExitOk;
 }
 
@@ -157,8 +160,8 @@ void addBenchCommand(CLI::App& app, Run& run) {
                   "Targets per paper-protocol environment (default 20)")
       ->check(CLI::Range(1, 1000000));
   cmd->add_option("--method", args->method,
-                  "The method compared with \"paper\" (default: planner.method's default, " +
-                      planner::PlannerOptions{}.method + ")")
+                  std::string("The method compared with \"paper\" (default: planner.method's default, ") +
+                      planner::methodName(planner::PlannerOptions{}.method) + ")")
       ->check(CLI::IsMember({"paper", "sqp"}));
   cmd->add_option("--paper-targets", args->paper_targets,
                   "The paper method plans only the first N targets of each protocol environment "

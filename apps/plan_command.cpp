@@ -38,7 +38,7 @@ void printSummary(const evaluation::Problem& problem, const planner::PlanResult&
   const std::string& u = scene.units;
   std::ostream& out = std::cerr;
   out << "cannula: " << scene.name << ": " << (plan.success() ? "success" : "FAILED") << " in "
-      << fixed(plan.time_s, 3) << " s (" << plan.method << " method, " << plan.restarts
+      << fixed(plan.time_s, 3) << " s (" << (plan.method ? planner::methodName(*plan.method) : "no") << " method, " << plan.restarts
       << " restarts, " << plan.checked_restarts << " checked, " << plan.valid_restarts
       << " valid)\n";
   if (!plan.success()) out << "  reason: " << plan.reason << "\n";

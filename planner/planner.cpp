@@ -265,7 +265,7 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   result.method = options_.method;
   result.target = target_W;
 
-  const bool paper = options_.method == "paper";
+  const bool paper = options_.method == Method::kPaper;
   // The optimizer's cost: exact for the paper method (the reference), else on
   // the stand-ins (distance fields) when given. The reported cost is exact.
   const geometry::ObstacleSet& optimized = paper ? obstacles_ : cost_obstacles_;

@@ -166,7 +166,7 @@ BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
       if (log) {
         char line[256];
         std::snprintf(line, sizeof line, "%s: %s, %s: setup %.3f s, %zu/%zu valid in %.3f s",
-                      name.c_str(), group.scene_names[i].c_str(), m.method.c_str(),
+                      name.c_str(), group.scene_names[i].c_str(), planner::methodName(m.method),
                       run.setup_s.back(), ok, n, seconds(scene_started));
         log(line);
       }
@@ -388,7 +388,7 @@ std::string pad(const std::string& s, std::size_t width, bool left = false) {
   return left ? s + std::string(width - s.size(), ' ') : std::string(width - s.size(), ' ') + s;
 }
 
-const BenchMethodRun* findMethod(const BenchGroup& g, const std::string& method) {
+const BenchMethodRun* findMethod(const BenchGroup& g, planner::Method method) {
   for (const BenchMethodRun& m : g.methods)
     if (m.spec.method == method) return &m;
   return nullptr;
@@ -441,8 +441,10 @@ std::string limitText(const BenchMethod& m) {
 
 }  // namespace
 
-std::string benchText(const std::vector<BenchGroup>& groups, const std::string& default_method,
-                      const std::string& reference_method) {
+std::string benchText(const std::vector<BenchGroup>& groups, planner::Method default_method_id,
+                      planner::Method reference_method_id) {
+  const std::string default_method = planner::methodName(default_method_id);
+  const std::string reference_method = planner::methodName(reference_method_id);
   std::ostringstream out;
   out << "cannula bench: wall time per plan() call (validation included), one thread per "
          "target, targets one after the other; setup (scene, obstacles, acceleration) "
@@ -459,7 +461,7 @@ std::string benchText(const std::vector<BenchGroup>& groups, const std::string& 
     out << "\n== " << g.name << ": " << g.scene_names.size()
         << (g.scene_names.size() == 1 ? " scene, " : " scenes, ") << all << " targets ==\n";
     for (const BenchMethodRun& m : g.methods) {
-      out << "setup " << m.spec.method << ": " << fmt(sum(m.setup_s), "%.3f") << " s total, "
+      out << "setup " << planner::methodName(m.spec.method) << ": " << fmt(sum(m.setup_s), "%.3f") << " s total, "
           << fmt(maxOf(m.setup_s), "%.3f") << " s max per scene, peak memory +"
           << fmt(maxOf(m.setup_peak_mib), "%.1f") << " MiB max";
       out << fieldText(m);
@@ -468,9 +470,9 @@ std::string benchText(const std::vector<BenchGroup>& groups, const std::string& 
       out << "\n";
     }
     out << header;
-    for (const BenchMethodRun& m : g.methods) out << statsRow(m.spec.method, m.stats);
-    const BenchMethodRun* d = findMethod(g, default_method);
-    const BenchMethodRun* r = findMethod(g, reference_method);
+    for (const BenchMethodRun& m : g.methods) out << statsRow(planner::methodName(m.spec.method), m.stats);
+    const BenchMethodRun* d = findMethod(g, default_method_id);
+    const BenchMethodRun* r = findMethod(g, reference_method_id);
     if (d != nullptr && r != nullptr && d != r) {
       BenchStats num = d->stats;
       std::string label = default_method;
@@ -494,7 +496,7 @@ std::string benchText(const std::vector<BenchGroup>& groups, const std::string& 
     if (g.kind != "scaling" || g.methods.empty()) continue;
     if (!scaling_header) {
       scaling_header = true;
-      out << "\n== scaling (method " << g.methods.front().spec.method
+      out << "\n== scaling (method " << planner::methodName(g.methods.front().spec.method)
           << ", one thread per target) ==\n";
       out << pad("dimension", 11, true) << pad("value", 9) << pad("scenes", 7) << pad("obst", 6)
           << pad("tubes", 6) << pad("triangles", 10) << pad("setup_s", 10) << pad("setup_MiB", 10)
@@ -537,8 +539,10 @@ nlohmann::ordered_json statsJson(const BenchStats& s) {
 
 }  // namespace
 
-std::string benchJson(const std::vector<BenchGroup>& groups, const std::string& default_method,
-                      const std::string& reference_method) {
+std::string benchJson(const std::vector<BenchGroup>& groups, planner::Method default_method_id,
+                      planner::Method reference_method_id) {
+  const std::string default_method = planner::methodName(default_method_id);
+  const std::string reference_method = planner::methodName(reference_method_id);
   using J = nlohmann::ordered_json;
   J root;
   root["default_method"] = default_method;
@@ -564,7 +568,7 @@ std::string benchJson(const std::vector<BenchGroup>& groups, const std::string& 
     J methods = J::array();
     for (const BenchMethodRun& m : g.methods) {
       J mj;
-      mj["method"] = m.spec.method;
+      mj["method"] = planner::methodName(m.spec.method);
       mj["max_targets_per_scene"] = m.spec.max_targets;
       mj["time_limit_s"] = m.spec.time_limit ? number(*m.spec.time_limit) : J(nullptr);
       J setup = J::array();
@@ -600,8 +604,8 @@ std::string benchJson(const std::vector<BenchGroup>& groups, const std::string& 
       methods.push_back(mj);
     }
     j["methods"] = methods;
-    const BenchMethodRun* d = findMethod(g, default_method);
-    const BenchMethodRun* r = findMethod(g, reference_method);
+    const BenchMethodRun* d = findMethod(g, default_method_id);
+    const BenchMethodRun* r = findMethod(g, reference_method_id);
     if (d != nullptr && r != nullptr && d != r) {
       const BenchStats num = pairedStats(*d, *r);
       const BenchRatios q = benchRatios(num, r->stats);

@@ -44,7 +44,7 @@ std::string planToJson(const planner::PlanResult& plan, const std::string& scene
   j["time_s"] = plan.time_s;
   if (!plan.success()) j["reason"] = plan.reason;
   if (!plan.closest_obstacle.empty()) j["closest_obstacle"] = plan.closest_obstacle;
-  if (!plan.method.empty()) j["method"] = plan.method;
+  if (plan.method) j["method"] = planner::methodName(*plan.method);
   j["restarts"] = plan.restarts;
   j["checked_restarts"] = plan.checked_restarts;
   j["valid_restarts"] = plan.valid_restarts;
@@ -84,7 +84,11 @@ planner::PlanResult loadPlan(const std::string& path) {
   if (const Json* v = r.find(root, "min_clearance")) plan.min_clearance = r.number(*v, "min_clearance");
   if (const Json* v = r.find(root, "time_s")) plan.time_s = r.number(*v, "time_s");
   if (const Json* v = r.find(root, "reason")) plan.reason = r.string(*v, "reason");
-  if (const Json* v = r.find(root, "method")) plan.method = r.string(*v, "method");
+  if (const Json* v = r.find(root, "method")) {
+    const std::string name = r.string(*v, "method");
+    plan.method = planner::parseMethod(name);
+    if (!plan.method) r.fail("method", planner::unknownMethodMessage(name));
+  }
   return plan;
 }
 

@@ -203,9 +203,10 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
     if (const Json* v = r.find(j, k)) out = static_cast<int>(r.integer(*v, key(k), min, 1000000));
   };
   if (const Json* v = r.find(j, "method")) {
-    o.method = r.string(*v, key("method"));
-    if (o.method != "paper" && o.method != "sqp")
-      r.fail(key("method"), "unknown method \"" + o.method + "\" (expected \"paper\" or \"sqp\")");
+    const std::string name = r.string(*v, key("method"));
+    const std::optional<planner::Method> method = planner::parseMethod(name);
+    if (!method) r.fail(key("method"), planner::unknownMethodMessage(name));
+    o.method = *method;
   }
   positiveLen("tolerance", o.tolerance);
   positiveLen("spacing", o.spacing);

@@ -273,7 +273,7 @@ std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
     numbers = "no configuration";
   }
   numbers += "  \xC2\xB7  time " + g(plan.time_s, 3) + " s";
-  if (!plan.method.empty()) numbers += "  \xC2\xB7  method " + plan.method;
+  if (plan.method) numbers += std::string("  \xC2\xB7  method ") + planner::methodName(*plan.method);
   o << "<text class=\"numbers\" x=\"" << f(kGap, 0) << "\" y=\"46\" font-size=\"13\" fill=\"#222\">"
     << esc(numbers) << "</text>\n";
   if (!plan.success() && !plan.reason.empty())

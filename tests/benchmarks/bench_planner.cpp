@@ -45,7 +45,7 @@ void planAll(benchmark::State& state,
     success = total = 0;
     for (const auto& problem : problems) {
       planner::PlannerOptions options = problem->scene.planner;
-      options.method = method;
+      options.method = planner::methodFromName(method);
       const planner::Planner p(problem->model, problem->obstacles, problem->scene.clearance,
                                options);
       for (const Eigen::Vector3d& target : io::batchTargets(problem->scene)) {

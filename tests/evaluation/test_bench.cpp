@@ -91,7 +91,7 @@ class BenchGroupRun : public ::testing::Test {
     o.targets = 2;
     group_ = new evaluation::BenchGroup(
         evaluation::runBenchGroup("tiny", "protocol", evaluation::paperProtocolScenes(o),
-                               {{"sqp", 0, std::nullopt}, {"paper", 1, 120.0}}));
+                               {{planner::Method::kSqp, 0, std::nullopt}, {planner::Method::kPaper, 1, 120.0}}));
   }
   static void TearDownTestSuite() { delete group_; }
   static evaluation::BenchGroup* group_;
@@ -135,8 +135,8 @@ TEST_F(BenchGroupRun, RecordsEveryTargetAndCountsHonestly) {
     EXPECT_GE(s.mean_s, s.min_s);
     EXPECT_LE(s.mean_s, s.max_s);
   }
-  EXPECT_EQ(g.methods[0].spec.method, "sqp");
-  EXPECT_EQ(g.methods[1].spec.method, "paper");
+  EXPECT_EQ(g.methods[0].spec.method, planner::Method::kSqp);
+  EXPECT_EQ(g.methods[1].spec.method, planner::Method::kPaper);
   // Paired: the default method's stats over the one target the paper ran.
   const evaluation::BenchStats paired = evaluation::pairedStats(g.methods[0], g.methods[1]);
   EXPECT_EQ(paired.targets, 1u);
@@ -152,7 +152,7 @@ TEST_F(BenchGroupRun, ThePlannedResultsMatchAPlainPlannerRun) {
   o.targets = 2;
   const auto scenes = evaluation::paperProtocolScenes(o);
   io::Scene scene = io::parseScene(scenes[0].text, scenes[0].path);
-  scene.planner.method = "sqp";
+  scene.planner.method = planner::Method::kSqp;
   scene.planner.threads = 1;
   const std::vector<Eigen::Vector3d> targets = io::batchTargets(scene);
   const evaluation::Problem problem(std::move(scene));
@@ -183,8 +183,8 @@ std::map<std::string, std::vector<std::string>> tableRows(const std::string& tex
 }
 
 TEST_F(BenchGroupRun, TextAndJsonAgree) {
-  const std::string text = evaluation::benchText({*group_}, "sqp");
-  const nlohmann::json j = nlohmann::json::parse(evaluation::benchJson({*group_}, "sqp"));
+  const std::string text = evaluation::benchText({*group_}, planner::Method::kSqp);
+  const nlohmann::json j = nlohmann::json::parse(evaluation::benchJson({*group_}, planner::Method::kSqp));
   const auto rows = tableRows(text);
   // sqp ran 2 targets and paper 1: the table adds "sqp (same targets)".
   EXPECT_NE(text.find("sqp (same targets)"), std::string::npos) << text;

@@ -20,7 +20,7 @@ planner::PlanResult samplePlan() {
   p.cost = 0.5;
   p.min_clearance = std::numeric_limits<double>::infinity();
   p.time_s = 0.125;
-  p.method = "paper";
+  p.method = planner::Method::kPaper;
   return p;
 }
 
@@ -61,6 +61,37 @@ TEST(PlanIo, RoundTrip) {
   EXPECT_EQ(back.q[0], 1.5);  // full precision
   EXPECT_EQ(back.q[3], 6.0);
   EXPECT_EQ(back.target, Eigen::Vector3d(1, 2, 3));
+  EXPECT_EQ(back.method, planner::Method::kPaper);
+}
+
+// The method is a type once read: a plan naming an unknown one is bad input,
+// one naming none has none; names and types map one to one.
+TEST(PlanIo, MethodIsParsedOnce) {
+  test::TempDir dir;
+  const std::string json = planToJson(samplePlan(), "s.json");
+  const std::size_t at = json.find("\"method\":\"paper\"");
+  ASSERT_NE(at, std::string::npos) << json;
+  std::string unknown = json;
+  unknown.replace(at, std::string("\"method\":\"paper\"").size(), "\"method\":\"newton\"");
+  const std::string path = dir.write("unknown.json", unknown);
+  try {
+    loadPlan(path);
+    FAIL() << "an unknown method was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(path + ": method: unknown method \"newton\" (expected "
+                                                "\"paper\" or \"sqp\")"),
+              std::string::npos)
+        << e.what();
+  }
+  planner::PlanResult none = samplePlan();
+  none.method.reset();
+  const std::string without = planToJson(none, "s.json");
+  EXPECT_EQ(without.find("\"method\""), std::string::npos) << without;
+  EXPECT_FALSE(loadPlan(dir.write("none.json", without)).method.has_value());
+  for (const planner::Method m : {planner::Method::kSqp, planner::Method::kPaper})
+    EXPECT_EQ(planner::parseMethod(planner::methodName(m)), m);
+  EXPECT_FALSE(planner::parseMethod("SQP").has_value());
+  EXPECT_THROW(planner::methodFromName("gradient"), std::invalid_argument);
 }
 
 TEST(PlanIo, AtomicWriteLeavesNoTemporaryAndFailsCleanly) {

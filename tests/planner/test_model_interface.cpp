@@ -228,7 +228,7 @@ TEST(CostWorkspace, WarmEvaluationAllocatesNothing) {
 
 PlannerOptions sqpOptions(const Problem& problem) {
   PlannerOptions o = problem.scene.planner;
-  o.method = "sqp";
+  o.method = planner::Method::kSqp;
   return o;
 }
 
@@ -254,7 +254,7 @@ TEST(SqpPlanner, ModelsPlanThroughTheInterface) {
     EXPECT_EQ(f.valid_restarts, a.valid_restarts);
     ASSERT_TRUE(n.success()) << n.reason;
     EXPECT_LE(n.tip_error, options.tolerance);
-    EXPECT_EQ(n.method, "sqp");
+    EXPECT_EQ(n.method, planner::Method::kSqp);
   }
 }
 

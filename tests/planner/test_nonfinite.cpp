@@ -178,7 +178,7 @@ TEST(NonFinite, PlannerNeverSucceedsAgainstAnObstacleAnsweringNaN) {
   t.max_length = 20.0;
   const CircularArcModel model({t}, BasePose::fromDirection({0, 0, 0}, {0, 0, 1}));
   const Eigen::Vector3d target = model.tip(q1(8.0));
-  for (const std::string method : {"sqp", "paper"}) {
+  for (const Method method : {Method::kSqp, Method::kPaper}) {
     PlannerOptions o = PlannerOptions::forUnits(1.0);
     o.method = method;
     o.restarts = 2;
@@ -188,9 +188,9 @@ TEST(NonFinite, PlannerNeverSucceedsAgainstAnObstacleAnsweringNaN) {
       ObstacleSet obstacles({std::make_shared<Poisoned>(poison, -1.0)});  // poisoned everywhere
       const Planner planner(model, obstacles, 0.0, o);
       const PlanResult plan = planner.plan(target);
-      EXPECT_FALSE(plan.success()) << method;
+      EXPECT_FALSE(plan.success()) << methodName(method);
       EXPECT_NE(plan.reason.find("not a finite number"), std::string::npos)
-          << method << ": " << plan.reason;
+          << methodName(method) << ": " << plan.reason;
     }
   }
 }

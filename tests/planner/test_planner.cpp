@@ -20,7 +20,7 @@ const std::string kExample = std::string(CANNULA_ASSETS_DIR) + "/example/example
 // default method is: the example scene with planner.method = "paper".
 std::unique_ptr<Problem> loadPaperExample() {
   io::Scene scene = io::loadScene(kExample);
-  scene.planner.method = "paper";
+  scene.planner.method = planner::Method::kPaper;
   return std::make_unique<Problem>(std::move(scene));
 }
 
@@ -29,7 +29,7 @@ TEST(Planner, PlansTheExampleAndThePlanIsValid) {
   const Eigen::Vector3d target = *problem->scene.target;
   const PlanResult plan = problem->planner.plan(target);
   ASSERT_TRUE(plan.success()) << plan.reason;
-  EXPECT_EQ(plan.method, "paper");
+  EXPECT_EQ(plan.method, planner::Method::kPaper);
   EXPECT_EQ(plan.restarts, 10);
   EXPECT_GE(plan.valid_restarts, 1);
   // Re-check independently of what the planner reports.

@@ -141,7 +141,7 @@ TEST(Restarts, AnUnreachableTargetRunsToTheCap) {
   EXPECT_EQ(o.restartCap(), 1000000);
   o.time_limit = 1e300;  // "no limit"
   EXPECT_EQ(o.restartCap(), 100);
-  o.method = "paper";  // the reference runs as published unless told otherwise
+  o.method = planner::Method::kPaper;  // the reference runs as published unless told otherwise
   EXPECT_EQ(o.restartCap(), 2);
   o.max_restarts = 9;
   EXPECT_EQ(o.restartCap(), 9);

@@ -19,7 +19,7 @@ const std::string kExample = std::string(CANNULA_ASSETS_DIR) + "/example/example
 
 PlannerOptions sqpOptions(const Problem& problem) {
   PlannerOptions o = problem.scene.planner;
-  o.method = "sqp";
+  o.method = planner::Method::kSqp;
   return o;
 }
 
@@ -49,7 +49,7 @@ TEST(SqpPlanner, ExampleTargetsAreValidPlans) {
   for (const Eigen::Vector3d& target : problem->scene.targets) {
     const PlanResult plan = planner.plan(target);
     ASSERT_TRUE(plan.success()) << plan.reason;
-    EXPECT_EQ(plan.method, "sqp");
+    EXPECT_EQ(plan.method, planner::Method::kSqp);
     // Re-check independently, with a finer initial search than the planner's.
     ValidationOptions o;
     o.tolerance = problem->scene.planner.tolerance;
@@ -116,7 +116,7 @@ TEST(SqpPlanner, PatienceZeroRunsEveryRestart) {
 TEST(SqpPlanner, PaperMethodIgnoresPatience) {
   const auto problem = loadProblem(kExample);
   PlannerOptions o = problem->scene.planner;
-  o.method = "paper";
+  o.method = planner::Method::kPaper;
   o.patience = 1;
   o.restarts = 3;
   const Planner planner(problem->model, problem->obstacles, problem->scene.clearance, o);
@@ -154,7 +154,7 @@ TEST(SqpScene, ReadsTheMethodAndItsKeys) {
   const io::Scene scene = sceneWithPlanner(
       R"({"method": "sqp", "tip_fraction": 0.5, "cost_settle": 1e-3, "sqp_evaluations": 50,
           "patience": 0, "threads": 4})");
-  EXPECT_EQ(scene.planner.method, "sqp");
+  EXPECT_EQ(scene.planner.method, planner::Method::kSqp);
   EXPECT_NEAR(scene.planner.tip_fraction, 0.5, 1e-15);
   EXPECT_NEAR(scene.planner.cost_settle, 1e-3, 1e-18);
   EXPECT_EQ(scene.planner.sqp_evaluations, 50);

@@ -95,7 +95,7 @@ struct Fixture {
     plan.min_clearance = 0.4918;
     plan.cost = 1.15057;
     plan.time_s = 0.312;
-    plan.method = "paper";
+    plan.method = planner::Method::kPaper;
   }
   std::string render(const geometry::ObstacleSet* obstacles = nullptr) const {
     return renderFigure(makePlanView(problem->scene, problem->model,

@@ -37,7 +37,7 @@ struct BenchScene {
 
 /// One method to run on every scene of a group.
 struct BenchMethod {
-  std::string method;  ///< planner.method
+  planner::Method method = planner::Method::kSqp;  ///< planner.method
   /// Targets per scene, the first ones in file order; 0: all.
   std::size_t max_targets = 0;
   /// Per-target wall-clock limit replacing the scene's planner.time_limit (s; 0: none).
@@ -198,11 +198,11 @@ std::vector<double> scalingTubeRadii(int tubes);
 
 /// The text tables (see docs/bench.md). `default_method` / `reference_method`
 /// name the methods whose ratio each group prints (when it ran both).
-std::string benchText(const std::vector<BenchGroup>& groups, const std::string& default_method,
-                      const std::string& reference_method = "paper");
+std::string benchText(const std::vector<BenchGroup>& groups, planner::Method default_method,
+                      planner::Method reference_method = planner::Method::kPaper);
 
 /// The same numbers as JSON (full precision; null for NaN).
-std::string benchJson(const std::vector<BenchGroup>& groups, const std::string& default_method,
-                      const std::string& reference_method = "paper");
+std::string benchJson(const std::vector<BenchGroup>& groups, planner::Method default_method,
+                      planner::Method reference_method = planner::Method::kPaper);
 
 }  // namespace cannula::evaluation

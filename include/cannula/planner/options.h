@@ -7,17 +7,48 @@
 
 #include <cstdint>
 #include <functional>
+#include <optional>
+#include <stdexcept>
 #include <string>
 
 namespace cannula::planner {
 
-struct PlannerOptions {
+/// The local method every restart runs (a scene's planner.method).
+enum class Method {
   /// "sqp" (the default): the paper's problem by sequential quadratic
-  /// programming with closed-form gradients and early-stopping restarts
-  /// (see below); fast. "paper": the seed paper's penalty method exactly as
-  /// published (numeric gradient, gradient descent, Armijo rule, mu
-  /// schedule), the reference.
-  std::string method = "sqp";
+  /// programming with closed-form gradients and early-stopping restarts; fast.
+  kSqp,
+  /// "paper": the seed paper's penalty method exactly as published (numeric
+  /// gradient, gradient descent, Armijo rule, mu schedule), the reference.
+  kPaper,
+};
+
+/// The method's name in scene and plan files: "sqp" or "paper".
+inline const char* methodName(Method method) { return method == Method::kPaper ? "paper" : "sqp"; }
+
+/// The method named `name`, or nothing when no method has that name.
+inline std::optional<Method> parseMethod(const std::string& name) {
+  if (name == "sqp") return Method::kSqp;
+  if (name == "paper") return Method::kPaper;
+  return std::nullopt;
+}
+
+/// What an unknown method name is told: `unknown method "x" (expected "paper" or "sqp")`.
+inline std::string unknownMethodMessage(const std::string& name) {
+  return "unknown method \"" + name + "\" (expected \"paper\" or \"sqp\")";
+}
+
+/// parseMethod for library callers: throws std::invalid_argument with
+/// unknownMethodMessage for an unknown name (the library never falls back to
+/// a default).
+inline Method methodFromName(const std::string& name) {
+  if (const std::optional<Method> m = parseMethod(name)) return *m;
+  throw std::invalid_argument(unknownMethodMessage(name));
+}
+
+struct PlannerOptions {
+  /// The local method (see Method); scene files name it "sqp" or "paper".
+  Method method = Method::kSqp;
 
   // --- Problem (CONTRACT section 2) ---
   /// Tip-to-target distance a valid plan must reach (paper's delta, 0.3 cm).
@@ -158,7 +189,7 @@ inline PlannerOptions PlannerOptions::forUnits(double unit_in_cm) {
 }
 
 inline int PlannerOptions::restartCap() const {
-  const int automatic = method == "paper" ? restarts : (hasTimeLimit() ? 1000000 : 100);
+  const int automatic = method == Method::kPaper ? restarts : (hasTimeLimit() ? 1000000 : 100);
   const int cap = max_restarts > 0 ? max_restarts : automatic;
   return cap > restarts ? cap : restarts;
 }

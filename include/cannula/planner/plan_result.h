@@ -4,8 +4,11 @@
 
 #include <Eigen/Core>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
+
+#include "cannula/planner/options.h"
 
 namespace cannula::planner {
 
@@ -47,7 +50,8 @@ struct PlanResult {
   double time_s = 0.0;
 
   // Diagnostics.
-  std::string method;
+  /// The method that planned it (none for a plan read without one).
+  std::optional<Method> method;
   int restarts = 0;        ///< restarts run
   int checked_restarts = 0;  ///< restarts whose validity was checked (see RestartOutcome)
   int valid_restarts = 0;    ///< checked restarts that ended in a valid plan
