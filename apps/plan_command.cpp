@@ -5,8 +5,9 @@
 #include <sstream>
 
 #include "cannula/core/error.h"
-#include "cannula/io/plan_io.h"
+#include "cannula/core/math.h"
 #include "cannula/evaluation/problem.h"
+#include "cannula/io/plan_io.h"
 #include "cannula/visual/figure.h"
 #include "commands.h"
 
@@ -55,7 +56,7 @@ void printSummary(const evaluation::Problem& problem, const planner::PlanResult&
     out << ", cost " << plan.cost << "\n";
     for (std::size_t i = 0; i < problem.model.tubeCount(); ++i)
       out << "  " << problem.model.tube(i).name << ": length " << fixed(plan.q[2 * i], 3) << " "
-          << u << ", rotation " << fixed(plan.q[2 * i + 1] * 180.0 / M_PI, 1) << " deg\n";
+          << u << ", rotation " << fixed(plan.q[2 * i + 1] * 180.0 / kPi, 1) << " deg\n";
   }
   if (!output.empty()) out << "  plan written to " << output << "\n";
 }

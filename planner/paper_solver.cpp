@@ -1,10 +1,7 @@
+#include "cannula/core/math.h"
 #include "solvers.h"
 
 namespace cannula::planner::detail {
-
-namespace {
-constexpr double kTwoPi = 6.283185307179586476925286766559;
-}  // namespace
 
 Bounds configurationBounds(const kinematics::KinematicModel& model) {
   const auto n = static_cast<Eigen::Index>(model.dof());
@@ -30,8 +27,8 @@ SolveOutcome paperSolve(const SolveContext& context, Eigen::VectorXd q) {
   gd.function_tolerance = options.function_tolerance;
   gd.gradient_step.resize(q.size());
   for (std::size_t i = 0; i < model.tubeCount(); ++i) {
-    gd.gradient_step[2 * i] = options.gradient_step;                   // scene units
-    gd.gradient_step[2 * i + 1] = options.gradient_step_rotation;      // radians
+    gd.gradient_step[2 * i] = options.gradient_step;               // scene units
+    gd.gradient_step[2 * i + 1] = options.gradient_step_rotation;  // radians
   }
   SolveOutcome outcome;
   std::function<bool(const Eigen::VectorXd&)> stop;

@@ -12,14 +12,13 @@
 #include <thread>
 #include <vector>
 
+#include "cannula/core/math.h"
 #include "cannula/planner/validation.h"
 #include "solvers.h"
 
 namespace cannula::planner {
 
 namespace {
-
-constexpr double kTwoPi = 6.283185307179586476925286766559;
 
 // Uniform in [0, 1) from the top 53 bits: the same on every standard library,
 // unlike std::uniform_real_distribution.

@@ -1,16 +1,14 @@
 #include "cannula/visual/tube_surface.h"
 
-#include <algorithm>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <utility>
 
-namespace cannula::visual {
+#include "cannula/core/math.h"
 
-namespace {
-constexpr double kTwoPi = 6.283185307179586476925286766559;
-}
+namespace cannula::visual {
 
 geometry::TriangleMesh tubeSurface(const kinematics::Arc& arc, double radius,
                                    const TubeSurfaceOptions& options) {
@@ -49,8 +47,7 @@ geometry::TriangleMesh tubeSurface(const kinematics::Arc& arc, double radius,
   return mesh;
 }
 
-geometry::TriangleMesh icosphere(const Eigen::Vector3d& center_W, double radius,
-                                 int subdivisions) {
+geometry::TriangleMesh icosphere(const Eigen::Vector3d& center_W, double radius, int subdivisions) {
   const double g = (1.0 + std::sqrt(5.0)) / 2.0;
   std::vector<Eigen::Vector3d> v = {{-1, g, 0}, {1, g, 0}, {-1, -g, 0}, {1, -g, 0},
                                     {0, -1, g}, {0, 1, g}, {0, -1, -g}, {0, 1, -g},

@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <vector>
 
+#include "cannula/core/math.h"
 #include "cannula/geometry/triangle_mesh.h"
 #include "cannula/kinematics/backbone.h"
 #include "cannula/kinematics/tube_set.h"
@@ -17,7 +18,7 @@ struct TubeSurfaceOptions {
   /// Vertices around each ring (>= 3).
   int sides = 32;
   /// Largest bend angle (radians) between consecutive rings; straight arcs get two rings.
-  double max_bend_angle = 3.0 * 3.14159265358979323846 / 180.0;
+  double max_bend_angle = 3.0 * kPi / 180.0;
 };
 
 /// The closed surface of a tube of radius `radius` (scene units, > 0) swept
