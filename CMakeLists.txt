@@ -31,7 +31,8 @@ set(CANNULA_WARNINGS -Wall -Wextra -Wpedantic)
 add_library(cannula_core
   src/core/error.cpp
   src/core/units.cpp
-  src/core/files.cpp)
+  src/core/files.cpp
+  src/core/xml.cpp)
 add_library(cannula::core ALIAS cannula_core)
 target_include_directories(cannula_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
@@ -114,6 +115,7 @@ add_library(cannula_evaluation
   src/evaluation/batch.cpp
   src/evaluation/bench.cpp
   src/evaluation/report.cpp
+  src/evaluation/statistics.cpp
   src/evaluation/paper_protocol.cpp)
 add_library(cannula::evaluation ALIAS cannula_evaluation)
 target_link_libraries(cannula_evaluation PUBLIC cannula_io

@@ -2,6 +2,8 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 # FCL is the tests' reference for the mesh distance (geometry/test_mesh_fcl_reference.cpp).
 find_package(fcl REQUIRED)
+# expat parses the SVG figures and reports (xml_check.h, visual/test_render.cpp).
+find_package(EXPAT REQUIRED)
 
 # One executable per layer, mirroring include/cannula/.
 function(cannula_add_test name)
@@ -17,6 +19,9 @@ function(cannula_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
+cannula_add_test(test_core
+  SOURCES core/test_xml.cpp
+  LIBS cannula_core EXPAT::EXPAT)
 cannula_add_test(test_kinematics
   SOURCES kinematics/test_backbone.cpp kinematics/test_jacobian.cpp
   LIBS cannula_kinematics)
@@ -67,7 +72,6 @@ cannula_add_test(test_cli
 add_dependencies(test_cli cannula)
 # visual: mesh export read back by our own readers and by assimp; the SVG
 # figure parsed as XML by expat.
-find_package(EXPAT REQUIRED)
 cannula_add_test(test_visual
   SOURCES visual/test_export.cpp visual/test_render.cpp
   LIBS cannula_visual cannula_evaluation assimp::assimp EXPAT::EXPAT)
@@ -90,7 +94,7 @@ cannula_add_test(test_cli_bench
 add_dependencies(test_cli_bench cannula)
 cannula_add_test(test_report
   SOURCES evaluation/test_report.cpp evaluation/test_paper_protocol.cpp
-  LIBS cannula_evaluation)
+  LIBS cannula_evaluation EXPAT::EXPAT)
 cannula_add_test(test_cli_batch
   SOURCES apps/test_cli_batch.cpp
   LIBS cannula_io nlohmann_json::nlohmann_json)

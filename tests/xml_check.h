@@ -1,6 +1,10 @@
-// A small XML well-formedness check for the tests (elements nest and close,
-// attributes are quoted and unique, '&' starts a known entity, one root).
+// XML well-formedness checks for the tests: a small structural one (elements
+// nest and close, attributes are quoted and unique, '&' starts a known entity,
+// one root) and expat's full parse (which also refuses characters XML 1.0
+// forbids and malformed UTF-8). Tests including this link EXPAT::EXPAT.
 #pragma once
+
+#include <expat.h>
 
 #include <cctype>
 #include <set>
@@ -95,6 +99,18 @@ inline bool wellFormedXml(const std::string& s, std::string* error) {
   if (!open.empty()) return fail("unclosed <" + open.back() + ">", s.size());
   if (roots != 1) return fail("no root element", 0);
   return true;
+}
+
+/// Whether expat parses `s` as a well-formed UTF-8 document; else its message
+/// and line in `error`.
+inline bool expatParses(const std::string& s, std::string* error) {
+  XML_Parser parser = XML_ParserCreate("UTF-8");
+  const bool ok = XML_Parse(parser, s.data(), static_cast<int>(s.size()), 1) == XML_STATUS_OK;
+  if (!ok)
+    *error = std::string(XML_ErrorString(XML_GetErrorCode(parser))) + " at line " +
+             std::to_string(XML_GetCurrentLineNumber(parser));
+  XML_ParserFree(parser);
+  return ok;
 }
 
 }  // namespace cannula::test

@@ -19,9 +19,10 @@
 #include <utility>
 
 #include "cannula/core/error.h"
+#include "cannula/core/math.h"
+#include "cannula/evaluation/problem.h"
 #include "cannula/io/plan_io.h"
 #include "cannula/io/scene.h"
-#include "cannula/evaluation/problem.h"
 
 namespace cannula::evaluation {
 
@@ -57,13 +58,6 @@ bool resetPeakResident() {
 }
 
 }  // namespace
-
-double median(std::vector<double> v) {
-  if (v.empty()) return kNaN;
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
 
 BenchStats benchStats(const std::vector<BenchTarget>& targets) {
   BenchStats s;
@@ -201,8 +195,8 @@ std::string vec(const Eigen::Vector3d& v) {
 
 }  // namespace
 
-evaluation::PaperEnvironment scaledPaperEnvironment(std::uint64_t seed, int environment, int spheres,
-                                            int targets) {
+evaluation::PaperEnvironment scaledPaperEnvironment(std::uint64_t seed, int environment,
+                                                    int spheres, int targets) {
   if (spheres < 1) throwInputError("", "spheres", "expected at least 1");
   if (targets < 1) throwInputError("", "targets", "expected at least 1");
   if (environment < 0 || environment >= 26) throwInputError("", "environment", "expected 0 to 25");
@@ -260,9 +254,9 @@ SphereMesh sphereMesh(const Eigen::Vector3d& center, double radius, int rings) {
   SphereMesh m;
   m.vertices.push_back(center + Eigen::Vector3d(0, 0, radius));  // north pole
   for (int i = 1; i < rings; ++i) {
-    const double polar = M_PI * i / rings;
+    const double polar = kPi * i / rings;
     for (int j = 0; j < meridians; ++j) {
-      const double az = 2.0 * M_PI * j / meridians;
+      const double az = 2.0 * kPi * j / meridians;
       m.vertices.push_back(center + radius * Eigen::Vector3d(std::sin(polar) * std::cos(az),
                                                              std::sin(polar) * std::sin(az),
                                                              std::cos(polar)));
@@ -349,7 +343,8 @@ std::vector<BenchScene> scalingScenes(const std::string& dimension, long value,
       scalingTubeRadii(dimension == "tubes" ? static_cast<int>(value) : 3);
   std::vector<BenchScene> out;
   for (int e = 0; e < options.environments; ++e) {
-    evaluation::PaperEnvironment env = scaledPaperEnvironment(options.seed, e, spheres, options.targets);
+    evaluation::PaperEnvironment env =
+        scaledPaperEnvironment(options.seed, e, spheres, options.targets);
     const std::string tag = dimension + std::to_string(value);
     env.name = tag + "-" + static_cast<char>('a' + e);
     std::vector<std::string> files;

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "cannula/core/error.h"
+#include "cannula/core/xml.h"
 
 namespace cannula::evaluation {
 
@@ -25,14 +26,6 @@ std::string orDash(const std::string& s) { return s.empty() ? "-" : s; }
 
 std::string percent(const SceneReport& s) {
   return s.targets == 0 ? "" : format("%.1f%%", 100.0 * s.successRate());
-}
-
-// Interpolated order statistic at fraction p of a sorted sample (type 7).
-double quantile(const std::vector<double>& sorted, double p) {
-  const double h = p * static_cast<double>(sorted.size() - 1);
-  const auto lo = static_cast<std::size_t>(std::floor(h));
-  const std::size_t hi = std::min(lo + 1, sorted.size() - 1);
-  return sorted[lo] + (h - static_cast<double>(lo)) * (sorted[hi] - sorted[lo]);
 }
 
 struct Column {
@@ -71,32 +64,6 @@ void finish(SceneReport& s, const std::vector<double>& costs,
   s.clearance = sampleStats(clearances);
 }
 
-std::string xmlEscape(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    switch (c) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      case '\'':
-        out += "&apos;";
-        break;
-      default:
-        out += c;
-    }
-  }
-  return out;
-}
-
 std::string csvField(const std::string& s) {
   if (s.find_first_of(",\"\n") == std::string::npos) return s;
   std::string out = "\"";
@@ -105,29 +72,6 @@ std::string csvField(const std::string& s) {
 }
 
 }  // namespace
-
-SampleStats sampleStats(std::vector<double> values) {
-  values.erase(std::remove_if(values.begin(), values.end(), [](double v) { return std::isnan(v); }),
-               values.end());
-  SampleStats s;
-  s.n = values.size();
-  if (values.empty()) return s;
-  std::sort(values.begin(), values.end());
-  s.min = values.front();
-  s.max = values.back();
-  s.median = quantile(values, 0.5);
-  s.q1 = quantile(values, 0.25);
-  s.q3 = quantile(values, 0.75);
-  double sum = 0.0;
-  for (double v : values) sum += v;
-  s.mean = sum / static_cast<double>(s.n);
-  if (s.n > 1) {
-    double ss = 0.0;
-    for (double v : values) ss += (v - s.mean) * (v - s.mean);
-    s.sd = std::sqrt(ss / static_cast<double>(s.n - 1));
-  }
-  return s;
-}
 
 Report buildReport(const std::vector<io::ResultRow>& rows, const std::string& where) {
   Report report;

@@ -8,34 +8,18 @@
 #include <optional>
 #include <sstream>
 
+#include "cannula/core/math.h"
+#include "cannula/core/xml.h"
 #include "cannula/geometry/sphere.h"
 
 namespace cannula::visual {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kGap = 16.0;
 constexpr double kHeader = 64.0;
 constexpr double kLegend = 80.0;
 constexpr double kPad = 34.0;  // panel edge to drawing, room for title, axes, scale bar
-
-std::string esc(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      case '\'': out += "&apos;"; break;
-      default:
-        // Control characters are not allowed in XML 1.0.
-        if (static_cast<unsigned char>(c) >= 0x20 || c == '\t' || c == '\n') out += c;
-    }
-  }
-  return out;
-}
 
 std::string f(double v, int decimals = 2) {
   char buf[48];
@@ -254,12 +238,12 @@ std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
     << "\" height=\"" << f(height, 0) << "\" viewBox=\"0 0 " << f(width, 0) << " " << f(height, 0)
     << "\" font-family=\"sans-serif\">\n";
   const std::string title = options.title.empty() ? "cannula plan: " + scene.name : options.title;
-  o << "<title>" << esc(title) << "</title>\n";
+  o << "<title>" << xmlEscape(title) << "</title>\n";
   o << "<rect width=\"100%\" height=\"100%\" fill=\"#ffffff\"/>\n";
 
   // Header: status and key numbers.
   o << "<g class=\"header\">\n<text x=\"" << f(kGap, 0) << "\" y=\"26\" font-size=\"18\" font-weight=\"bold\">"
-    << esc(title) << " <tspan class=\"status\" fill=\"" << (plan.success() ? "#1a7f37" : "#c62828") << "\">"
+    << xmlEscape(title) << " <tspan class=\"status\" fill=\"" << (plan.success() ? "#1a7f37" : "#c62828") << "\">"
     << (plan.success() ? "success" : "FAILED") << "</tspan></text>\n";
   std::string numbers;
   if (has_plan) {
@@ -275,10 +259,10 @@ std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
   numbers += "  \xC2\xB7  time " + g(plan.time_s, 3) + " s";
   if (!plan.method.empty()) numbers += "  \xC2\xB7  method " + plan.method;
   o << "<text class=\"numbers\" x=\"" << f(kGap, 0) << "\" y=\"46\" font-size=\"13\" fill=\"#222\">"
-    << esc(numbers) << "</text>\n";
+    << xmlEscape(numbers) << "</text>\n";
   if (!plan.success() && !plan.reason.empty())
     o << "<text class=\"reason\" x=\"" << f(kGap, 0) << "\" y=\"60\" font-size=\"11\" fill=\"#c62828\">reason: "
-      << esc(plan.reason) << "</text>\n";
+      << xmlEscape(plan.reason) << "</text>\n";
   o << "</g>\n";
 
   for (std::size_t k = 0; k < defs.size(); ++k) {
@@ -296,7 +280,7 @@ std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
     o << "<rect class=\"panel\" x=\"" << f(x0, 1) << "\" y=\"" << f(y0, 1) << "\" width=\"" << f(pw, 1)
       << "\" height=\"" << f(ph, 1) << "\" fill=\"#fbfbfd\" stroke=\"#c8ccd4\"/>\n";
     o << "<text class=\"view-title\" x=\"" << f(x0 + 8, 1) << "\" y=\"" << f(y0 + 17, 1)
-      << "\" font-size=\"12\" fill=\"#333\">" << esc(vd.title) << ", " << esc(units) << "</text>\n";
+      << "\" font-size=\"12\" fill=\"#333\">" << xmlEscape(vd.title) << ", " << xmlEscape(units) << "</text>\n";
 
     // Obstacles, far ones first.
     std::vector<const DrawnObstacle*> order;
@@ -307,7 +291,7 @@ std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
     for (const DrawnObstacle* ob : order) {
       if (ob->sphere) {
         const Eigen::Vector2d c = project(ob->sphere->center());
-        o << "<circle class=\"obstacle sphere\" data-name=\"" << esc(ob->name) << "\" cx=\"" << f(c.x())
+        o << "<circle class=\"obstacle sphere\" data-name=\"" << xmlEscape(ob->name) << "\" cx=\"" << f(c.x())
           << "\" cy=\"" << f(c.y()) << "\" r=\"" << f(ob->sphere->radius() * scale)
           << "\" fill=\"#8c9bb5\" fill-opacity=\"0.40\" stroke=\"#4a5872\" stroke-width=\"1\"/>\n";
       } else if (ob->kind == "box") {
@@ -320,12 +304,12 @@ std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
             const Eigen::Vector2d b = project(ob->mesh.vertices[i | (1 << axis)]);
             d += "M" + f(a.x()) + " " + f(a.y()) + "L" + f(b.x()) + " " + f(b.y());
           }
-        o << "<path class=\"obstacle box\" data-name=\"" << esc(ob->name) << "\" d=\"" << d
+        o << "<path class=\"obstacle box\" data-name=\"" << xmlEscape(ob->name) << "\" d=\"" << d
           << "\" fill=\"none\" stroke=\"#6d5a48\" stroke-width=\"1\" stroke-dasharray=\"4 3\"/>\n";
       } else {
         static const char* kMeshColours[] = {"#b08d6e", "#8fa876", "#c08a8a", "#c2a65a", "#7fa3b0"};
         const std::size_t colour = static_cast<std::size_t>(ob - obstacles.data()) % 5;
-        o << "<path class=\"obstacle mesh\" data-name=\"" << esc(ob->name) << "\" d=\""
+        o << "<path class=\"obstacle mesh\" data-name=\"" << xmlEscape(ob->name) << "\" d=\""
           << silhouettePath(ob->mesh, project, x0, y0, pw, ph, options.mesh_cell) << "\" fill=\""
           << kMeshColours[colour] << "\" fill-opacity=\"0.45\"/>\n";
       }
@@ -333,7 +317,7 @@ std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
     for (const DrawnObstacle* ob : order) {
       const Eigen::Vector2d c = project(ob->centre);
       o << "<text class=\"obstacle-label\" x=\"" << f(c.x()) << "\" y=\"" << f(c.y() + 3)
-        << "\" font-size=\"9\" fill=\"#39445a\" text-anchor=\"middle\">" << esc(ob->name) << "</text>\n";
+        << "\" font-size=\"9\" fill=\"#39445a\" text-anchor=\"middle\">" << xmlEscape(ob->name) << "</text>\n";
     }
 
     // Tubes, outermost first, each its exposed arc.
@@ -344,7 +328,7 @@ std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
         pts += (pts.empty() ? "" : " ") + f(s.x()) + "," + f(s.y());
       }
       if (tube_points[i].size() == 1) pts += " " + pts;
-      o << "<polyline class=\"tube\" data-tube=\"" << esc(pv.model.tube(i).name) << "\" points=\"" << pts
+      o << "<polyline class=\"tube\" data-tube=\"" << xmlEscape(pv.model.tube(i).name) << "\" points=\"" << pts
         << "\" fill=\"none\" stroke=\"" << tubeColour(i) << "\" stroke-width=\""
         << f(std::max(1.5, diameters[i] * scale)) << "\" stroke-linecap=\"round\" stroke-linejoin=\"round\"/>\n";
     }
@@ -375,7 +359,7 @@ std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
       const Eigen::Vector2d lab = Eigen::Vector2d(ax, ay) + (len + (right ? 4 : 7)) * dir.normalized();
       o << "<path d=\"M" << f(ax) << " " << f(ay) << "L" << f(end.x()) << " " << f(end.y())
         << "\" stroke-width=\"1.2\"/><text x=\"" << f(lab.x()) << "\" y=\"" << f(lab.y() + 3.5)
-        << "\" stroke=\"none\" text-anchor=\"" << (right ? "start" : "middle") << "\">" << esc(label)
+        << "\" stroke=\"none\" text-anchor=\"" << (right ? "start" : "middle") << "\">" << xmlEscape(label)
         << "</text>\n";
     };
     if (vd.oblique) {
@@ -394,7 +378,7 @@ std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
     const double px = len * scale, bx1 = x0 + pw - 14, bx0 = bx1 - px, by = y0 + ph - 12;
     o << "<g class=\"scale-bar\"><path d=\"M" << f(bx0) << " " << f(by - 4) << "v4h" << f(px) << "v-4\" fill=\"none\" "
       << "stroke=\"#000000\" stroke-width=\"1.5\"/><text x=\"" << f(0.5 * (bx0 + bx1)) << "\" y=\""
-      << f(by - 7) << "\" font-size=\"10\" text-anchor=\"middle\">" << g(len) << " " << esc(units)
+      << f(by - 7) << "\" font-size=\"10\" text-anchor=\"middle\">" << g(len) << " " << xmlEscape(units)
       << "</text></g>\n";
     o << "</g>\n";
   }
@@ -407,7 +391,7 @@ std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
     const std::string label = pv.model.tube(i).name + "  \xC3\x98 " + g(diameters[i], 3) + " " + units +
                               (pv.default_diameter[i] ? " (drawn default)" : "");
     o << "<path d=\"M" << f(lx) << " " << f(ly + row + 8) << "h24\" stroke=\"" << tubeColour(i) << "\" stroke-width=\"4\" "
-      << "stroke-linecap=\"round\"/><text x=\"" << f(lx + 30) << "\" y=\"" << f(ly + row + 12) << "\">" << esc(label)
+      << "stroke-linecap=\"round\"/><text x=\"" << f(lx + 30) << "\" y=\"" << f(ly + row + 12) << "\">" << xmlEscape(label)
       << "</text>\n";
     lx += 42 + 6.2 * static_cast<double>(label.size());
     if (lx > width - 260) {
@@ -421,7 +405,7 @@ std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
   o << "<path d=\"M" << f(kGap + 76) << " " << f(my - 5) << "l10 10m-10 0l10 -10\" stroke=\"#000\" stroke-width=\"2\"/>"
     << "<circle cx=\"" << f(kGap + 81) << "\" cy=\"" << f(my) << "\" r=\"8\" fill=\"none\" stroke=\"#000\" "
     << "stroke-width=\"0.8\" stroke-dasharray=\"3 2\"/><text x=\"" << f(kGap + 96) << "\" y=\"" << f(my + 4)
-    << "\">target, tolerance " << g(tolerance) << " " << esc(units) << " (dashed)</text>\n";
+    << "\">target, tolerance " << g(tolerance) << " " << xmlEscape(units) << " (dashed)</text>\n";
   o << "<circle cx=\"" << f(kGap + 330) << "\" cy=\"" << f(my) << "\" r=\"3.5\" fill=\"#ffcc00\" stroke=\"#000\"/>"
     << "<text x=\"" << f(kGap + 340) << "\" y=\"" << f(my + 4) << "\">tip</text>\n";
   o << "<circle cx=\"" << f(kGap + 390) << "\" cy=\"" << f(my) << "\" r=\"6\" fill=\"#8c9bb5\" fill-opacity=\"0.4\" "

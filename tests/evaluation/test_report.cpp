@@ -51,6 +51,14 @@ TEST(SampleStats, HandComputed) {
   EXPECT_TRUE(std::isnan(sampleStats({}).mean));
 }
 
+TEST(Median, OneDefinitionForReportAndBench) {
+  EXPECT_NEAR(median({4.0, 1.0, 3.0, 2.0}), 2.5, 0.0);
+  EXPECT_NEAR(median({5.0, NAN, 1.0, 3.0}), 3.0, 0.0);  // NaNs ignored, as in sampleStats
+  EXPECT_TRUE(std::isnan(median({NAN})));
+  for (const std::vector<double>& v : {std::vector<double>{0.1, 0.7}, {1e-3, 2.0 / 3.0, 5.0, 0.3}})
+    EXPECT_EQ(median(v), sampleStats(v).median);
+}
+
 TEST(Report, PerSceneTableOneFigures) {
   const Report r = buildReport(rows());
   ASSERT_EQ(r.scenes.size(), 2u);
@@ -128,6 +136,29 @@ TEST(Report, SvgIsWellFormedXmlWithOneMarkPerTarget) {
   // A label needing escapes stays well formed.
   const std::string odd = reportSvg(buildReport({row("a&b<c>.json", 0, true, 1, 1, 1)}));
   EXPECT_TRUE(test::wellFormedXml(odd, &error)) << error;
+}
+
+TEST(ReportSvg, ControlCharactersInSceneNamesStillParse) {
+  // Scene names are paths from the command line or a manifest: any bytes
+  // but NUL. XML 1.0 forbids most control characters even as &#N; references.
+  const std::string names[] = {
+      "dir/a\x01"
+      "b.json",
+      "esc\x1b[31mred\x1b[0m.json",
+      "form\x0c"
+      "feed & <tag> \"q\" 'a'.json",
+      "bad\xC3utf8.json"};
+  std::vector<ResultRow> rs;
+  for (const std::string& name : names) {
+    rs.push_back(row(name, 0, true, 1.0, 1.0, 1.0));
+    rs.push_back(row(name, 1, false, 2.0, 1.0, 1.0));
+  }
+  const std::string svg = reportSvg(buildReport(rs));
+  std::string error;
+  EXPECT_TRUE(test::expatParses(svg, &error)) << error;
+  EXPECT_EQ(svg.find('\x1b'), std::string::npos);
+  EXPECT_NE(svg.find("esc[31mred[0m"), std::string::npos);
+  EXPECT_NE(svg.find("feed &amp; &lt;tag&gt;"), std::string::npos);
 }
 
 TEST(XmlCheck, RejectsBrokenXml) {

@@ -22,9 +22,10 @@
 #include <string>
 #include <vector>
 
-#include "cannula/geometry/distance_field.h"
 #include "cannula/evaluation/paper_protocol.h"
 #include "cannula/evaluation/problem.h"
+#include "cannula/evaluation/statistics.h"
+#include "cannula/geometry/distance_field.h"
 
 namespace cannula::evaluation {
 
@@ -70,9 +71,6 @@ struct BenchStats {
   /// Median cost over the successful plans; NaN without any.
   double median_cost = 0.0;
 };
-
-/// Median of `v` (mean of the middle two for an even count); NaN when empty.
-double median(std::vector<double> v);
 
 BenchStats benchStats(const std::vector<BenchTarget>& targets);
 
@@ -152,8 +150,8 @@ struct ScalingOptions {
 /// around the start, target box and target rejection as in the paper. With
 /// 6 spheres it is exactly evaluation::paperEnvironments(seed)[environment]. It is
 /// evaluation::paperEnvironments with PaperProtocolOptions::spheres, environment 0..25.
-evaluation::PaperEnvironment scaledPaperEnvironment(std::uint64_t seed, int environment, int spheres,
-                                            int targets);
+evaluation::PaperEnvironment scaledPaperEnvironment(std::uint64_t seed, int environment,
+                                                    int spheres, int targets);
 
 /// Scene JSON (cm) of `env` with `tube_radii` (radius of curvature of each
 /// tube, outermost first, max_length 20 cm each) and either its analytic
