@@ -61,7 +61,9 @@ add_library(cannula_geometry
   geometry/mesh_file.cpp
   geometry/file_check.cpp
   geometry/safe_import.cpp
-  geometry/tetmesh_file.cpp)
+  geometry/tetmesh_file.cpp
+  geometry/sphere_mesh.cpp
+  geometry/stl_writer.cpp)
 add_library(cannula::geometry ALIAS cannula_geometry)
 target_link_libraries(cannula_geometry PUBLIC cannula_kinematics)
 # OctoMap occupancy grids (octree_obstacle.cpp): its imported targets, whose

@@ -27,6 +27,7 @@ cannula_add_test(test_kinematics
   LIBS cannula_kinematics)
 cannula_add_test(test_geometry
   SOURCES geometry/test_sphere.cpp
+          geometry/test_sphere_mesh.cpp
           geometry/test_octree.cpp
           geometry/test_mesh.cpp
           geometry/test_tetmesh.cpp

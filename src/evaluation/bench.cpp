@@ -19,8 +19,9 @@
 #include <utility>
 
 #include "cannula/core/error.h"
-#include "cannula/core/math.h"
 #include "cannula/evaluation/problem.h"
+#include "cannula/geometry/sphere_mesh.h"
+#include "cannula/geometry/stl_writer.h"
 #include "cannula/io/plan_io.h"
 #include "cannula/io/scene.h"
 
@@ -248,79 +249,6 @@ std::string scalingSceneJson(const evaluation::PaperEnvironment& env, std::uint6
   return t;
 }
 
-SphereMesh sphereMesh(const Eigen::Vector3d& center, double radius, int rings) {
-  if (rings < 2) throwInputError("", "rings", "expected at least 2");
-  const int meridians = 2 * rings;
-  SphereMesh m;
-  m.vertices.push_back(center + Eigen::Vector3d(0, 0, radius));  // north pole
-  for (int i = 1; i < rings; ++i) {
-    const double polar = kPi * i / rings;
-    for (int j = 0; j < meridians; ++j) {
-      const double az = 2.0 * kPi * j / meridians;
-      m.vertices.push_back(center + radius * Eigen::Vector3d(std::sin(polar) * std::cos(az),
-                                                             std::sin(polar) * std::sin(az),
-                                                             std::cos(polar)));
-    }
-  }
-  m.vertices.push_back(center - Eigen::Vector3d(0, 0, radius));  // south pole
-  const int south = static_cast<int>(m.vertices.size()) - 1;
-  auto ring = [&](int i, int j) { return 1 + (i - 1) * meridians + (j % meridians); };
-  auto add = [&](int a, int b, int c) {
-    // Outward: the normal points away from the centre.
-    const Eigen::Vector3d n = (m.vertices[b] - m.vertices[a]).cross(m.vertices[c] - m.vertices[a]);
-    const Eigen::Vector3d mid = (m.vertices[a] + m.vertices[b] + m.vertices[c]) / 3.0 - center;
-    if (n.dot(mid) < 0) std::swap(b, c);
-    m.triangles.push_back({a, b, c});
-  };
-  for (int j = 0; j < meridians; ++j) {
-    add(0, ring(1, j), ring(1, j + 1));
-    add(south, ring(rings - 1, j), ring(rings - 1, j + 1));
-    for (int i = 1; i + 1 < rings; ++i) {
-      add(ring(i, j), ring(i + 1, j), ring(i + 1, j + 1));
-      add(ring(i, j), ring(i + 1, j + 1), ring(i, j + 1));
-    }
-  }
-  return m;
-}
-
-int ringsForTriangles(long triangles) {
-  // 4 r (r - 1) = T  =>  r = (1 + sqrt(1 + T)) / 2.
-  const double r = 0.5 * (1.0 + std::sqrt(1.0 + std::max(0L, triangles)));
-  int best = 2;
-  for (int c = std::max(2, int(std::floor(r)) - 1); c <= int(std::ceil(r)) + 1; ++c)
-    if (std::abs(4L * c * (c - 1) - triangles) < std::abs(4L * best * (best - 1) - triangles))
-      best = c;
-  return best;
-}
-
-std::string binaryStl(const SphereMesh& mesh) {
-  std::string out(80, '\0');
-  const char header[] = "cannula bench sphere mesh";
-  std::memcpy(&out[0], header, sizeof header - 1);
-  auto put32 = [&out](std::uint32_t v) {
-    for (int k = 0; k < 4; ++k) out.push_back(static_cast<char>((v >> (8 * k)) & 0xffu));
-  };
-  auto putFloat = [&put32](double v) {
-    const float f = static_cast<float>(v);
-    std::uint32_t bits;
-    std::memcpy(&bits, &f, 4);
-    put32(bits);
-  };
-  put32(static_cast<std::uint32_t>(mesh.triangles.size()));
-  out.reserve(out.size() + 50 * mesh.triangles.size());
-  for (const auto& tri : mesh.triangles) {
-    const Eigen::Vector3d& a = mesh.vertices[tri[0]];
-    const Eigen::Vector3d& b = mesh.vertices[tri[1]];
-    const Eigen::Vector3d& c = mesh.vertices[tri[2]];
-    const Eigen::Vector3d n = (b - a).cross(c - a).normalized();
-    for (const Eigen::Vector3d* v : {&n, &a, &b, &c})
-      for (int k = 0; k < 3; ++k) putFloat((*v)[k]);
-    out.push_back('\0');
-    out.push_back('\0');
-  }
-  return out;
-}
-
 std::vector<double> scalingTubeRadii(int tubes) {
   if (tubes == 3) return {10.0, 5.0, 2.0};
   if (tubes == 5) return {16.0, 10.0, 5.0, 3.5, 2.0};
@@ -350,13 +278,15 @@ std::vector<BenchScene> scalingScenes(const std::string& dimension, long value,
     std::vector<std::string> files;
     long triangles = 0;
     if (dimension == "triangles") {
-      const int rings = ringsForTriangles(value / static_cast<long>(env.centers.size()));
+      const int rings =
+          geometry::sphereRingsForTriangles(value / static_cast<long>(env.centers.size()));
       for (std::size_t s = 0; s < env.centers.size(); ++s) {
-        const SphereMesh mesh = sphereMesh(env.centers[s], env.radii[s], rings);
+        const geometry::TriangleMesh mesh =
+            geometry::sphereMesh(env.centers[s], env.radii[s], rings);
         triangles += static_cast<long>(mesh.triangles.size());
         files.push_back(env.name + "-sphere-" + std::to_string(s + 1) + ".stl");
         io::writeFileAtomically((std::filesystem::path(dir) / files.back()).string(),
-                                binaryStl(mesh));
+                                geometry::binaryStl(mesh, "cannula bench sphere mesh"));
       }
     }
     if (e == 0 && triangles_out != nullptr) *triangles_out = triangles;

@@ -1,8 +1,8 @@
 #include "cannula/visual/mesh_export.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cctype>
-#include <Eigen/Geometry>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -12,6 +12,8 @@
 
 #include "cannula/core/error.h"
 #include "cannula/geometry/sphere.h"
+#include "cannula/geometry/sphere_mesh.h"
+#include "cannula/geometry/stl_writer.h"
 
 namespace cannula::visual {
 
@@ -24,7 +26,8 @@ std::string lower(std::string s) {
 
 std::string safeName(const std::string& s) {
   std::string out;
-  for (char c : s) out += std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' ? c : '_';
+  for (char c : s)
+    out += std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' ? c : '_';
   return out.empty() ? "unnamed" : out;
 }
 
@@ -52,12 +55,8 @@ std::string num(double v) {
   return buf;
 }
 
-std::string point(const Eigen::Vector3d& p) { return num(p.x()) + " " + num(p.y()) + " " + num(p.z()); }
-
-std::size_t triangleCount(const std::vector<ExportObject>& objects) {
-  std::size_t n = 0;
-  for (const auto& o : objects) n += o.mesh.triangles.size();
-  return n;
+std::string point(const Eigen::Vector3d& p) {
+  return num(p.x()) + " " + num(p.y()) + " " + num(p.z());
 }
 
 std::string encodePly(const std::vector<ExportObject>& objects, const std::string& units) {
@@ -66,7 +65,8 @@ std::string encodePly(const std::vector<ExportObject>& objects, const std::strin
     nv += o.mesh.vertices.size();
     nf += o.mesh.triangles.size();
   }
-  std::string s = "ply\nformat binary_little_endian 1.0\ncomment cannula export, units " + units + "\n";
+  std::string s =
+      "ply\nformat binary_little_endian 1.0\ncomment cannula export, units " + units + "\n";
   std::size_t first = 0;
   for (const auto& o : objects) {
     if (o.mesh.triangles.empty()) continue;
@@ -75,8 +75,8 @@ std::string encodePly(const std::vector<ExportObject>& objects, const std::strin
     first += o.mesh.triangles.size();
   }
   s += "element vertex " + std::to_string(nv) +
-       "\nproperty float x\nproperty float y\nproperty float z\nelement face " + std::to_string(nf) +
-       "\nproperty list uchar int vertex_indices\nend_header\n";
+       "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+       std::to_string(nf) + "\nproperty list uchar int vertex_indices\nend_header\n";
   for (const auto& o : objects)
     for (const auto& p : o.mesh.vertices)
       for (int k = 0; k < 3; ++k) putF32(s, p[k]);
@@ -92,24 +92,9 @@ std::string encodePly(const std::vector<ExportObject>& objects, const std::strin
 }
 
 std::string encodeStl(const std::vector<ExportObject>& objects, const std::string& units) {
-  // The header must not start with "solid": readers would take the file for ASCII STL.
-  std::string header = "cannula export, units " + units;
-  header.resize(80, ' ');
-  std::string s = header;
-  putU32(s, static_cast<std::uint32_t>(triangleCount(objects)));
-  for (const auto& o : objects) {
-    for (const auto& t : o.mesh.triangles) {
-      const Eigen::Vector3d &a = o.mesh.vertices[t[0]], &b = o.mesh.vertices[t[1]],
-                            &c = o.mesh.vertices[t[2]];
-      Eigen::Vector3d n = (b - a).cross(c - a);
-      if (n.norm() > 0.0) n.normalize();
-      for (int k = 0; k < 3; ++k) putF32(s, n[k]);
-      for (const Eigen::Vector3d* p : {&a, &b, &c})
-        for (int k = 0; k < 3; ++k) putF32(s, (*p)[k]);
-      s += std::string(2, '\0');
-    }
-  }
-  return s;
+  std::vector<const geometry::TriangleMesh*> parts;
+  for (const auto& o : objects) parts.push_back(&o.mesh);
+  return geometry::binaryStl(parts, "cannula export, units " + units);
 }
 
 std::string encodeObj(const std::vector<ExportObject>& objects, const std::string& units) {
@@ -184,7 +169,8 @@ std::string encodeVtk(const std::vector<ExportObject>& objects, const std::strin
     }
   }
   if (nl + nf > 0)
-    s += "CELL_DATA " + std::to_string(nl + nf) + "\nSCALARS object_id int 1\nLOOKUP_TABLE default\n" + ids;
+    s += "CELL_DATA " + std::to_string(nl + nf) +
+         "\nSCALARS object_id int 1\nLOOKUP_TABLE default\n" + ids;
   return s;
 }
 
@@ -199,7 +185,9 @@ std::optional<MeshFormat> formatFromPath(const std::string& path) {
   return std::nullopt;
 }
 
-bool formatHasLines(MeshFormat format) { return format == MeshFormat::kObj || format == MeshFormat::kVtk; }
+bool formatHasLines(MeshFormat format) {
+  return format == MeshFormat::kObj || format == MeshFormat::kVtk;
+}
 
 std::vector<ExportObject> exportObjects(const PlanView& view, const ExportOptions& options,
                                         const std::string& plan_file,
@@ -220,9 +208,11 @@ std::vector<ExportObject> exportObjects(const PlanView& view, const ExportOption
     o.name = "backbone";
     for (const auto& arc : arcs) {
       if (!(arc.length > 0.0)) continue;
-      const int n = std::max(1, static_cast<int>(std::ceil(arc.curvature * arc.length /
-                                                           options.tube.max_bend_angle - 1e-9)));
-      for (int k = o.polyline.empty() ? 0 : 1; k <= n; ++k) o.polyline.push_back(arc.point(arc.length * k / n));
+      const int n = std::max(
+          1, static_cast<int>(
+                 std::ceil(arc.curvature * arc.length / options.tube.max_bend_angle - 1e-9)));
+      for (int k = o.polyline.empty() ? 0 : 1; k <= n; ++k)
+        o.polyline.push_back(arc.point(arc.length * k / n));
     }
     if (o.polyline.size() >= 2) addUnique(objects, used, std::move(o));
   }
@@ -231,7 +221,7 @@ std::vector<ExportObject> exportObjects(const PlanView& view, const ExportOption
       ExportObject o;
       o.name = "obstacle_" + safeName(obstacle->name());
       if (const auto* sphere = dynamic_cast<const geometry::Sphere*>(obstacle.get())) {
-        o.mesh = icosphere(sphere->center(), sphere->radius(), options.sphere_subdivisions);
+        o.mesh = geometry::sphereMesh(sphere->center(), sphere->radius(), options.sphere_rings);
       } else if (auto mesh = obstacle->boundaryMesh()) {
         o.mesh = std::move(*mesh);
       }

@@ -3,7 +3,6 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
-#include <map>
 #include <utility>
 
 #include "cannula/core/math.h"
@@ -43,51 +42,6 @@ geometry::TriangleMesh tubeSurface(const kinematics::Arc& arc, double radius,
   for (int m = 0; m < sides; ++m) {
     mesh.triangles.push_back({c0, at(0, m + 1), at(0, m)});  // faces -tangent
     mesh.triangles.push_back({c1, at(segments, m), at(segments, m + 1)});
-  }
-  return mesh;
-}
-
-geometry::TriangleMesh icosphere(const Eigen::Vector3d& center_W, double radius, int subdivisions) {
-  const double g = (1.0 + std::sqrt(5.0)) / 2.0;
-  std::vector<Eigen::Vector3d> v = {{-1, g, 0}, {1, g, 0}, {-1, -g, 0}, {1, -g, 0},
-                                    {0, -1, g}, {0, 1, g}, {0, -1, -g}, {0, 1, -g},
-                                    {g, 0, -1}, {g, 0, 1}, {-g, 0, -1}, {-g, 0, 1}};
-  for (auto& p : v) p.normalize();
-  std::vector<std::array<int, 3>> f = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
-                                       {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
-                                       {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
-                                       {4, 9, 5},  {2, 4, 11}, {6, 2, 10},  {8, 6, 7},  {9, 8, 1}};
-  for (int s = 0; s < std::max(0, subdivisions); ++s) {
-    std::map<std::pair<int, int>, int> mid;
-    auto midpoint = [&](int a, int b) {
-      const auto key = std::minmax(a, b);
-      const auto it = mid.find(key);
-      if (it != mid.end()) return it->second;
-      v.push_back((v[a] + v[b]).normalized());
-      const int i = static_cast<int>(v.size()) - 1;
-      mid.emplace(key, i);
-      return i;
-    };
-    std::vector<std::array<int, 3>> next;
-    next.reserve(4 * f.size());
-    for (const auto& t : f) {
-      const int a = midpoint(t[0], t[1]), b = midpoint(t[1], t[2]), c = midpoint(t[2], t[0]);
-      next.push_back({t[0], a, c});
-      next.push_back({t[1], b, a});
-      next.push_back({t[2], c, b});
-      next.push_back({a, b, c});
-    }
-    f = std::move(next);
-  }
-  geometry::TriangleMesh mesh;
-  mesh.vertices.reserve(v.size());
-  for (const auto& p : v) mesh.vertices.push_back(center_W + radius * p);
-  // Orient every face outwards (the unit-sphere normal of a face points away
-  // from the centre), whatever the winding of the table above.
-  for (auto t : f) {
-    const Eigen::Vector3d n = (v[t[1]] - v[t[0]]).cross(v[t[2]] - v[t[0]]);
-    if (n.dot(v[t[0]] + v[t[1]] + v[t[2]]) < 0.0) std::swap(t[1], t[2]);
-    mesh.triangles.push_back(t);
   }
   return mesh;
 }

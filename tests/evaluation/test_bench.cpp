@@ -12,10 +12,11 @@
 #include <sstream>
 
 #include "cannula/core/error.h"
-#include "cannula/geometry/mesh_file.h"
-#include "cannula/io/scene.h"
+#include "cannula/core/math.h"
 #include "cannula/evaluation/bench.h"
 #include "cannula/evaluation/problem.h"
+#include "cannula/geometry/mesh_file.h"
+#include "cannula/io/scene.h"
 #include "test_util.h"
 
 namespace {
@@ -91,7 +92,7 @@ class BenchGroupRun : public ::testing::Test {
     o.targets = 2;
     group_ = new evaluation::BenchGroup(
         evaluation::runBenchGroup("tiny", "protocol", evaluation::paperProtocolScenes(o),
-                               {{"sqp", 0, std::nullopt}, {"paper", 1, 120.0}}));
+                                  {{"sqp", 0, std::nullopt}, {"paper", 1, 120.0}}));
   }
   static void TearDownTestSuite() { delete group_; }
   static evaluation::BenchGroup* group_;
@@ -255,42 +256,6 @@ TEST(ScaledEnvironment, ManySpheresShrinkAndTargetsStayOutside) {
   }
 }
 
-TEST(SphereMesh, ClosedOutwardAndOnTheSphere) {
-  const Eigen::Vector3d c(1.0, -2.0, 3.0);
-  const double r = 1.7;
-  for (int rings : {2, 3, 12}) {
-    const evaluation::SphereMesh m = evaluation::sphereMesh(c, r, rings);
-    EXPECT_EQ(m.triangles.size(), static_cast<std::size_t>(4 * rings * (rings - 1)));
-    for (const Eigen::Vector3d& v : m.vertices) EXPECT_NEAR((v - c).norm(), r, 1e-12);
-    // Closed and consistently oriented: every directed edge once, and its reverse once.
-    std::set<std::pair<int, int>> edges;
-    double volume = 0.0;
-    for (const auto& t : m.triangles) {
-      for (int k = 0; k < 3; ++k) EXPECT_TRUE(edges.insert({t[k], t[(k + 1) % 3]}).second);
-      const Eigen::Vector3d a = m.vertices[t[0]] - c, b = m.vertices[t[1]] - c,
-                            d = m.vertices[t[2]] - c;
-      volume += a.dot(b.cross(d)) / 6.0;  // > 0 per triangle when outward
-      EXPECT_GT(a.dot(b.cross(d)), 0.0);
-    }
-    for (const auto& [from, to] : edges) EXPECT_EQ(edges.count({to, from}), 1u);
-    // Inscribed: a little less than the sphere, closer with more rings.
-    const double sphere = 4.0 / 3.0 * M_PI * r * r * r;
-    EXPECT_LT(volume, sphere);
-    if (rings == 12) {
-      EXPECT_NEAR(volume, sphere, 0.03 * sphere);
-    }
-  }
-  EXPECT_THROW(evaluation::sphereMesh(c, r, 1), InputError);
-}
-
-TEST(SphereMesh, RingsForTriangleCounts) {
-  EXPECT_EQ(evaluation::ringsForTriangles(3333), 29);  // 3248 triangles
-  EXPECT_EQ(evaluation::ringsForTriangles(33333), 92);
-  EXPECT_EQ(evaluation::ringsForTriangles(166666), 205);
-  EXPECT_EQ(evaluation::ringsForTriangles(8), 2);
-  EXPECT_EQ(evaluation::ringsForTriangles(0), 2);
-}
-
 TEST(ScalingScenes, MeshSpheresAgreeWithTheAnalyticSpheres) {
   test::TempDir dir;
   evaluation::ScalingOptions o;
@@ -320,7 +285,7 @@ TEST(ScalingScenes, MeshSpheresAgreeWithTheAnalyticSpheres) {
   std::mt19937 rng(9);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   for (std::size_t s = 0; s < 6; ++s) {
-    const double sagitta = env.radii[s] * (1.0 - std::cos(M_PI / 29));
+    const double sagitta = env.radii[s] * (1.0 - std::cos(kPi / 29));
     for (int k = 0; k < 20; ++k) {
       const Eigen::Vector3d dirn = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
       const double offset = 0.5 * (k - 10) * env.radii[s] / 10.0 + (k == 10 ? 0.3 : 0.0);

@@ -1,17 +1,20 @@
-// Tube surfaces, icospheres and the PLY/STL/OBJ/VTK writers of cannula export.
+// Tube surfaces and the PLY/STL/OBJ/VTK writers of cannula export (the sphere
+// mesh and the STL writer themselves: tests/geometry/test_sphere_mesh.cpp).
+#include <assimp/postprocess.h>
+#include <assimp/scene.h>
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
 #include <assimp/Importer.hpp>
-#include <assimp/postprocess.h>
-#include <assimp/scene.h>
 #include <cmath>
 #include <cstring>
 #include <sstream>
 
 #include "cannula/core/error.h"
+#include "cannula/core/math.h"
 #include "cannula/geometry/loader.h"
 #include "cannula/geometry/sphere.h"
+#include "cannula/geometry/sphere_mesh.h"
 #include "cannula/visual/mesh_export.h"
 #include "cannula/visual/tube_surface.h"
 #include "test_util.h"
@@ -21,7 +24,6 @@ namespace cannula::visual {
 namespace {
 
 using test::closedAndConsistent;
-constexpr double kPi = 3.14159265358979323846;
 
 kinematics::Arc makeArc(double curvature, double length, double angle_about_z = 0.3) {
   kinematics::Arc arc;
@@ -91,23 +93,6 @@ TEST(TubeSurface, ZeroLengthOrRadiusGivesNothing) {
   EXPECT_TRUE(tubeSurface(makeArc(0.5, 2.0), 0.0).triangles.empty());
 }
 
-TEST(Icosphere, ClosedOutwardOnTheSphere) {
-  const Eigen::Vector3d c(1, 2, -3);
-  for (int n = 0; n <= 3; ++n) {
-    const auto mesh = icosphere(c, 2.0, n);
-    EXPECT_EQ(mesh.triangles.size(), 20u * (1u << (2 * n)));
-    EXPECT_TRUE(closedAndConsistent(mesh));
-    for (const auto& p : mesh.vertices) EXPECT_NEAR((p - c).norm(), 2.0, 1e-12);
-    const double exact = 4.0 / 3.0 * kPi * 8.0;
-    const double v = enclosedVolume(mesh);
-    EXPECT_GT(v, 0.0);
-    EXPECT_LT(v, exact);
-    if (n == 3) {
-      EXPECT_NEAR(v / exact, 1.0, 0.01);
-    }
-  }
-}
-
 TEST(DrawnDiameters, OwnDiameterElseOnePercentOfTheSceneShrinkingInwards) {
   std::vector<kinematics::Tube> tubes(3);
   tubes[1].outer_diameter = 0.7;
@@ -157,7 +142,7 @@ TEST(ExportObjects, OneClosedTubePerTubeThenBackboneThenObstacles) {
   // The backbone runs from the start to the tip.
   EXPECT_NEAR((objects[3].polyline.front() - fx.problem->model.base().p_WB).norm(), 0.0, 1e-12);
   EXPECT_NEAR((objects[3].polyline.back() - view.backbone.tip()).norm(), 0.0, 1e-12);
-  // Spheres as icospheres of their centre and radius.
+  // Spheres as sphere meshes of their centre and radius.
   const auto& vessel = dynamic_cast<const geometry::Sphere&>(fx.problem->obstacles[0]);
   for (const auto& p : objects[4].mesh.vertices)
     EXPECT_NEAR((p - vessel.center()).norm(), vessel.radius(), 1e-12);
@@ -212,7 +197,7 @@ TEST(ExportObjects, MeshObstaclesAsLoadedAfterUnitsAndTransform) {
   EXPECT_EQ(mesh.triangles.size(), 4u);
   ASSERT_EQ(mesh.vertices.size(), 4u);
   for (const Eigen::Vector3d& p_file : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(10, 0, 0),
-                                       Eigen::Vector3d(0, 10, 0), Eigen::Vector3d(0, 0, 10)}) {
+                                        Eigen::Vector3d(0, 10, 0), Eigen::Vector3d(0, 0, 10)}) {
     const Eigen::Vector3d expected = (spec.transform * (0.1 * p_file).homogeneous()).head<3>();
     double nearest = 1e300;
     for (const auto& p : mesh.vertices) nearest = std::min(nearest, (p - expected).norm());
@@ -244,7 +229,7 @@ std::vector<ExportObject> sampleObjects() {
   objects[1].name = "backbone";
   objects[1].polyline = {{0, 0, 0}, {0.5, 0.25, 1}, {1.25, 0.5, 2}};
   objects[2].name = "obstacle_s";
-  objects[2].mesh = icosphere({3, 1, 2}, 0.75, 1);
+  objects[2].mesh = geometry::sphereMesh({3, 1, 2}, 0.75, 5);  // 80 triangles
   return objects;
 }
 
@@ -297,7 +282,8 @@ TEST(Writers, BinaryPlyReadsBack) {
   EXPECT_TRUE(units);
   std::size_t at = end + 11;
   std::vector<Eigen::Vector3d> v;
-  for (std::size_t i = 0; i < nv; ++i, at += 12) v.emplace_back(f32(s, at), f32(s, at + 4), f32(s, at + 8));
+  for (std::size_t i = 0; i < nv; ++i, at += 12)
+    v.emplace_back(f32(s, at), f32(s, at + 4), f32(s, at + 8));
   std::vector<std::array<Eigen::Vector3d, 3>> read;
   for (std::size_t i = 0; i < nf; ++i) {
     ASSERT_EQ(s[at], 3);
@@ -321,7 +307,8 @@ TEST(Writers, BinaryStlReadsBackWithOutwardNormals) {
     const Eigen::Vector3d normal(f32(s, at), f32(s, at + 4), f32(s, at + 8));
     std::array<Eigen::Vector3d, 3> t;
     for (int k = 0; k < 3; ++k)
-      t[k] = Eigen::Vector3d(f32(s, at + 12 + 12 * k), f32(s, at + 16 + 12 * k), f32(s, at + 20 + 12 * k));
+      t[k] = Eigen::Vector3d(f32(s, at + 12 + 12 * k), f32(s, at + 16 + 12 * k),
+                             f32(s, at + 20 + 12 * k));
     EXPECT_NEAR(normal.norm(), 1.0, 1e-6);
     EXPECT_GT(normal.dot((t[1] - t[0]).cross(t[2] - t[0])), 0.0);
     read.push_back(t);
@@ -364,7 +351,8 @@ TEST(Writers, ObjHasAGroupPerObjectAndTheBackboneAsALine) {
   EXPECT_LT(maxTriangleError(read, triangles(objects)), 1e-8);
   ASSERT_EQ(lines.size(), 1u);
   ASSERT_EQ(lines[0].size(), 3u);
-  for (int k = 0; k < 3; ++k) EXPECT_NEAR((v.at(lines[0][k] - 1) - objects[1].polyline[k]).norm(), 0.0, 1e-8);
+  for (int k = 0; k < 3; ++k)
+    EXPECT_NEAR((v.at(lines[0][k] - 1) - objects[1].polyline[k]).norm(), 0.0, 1e-8);
 }
 
 TEST(Writers, VtkPolydataWithLinesPolygonsAndObjectIds) {
@@ -407,7 +395,8 @@ TEST(Writers, VtkPolydataWithLinesPolygonsAndObjectIds) {
   EXPECT_LT(maxTriangleError(read, triangles(objects)), 1e-8);
   ASSERT_EQ(lines.size(), 1u);
   EXPECT_EQ(nl_size, 1 + lines[0].size());
-  for (int k = 0; k < 3; ++k) EXPECT_NEAR((v.at(lines[0][k]) - objects[1].polyline[k]).norm(), 0.0, 1e-8);
+  for (int k = 0; k < 3; ++k)
+    EXPECT_NEAR((v.at(lines[0][k]) - objects[1].polyline[k]).norm(), 0.0, 1e-8);
   in >> word >> ncell;
   EXPECT_EQ(word, "CELL_DATA");
   EXPECT_EQ(ncell, nl + nf);
@@ -434,9 +423,11 @@ TEST(Writers, AssimpReadsOurPlyStlAndObj) {
   }
   // OBJ also carries the backbone's vertices (assimp reads its `l` as a line mesh).
   Eigen::Vector3d lo_obj = lo, hi_obj = hi;
-  for (const auto& p : objects[1].polyline) lo_obj = lo_obj.cwiseMin(p), hi_obj = hi_obj.cwiseMax(p);
-  for (const auto& [format, ext] : {std::pair{MeshFormat::kPly, "ply"}, std::pair{MeshFormat::kStl, "stl"},
-                                    std::pair{MeshFormat::kObj, "obj"}}) {
+  for (const auto& p : objects[1].polyline)
+    lo_obj = lo_obj.cwiseMin(p), hi_obj = hi_obj.cwiseMax(p);
+  for (const auto& [format, ext] :
+       {std::pair{MeshFormat::kPly, "ply"}, std::pair{MeshFormat::kStl, "stl"},
+        std::pair{MeshFormat::kObj, "obj"}}) {
     const std::string s = encodeMeshes(objects, format, "cm");
     Assimp::Importer importer;
     const aiScene* scene = importer.ReadFileFromMemory(s.data(), s.size(), 0, ext);

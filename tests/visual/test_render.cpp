@@ -1,7 +1,6 @@
 // The SVG figure: parsed as XML (expat), then its drawn elements checked.
-#include <gtest/gtest.h>
-
 #include <expat.h>
+#include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
@@ -10,6 +9,7 @@
 #include <sstream>
 
 #include "cannula/geometry/sphere.h"
+#include "cannula/geometry/sphere_mesh.h"
 #include "cannula/visual/figure.h"
 #include "cannula/visual/tube_surface.h"
 #include "visual/visual_test_util.h"
@@ -76,7 +76,8 @@ Document parseXml(const std::string& text) {
     auto& d = *static_cast<Document*>(data);
     for (std::size_t i : d.open) d.elements[i].text.append(s, static_cast<std::size_t>(len));
   });
-  doc.well_formed = XML_Parse(parser, text.data(), static_cast<int>(text.size()), 1) == XML_STATUS_OK;
+  doc.well_formed =
+      XML_Parse(parser, text.data(), static_cast<int>(text.size()), 1) == XML_STATUS_OK;
   if (!doc.well_formed) doc.error = XML_ErrorString(XML_GetErrorCode(parser));
   XML_ParserFree(parser);
   return doc;
@@ -99,7 +100,8 @@ struct Fixture {
   }
   std::string render(const geometry::ObstacleSet* obstacles = nullptr) const {
     return renderFigure(makePlanView(problem->scene, problem->model,
-                                     obstacles ? *obstacles : problem->obstacles, plan, "plan.json"));
+                                     obstacles ? *obstacles : problem->obstacles, plan,
+                                     "plan.json"));
   }
 };
 
@@ -160,7 +162,7 @@ TEST(Figure, ShowsTheKeyNumbers) {
   ASSERT_EQ(numbers.size(), 1u);
   const std::string& t = numbers[0]->text;
   for (const char* s : {"tip error 0.0123 cm", "tolerance 0.3 cm", "min clearance 0.4918 cm",
-                               "cost 1.1506", "time 0.312 s", "method paper"})
+                        "cost 1.1506", "time 0.312 s", "method paper"})
     EXPECT_NE(t.find(s), std::string::npos) << s << " in: " << t;
   const auto status = doc.find("tspan", "status");
   ASSERT_EQ(status.size(), 1u);
@@ -190,8 +192,10 @@ TEST(Figure, SpheresAndTipProjectedExactlyWithOneScale) {
       const auto& sj = dynamic_cast<const geometry::Sphere&>(obstacles[j]);
       const Element* cj = by_name.at(sj.name());
       EXPECT_NEAR(cj->number("r"), sj.radius() * s, 0.02) << view;
-      EXPECT_NEAR(cj->number("cx") - c0->number("cx"), (sj.center() - s0.center())[uv.first] * s, 0.05);
-      EXPECT_NEAR(cj->number("cy") - c0->number("cy"), -(sj.center() - s0.center())[uv.second] * s, 0.05);
+      EXPECT_NEAR(cj->number("cx") - c0->number("cx"), (sj.center() - s0.center())[uv.first] * s,
+                  0.05);
+      EXPECT_NEAR(cj->number("cy") - c0->number("cy"), -(sj.center() - s0.center())[uv.second] * s,
+                  0.05);
     }
     const Element* tip = doc.find("circle", "tip", view).at(0);
     const Eigen::Vector3d tip_W = fx.problem->model.backbone(fx.plan.q).tip();
@@ -217,17 +221,18 @@ double runArea(const std::string& d) {
 }
 
 TEST(Figure, LargeMeshIsASmallSilhouetteOfTheRightArea) {
-  // An 82k-triangle icosphere served as a mesh, beside one analytic sphere
+  // An 81k-triangle sphere mesh served as a mesh, beside one analytic sphere
   // of the same size for comparison.
   const Eigen::Vector3d c(12, 12, 8);
   const double r = 2.5;
-  geometry::ObstacleSet set({std::make_shared<test::SurfaceObstacle>(icosphere(c, r, 6), "blob"),
-                             std::make_shared<geometry::Sphere>(Eigen::Vector3d(8, 8, 8), r)});
+  geometry::ObstacleSet set(
+      {std::make_shared<test::SurfaceObstacle>(geometry::sphereMesh(c, r, 143), "blob"),
+       std::make_shared<geometry::Sphere>(Eigen::Vector3d(8, 8, 8), r)});
   const Fixture fx;
   const std::string svg = fx.render(&set);
   const Document doc = parseXml(svg);
   ASSERT_TRUE(doc.well_formed) << doc.error;
-  EXPECT_LT(svg.size(), 200u * 1024u) << "an 82k-triangle mesh must not bloat the figure";
+  EXPECT_LT(svg.size(), 200u * 1024u) << "an 81k-triangle mesh must not bloat the figure";
   for (const std::string& v : kViews) {
     const auto meshes = doc.find("path", "mesh", v);
     ASSERT_EQ(meshes.size(), 1u) << v;
@@ -244,7 +249,9 @@ TEST(Figure, LargeMeshIsASmallSilhouetteOfTheRightArea) {
 class BoxOnly final : public geometry::Obstacle {
  public:
   double signedDistance(const Eigen::Vector3d& p) const override { return p.norm(); }
-  geometry::Aabb bounds() const override { return {Eigen::Vector3d(8, 8, 2), Eigen::Vector3d(12, 10, 5)}; }
+  geometry::Aabb bounds() const override {
+    return {Eigen::Vector3d(8, 8, 2), Eigen::Vector3d(12, 10, 5)};
+  }
   std::string type() const override { return "octomap"; }
 };
 

@@ -162,25 +162,9 @@ std::string scalingSceneJson(const evaluation::PaperEnvironment& env, std::uint6
                              const std::vector<double>& tube_radii,
                              const std::vector<std::string>& mesh_files = {});
 
-/// A closed triangulated sphere: a latitude-longitude grid of `rings` rings
-/// (>= 2) and 2 * rings meridians, poles as single vertices, vertices on the
-/// sphere (so the polyhedron lies inside it), outward-facing triangles.
-/// 4 * rings * (rings - 1) triangles.
-struct SphereMesh {
-  std::vector<Eigen::Vector3d> vertices;
-  std::vector<std::array<int, 3>> triangles;
-};
-SphereMesh sphereMesh(const Eigen::Vector3d& center, double radius, int rings);
-
-/// The ring count whose sphereMesh has closest to `triangles` triangles.
-int ringsForTriangles(long triangles);
-
-/// Binary STL of `mesh` (float coordinates, as written by every STL tool).
-std::string binaryStl(const SphereMesh& mesh);
-
 /// One scaling row's scenes. "spheres": scaledPaperEnvironment with `value`
 /// spheres, analytic; "triangles": the 6-sphere paper environments with each
-/// sphere written to `dir` as a binary STL sphereMesh, about value / 6
+/// sphere written to `dir` as a binary STL geometry::sphereMesh, about value / 6
 /// triangles each; "tubes": the 6-sphere environments with 3 tubes
 /// (r = 10, 5, 2 cm) or 5 tubes (r = 16, 10, 5, 3.5, 2 cm). Scene files go
 /// to `dir` too (created if missing). `triangles_out`: total triangles of

@@ -35,11 +35,12 @@ struct ExportObject {
 struct ExportOptions {
   /// Add the backbone as a polyline (formats with lines only).
   bool backbone = false;
-  /// Add the obstacles: spheres as icospheres, file meshes as loaded (after
-  /// units and transform), via Obstacle::boundaryMesh.
+  /// Add the obstacles: spheres as geometry::sphereMesh, file meshes as
+  /// loaded (after units and transform), via Obstacle::boundaryMesh.
   bool obstacles = false;
   TubeSurfaceOptions tube;
-  int sphere_subdivisions = 3;
+  /// Rings of a sphere obstacle's mesh (geometry::sphereMesh): 18 gives 1224 triangles.
+  int sphere_rings = 18;
 };
 
 /// The objects to export: one closed tube surface per tube with a positive

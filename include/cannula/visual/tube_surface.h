@@ -1,6 +1,6 @@
 /// @file
 /// Closed triangle surfaces for drawing and export: a tube swept along a
-/// circular arc, and a tessellated sphere. World frame, scene units.
+/// circular arc (spheres: geometry/sphere_mesh.h). World frame, scene units.
 #pragma once
 
 #include <Eigen/Core>
@@ -30,12 +30,6 @@ struct TubeSurfaceOptions {
 /// arc's radius of curvature gives a self-intersecting (still closed) surface.
 geometry::TriangleMesh tubeSurface(const kinematics::Arc& arc, double radius,
                                    const TubeSurfaceOptions& options = {});
-
-/// A sphere tessellated as an icosphere: the icosahedron subdivided
-/// `subdivisions` times (20 * 4^n triangles), vertices on the sphere,
-/// counter-clockwise seen from outside.
-geometry::TriangleMesh icosphere(const Eigen::Vector3d& center_W, double radius,
-                                 int subdivisions = 3);
 
 /// The diameter each tube is drawn with (scene units): its own
 /// `outer_diameter` where it has one; where it is 0 (the paper's bare
