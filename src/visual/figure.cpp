@@ -1,7 +1,7 @@
 #include "cannula/visual/figure.h"
 
-#include <algorithm>
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <functional>
@@ -11,6 +11,7 @@
 #include "cannula/core/math.h"
 #include "cannula/core/xml.h"
 #include "cannula/geometry/sphere.h"
+#include "figure_steps.h"
 
 namespace cannula::visual {
 
@@ -44,47 +45,36 @@ std::string tubeColour(std::size_t i) {
   const double c = 0.75 * 0.8, x = c * (1 - std::fabs(std::fmod(h, 2.0) - 1)), m = 0.75 - c;
   double r = 0, gr = 0, b = 0;
   switch (static_cast<int>(h)) {
-    case 0: r = c; gr = x; break;
-    case 1: r = x; gr = c; break;
-    case 2: gr = c; b = x; break;
-    case 3: gr = x; b = c; break;
-    case 4: r = x; b = c; break;
-    default: r = c; b = x; break;
+    case 0:
+      r = c;
+      gr = x;
+      break;
+    case 1:
+      r = x;
+      gr = c;
+      break;
+    case 2:
+      gr = c;
+      b = x;
+      break;
+    case 3:
+      gr = x;
+      b = c;
+      break;
+    case 4:
+      r = x;
+      b = c;
+      break;
+    default:
+      r = c;
+      b = x;
+      break;
   }
   char buf[16];
   std::snprintf(buf, sizeof buf, "#%02x%02x%02x", static_cast<int>((r + m) * 255),
                 static_cast<int>((gr + m) * 255), static_cast<int>((b + m) * 255));
   return buf;
 }
-
-struct ViewDef {
-  std::string id, title, u_label, v_label;
-  Eigen::Vector3d u, v, w;  // screen right, screen up, toward the viewer
-  bool oblique = false;
-};
-
-std::vector<ViewDef> views() {
-  std::vector<ViewDef> out;
-  out.push_back({"top", "Top view (x-y plane, looking down z)", "x", "y", Eigen::Vector3d::UnitX(),
-                 Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ(), false});
-  out.push_back({"front", "Front view (x-z plane, looking along +y)", "x", "z",
-                 Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ(), -Eigen::Vector3d::UnitY(), false});
-  out.push_back({"side", "Side view (y-z plane, looking along -x)", "y", "z",
-                 Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ(), Eigen::Vector3d::UnitX(), false});
-  const Eigen::Vector3d w = Eigen::Vector3d(1.0, -1.4, 0.9).normalized();
-  const Eigen::Vector3d v = (Eigen::Vector3d::UnitZ() - w.z() * w).normalized();
-  out.push_back({"oblique", "Oblique view (from +x, -y, +z)", "", "", v.cross(w), v, w, true});
-  return out;
-}
-
-// One obstacle as drawn: a sphere (exact circle) or a triangle surface.
-struct DrawnObstacle {
-  std::string name;
-  const geometry::Sphere* sphere = nullptr;
-  geometry::TriangleMesh mesh;
-  std::string kind;  // "sphere", "mesh", "box"
-  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
-};
 
 geometry::TriangleMesh boxMesh(const geometry::Aabb& b) {
   geometry::TriangleMesh m;
@@ -96,16 +86,155 @@ geometry::TriangleMesh boxMesh(const geometry::Aabb& b) {
   return m;
 }
 
+}  // namespace
+
+namespace detail {
+
+std::vector<ViewDef> figureViews() {
+  std::vector<ViewDef> out;
+  out.push_back({"top", "Top view (x-y plane, looking down z)", "x", "y", Eigen::Vector3d::UnitX(),
+                 Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ(), false});
+  out.push_back({"front", "Front view (x-z plane, looking along +y)", "x", "z",
+                 Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ(), -Eigen::Vector3d::UnitY(),
+                 false});
+  out.push_back({"side", "Side view (y-z plane, looking along -x)", "y", "z",
+                 Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ(), Eigen::Vector3d::UnitX(),
+                 false});
+  const Eigen::Vector3d w = Eigen::Vector3d(1.0, -1.4, 0.9).normalized();
+  const Eigen::Vector3d v = (Eigen::Vector3d::UnitZ() - w.z() * w).normalized();
+  out.push_back({"oblique", "Oblique view (from +x, -y, +z)", "", "", v.cross(w), v, w, true});
+  return out;
+}
+
+std::vector<DrawnObstacle> drawnObstacles(const geometry::ObstacleSet& obstacles) {
+  std::vector<DrawnObstacle> out;
+  for (const auto& o : obstacles.obstacles()) {
+    DrawnObstacle d;
+    d.name = o->name();
+    if (const auto* sphere = dynamic_cast<const geometry::Sphere*>(o.get())) {
+      d.sphere = sphere;
+      d.kind = "sphere";
+      d.centre = sphere->center();
+    } else {
+      const geometry::Aabb b = o->bounds();
+      if (auto mesh = o->boundaryMesh(); mesh && !mesh->triangles.empty()) {
+        d.mesh = std::move(*mesh);
+        d.kind = "mesh";
+      } else if (b.min.allFinite() && b.max.allFinite()) {
+        d.mesh = boxMesh(b);
+        d.kind = "box";
+      } else {
+        continue;
+      }
+      d.centre = 0.5 * (b.min + b.max);
+    }
+    out.push_back(std::move(d));
+  }
+  return out;
+}
+
 std::vector<Eigen::Vector3d> arcPoints(const kinematics::Arc& arc) {
-  const int n = std::max(1, static_cast<int>(std::ceil(arc.curvature * arc.length / (2.0 * kPi / 180.0))));
+  const int n =
+      std::max(1, static_cast<int>(std::ceil(arc.curvature * arc.length / (2.0 * kPi / 180.0))));
   std::vector<Eigen::Vector3d> pts;
   for (int k = 0; k <= n; ++k) pts.push_back(arc.point(arc.length * k / n));
   return pts;
 }
 
-// The silhouette of a triangle surface projected into a panel, as a path of
-// horizontal runs of grid cells.
-std::string silhouettePath(const geometry::TriangleMesh& mesh, const std::function<Eigen::Vector2d(const Eigen::Vector3d&)>& project,
+FigureContent figureContent(const PlanView& view) {
+  FigureContent c;
+  c.start = view.model.base().p_WB;
+  c.target = view.target;
+  c.tolerance = view.scene.planner.tolerance;
+  for (const auto& arc : view.backbone.arcs()) c.tube_points.push_back(arcPoints(arc));
+  c.obstacles = drawnObstacles(view.obstacles);
+  return c;
+}
+
+void Extent::add(double u, double v, double r) {
+  if (!std::isfinite(u) || !std::isfinite(v)) return;
+  u0 = std::min(u0, u - r), u1 = std::max(u1, u + r), v0 = std::min(v0, v - r),
+  v1 = std::max(v1, v + r);
+}
+
+Extent viewExtent(const ViewDef& view, const FigureContent& content) {
+  Extent e;
+  auto add = [&](const Eigen::Vector3d& p, double r = 0.0) {
+    e.add(p.dot(view.u), p.dot(view.v), r);
+  };
+  add(content.start);
+  add(content.target, content.tolerance);
+  for (const auto& pts : content.tube_points)
+    for (const auto& p : pts) add(p);
+  for (const auto& o : content.obstacles) {
+    if (o.sphere) {
+      add(o.sphere->center(), o.sphere->radius());
+    } else {
+      for (const auto& p : o.mesh.vertices) add(p);
+    }
+  }
+  return e;
+}
+
+double commonScale(const std::vector<Extent>& extents, double panel_width, double panel_height) {
+  double scale = 1e300;
+  for (const Extent& e : extents) {
+    const double du = std::max(e.u1 - e.u0, 1e-12), dv = std::max(e.v1 - e.v0, 1e-12);
+    scale = std::min({scale, (panel_width - 2 * kPad) / du, (panel_height - 2 * kPad - 10) / dv});
+  }
+  if (!std::isfinite(scale) || !(scale > 0.0)) scale = 1.0;
+  return scale;
+}
+
+Eigen::Vector2d Panel::project(const Eigen::Vector3d& p_W) const {
+  return Eigen::Vector2d(mx + (p_W.dot(u) - cu) * scale, my - (p_W.dot(v) - cv) * scale);
+}
+
+Panel panelAt(std::size_t index, const ViewDef& view, const Extent& extent, double scale,
+              double panel_width, double panel_height) {
+  Panel p;
+  p.x0 = kGap + (index % 2) * (panel_width + kGap);
+  p.y0 = kHeader + (index / 2) * (panel_height + kGap);
+  p.scale = scale;
+  p.u = view.u;
+  p.v = view.v;
+  const double cu = 0.5 * (extent.u0 + extent.u1), cv = 0.5 * (extent.v0 + extent.v1);
+  p.cu = std::isfinite(cu) ? cu : 0.0;
+  p.cv = std::isfinite(cv) ? cv : 0.0;
+  p.mx = p.x0 + 0.5 * panel_width;
+  p.my = p.y0 + 0.5 * panel_height + 5;  // drawing centre, below the title
+  return p;
+}
+
+std::string headerNumbers(const planner::PlanResult& plan, const std::string& units,
+                          double tolerance) {
+  std::string numbers;
+  if (plan.hasAttempt()) {
+    numbers = "tip error " +
+              (std::isfinite(plan.tip_error) ? f(plan.tip_error, 4) : g(plan.tip_error)) + " " +
+              units + " (tolerance " + g(tolerance) + " " + units + ")  \xC2\xB7  min clearance " +
+              (std::isinf(plan.min_clearance) ? std::string("none (no obstacles)")
+                                              : g(plan.min_clearance) + " " + units);
+    if (!plan.closest_obstacle.empty()) numbers += " (" + plan.closest_obstacle + ")";
+    numbers += "  \xC2\xB7  cost " + g(plan.cost, 5);
+  } else {
+    numbers = "no configuration";
+  }
+  numbers += "  \xC2\xB7  time " + g(plan.time_s, 3) + " s";
+  if (!plan.method.empty()) numbers += "  \xC2\xB7  method " + plan.method;
+  return numbers;
+}
+
+double niceLength(double at_most) {
+  if (!(at_most > 0.0) || !std::isfinite(at_most)) return 1.0;
+  const double p = std::pow(10.0, std::floor(std::log10(at_most)));
+  for (double m : {5.0, 2.0, 1.0})
+    if (m * p <= at_most) return m * p;
+  return p;
+}
+
+std::string silhouettePath(const geometry::TriangleMesh& mesh,
+                           const std::function<Eigen::Vector2d(const Eigen::Vector3d&)>& project,
                            double x0, double y0, double w, double h, double cell) {
   const int nx = std::max(1, static_cast<int>(std::ceil(w / cell)));
   const int ny = std::max(1, static_cast<int>(std::ceil(h / cell)));
@@ -116,7 +245,8 @@ std::string silhouettePath(const geometry::TriangleMesh& mesh, const std::functi
   auto mark = [&](int i, int j) {
     if (i >= 0 && j >= 0 && i < nx && j < ny) grid[static_cast<std::size_t>(j) * nx + i] = 1;
   };
-  for (const auto& p : s) mark(static_cast<int>(std::floor(p.x())), static_cast<int>(std::floor(p.y())));
+  for (const auto& p : s)
+    mark(static_cast<int>(std::floor(p.x())), static_cast<int>(std::floor(p.y())));
   for (const auto& t : mesh.triangles) {
     const Eigen::Vector2d &a = s[t[0]], &b = s[t[1]], &c = s[t[2]];
     const double area = (b - a).x() * (c - a).y() - (b - a).y() * (c - a).x();
@@ -144,278 +274,278 @@ std::string silhouettePath(const geometry::TriangleMesh& mesh, const std::functi
       }
       int k = i;
       while (k < nx && grid[static_cast<std::size_t>(j) * nx + k]) ++k;
-      d += "M" + f(x0 + i * cell, 1) + " " + f(y0 + j * cell, 1) + "h" + f((k - i) * cell, 1) + "v" +
-           f(cell, 1) + "h" + f(-(k - i) * cell, 1) + "z";
+      d += "M" + f(x0 + i * cell, 1) + " " + f(y0 + j * cell, 1) + "h" + f((k - i) * cell, 1) +
+           "v" + f(cell, 1) + "h" + f(-(k - i) * cell, 1) + "z";
       i = k;
     }
   }
   return d;
 }
 
-double niceLength(double at_most) {
-  if (!(at_most > 0.0) || !std::isfinite(at_most)) return 1.0;
-  const double p = std::pow(10.0, std::floor(std::log10(at_most)));
-  for (double m : {5.0, 2.0, 1.0})
-    if (m * p <= at_most) return m * p;
-  return p;
+}  // namespace detail
+
+namespace {
+
+using detail::DrawnObstacle;
+using detail::FigureContent;
+using detail::Panel;
+using detail::ViewDef;
+
+// Page sizes: two columns and two rows of panels, the header and the legend.
+double pageWidth(const FigureOptions& options) { return 2 * options.panel_width + 3 * kGap; }
+double pageHeight(const FigureOptions& options) {
+  return kHeader + 2 * options.panel_height + kGap + kGap + kLegend;
 }
 
-}  // namespace
-
-std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
-  const io::Scene& scene = pv.scene;
+void writeHeader(std::ostream& o, const std::string& title, const PlanView& pv) {
   const planner::PlanResult& plan = pv.plan;
-  const std::string& units = scene.units;
-  const double pw = options.panel_width, ph = options.panel_height;
-  const double width = 2 * pw + 3 * kGap;
-  const double height = kHeader + 2 * ph + kGap + kGap + kLegend;
-  const bool has_plan = plan.hasAttempt();
-  const auto& arcs = pv.backbone.arcs();
-  const Eigen::Vector3d start = pv.model.base().p_WB;
-  const double tolerance = scene.planner.tolerance;
-
-  std::vector<DrawnObstacle> obstacles;
-  for (const auto& o : pv.obstacles.obstacles()) {
-    DrawnObstacle d;
-    d.name = o->name();
-    if (const auto* sphere = dynamic_cast<const geometry::Sphere*>(o.get())) {
-      d.sphere = sphere;
-      d.kind = "sphere";
-      d.centre = sphere->center();
-    } else {
-      const geometry::Aabb b = o->bounds();
-      if (auto mesh = o->boundaryMesh(); mesh && !mesh->triangles.empty()) {
-        d.mesh = std::move(*mesh);
-        d.kind = "mesh";
-      } else if (b.min.allFinite() && b.max.allFinite()) {
-        d.mesh = boxMesh(b);
-        d.kind = "box";
-      } else {
-        continue;
-      }
-      d.centre = 0.5 * (b.min + b.max);
-    }
-    obstacles.push_back(std::move(d));
-  }
-  std::vector<std::vector<Eigen::Vector3d>> tube_points;
-  for (const auto& arc : arcs) tube_points.push_back(arcPoints(arc));
-
-  // One scale for every view: the largest that fits each view's content.
-  const std::vector<ViewDef> defs = views();
-  struct Extent {
-    double u0 = 1e300, u1 = -1e300, v0 = 1e300, v1 = -1e300;
-    void add(double u, double v, double r = 0.0) {
-      if (!std::isfinite(u) || !std::isfinite(v)) return;
-      u0 = std::min(u0, u - r), u1 = std::max(u1, u + r), v0 = std::min(v0, v - r), v1 = std::max(v1, v + r);
-    }
-  };
-  std::vector<Extent> extents(defs.size());
-  double scale = 1e300;
-  for (std::size_t k = 0; k < defs.size(); ++k) {
-    const ViewDef& vd = defs[k];
-    Extent& e = extents[k];
-    auto add = [&](const Eigen::Vector3d& p, double r = 0.0) { e.add(p.dot(vd.u), p.dot(vd.v), r); };
-    add(start);
-    add(pv.target, tolerance);
-    for (const auto& pts : tube_points)
-      for (const auto& p : pts) add(p);
-    for (const auto& o : obstacles) {
-      if (o.sphere) {
-        add(o.sphere->center(), o.sphere->radius());
-      } else {
-        for (const auto& p : o.mesh.vertices) add(p);
-      }
-    }
-    const double du = std::max(e.u1 - e.u0, 1e-12), dv = std::max(e.v1 - e.v0, 1e-12);
-    scale = std::min({scale, (pw - 2 * kPad) / du, (ph - 2 * kPad - 10) / dv});
-  }
-  if (!std::isfinite(scale) || !(scale > 0.0)) scale = 1.0;
-  const std::vector<double>& diameters = pv.diameters;
-
-  std::ostringstream o;
-  o << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
-    << "<svg xmlns=\"http://www.w3.org/2000/svg\" version=\"1.1\" width=\"" << f(width, 0)
-    << "\" height=\"" << f(height, 0) << "\" viewBox=\"0 0 " << f(width, 0) << " " << f(height, 0)
-    << "\" font-family=\"sans-serif\">\n";
-  const std::string title = options.title.empty() ? "cannula plan: " + scene.name : options.title;
-  o << "<title>" << xmlEscape(title) << "</title>\n";
-  o << "<rect width=\"100%\" height=\"100%\" fill=\"#ffffff\"/>\n";
-
-  // Header: status and key numbers.
-  o << "<g class=\"header\">\n<text x=\"" << f(kGap, 0) << "\" y=\"26\" font-size=\"18\" font-weight=\"bold\">"
-    << xmlEscape(title) << " <tspan class=\"status\" fill=\"" << (plan.success() ? "#1a7f37" : "#c62828") << "\">"
+  o << "<g class=\"header\">\n<text x=\"" << f(kGap, 0)
+    << "\" y=\"26\" font-size=\"18\" font-weight=\"bold\">" << xmlEscape(title)
+    << " <tspan class=\"status\" fill=\"" << (plan.success() ? "#1a7f37" : "#c62828") << "\">"
     << (plan.success() ? "success" : "FAILED") << "</tspan></text>\n";
-  std::string numbers;
-  if (has_plan) {
-    numbers = "tip error " + (std::isfinite(plan.tip_error) ? f(plan.tip_error, 4) : g(plan.tip_error)) + " " + units + " (tolerance " + g(tolerance) + " " +
-              units + ")  \xC2\xB7  min clearance " +
-              (std::isinf(plan.min_clearance) ? std::string("none (no obstacles)")
-                                               : g(plan.min_clearance) + " " + units);
-    if (!plan.closest_obstacle.empty()) numbers += " (" + plan.closest_obstacle + ")";
-    numbers += "  \xC2\xB7  cost " + g(plan.cost, 5);
-  } else {
-    numbers = "no configuration";
-  }
-  numbers += "  \xC2\xB7  time " + g(plan.time_s, 3) + " s";
-  if (!plan.method.empty()) numbers += "  \xC2\xB7  method " + plan.method;
   o << "<text class=\"numbers\" x=\"" << f(kGap, 0) << "\" y=\"46\" font-size=\"13\" fill=\"#222\">"
-    << xmlEscape(numbers) << "</text>\n";
+    << xmlEscape(detail::headerNumbers(plan, pv.scene.units, pv.scene.planner.tolerance))
+    << "</text>\n";
   if (!plan.success() && !plan.reason.empty())
-    o << "<text class=\"reason\" x=\"" << f(kGap, 0) << "\" y=\"60\" font-size=\"11\" fill=\"#c62828\">reason: "
-      << xmlEscape(plan.reason) << "</text>\n";
+    o << "<text class=\"reason\" x=\"" << f(kGap, 0)
+      << "\" y=\"60\" font-size=\"11\" fill=\"#c62828\">reason: " << xmlEscape(plan.reason)
+      << "</text>\n";
   o << "</g>\n";
+}
 
-  for (std::size_t k = 0; k < defs.size(); ++k) {
-    const ViewDef& vd = defs[k];
-    const Extent& e = extents[k];
-    const double x0 = kGap + (k % 2) * (pw + kGap);
-    const double y0 = kHeader + (k / 2) * (ph + kGap);
-    const double cu = 0.5 * (e.u0 + e.u1), cv = 0.5 * (e.v0 + e.v1);
-    const double mx = x0 + 0.5 * pw, my = y0 + 0.5 * ph + 5;  // drawing centre, below the title
-    auto project = [&](const Eigen::Vector3d& p) {
-      return Eigen::Vector2d(mx + (p.dot(vd.u) - (std::isfinite(cu) ? cu : 0.0)) * scale,
-                             my - (p.dot(vd.v) - (std::isfinite(cv) ? cv : 0.0)) * scale);
-    };
-    o << "<g class=\"view\" id=\"view-" << vd.id << "\">\n";
-    o << "<rect class=\"panel\" x=\"" << f(x0, 1) << "\" y=\"" << f(y0, 1) << "\" width=\"" << f(pw, 1)
-      << "\" height=\"" << f(ph, 1) << "\" fill=\"#fbfbfd\" stroke=\"#c8ccd4\"/>\n";
-    o << "<text class=\"view-title\" x=\"" << f(x0 + 8, 1) << "\" y=\"" << f(y0 + 17, 1)
-      << "\" font-size=\"12\" fill=\"#333\">" << xmlEscape(vd.title) << ", " << xmlEscape(units) << "</text>\n";
-
-    // Obstacles, far ones first.
-    std::vector<const DrawnObstacle*> order;
-    for (const auto& ob : obstacles) order.push_back(&ob);
-    std::stable_sort(order.begin(), order.end(), [&](const DrawnObstacle* a, const DrawnObstacle* b) {
-      return a->centre.dot(vd.w) < b->centre.dot(vd.w);
-    });
-    for (const DrawnObstacle* ob : order) {
-      if (ob->sphere) {
-        const Eigen::Vector2d c = project(ob->sphere->center());
-        o << "<circle class=\"obstacle sphere\" data-name=\"" << xmlEscape(ob->name) << "\" cx=\"" << f(c.x())
-          << "\" cy=\"" << f(c.y()) << "\" r=\"" << f(ob->sphere->radius() * scale)
-          << "\" fill=\"#8c9bb5\" fill-opacity=\"0.40\" stroke=\"#4a5872\" stroke-width=\"1\"/>\n";
-      } else if (ob->kind == "box") {
-        // No surface to show (e.g. an octree): its bounding box, dashed.
-        std::string d;
-        for (int i = 0; i < 8; ++i)
-          for (int axis = 0; axis < 3; ++axis) {
-            if (i & (1 << axis)) continue;
-            const Eigen::Vector2d a = project(ob->mesh.vertices[i]);
-            const Eigen::Vector2d b = project(ob->mesh.vertices[i | (1 << axis)]);
-            d += "M" + f(a.x()) + " " + f(a.y()) + "L" + f(b.x()) + " " + f(b.y());
-          }
-        o << "<path class=\"obstacle box\" data-name=\"" << xmlEscape(ob->name) << "\" d=\"" << d
-          << "\" fill=\"none\" stroke=\"#6d5a48\" stroke-width=\"1\" stroke-dasharray=\"4 3\"/>\n";
-      } else {
-        static const char* kMeshColours[] = {"#b08d6e", "#8fa876", "#c08a8a", "#c2a65a", "#7fa3b0"};
-        const std::size_t colour = static_cast<std::size_t>(ob - obstacles.data()) % 5;
-        o << "<path class=\"obstacle mesh\" data-name=\"" << xmlEscape(ob->name) << "\" d=\""
-          << silhouettePath(ob->mesh, project, x0, y0, pw, ph, options.mesh_cell) << "\" fill=\""
-          << kMeshColours[colour] << "\" fill-opacity=\"0.45\"/>\n";
-      }
+// The 12 edges of a bounding box (corners in bit order x, y, z), dashed.
+std::string boxEdgesPath(const DrawnObstacle& ob, const Panel& panel) {
+  std::string d;
+  for (int i = 0; i < 8; ++i)
+    for (int axis = 0; axis < 3; ++axis) {
+      if (i & (1 << axis)) continue;
+      const Eigen::Vector2d a = panel.project(ob.mesh.vertices[i]);
+      const Eigen::Vector2d b = panel.project(ob.mesh.vertices[i | (1 << axis)]);
+      d += "M" + f(a.x()) + " " + f(a.y()) + "L" + f(b.x()) + " " + f(b.y());
     }
-    for (const DrawnObstacle* ob : order) {
-      const Eigen::Vector2d c = project(ob->centre);
-      o << "<text class=\"obstacle-label\" x=\"" << f(c.x()) << "\" y=\"" << f(c.y() + 3)
-        << "\" font-size=\"9\" fill=\"#39445a\" text-anchor=\"middle\">" << xmlEscape(ob->name) << "</text>\n";
-    }
+  return d;
+}
 
-    // Tubes, outermost first, each its exposed arc.
-    for (std::size_t i = 0; i < tube_points.size(); ++i) {
-      std::string pts;
-      for (const auto& p : tube_points[i]) {
-        const Eigen::Vector2d s = project(p);
-        pts += (pts.empty() ? "" : " ") + f(s.x()) + "," + f(s.y());
-      }
-      if (tube_points[i].size() == 1) pts += " " + pts;
-      o << "<polyline class=\"tube\" data-tube=\"" << xmlEscape(pv.model.tube(i).name) << "\" points=\"" << pts
-        << "\" fill=\"none\" stroke=\"" << tubeColour(i) << "\" stroke-width=\""
-        << f(std::max(1.5, diameters[i] * scale)) << "\" stroke-linecap=\"round\" stroke-linejoin=\"round\"/>\n";
-    }
-
-    // Start, target with its tolerance, tip.
-    const Eigen::Vector2d ps = project(start), pt = project(pv.target);
-    o << "<rect class=\"start\" x=\"" << f(ps.x() - 4.5) << "\" y=\"" << f(ps.y() - 4.5)
-      << "\" width=\"9\" height=\"9\" fill=\"#ffffff\" stroke=\"#000000\" stroke-width=\"1.5\"/>\n";
-    o << "<circle class=\"tolerance\" cx=\"" << f(pt.x()) << "\" cy=\"" << f(pt.y()) << "\" r=\""
-      << f(tolerance * scale) << "\" fill=\"none\" stroke=\"#000000\" stroke-width=\"0.8\" stroke-dasharray=\"3 2\"/>\n";
-    o << "<path class=\"target\" d=\"M" << f(pt.x() - 6) << " " << f(pt.y() - 6) << "L" << f(pt.x() + 6) << " "
-      << f(pt.y() + 6) << "M" << f(pt.x() - 6) << " " << f(pt.y() + 6) << "L" << f(pt.x() + 6) << " "
-      << f(pt.y() - 6) << "\" stroke=\"#000000\" stroke-width=\"2\"/>\n";
-    if (has_plan) {
-      const Eigen::Vector2d pp = project(pv.backbone.tip());
-      o << "<circle class=\"tip\" cx=\"" << f(pp.x()) << "\" cy=\"" << f(pp.y())
-        << "\" r=\"3.5\" fill=\"#ffcc00\" stroke=\"#000000\" stroke-width=\"1\"/>\n";
-    }
-
-    // Axes, bottom left.
-    const double ax = x0 + 14, ay = y0 + ph - 14;
-    o << "<g class=\"axes\" font-size=\"10\" fill=\"#333\" stroke=\"#333\">\n";
-    auto axis = [&](const Eigen::Vector2d& dir, const std::string& label) {
-      const double len = 26.0;
-      if (dir.norm() < 0.15) return;  // (nearly) along the line of sight
-      const Eigen::Vector2d end = Eigen::Vector2d(ax, ay) + len * dir;
-      const bool right = dir.x() > 0.9;  // a long label reads on from the arrow's end
-      const Eigen::Vector2d lab = Eigen::Vector2d(ax, ay) + (len + (right ? 4 : 7)) * dir.normalized();
-      o << "<path d=\"M" << f(ax) << " " << f(ay) << "L" << f(end.x()) << " " << f(end.y())
-        << "\" stroke-width=\"1.2\"/><text x=\"" << f(lab.x()) << "\" y=\"" << f(lab.y() + 3.5)
-        << "\" stroke=\"none\" text-anchor=\"" << (right ? "start" : "middle") << "\">" << xmlEscape(label)
-        << "</text>\n";
-    };
-    if (vd.oblique) {
-      for (int a = 0; a < 3; ++a) {
-        const Eigen::Vector3d ea = Eigen::Vector3d::Unit(a);
-        axis(Eigen::Vector2d(ea.dot(vd.u), -ea.dot(vd.v)), std::string(1, static_cast<char>('x' + a)));
-      }
+// Obstacles far ones first, then their labels on top.
+void writeObstacles(std::ostream& o, const ViewDef& vd, const Panel& panel,
+                    const std::vector<DrawnObstacle>& obstacles, const FigureOptions& options) {
+  std::vector<const DrawnObstacle*> order;
+  for (const auto& ob : obstacles) order.push_back(&ob);
+  std::stable_sort(order.begin(), order.end(), [&](const DrawnObstacle* a, const DrawnObstacle* b) {
+    return a->centre.dot(vd.w) < b->centre.dot(vd.w);
+  });
+  const auto project = [&panel](const Eigen::Vector3d& p) { return panel.project(p); };
+  for (const DrawnObstacle* ob : order) {
+    if (ob->sphere) {
+      const Eigen::Vector2d c = panel.project(ob->sphere->center());
+      o << "<circle class=\"obstacle sphere\" data-name=\"" << xmlEscape(ob->name) << "\" cx=\""
+        << f(c.x()) << "\" cy=\"" << f(c.y()) << "\" r=\"" << f(ob->sphere->radius() * panel.scale)
+        << "\" fill=\"#8c9bb5\" fill-opacity=\"0.40\" stroke=\"#4a5872\" stroke-width=\"1\"/>\n";
+    } else if (ob->kind == "box") {
+      // No surface to show (e.g. an octree): its bounding box, dashed.
+      o << "<path class=\"obstacle box\" data-name=\"" << xmlEscape(ob->name) << "\" d=\""
+        << boxEdgesPath(*ob, panel)
+        << "\" fill=\"none\" stroke=\"#6d5a48\" stroke-width=\"1\" stroke-dasharray=\"4 3\"/>\n";
     } else {
-      axis({1, 0}, vd.u_label + " (" + units + ")");
-      axis({0, -1}, vd.v_label);
+      static const char* kMeshColours[] = {"#b08d6e", "#8fa876", "#c08a8a", "#c2a65a", "#7fa3b0"};
+      const std::size_t colour = static_cast<std::size_t>(ob - obstacles.data()) % 5;
+      o << "<path class=\"obstacle mesh\" data-name=\"" << xmlEscape(ob->name) << "\" d=\""
+        << detail::silhouettePath(ob->mesh, project, panel.x0, panel.y0, options.panel_width,
+                                  options.panel_height, options.mesh_cell)
+        << "\" fill=\"" << kMeshColours[colour] << "\" fill-opacity=\"0.45\"/>\n";
     }
-    o << "</g>\n";
-
-    // Scale bar, bottom right.
-    const double len = niceLength(0.25 * pw / scale);
-    const double px = len * scale, bx1 = x0 + pw - 14, bx0 = bx1 - px, by = y0 + ph - 12;
-    o << "<g class=\"scale-bar\"><path d=\"M" << f(bx0) << " " << f(by - 4) << "v4h" << f(px) << "v-4\" fill=\"none\" "
-      << "stroke=\"#000000\" stroke-width=\"1.5\"/><text x=\"" << f(0.5 * (bx0 + bx1)) << "\" y=\""
-      << f(by - 7) << "\" font-size=\"10\" text-anchor=\"middle\">" << g(len) << " " << xmlEscape(units)
-      << "</text></g>\n";
-    o << "</g>\n";
   }
+  for (const DrawnObstacle* ob : order) {
+    const Eigen::Vector2d c = panel.project(ob->centre);
+    o << "<text class=\"obstacle-label\" x=\"" << f(c.x()) << "\" y=\"" << f(c.y() + 3)
+      << "\" font-size=\"9\" fill=\"#39445a\" text-anchor=\"middle\">" << xmlEscape(ob->name)
+      << "</text>\n";
+  }
+}
 
-  // Legend.
-  const double ly = kHeader + 2 * ph + kGap + kGap + 4;
-  o << "<g class=\"legend\" font-size=\"11\" fill=\"#222\">\n";
+// Tubes, outermost first, each its exposed arc.
+void writeTubes(std::ostream& o, const Panel& panel, const FigureContent& content,
+                const PlanView& pv) {
+  for (std::size_t i = 0; i < content.tube_points.size(); ++i) {
+    std::string pts;
+    for (const auto& p : content.tube_points[i]) {
+      const Eigen::Vector2d s = panel.project(p);
+      pts += (pts.empty() ? "" : " ") + f(s.x()) + "," + f(s.y());
+    }
+    if (content.tube_points[i].size() == 1) pts += " " + pts;
+    o << "<polyline class=\"tube\" data-tube=\"" << xmlEscape(pv.model.tube(i).name)
+      << "\" points=\"" << pts << "\" fill=\"none\" stroke=\"" << tubeColour(i)
+      << "\" stroke-width=\"" << f(std::max(1.5, pv.diameters[i] * panel.scale))
+      << "\" stroke-linecap=\"round\" stroke-linejoin=\"round\"/>\n";
+  }
+}
+
+// Start, target with its tolerance, tip.
+void writeMarkers(std::ostream& o, const Panel& panel, const FigureContent& content,
+                  const PlanView& pv) {
+  const Eigen::Vector2d ps = panel.project(content.start), pt = panel.project(pv.target);
+  o << "<rect class=\"start\" x=\"" << f(ps.x() - 4.5) << "\" y=\"" << f(ps.y() - 4.5)
+    << "\" width=\"9\" height=\"9\" fill=\"#ffffff\" stroke=\"#000000\" stroke-width=\"1.5\"/>\n";
+  o << "<circle class=\"tolerance\" cx=\"" << f(pt.x()) << "\" cy=\"" << f(pt.y()) << "\" r=\""
+    << f(content.tolerance * panel.scale)
+    << "\" fill=\"none\" stroke=\"#000000\" stroke-width=\"0.8\" stroke-dasharray=\"3 2\"/>\n";
+  o << "<path class=\"target\" d=\"M" << f(pt.x() - 6) << " " << f(pt.y() - 6) << "L"
+    << f(pt.x() + 6) << " " << f(pt.y() + 6) << "M" << f(pt.x() - 6) << " " << f(pt.y() + 6) << "L"
+    << f(pt.x() + 6) << " " << f(pt.y() - 6) << "\" stroke=\"#000000\" stroke-width=\"2\"/>\n";
+  if (pv.plan.hasAttempt()) {
+    const Eigen::Vector2d pp = panel.project(pv.backbone.tip());
+    o << "<circle class=\"tip\" cx=\"" << f(pp.x()) << "\" cy=\"" << f(pp.y())
+      << "\" r=\"3.5\" fill=\"#ffcc00\" stroke=\"#000000\" stroke-width=\"1\"/>\n";
+  }
+}
+
+// Axes, bottom left.
+void writeAxes(std::ostream& o, const ViewDef& vd, const Panel& panel, double panel_height,
+               const std::string& units) {
+  const double ax = panel.x0 + 14, ay = panel.y0 + panel_height - 14;
+  o << "<g class=\"axes\" font-size=\"10\" fill=\"#333\" stroke=\"#333\">\n";
+  auto axis = [&](const Eigen::Vector2d& dir, const std::string& label) {
+    const double len = 26.0;
+    if (dir.norm() < 0.15) return;  // (nearly) along the line of sight
+    const Eigen::Vector2d end = Eigen::Vector2d(ax, ay) + len * dir;
+    const bool right = dir.x() > 0.9;  // a long label reads on from the arrow's end
+    const Eigen::Vector2d lab =
+        Eigen::Vector2d(ax, ay) + (len + (right ? 4 : 7)) * dir.normalized();
+    o << "<path d=\"M" << f(ax) << " " << f(ay) << "L" << f(end.x()) << " " << f(end.y())
+      << "\" stroke-width=\"1.2\"/><text x=\"" << f(lab.x()) << "\" y=\"" << f(lab.y() + 3.5)
+      << "\" stroke=\"none\" text-anchor=\"" << (right ? "start" : "middle") << "\">"
+      << xmlEscape(label) << "</text>\n";
+  };
+  if (vd.oblique) {
+    for (int a = 0; a < 3; ++a) {
+      const Eigen::Vector3d ea = Eigen::Vector3d::Unit(a);
+      axis(Eigen::Vector2d(ea.dot(vd.u), -ea.dot(vd.v)),
+           std::string(1, static_cast<char>('x' + a)));
+    }
+  } else {
+    axis({1, 0}, vd.u_label + " (" + units + ")");
+    axis({0, -1}, vd.v_label);
+  }
+  o << "</g>\n";
+}
+
+// Scale bar, bottom right.
+void writeScaleBar(std::ostream& o, const Panel& panel, const FigureOptions& options,
+                   const std::string& units) {
+  const double pw = options.panel_width, scale = panel.scale;
+  const double len = detail::niceLength(0.25 * pw / scale);
+  const double px = len * scale, bx1 = panel.x0 + pw - 14, bx0 = bx1 - px,
+               by = panel.y0 + options.panel_height - 12;
+  o << "<g class=\"scale-bar\"><path d=\"M" << f(bx0) << " " << f(by - 4) << "v4h" << f(px)
+    << "v-4\" fill=\"none\" "
+    << "stroke=\"#000000\" stroke-width=\"1.5\"/><text x=\"" << f(0.5 * (bx0 + bx1)) << "\" y=\""
+    << f(by - 7) << "\" font-size=\"10\" text-anchor=\"middle\">" << g(len) << " "
+    << xmlEscape(units) << "</text></g>\n";
+}
+
+void writeView(std::ostream& o, const ViewDef& vd, const Panel& panel, const FigureContent& content,
+               const PlanView& pv, const FigureOptions& options) {
+  const std::string& units = pv.scene.units;
+  o << "<g class=\"view\" id=\"view-" << vd.id << "\">\n";
+  o << "<rect class=\"panel\" x=\"" << f(panel.x0, 1) << "\" y=\"" << f(panel.y0, 1)
+    << "\" width=\"" << f(options.panel_width, 1) << "\" height=\"" << f(options.panel_height, 1)
+    << "\" fill=\"#fbfbfd\" stroke=\"#c8ccd4\"/>\n";
+  o << "<text class=\"view-title\" x=\"" << f(panel.x0 + 8, 1) << "\" y=\"" << f(panel.y0 + 17, 1)
+    << "\" font-size=\"12\" fill=\"#333\">" << xmlEscape(vd.title) << ", " << xmlEscape(units)
+    << "</text>\n";
+  writeObstacles(o, vd, panel, content.obstacles, options);
+  writeTubes(o, panel, content, pv);
+  writeMarkers(o, panel, content, pv);
+  writeAxes(o, vd, panel, options.panel_height, units);
+  writeScaleBar(o, panel, options, units);
+  o << "</g>\n";
+}
+
+// One entry per tube, wrapping into rows; returns the height of the rows.
+double writeTubeLegend(std::ostream& o, const PlanView& pv, double ly, double width) {
+  const std::string& units = pv.scene.units;
   double lx = kGap, row = 0;
   for (std::size_t i = 0; i < pv.model.tubeCount(); ++i) {
-    const std::string label = pv.model.tube(i).name + "  \xC3\x98 " + g(diameters[i], 3) + " " + units +
-                              (pv.default_diameter[i] ? " (drawn default)" : "");
-    o << "<path d=\"M" << f(lx) << " " << f(ly + row + 8) << "h24\" stroke=\"" << tubeColour(i) << "\" stroke-width=\"4\" "
-      << "stroke-linecap=\"round\"/><text x=\"" << f(lx + 30) << "\" y=\"" << f(ly + row + 12) << "\">" << xmlEscape(label)
-      << "</text>\n";
+    const std::string label = pv.model.tube(i).name + "  \xC3\x98 " + g(pv.diameters[i], 3) + " " +
+                              units + (pv.default_diameter[i] ? " (drawn default)" : "");
+    o << "<path d=\"M" << f(lx) << " " << f(ly + row + 8) << "h24\" stroke=\"" << tubeColour(i)
+      << "\" stroke-width=\"4\" "
+      << "stroke-linecap=\"round\"/><text x=\"" << f(lx + 30) << "\" y=\"" << f(ly + row + 12)
+      << "\">" << xmlEscape(label) << "</text>\n";
     lx += 42 + 6.2 * static_cast<double>(label.size());
     if (lx > width - 260) {
       lx = kGap;
       row += 16;
     }
   }
-  const double my = ly + row + 32;
-  o << "<rect x=\"" << f(kGap + 1) << "\" y=\"" << f(my - 4.5) << "\" width=\"9\" height=\"9\" fill=\"#fff\" "
-    << "stroke=\"#000\" stroke-width=\"1.5\"/><text x=\"" << f(kGap + 16) << "\" y=\"" << f(my + 4) << "\">start</text>\n";
-  o << "<path d=\"M" << f(kGap + 76) << " " << f(my - 5) << "l10 10m-10 0l10 -10\" stroke=\"#000\" stroke-width=\"2\"/>"
-    << "<circle cx=\"" << f(kGap + 81) << "\" cy=\"" << f(my) << "\" r=\"8\" fill=\"none\" stroke=\"#000\" "
-    << "stroke-width=\"0.8\" stroke-dasharray=\"3 2\"/><text x=\"" << f(kGap + 96) << "\" y=\"" << f(my + 4)
-    << "\">target, tolerance " << g(tolerance) << " " << xmlEscape(units) << " (dashed)</text>\n";
-  o << "<circle cx=\"" << f(kGap + 330) << "\" cy=\"" << f(my) << "\" r=\"3.5\" fill=\"#ffcc00\" stroke=\"#000\"/>"
+  return row;
+}
+
+// The markers' legend line at height `my`, and the closing note.
+void writeMarkerLegend(std::ostream& o, double my, double tolerance, const std::string& units) {
+  o << "<rect x=\"" << f(kGap + 1) << "\" y=\"" << f(my - 4.5)
+    << "\" width=\"9\" height=\"9\" fill=\"#fff\" "
+    << "stroke=\"#000\" stroke-width=\"1.5\"/><text x=\"" << f(kGap + 16) << "\" y=\"" << f(my + 4)
+    << "\">start</text>\n";
+  o << "<path d=\"M" << f(kGap + 76) << " " << f(my - 5)
+    << "l10 10m-10 0l10 -10\" stroke=\"#000\" stroke-width=\"2\"/>"
+    << "<circle cx=\"" << f(kGap + 81) << "\" cy=\"" << f(my)
+    << "\" r=\"8\" fill=\"none\" stroke=\"#000\" "
+    << "stroke-width=\"0.8\" stroke-dasharray=\"3 2\"/><text x=\"" << f(kGap + 96) << "\" y=\""
+    << f(my + 4) << "\">target, tolerance " << g(tolerance) << " " << xmlEscape(units)
+    << " (dashed)</text>\n";
+  o << "<circle cx=\"" << f(kGap + 330) << "\" cy=\"" << f(my)
+    << "\" r=\"3.5\" fill=\"#ffcc00\" stroke=\"#000\"/>"
     << "<text x=\"" << f(kGap + 340) << "\" y=\"" << f(my + 4) << "\">tip</text>\n";
-  o << "<circle cx=\"" << f(kGap + 390) << "\" cy=\"" << f(my) << "\" r=\"6\" fill=\"#8c9bb5\" fill-opacity=\"0.4\" "
-    << "stroke=\"#4a5872\"/><text x=\"" << f(kGap + 400) << "\" y=\"" << f(my + 4) << "\">sphere obstacle</text>\n";
-  o << "<rect x=\"" << f(kGap + 500) << "\" y=\"" << f(my - 5) << "\" width=\"12\" height=\"10\" fill=\"#b08d6e\" "
+  o << "<circle cx=\"" << f(kGap + 390) << "\" cy=\"" << f(my)
+    << "\" r=\"6\" fill=\"#8c9bb5\" fill-opacity=\"0.4\" "
+    << "stroke=\"#4a5872\"/><text x=\"" << f(kGap + 400) << "\" y=\"" << f(my + 4)
+    << "\">sphere obstacle</text>\n";
+  o << "<rect x=\"" << f(kGap + 500) << "\" y=\"" << f(my - 5)
+    << "\" width=\"12\" height=\"10\" fill=\"#b08d6e\" "
     << "fill-opacity=\"0.45\"/><text x=\"" << f(kGap + 518) << "\" y=\"" << f(my + 4)
     << "\">mesh obstacle (silhouette)</text>\n";
   o << "<text x=\"" << f(kGap) << "\" y=\"" << f(my + 22) << "\" fill=\"#666\" font-size=\"10\">"
-    << "Each tube is drawn along the part it extends beyond the tube outside it, its width to scale (at least 1.5 px).</text>\n";
-  o << "</g>\n</svg>\n";
+    << "Each tube is drawn along the part it extends beyond the tube outside it, its width to "
+       "scale (at least 1.5 px).</text>\n";
+}
+
+void writeLegend(std::ostream& o, const PlanView& pv, const FigureOptions& options) {
+  const double ly = kHeader + 2 * options.panel_height + kGap + kGap + 4;
+  o << "<g class=\"legend\" font-size=\"11\" fill=\"#222\">\n";
+  const double row = writeTubeLegend(o, pv, ly, pageWidth(options));
+  writeMarkerLegend(o, ly + row + 32, pv.scene.planner.tolerance, pv.scene.units);
+  o << "</g>\n";
+}
+
+}  // namespace
+
+std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
+  const double width = pageWidth(options), height = pageHeight(options);
+  const FigureContent content = detail::figureContent(pv);
+  // One scale for every view: the largest that fits each view's content.
+  const std::vector<ViewDef> defs = detail::figureViews();
+  std::vector<detail::Extent> extents;
+  for (const ViewDef& vd : defs) extents.push_back(detail::viewExtent(vd, content));
+  const double scale = detail::commonScale(extents, options.panel_width, options.panel_height);
+
+  std::ostringstream o;
+  o << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+    << "<svg xmlns=\"http://www.w3.org/2000/svg\" version=\"1.1\" width=\"" << f(width, 0)
+    << "\" height=\"" << f(height, 0) << "\" viewBox=\"0 0 " << f(width, 0) << " " << f(height, 0)
+    << "\" font-family=\"sans-serif\">\n";
+  const std::string title =
+      options.title.empty() ? "cannula plan: " + pv.scene.name : options.title;
+  o << "<title>" << xmlEscape(title) << "</title>\n";
+  o << "<rect width=\"100%\" height=\"100%\" fill=\"#ffffff\"/>\n";
+  writeHeader(o, title, pv);
+  for (std::size_t k = 0; k < defs.size(); ++k)
+    writeView(
+        o, defs[k],
+        detail::panelAt(k, defs[k], extents[k], scale, options.panel_width, options.panel_height),
+        content, pv, options);
+  writeLegend(o, pv, options);
+  o << "</svg>\n";
   return o.str();
 }
 
