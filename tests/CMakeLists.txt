@@ -87,6 +87,8 @@ add_dependencies(test_cli_visual cannula)
 cannula_add_test(test_batch
   SOURCES evaluation/test_batch.cpp
   LIBS cannula_evaluation nlohmann_json::nlohmann_json)
+# runBatch's steps are private to the evaluation library (src/evaluation/batch_steps.h).
+target_include_directories(test_batch PRIVATE ${PROJECT_SOURCE_DIR}/src)
 # `cannula bench`: statistics, scaling scenes, reports (evaluation/bench.h).
 cannula_add_test(test_bench
   SOURCES evaluation/test_bench.cpp

@@ -18,6 +18,7 @@
 #include <sstream>
 #include <thread>
 
+#include "batch_steps.h"
 #include "cannula/core/error.h"
 #include "cannula/io/plan_io.h"
 #include "cannula/io/results.h"
@@ -82,13 +83,10 @@ bool sameTarget(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return (a - b).norm() <= 1e-9 * (1.0 + b.norm());
 }
 
-struct Resumed {
-  std::map<std::size_t, std::string> rows;  // job -> line
-  bool torn = false;
-  std::size_t duplicates = 0;
-};
+}  // namespace
 
-// Rows of earlier attempts at this run, checked against its jobs.
+namespace detail {
+
 Resumed readResumed(const std::vector<std::string>& files, const std::vector<BatchScene>& scenes,
                     const std::vector<BatchJob>& all_jobs, const Shard& shard) {
   Resumed out;
@@ -125,6 +123,156 @@ Resumed readResumed(const std::vector<std::string>& files, const std::vector<Bat
   }
   return out;
 }
+
+std::vector<BatchJob> jobsToDo(const std::vector<BatchJob>& shard_jobs, const Resumed& resumed) {
+  std::vector<BatchJob> todo;
+  for (const BatchJob& j : shard_jobs)
+    if (resumed.rows.count(j.job) == 0) todo.push_back(j);
+  return todo;
+}
+
+unsigned workerCount(unsigned requested, std::size_t jobs) {
+  const unsigned threads = requested > 0 ? requested : std::thread::hardware_concurrency();
+  return std::max(
+      1u, std::min<unsigned>(threads, static_cast<unsigned>(std::max<std::size_t>(jobs, 1))));
+}
+
+std::string rowsInJobOrder(std::map<std::size_t, std::string> rows,
+                           std::map<std::size_t, std::string> kept) {
+  rows.merge(kept);
+  std::string all;
+  for (const auto& [job, line] : rows) all += line + "\n";
+  return all;
+}
+
+}  // namespace detail
+
+namespace {
+
+void checkBatchOptions(const BatchOptions& options) {
+  if (options.resume && options.output.empty())
+    throwInputError("", "--resume", "needs an output file (-o RESULTS.jsonl)");
+  if (options.time_limit && !(std::isfinite(*options.time_limit) && *options.time_limit >= 0.0))
+    throwInputError("", "--time-limit", "expected a finite number of seconds >= 0");
+}
+
+// Planners with the run's overrides; they refer into the scenes' problems.
+std::vector<std::unique_ptr<Planner>> batchPlanners(const std::vector<BatchScene>& scenes,
+                                                    const BatchOptions& options) {
+  std::vector<std::unique_ptr<Planner>> planners;
+  for (const BatchScene& s : scenes) {
+    PlannerOptions o = s.problem->planner.options();
+    if (options.time_limit) o.time_limit = *options.time_limit;
+    if (options.seed) o.seed = *options.seed;
+    if (options.max_restarts) o.max_restarts = *options.max_restarts;
+    planners.push_back(std::make_unique<Planner>(s.problem->plannerWith(o)));
+  }
+  return planners;
+}
+
+// Where rows go as they finish: standard output, or the partial file, which
+// the kept rows start afresh (which also drops a torn line).
+struct RowSink {
+  int fd = STDOUT_FILENO;
+  std::string name = "standard output";
+};
+
+RowSink openRowSink(const std::string& partial, const detail::Resumed& resumed) {
+  RowSink sink;
+  if (partial.empty()) return sink;
+  std::string kept;
+  for (const auto& [job, line] : resumed.rows) kept += line + "\n";
+  io::writeFileAtomically(partial, kept);
+  sink.fd = ::open(partial.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
+  if (sink.fd < 0)
+    throwInputError(partial, "", std::string("cannot write file: ") + std::strerror(errno));
+  sink.name = partial;
+  return sink;
+}
+
+// Plans `todo` on `threads` workers. Workers take jobs in order; finished rows
+// wait in `pending` until every earlier job is written, so the order never
+// depends on the thread count. Returns the rows written (job -> line) when
+// `keep_rows`; the first exception of any worker is rethrown once all stop.
+class JobRunner {
+ public:
+  JobRunner(const std::vector<BatchScene>& scenes,
+            const std::vector<std::unique_ptr<Planner>>& planners,
+            const std::vector<BatchJob>& todo, const RowSink& sink, bool keep_rows,
+            const BatchProgressFn& progress, std::chrono::steady_clock::time_point started)
+      : scenes_(scenes),
+        planners_(planners),
+        todo_(todo),
+        sink_(sink),
+        keep_rows_(keep_rows),
+        progress_(progress),
+        started_(started) {
+    state_.total = todo.size();
+  }
+
+  void run(unsigned threads) {
+    std::vector<std::thread> pool;
+    for (unsigned t = 0; t < threads; ++t) pool.emplace_back([this] { work(); });
+    for (std::thread& t : pool) t.join();
+  }
+
+  const BatchProgress& state() const { return state_; }
+  std::map<std::size_t, std::string>& written() { return written_; }
+  std::exception_ptr error() const { return error_; }
+
+ private:
+  void work() {
+    while (!stop_) {
+      const std::size_t i = next_++;
+      if (i >= todo_.size()) return;
+      try {
+        const BatchJob& job = todo_[i];
+        const planner::PlanResult plan = planners_[job.scene]->plan(job.target);
+        std::string line =
+            io::batchRowJson(plan, scenes_[job.scene].path, job.target_index, job.job);
+        const std::lock_guard<std::mutex> lock(mutex_);
+        pending_.emplace(i, std::make_pair(std::move(line), plan.success()));
+        flushInOrder();
+      } catch (...) {
+        const std::lock_guard<std::mutex> lock(mutex_);
+        if (!error_) error_ = std::current_exception();
+        stop_ = true;
+      }
+    }
+  }
+
+  // Writes every pending row whose predecessors are written (mutex held).
+  void flushInOrder() {
+    while (!pending_.empty() && pending_.begin()->first == next_to_write_) {
+      auto node = pending_.extract(pending_.begin());
+      const BatchJob& done = todo_[next_to_write_];
+      writeLine(sink_.fd, node.mapped().first + "\n", sink_.name);
+      if (keep_rows_) written_.emplace(done.job, std::move(node.mapped().first));
+      ++state_.done;
+      node.mapped().second ? ++state_.succeeded : ++state_.failed;
+      ++next_to_write_;
+      state_.elapsed_s =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+      if (progress_) progress_(state_);
+    }
+  }
+
+  const std::vector<BatchScene>& scenes_;
+  const std::vector<std::unique_ptr<Planner>>& planners_;
+  const std::vector<BatchJob>& todo_;
+  const RowSink& sink_;
+  const bool keep_rows_;
+  const BatchProgressFn& progress_;
+  const std::chrono::steady_clock::time_point started_;
+  std::atomic<std::size_t> next_{0};
+  std::atomic<bool> stop_{false};
+  std::mutex mutex_;
+  std::map<std::size_t, std::pair<std::string, bool>> pending_;  // todo index -> (line, success)
+  std::size_t next_to_write_ = 0;
+  std::map<std::size_t, std::string> written_;  // job -> line (for the final file)
+  std::exception_ptr error_;
+  BatchProgress state_;
+};
 
 }  // namespace
 
@@ -191,11 +339,7 @@ std::string BatchSummary::briefReport() const {
 BatchSummary runBatch(const std::vector<BatchScene>& scenes, const BatchOptions& options,
                       const BatchProgressFn& progress) {
   const auto started = std::chrono::steady_clock::now();
-  if (options.resume && options.output.empty())
-    throwInputError("", "--resume", "needs an output file (-o RESULTS.jsonl)");
-  if (options.time_limit && !(std::isfinite(*options.time_limit) && *options.time_limit >= 0.0))
-    throwInputError("", "--time-limit", "expected a finite number of seconds >= 0");
-
+  checkBatchOptions(options);
   const std::vector<BatchJob> all_jobs = batchJobs(scenes);
   const std::vector<BatchJob> shard_jobs = batchJobs(scenes, options.shard);
   BatchSummary summary;
@@ -203,103 +347,29 @@ BatchSummary runBatch(const std::vector<BatchScene>& scenes, const BatchOptions&
   summary.in_shard = shard_jobs.size();
 
   const std::string partial = options.output.empty() ? "" : options.output + ".partial";
-  Resumed resumed;
+  detail::Resumed resumed;
   if (options.resume)
-    resumed = readResumed({options.output, partial}, scenes, all_jobs, options.shard);
+    resumed = detail::readResumed({options.output, partial}, scenes, all_jobs, options.shard);
   summary.resumed = resumed.rows.size();
   summary.dropped_torn_line = resumed.torn;
   summary.duplicates = resumed.duplicates;
 
-  std::vector<BatchJob> todo;
-  for (const BatchJob& j : shard_jobs)
-    if (resumed.rows.count(j.job) == 0) todo.push_back(j);
+  const std::vector<BatchJob> todo = detail::jobsToDo(shard_jobs, resumed);
+  const std::vector<std::unique_ptr<Planner>> planners = batchPlanners(scenes, options);
+  const RowSink sink = openRowSink(partial, resumed);
+  summary.threads = detail::workerCount(options.threads, todo.size());
+  JobRunner runner(scenes, planners, todo, sink, !partial.empty(), progress, started);
+  runner.run(summary.threads);
+  if (sink.fd != STDOUT_FILENO) ::close(sink.fd);
+  if (runner.error()) std::rethrow_exception(runner.error());
 
-  // Planners with the run's overrides; they refer into the scenes' problems.
-  std::vector<std::unique_ptr<Planner>> planners;
-  for (const BatchScene& s : scenes) {
-    PlannerOptions o = s.problem->planner.options();
-    if (options.time_limit) o.time_limit = *options.time_limit;
-    if (options.seed) o.seed = *options.seed;
-    if (options.max_restarts) o.max_restarts = *options.max_restarts;
-    planners.push_back(std::make_unique<Planner>(s.problem->plannerWith(o)));
-  }
-
-  int fd = STDOUT_FILENO;
-  std::string fd_name = "standard output";
-  if (!partial.empty()) {
-    // The kept rows start the partial file afresh, which also drops a torn line.
-    std::string kept;
-    for (const auto& [job, line] : resumed.rows) kept += line + "\n";
-    io::writeFileAtomically(partial, kept);
-    fd = ::open(partial.c_str(), O_WRONLY | O_APPEND | O_CLOEXEC);
-    if (fd < 0)
-      throwInputError(partial, "", std::string("cannot write file: ") + std::strerror(errno));
-    fd_name = partial;
-  }
-
-  unsigned threads = options.threads > 0 ? options.threads : std::thread::hardware_concurrency();
-  threads = std::max(
-      1u,
-      std::min<unsigned>(threads, static_cast<unsigned>(std::max<std::size_t>(todo.size(), 1))));
-  summary.threads = threads;
-
-  // Workers take jobs in order; finished rows wait in `pending` until every
-  // earlier job is written, so the order never depends on the thread count.
-  std::atomic<std::size_t> next{0};
-  std::atomic<bool> stop{false};
-  std::mutex mutex;
-  std::map<std::size_t, std::pair<std::string, bool>> pending;  // todo index -> (line, success)
-  std::size_t next_to_write = 0;
-  std::map<std::size_t, std::string> written;  // job -> line (for the final file)
-  std::exception_ptr error;
-  BatchProgress state;
-  state.total = todo.size();
-
-  auto worker = [&] {
-    while (!stop) {
-      const std::size_t i = next++;
-      if (i >= todo.size()) return;
-      try {
-        const BatchJob& job = todo[i];
-        const planner::PlanResult plan = planners[job.scene]->plan(job.target);
-        std::string line =
-            io::batchRowJson(plan, scenes[job.scene].path, job.target_index, job.job);
-        const std::lock_guard<std::mutex> lock(mutex);
-        pending.emplace(i, std::make_pair(std::move(line), plan.success()));
-        while (!pending.empty() && pending.begin()->first == next_to_write) {
-          auto node = pending.extract(pending.begin());
-          const BatchJob& done = todo[next_to_write];
-          writeLine(fd, node.mapped().first + "\n", fd_name);
-          if (!partial.empty()) written.emplace(done.job, std::move(node.mapped().first));
-          ++state.done;
-          node.mapped().second ? ++state.succeeded : ++state.failed;
-          ++next_to_write;
-          state.elapsed_s =
-              std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-          if (progress) progress(state);
-        }
-      } catch (...) {
-        const std::lock_guard<std::mutex> lock(mutex);
-        if (!error) error = std::current_exception();
-        stop = true;
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (unsigned t = 0; t < threads; ++t) pool.emplace_back(worker);
-  for (std::thread& t : pool) t.join();
-  if (fd != STDOUT_FILENO) ::close(fd);
-  if (error) std::rethrow_exception(error);
-
-  summary.planned = state.done;
-  summary.succeeded = state.succeeded;
-  summary.failed = state.failed;
+  summary.planned = runner.state().done;
+  summary.succeeded = runner.state().succeeded;
+  summary.failed = runner.state().failed;
   if (!partial.empty()) {
     // Every job of the shard has its row: publish the run in job order.
-    written.merge(resumed.rows);
-    std::string all;
-    for (const auto& [job, line] : written) all += line + "\n";
-    io::writeFileAtomically(options.output, all);
+    io::writeFileAtomically(options.output,
+                            detail::rowsInJobOrder(std::move(runner.written()), resumed.rows));
     std::remove(partial.c_str());
   }
   summary.wall_s =

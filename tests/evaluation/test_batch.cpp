@@ -7,8 +7,9 @@
 #include <nlohmann/json.hpp>
 
 #include "cannula/core/error.h"
-#include "cannula/io/results.h"
 #include "cannula/evaluation/batch.h"
+#include "cannula/io/results.h"
+#include "evaluation/batch_steps.h"
 #include "geometry/mesh_test_util.h"
 #include "test_util.h"
 
@@ -240,13 +241,13 @@ TEST(Manifest, AMissingSceneNamesTheManifestLine) {
   }
 }
 
-
 // A batch plans as the scene's own planner does, distance fields included
 // (a planner built with other options must keep the problem's stand-ins).
 TEST(BatchMesh, RowsMatchTheScenesOwnPlannerWithDistanceFields) {
   test::TempDir dir;
   test::writeStl(dir.file("box.stl"),
-                 test::boxMesh(Eigen::Vector3d(9.0, 9.5, 5.0), Eigen::Vector3d(11.0, 11.5, 7.0)), true);
+                 test::boxMesh(Eigen::Vector3d(9.0, 9.5, 5.0), Eigen::Vector3d(11.0, 11.5, 7.0)),
+                 true);
   dir.write("mesh.json", R"({"name": "mesh", "units": "cm",
   "robot": {"tubes": [{"radius_of_curvature": 10, "max_length": 20},
                       {"radius_of_curvature": 5, "max_length": 20},
@@ -274,3 +275,61 @@ TEST(BatchMesh, RowsMatchTheScenesOwnPlannerWithDistanceFields) {
 
 }  // namespace
 }  // namespace cannula::evaluation
+
+namespace cannula::evaluation::detail {
+namespace {
+
+// --- runBatch's steps on their own (src/evaluation/batch_steps.h) -----------
+
+std::vector<BatchJob> jobs(std::initializer_list<std::size_t> ids) {
+  std::vector<BatchJob> out;
+  for (std::size_t id : ids) out.push_back({id, 0, id, Eigen::Vector3d::Zero()});
+  return out;
+}
+
+TEST(BatchSteps, JobsToDoSkipsTheKeptRowsInJobOrder) {
+  Resumed resumed;
+  resumed.rows = {{1, "r1"}, {4, "r4"}, {9, "not in this shard"}};
+  std::vector<std::size_t> left;
+  for (const BatchJob& j : jobsToDo(jobs({0, 1, 2, 4, 5}), resumed)) left.push_back(j.job);
+  EXPECT_EQ(left, (std::vector<std::size_t>{0, 2, 5}));
+  EXPECT_EQ(jobsToDo(jobs({0, 1}), Resumed{}).size(), 2u);
+}
+
+TEST(BatchSteps, RowsInJobOrderMergesPlannedAndKeptRowsPlannedFirst) {
+  EXPECT_EQ(rowsInJobOrder({{3, "c"}, {0, "a"}}, {{1, "b"}, {3, "old c"}, {7, "d"}}),
+            "a\nb\nc\nd\n");
+  EXPECT_EQ(rowsInJobOrder({}, {}), "");
+}
+
+TEST(BatchSteps, WorkerCountIsAtLeastOneAndAtMostOnePerJob) {
+  EXPECT_EQ(workerCount(4, 10), 4u);
+  EXPECT_EQ(workerCount(4, 2), 2u);
+  EXPECT_EQ(workerCount(4, 0), 1u);
+  EXPECT_GE(workerCount(0, 1000), 1u);  // the hardware's count
+  EXPECT_EQ(workerCount(0, 1), 1u);
+}
+
+TEST(BatchSteps, ReadResumedKeepsTheFirstOfDuplicatesAndSkipsMissingFiles) {
+  test::TempDir dir;
+  const std::string scene = dir.write("s.json", sceneJson("s", "[[11, 9, 14], [9, 11, 13]]"));
+  const std::vector<BatchScene> scenes = loadBatchScenes({scene});
+  const std::vector<BatchJob> all = batchJobs(scenes);
+  auto rowLine = [&](std::size_t job) {
+    planner::PlanResult plan;
+    plan.target = all[job].target;
+    return io::batchRowJson(plan, scene, all[job].target_index, all[job].job);
+  };
+  const std::string file =
+      dir.write("r.jsonl", rowLine(1) + "\n" + rowLine(1) + "\n" + rowLine(0) + "\n{\"tor");
+  const Resumed r = readResumed({file, dir.file("missing.jsonl")}, scenes, all, Shard{});
+  EXPECT_EQ(r.rows.size(), 2u);
+  EXPECT_EQ(r.duplicates, 1u);
+  EXPECT_TRUE(r.torn);
+  EXPECT_EQ(r.rows.at(0), rowLine(0));
+  // A row of a job outside the shard is another run's.
+  EXPECT_THROW(readResumed({file}, scenes, all, Shard{1, 2}), InputError);
+}
+
+}  // namespace
+}  // namespace cannula::evaluation::detail
