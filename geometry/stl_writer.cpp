@@ -6,22 +6,9 @@
 #include <limits>
 #include <stdexcept>
 
+#include "cannula/core/bytes.h"
+
 namespace cannula::geometry {
-
-namespace {
-
-void putU32(std::string& s, std::uint32_t v) {
-  for (int i = 0; i < 4; ++i) s += static_cast<char>((v >> (8 * i)) & 0xffu);
-}
-
-void putF32(std::string& s, double value) {
-  const float f = static_cast<float>(value);
-  std::uint32_t bits;
-  std::memcpy(&bits, &f, 4);
-  putU32(s, bits);
-}
-
-}  // namespace
 
 std::string binaryStl(const std::vector<const TriangleMesh*>& parts, const std::string& header) {
   if (header.compare(0, 5, "solid") == 0)
@@ -33,16 +20,16 @@ std::string binaryStl(const std::vector<const TriangleMesh*>& parts, const std::
   std::string s = header.substr(0, 80);
   s.resize(80, ' ');
   s.reserve(84 + 50 * count);
-  putU32(s, static_cast<std::uint32_t>(count));
+  appendU32LE(s, static_cast<std::uint32_t>(count));
   for (const TriangleMesh* part : parts) {
     for (const auto& t : part->triangles) {
       const Eigen::Vector3d &a = part->vertices[t[0]], &b = part->vertices[t[1]],
                             &c = part->vertices[t[2]];
       Eigen::Vector3d n = (b - a).cross(c - a);
       if (n.norm() > 0.0) n.normalize();
-      for (int k = 0; k < 3; ++k) putF32(s, n[k]);
+      for (int k = 0; k < 3; ++k) appendF32LE(s, n[k]);
       for (const Eigen::Vector3d* p : {&a, &b, &c})
-        for (int k = 0; k < 3; ++k) putF32(s, (*p)[k]);
+        for (int k = 0; k < 3; ++k) appendF32LE(s, (*p)[k]);
       s += std::string(2, '\0');
     }
   }

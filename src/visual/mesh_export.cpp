@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <set>
 
+#include "cannula/core/bytes.h"
 #include "cannula/core/error.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/geometry/sphere_mesh.h"
@@ -37,16 +38,6 @@ void addUnique(std::vector<ExportObject>& objects, std::set<std::string>& used, 
   used.insert(name);
   o.name = name;
   objects.push_back(std::move(o));
-}
-
-void putU32(std::string& s, std::uint32_t v) {
-  for (int i = 0; i < 4; ++i) s += static_cast<char>((v >> (8 * i)) & 0xffu);
-}
-void putF32(std::string& s, double value) {
-  const float f = static_cast<float>(value);
-  std::uint32_t bits;
-  std::memcpy(&bits, &f, 4);
-  putU32(s, bits);
 }
 
 std::string num(double v) {
@@ -79,12 +70,12 @@ std::string encodePly(const std::vector<ExportObject>& objects, const std::strin
        std::to_string(nf) + "\nproperty list uchar int vertex_indices\nend_header\n";
   for (const auto& o : objects)
     for (const auto& p : o.mesh.vertices)
-      for (int k = 0; k < 3; ++k) putF32(s, p[k]);
+      for (int k = 0; k < 3; ++k) appendF32LE(s, p[k]);
   std::uint32_t offset = 0;
   for (const auto& o : objects) {
     for (const auto& t : o.mesh.triangles) {
       s += static_cast<char>(3);
-      for (int k = 0; k < 3; ++k) putU32(s, offset + static_cast<std::uint32_t>(t[k]));
+      for (int k = 0; k < 3; ++k) appendU32LE(s, offset + static_cast<std::uint32_t>(t[k]));
     }
     offset += static_cast<std::uint32_t>(o.mesh.vertices.size());
   }

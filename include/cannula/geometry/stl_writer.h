@@ -15,7 +15,7 @@ namespace cannula::geometry {
 /// for a degenerate triangle) and vertices as little-endian floats (what
 /// every STL tool writes) and a zero attribute word. Throws
 /// std::invalid_argument when `header` starts with "solid" (readers would
-/// take the file for ASCII STL) or a part holds more than 2^32 - 1 triangles.
+/// take the file for ASCII STL) or the parts hold more than 2^32 - 1 triangles.
 std::string binaryStl(const std::vector<const TriangleMesh*>& parts, const std::string& header);
 
 /// binaryStl of one mesh.
