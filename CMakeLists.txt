@@ -31,7 +31,8 @@ set(CANNULA_WARNINGS -Wall -Wextra -Wpedantic)
 add_library(cannula_core
   src/core/error.cpp
   src/core/units.cpp
-  src/core/files.cpp)
+  src/core/files.cpp
+  src/core/xml.cpp)
 add_library(cannula::core ALIAS cannula_core)
 target_include_directories(cannula_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
@@ -60,7 +61,9 @@ add_library(cannula_geometry
   geometry/mesh_file.cpp
   geometry/file_check.cpp
   geometry/safe_import.cpp
-  geometry/tetmesh_file.cpp)
+  geometry/tetmesh_file.cpp
+  geometry/sphere_mesh.cpp
+  geometry/stl_writer.cpp)
 add_library(cannula::geometry ALIAS cannula_geometry)
 target_link_libraries(cannula_geometry PUBLIC cannula_kinematics)
 # OctoMap occupancy grids (octree_obstacle.cpp): its imported targets, whose
@@ -115,6 +118,7 @@ add_library(cannula_evaluation
   src/evaluation/batch.cpp
   src/evaluation/bench.cpp
   src/evaluation/report.cpp
+  src/evaluation/statistics.cpp
   src/evaluation/paper_protocol.cpp)
 add_library(cannula::evaluation ALIAS cannula_evaluation)
 target_link_libraries(cannula_evaluation PUBLIC cannula_io

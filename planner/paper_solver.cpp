@@ -1,12 +1,9 @@
 #include <memory>
 
+#include "cannula/core/math.h"
 #include "solvers.h"
 
 namespace cannula::planner::detail {
-
-namespace {
-constexpr double kTwoPi = 6.283185307179586476925286766559;
-}  // namespace
 
 Bounds configurationBounds(const kinematics::KinematicModel& model) {
   const auto n = static_cast<Eigen::Index>(model.dof());

@@ -13,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include "cannula/core/math.h"
 #include "cannula/planner/validation.h"
 #include "restart_schedule.h"
 #include "solvers.h"
@@ -20,8 +21,6 @@
 namespace cannula::planner {
 
 namespace {
-
-constexpr double kTwoPi = 6.283185307179586476925286766559;
 
 // Uniform in [0, 1) from the top 53 bits: the same on every standard library,
 // unlike std::uniform_real_distribution.

@@ -2,6 +2,8 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 # FCL is the tests' reference for the mesh distance (geometry/test_mesh_fcl_reference.cpp).
 find_package(fcl REQUIRED)
+# expat parses the SVG figures and reports (xml_check.h, visual/test_render.cpp).
+find_package(EXPAT REQUIRED)
 
 # One executable per layer, mirroring include/cannula/.
 function(cannula_add_test name)
@@ -17,12 +19,16 @@ function(cannula_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
+cannula_add_test(test_core
+  SOURCES core/test_xml.cpp
+  LIBS cannula_core EXPAT::EXPAT)
 cannula_add_test(test_kinematics
   SOURCES kinematics/test_backbone.cpp kinematics/test_jacobian.cpp
           kinematics/test_kinematic_model.cpp
   LIBS cannula_kinematics)
 cannula_add_test(test_geometry
   SOURCES geometry/test_sphere.cpp
+          geometry/test_sphere_mesh.cpp
           geometry/test_octree.cpp
           geometry/test_mesh.cpp
           geometry/test_tetmesh.cpp
@@ -73,10 +79,11 @@ cannula_add_test(test_cli
 add_dependencies(test_cli cannula)
 # visual: mesh export read back by our own readers and by assimp; the SVG
 # figure parsed as XML by expat.
-find_package(EXPAT REQUIRED)
 cannula_add_test(test_visual
-  SOURCES visual/test_export.cpp visual/test_render.cpp
+  SOURCES visual/test_export.cpp visual/test_render.cpp visual/test_figure_steps.cpp
   LIBS cannula_visual cannula_evaluation assimp::assimp EXPAT::EXPAT)
+# The figure's steps are private to the visual library (src/visual/figure_steps.h).
+target_include_directories(test_visual PRIVATE ${PROJECT_SOURCE_DIR}/src)
 cannula_add_test(test_cli_visual
   SOURCES apps/test_cli_visual.cpp
   LIBS cannula_io)
@@ -86,6 +93,8 @@ add_dependencies(test_cli_visual cannula)
 cannula_add_test(test_batch
   SOURCES evaluation/test_batch.cpp
   LIBS cannula_evaluation nlohmann_json::nlohmann_json)
+# runBatch's steps are private to the evaluation library (src/evaluation/batch_steps.h).
+target_include_directories(test_batch PRIVATE ${PROJECT_SOURCE_DIR}/src)
 # `cannula bench`: statistics, scaling scenes, reports (evaluation/bench.h).
 cannula_add_test(test_bench
   SOURCES evaluation/test_bench.cpp
@@ -96,7 +105,7 @@ cannula_add_test(test_cli_bench
 add_dependencies(test_cli_bench cannula)
 cannula_add_test(test_report
   SOURCES evaluation/test_report.cpp evaluation/test_paper_protocol.cpp
-  LIBS cannula_evaluation)
+  LIBS cannula_evaluation EXPAT::EXPAT)
 cannula_add_test(test_cli_batch
   SOURCES apps/test_cli_batch.cpp
   LIBS cannula_io nlohmann_json::nlohmann_json)
