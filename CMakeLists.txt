@@ -55,6 +55,7 @@ add_library(cannula_geometry
   geometry/loader.cpp
   geometry/octree_obstacle.cpp
   geometry/mesh_obstacle.cpp
+  geometry/mesh_topology.cpp
   geometry/triangle_bvh.cpp
   geometry/distance_field.cpp
   geometry/mesh_file.cpp

@@ -4,14 +4,12 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <cstring>
 #include <limits>
 #include <numeric>
 #include <optional>
-#include <sstream>
 #include <stdexcept>
-#include <unordered_map>
 
+#include "mesh_topology.h"
 #include "triangle_bvh.h"
 #include "triangle_distance.h"
 
@@ -25,311 +23,14 @@ using detail::closestOnTriangle;
 using detail::Feature;
 using detail::TrianglePoint;
 
-// See the class comment for what these bound.
-constexpr double kMaxCoordinate = 1e60;
-constexpr double kMinDiagonal = 1e-50;
 constexpr double kSliver = 1e-8;      // width / longest edge: normal decided by rounding
-constexpr double kZeroArea = 1e-12;   // width / longest edge: collinear corners
 constexpr double kSnap = 1e-9;        // of the box diagonal, open-edge vertices only
 constexpr double kBeta = 2.0;         // far-field expansion beyond 2 radii
 constexpr double kOnSurface = 1e-10;  // of the box diagonal
 
-struct VertexKey {
-  std::uint64_t bits[3];
-  bool operator==(const VertexKey& o) const {
-    return bits[0] == o.bits[0] && bits[1] == o.bits[1] && bits[2] == o.bits[2];
-  }
-};
-struct VertexKeyHash {
-  std::size_t operator()(const VertexKey& k) const {
-    std::uint64_t h = 1469598103934665603ull;
-    for (std::uint64_t b : k.bits) h = (h ^ b) * 1099511628211ull + (h >> 29);
-    return static_cast<std::size_t>(h);
-  }
-};
-
-VertexKey keyOf(const Vec3& v) {
-  VertexKey k;
-  for (int i = 0; i < 3; ++i) {
-    const double x = v[i] + 0.0;  // -0 and +0 weld
-    std::memcpy(&k.bits[i], &x, sizeof x);
-  }
-  return k;
-}
-
 double cornerAngle(const Vec3& at, const Vec3& u, const Vec3& v) {
   const Vec3 e1 = u - at, e2 = v - at;
   return std::atan2(e1.cross(e2).norm(), e1.dot(e2));
-}
-
-// |cross| / longest^2: the triangle's width over its longest edge.
-double relativeWidth(const Vec3& a, const Vec3& b, const Vec3& c) {
-  const double longest2 =
-      std::max({(b - a).squaredNorm(), (c - b).squaredNorm(), (a - c).squaredNorm()});
-  return longest2 > 0 ? (b - a).cross(c - a).norm() / longest2 : 0.0;
-}
-
-// A directed edge of face `face` (from corner k to k+1), keyed by its
-// undirected vertex pair; sorted by key, then face, uses of one edge are adjacent.
-struct EdgeUse {
-  std::uint64_t key;
-  int face;
-  int k;
-};
-
-std::uint64_t edgeKey(int u, int v) {
-  const auto a = static_cast<std::uint64_t>(std::min(u, v)),
-             b = static_cast<std::uint64_t>(std::max(u, v));
-  return a << 32 | b;
-}
-
-std::vector<EdgeUse> sortedEdgeUses(const std::vector<Tri>& tris) {
-  std::vector<EdgeUse> uses;
-  uses.reserve(3 * tris.size());
-  for (std::size_t f = 0; f < tris.size(); ++f)
-    for (int k = 0; k < 3; ++k)
-      uses.push_back({edgeKey(tris[f][k], tris[f][(k + 1) % 3]), static_cast<int>(f), k});
-  std::sort(uses.begin(), uses.end(), [](const EdgeUse& x, const EdgeUse& y) {
-    return x.key < y.key || (x.key == y.key && x.face < y.face);
-  });
-  return uses;
-}
-
-// Calls visit(first, last) for each run of uses of one undirected edge.
-template <typename Visit>
-void forEachEdge(const std::vector<EdgeUse>& uses, Visit&& visit) {
-  for (std::size_t i = 0; i < uses.size();) {
-    std::size_t j = i;
-    while (j < uses.size() && uses[j].key == uses[i].key) ++j;
-    visit(i, j);
-    i = j;
-  }
-}
-
-// Triangles after orientation, their neighbours across edges of exactly two
-// uses (slot k: the edge from corner k to k+1) and the defective edges.
-struct Topology {
-  std::vector<Tri> tris;
-  std::vector<std::array<int, 3>> neighbour;
-  std::size_t open = 0, non_manifold = 0, misoriented = 0;
-  std::size_t defects() const { return open + non_manifold + misoriented; }
-};
-
-void flipTriangle(Tri& t, std::array<int, 3>& neighbour) {
-  // Corners (0, 1, 2) -> (0, 2, 1): edge slots 0 and 2 trade places.
-  std::swap(t[1], t[2]);
-  std::swap(neighbour[0], neighbour[2]);
-}
-
-Topology analyse(std::vector<Tri> tris, const std::vector<Vec3>& V, bool orient) {
-  Topology out;
-  const std::size_t nf = tris.size();
-  out.neighbour.assign(nf, {-1, -1, -1});
-  {
-    const std::vector<EdgeUse> uses = sortedEdgeUses(tris);
-    forEachEdge(uses, [&](std::size_t i, std::size_t j) {
-      if (j - i != 2) return;
-      out.neighbour[uses[i].face][uses[i].k] = uses[i + 1].face;
-      out.neighbour[uses[i + 1].face][uses[i + 1].k] = uses[i].face;
-    });
-  }
-  // Does face g traverse the edge (u -> v) in the same direction?
-  auto sameDirection = [&](int g, int u, int v) {
-    for (int k = 0; k < 3; ++k)
-      if (tris[g][k] == u && tris[g][(k + 1) % 3] == v) return true;
-    return false;
-  };
-  if (orient) {
-    // Each component consistently (a non-orientable one as far as it goes),
-    // then outward: the volume it bounds with its boundary coned off from
-    // the boundary's centroid (any point for a closed one).
-    std::vector<int> flip(nf, -1);
-    std::vector<int> stack, component;
-    for (std::size_t seed = 0; seed < nf; ++seed) {
-      if (flip[seed] >= 0) continue;
-      component.clear();
-      flip[seed] = 0;
-      stack.push_back(static_cast<int>(seed));
-      while (!stack.empty()) {
-        const int f = stack.back();
-        stack.pop_back();
-        component.push_back(f);
-        for (int k = 0; k < 3; ++k) {
-          const int g = out.neighbour[f][k];
-          if (g < 0 || flip[g] >= 0) continue;
-          // Opposite directions (as given) agree; flips compose.
-          flip[g] = flip[f] ^ (sameDirection(g, tris[f][k], tris[f][(k + 1) % 3]) ? 1 : 0);
-          stack.push_back(g);
-        }
-      }
-      for (int f : component)
-        if (flip[f]) flipTriangle(tris[f], out.neighbour[f]);
-      Vec3 o = Vec3::Zero();
-      int boundary = 0;
-      for (int f : component)
-        for (int k = 0; k < 3; ++k)
-          if (out.neighbour[f][k] < 0) o += V[tris[f][k]] + V[tris[f][(k + 1) % 3]], boundary += 2;
-      o = boundary > 0 ? Vec3(o / boundary) : V[tris[component.front()][0]];
-      double volume = 0.0;
-      for (int f : component)
-        volume += (V[tris[f][0]] - o).dot((V[tris[f][1]] - o).cross(V[tris[f][2]] - o));
-      if (volume < 0)
-        for (int f : component) flipTriangle(tris[f], out.neighbour[f]);
-    }
-  }
-  const std::vector<EdgeUse> uses = sortedEdgeUses(tris);
-  forEachEdge(uses, [&](std::size_t i, std::size_t j) {
-    if (j - i == 1) {
-      ++out.open;
-    } else if (j - i > 2) {
-      ++out.non_manifold;
-    } else {
-      const Tri& t = tris[uses[i].face];
-      if (sameDirection(uses[i + 1].face, t[uses[i].k], t[(uses[i].k + 1) % 3])) ++out.misoriented;
-    }
-  });
-  out.tris = std::move(tris);
-  return out;
-}
-
-// Welds vertices of open edges closer than `tolerance` (union by grid cells
-// of that size and their neighbours); returns the number of vertices moved.
-std::size_t snapOpenVertices(std::vector<Tri>& tris, const std::vector<Vec3>& V, double tolerance,
-                             const Vec3& lo) {
-  std::vector<int> open;
-  {
-    const std::vector<EdgeUse> uses = sortedEdgeUses(tris);
-    forEachEdge(uses, [&](std::size_t i, std::size_t j) {
-      if (j - i != 1) return;
-      open.push_back(static_cast<int>(uses[i].key >> 32));
-      open.push_back(static_cast<int>(uses[i].key & 0xffffffffu));
-    });
-  }
-  std::sort(open.begin(), open.end());
-  open.erase(std::unique(open.begin(), open.end()), open.end());
-  struct CellHash {
-    std::size_t operator()(const std::array<std::int64_t, 3>& c) const {
-      return static_cast<std::size_t>((c[0] * 73856093) ^ (c[1] * 19349663) ^ (c[2] * 83492791));
-    }
-  };
-  auto cellOf = [&](const Vec3& v) {
-    std::array<std::int64_t, 3> c{};
-    for (int a = 0; a < 3; ++a)
-      c[a] = static_cast<std::int64_t>(std::floor((v[a] - lo[a]) / tolerance));
-    return c;
-  };
-  std::unordered_map<std::array<std::int64_t, 3>, std::vector<int>, CellHash> grid;
-  for (int v : open) grid[cellOf(V[v])].push_back(v);
-  std::unordered_map<int, int> parent;
-  auto root = [&](int v) {
-    while (true) {
-      const auto it = parent.find(v);
-      if (it == parent.end() || it->second == v) return v;
-      v = it->second;
-    }
-  };
-  for (int v : open) {
-    const auto c = cellOf(V[v]);
-    for (int dx = -1; dx <= 1; ++dx)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dz = -1; dz <= 1; ++dz) {
-          const auto it = grid.find({c[0] + dx, c[1] + dy, c[2] + dz});
-          if (it == grid.end()) continue;
-          for (int u : it->second) {
-            if (u == v || (V[u] - V[v]).norm() > tolerance) continue;
-            const int ru = root(u), rv = root(v);
-            if (ru != rv) parent[std::max(ru, rv)] = std::min(ru, rv);
-          }
-        }
-  }
-  std::size_t moved = 0;
-  for (int v : open)
-    if (root(v) != v) ++moved;
-  if (moved == 0) return 0;
-  for (Tri& t : tris)
-    for (int& i : t) i = root(i);
-  tris.erase(
-      std::remove_if(tris.begin(), tris.end(),
-                     [](const Tri& t) { return t[0] == t[1] || t[1] == t[2] || t[0] == t[2]; }),
-      tris.end());
-  return moved;
-}
-
-// The caps: the triangles' boundary as a 1-chain (net uses of each edge),
-// reversed, split into simple loops, each closed by a fan from its centroid.
-// Appends centroid vertices to V and returns the cap triangles.
-std::vector<Tri> capHoles(const std::vector<Tri>& tris, std::vector<Vec3>& V, std::size_t* loops) {
-  std::vector<std::pair<int, int>> cap_edges;  // (from, to), multiplicity repeated
-  {
-    const std::vector<EdgeUse> uses = sortedEdgeUses(tris);
-    forEachEdge(uses, [&](std::size_t i, std::size_t j) {
-      const int lo = static_cast<int>(uses[i].key >> 32),
-                hi = static_cast<int>(uses[i].key & 0xffffffffu);
-      int net = 0;  // uses lo -> hi minus uses hi -> lo
-      for (std::size_t u = i; u < j; ++u) net += tris[uses[u].face][uses[u].k] == lo ? 1 : -1;
-      // The cap runs against the triangles' boundary.
-      for (int m = 0; m < std::abs(net); ++m)
-        cap_edges.emplace_back(net > 0 ? hi : lo, net > 0 ? lo : hi);
-    });
-  }
-  *loops = 0;
-  std::vector<Tri> caps;
-  if (cap_edges.empty()) return caps;
-  std::sort(cap_edges.begin(), cap_edges.end());
-  // Out-edges of each vertex: a range of cap_edges; next unused one per vertex.
-  std::unordered_map<int, std::size_t> next;
-  for (std::size_t e = 0; e < cap_edges.size(); ++e)
-    if (e == 0 || cap_edges[e].first != cap_edges[e - 1].first) next[cap_edges[e].first] = e;
-  auto take = [&](int v) -> int {  // -1 when v has no unused out-edge
-    const auto it = next.find(v);
-    if (it == next.end() || it->second >= cap_edges.size() || cap_edges[it->second].first != v)
-      return -1;
-    return cap_edges[it->second++].second;
-  };
-  auto emit = [&](const std::vector<int>& loop) {
-    ++*loops;
-    if (loop.size() == 3) {
-      caps.push_back({loop[0], loop[1], loop[2]});
-      return;
-    }
-    Vec3 c = Vec3::Zero();
-    for (int v : loop) c += V[v];
-    V.push_back(c / static_cast<double>(loop.size()));
-    const int centre = static_cast<int>(V.size()) - 1;
-    for (std::size_t i = 0; i < loop.size(); ++i)
-      caps.push_back({centre, loop[i], loop[(i + 1) % loop.size()]});
-  };
-  // Every vertex has as many cap edges in as out (the boundary of a
-  // boundary is empty), so a walk only ends where it began; a vertex met
-  // again closes a simple loop.
-  std::unordered_map<int, std::size_t> on_path;
-  std::vector<int> path;
-  for (std::size_t e = 0; e < cap_edges.size(); ++e) {
-    const int start = cap_edges[e].first;
-    int to;
-    while ((to = take(start)) >= 0) {
-      path.assign(1, start);
-      on_path.clear();
-      on_path[start] = 0;
-      int cur = to;
-      while (true) {
-        const auto it = on_path.find(cur);
-        if (it != on_path.end()) {
-          const std::size_t at = it->second;
-          emit(std::vector<int>(path.begin() + static_cast<std::ptrdiff_t>(at), path.end()));
-          for (std::size_t i = at + 1; i < path.size(); ++i) on_path.erase(path[i]);
-          path.resize(at + 1);
-        } else {
-          on_path[cur] = path.size();
-          path.push_back(cur);
-        }
-        if (path.size() == 1) break;  // back at the start
-        cur = take(path.back());
-        if (cur < 0) break;  // not reached: the chain is balanced
-      }
-    }
-  }
-  return caps;
 }
 
 }  // namespace
@@ -358,6 +59,89 @@ struct MeshObstacle::Impl {
   // for nested shells) says outside exactly where the pseudonormals do,
   // and a bounded query may use it to sign a far point.
   bool winding_agrees = false;
+
+  // Box of the vertices and its diagonal.
+  void fitBox() {
+    box.min = box.max = vertices.front();
+    for (const Vec3& v : vertices) {
+      box.min = box.min.cwiseMin(v);
+      box.max = box.max.cwiseMax(v);
+    }
+    diagonal = (box.max - box.min).norm();
+  }
+
+  // Face normals, angle-weighted vertex pseudonormals and the slivers whose
+  // normals rounding decides.
+  void buildFaceNormals() {
+    const auto& V = vertices;
+    const auto& T = triangles;
+    const std::size_t nf = T.size();
+    face_normal.resize(nf);
+    sliver_face.assign(nf, 0);
+    vertex_pn.assign(V.size(), Vec3::Zero());
+    sliver_vertex.assign(V.size(), 0);
+    for (std::size_t f = 0; f < nf; ++f) {
+      const Vec3 &a = V[T[f][0]], &b = V[T[f][1]], &c = V[T[f][2]];
+      const Vec3 cross = (b - a).cross(c - a);
+      const double norm = cross.norm();
+      face_normal[f] = norm > 0 ? Vec3(cross / norm) : Vec3::Zero();
+      if (!(detail::relativeWidth(a, b, c) > kSliver)) {
+        sliver_face[f] = 1;
+        for (int v : T[f]) sliver_vertex[v] = 1;
+      }
+      vertex_pn[T[f][0]] += cornerAngle(a, b, c) * face_normal[f];
+      vertex_pn[T[f][1]] += cornerAngle(b, c, a) * face_normal[f];
+      vertex_pn[T[f][2]] += cornerAngle(c, a, b) * face_normal[f];
+    }
+  }
+
+  // A vertex whose triangles form more than one fan (two shells touching at
+  // a point) has no meaningful pseudonormal: winding number there. Corners
+  // (f, k) around one vertex are joined across shared edges.
+  void markSplitFans(const std::vector<std::array<int, 3>>& neighbour) {
+    const auto& T = triangles;
+    const std::size_t nf = T.size();
+    std::vector<int> parent(3 * nf);
+    std::iota(parent.begin(), parent.end(), 0);
+    auto root = [&](int c) {
+      while (parent[c] != c) c = parent[c] = parent[parent[c]];
+      return c;
+    };
+    for (std::size_t f = 0; f < nf; ++f)
+      for (int k = 0; k < 3; ++k) {
+        const int g = neighbour[f][k];  // across the edge from corner k to k+1
+        for (int side = 0; side < 2; ++side) {
+          const int v = T[f][(k + side) % 3];
+          for (int kg = 0; kg < 3; ++kg)
+            if (T[g][kg] == v) {
+              const int a = root(static_cast<int>(3 * f) + (k + side) % 3), b = root(3 * g + kg);
+              if (a != b) parent[std::max(a, b)] = std::min(a, b);
+            }
+        }
+      }
+    std::vector<int> fan(vertices.size(), -1);
+    for (std::size_t f = 0; f < nf; ++f)
+      for (int k = 0; k < 3; ++k) {
+        const int v = T[f][k], r = root(static_cast<int>(3 * f) + k);
+        if (fan[v] < 0)
+          fan[v] = r;
+        else if (fan[v] != r)
+          sliver_vertex[v] = 1;
+      }
+  }
+
+  // Edge pseudonormals (the sum of the two face normals) and sliver edges.
+  void buildEdgePseudonormals(const std::vector<std::array<int, 3>>& neighbour) {
+    const std::size_t nf = triangles.size();
+    edge_pn.resize(nf);
+    sliver_edge.resize(nf);
+    for (std::size_t f = 0; f < nf; ++f)
+      for (int k = 0; k < 3; ++k) {
+        const int g = neighbour[f][k];
+        edge_pn[f][k] = face_normal[f] + (g >= 0 ? face_normal[g] : Vec3::Zero());
+        sliver_edge[f][k] = sliver_face[f] || (g >= 0 && sliver_face[g]);
+      }
+  }
 
   struct Nearest {
     Vec3 point;
@@ -477,202 +261,43 @@ MeshObstacle::MeshObstacle(const TriangleMesh& mesh_W, MeshObstacleOptions optio
   auto impl = std::make_unique<Impl>();
   impl->type = options.type;
   MeshTopology& report = impl->topology;
+  const bool orient = options.orient_outward;
 
-  // Weld identical coordinates.
-  std::vector<int> weld(mesh_W.vertices.size(), -1);
-  std::unordered_map<VertexKey, int, VertexKeyHash> index;
-  index.reserve(mesh_W.vertices.size());
-  std::vector<Vec3> welded;
-  for (std::size_t i = 0; i < mesh_W.vertices.size(); ++i) {
-    const Vec3& v = mesh_W.vertices[i];
-    if (!v.allFinite())
-      throw std::invalid_argument("vertex " + std::to_string(i) + " is not finite");
-    auto [it, inserted] = index.emplace(keyOf(v), static_cast<int>(welded.size()));
-    if (inserted) welded.push_back(v);
-    weld[i] = it->second;
-  }
-
-  // Drop triangles with a repeated vertex; keep every other one, noting the
-  // zero-area ones (collinear corners) in case they only dangle.
-  std::vector<Tri> tris;
-  std::vector<std::uint8_t> zero_area;
-  tris.reserve(mesh_W.triangles.size());
-  const int n_in = static_cast<int>(mesh_W.vertices.size());
-  for (std::size_t f = 0; f < mesh_W.triangles.size(); ++f) {
-    Tri t = mesh_W.triangles[f];
-    for (int& i : t) {
-      if (i < 0 || i >= n_in)
-        throw std::invalid_argument("triangle " + std::to_string(f) + " refers to vertex " +
-                                    std::to_string(i) + " of " + std::to_string(n_in));
-      i = weld[i];
-    }
-    if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) {
-      ++report.repeated_vertex_dropped;
-      continue;
-    }
-    tris.push_back(t);
-    zero_area.push_back(relativeWidth(welded[t[0]], welded[t[1]], welded[t[2]]) <= kZeroArea);
-  }
-  if (tris.empty()) throw std::invalid_argument("no triangle with three distinct vertices");
-  if (std::find(zero_area.begin(), zero_area.end(), 0) == zero_area.end())
-    throw std::invalid_argument("every triangle has zero area");
-
-  // Bound the coordinates (of the vertices used).
-  {
-    std::vector<std::uint8_t> used(welded.size(), 0);
-    for (const Tri& t : tris)
-      for (int i : t) used[i] = 1;
-    Vec3 lo = Vec3::Constant(INFINITY), hi = Vec3::Constant(-INFINITY);
-    for (std::size_t i = 0; i < welded.size(); ++i)
-      if (used[i]) lo = lo.cwiseMin(welded[i]), hi = hi.cwiseMax(welded[i]);
-    const double largest = std::max(lo.cwiseAbs().maxCoeff(), hi.cwiseAbs().maxCoeff());
-    if (largest > kMaxCoordinate) {
-      std::ostringstream s;
-      s << "coordinates reach " << largest << " scene units; beyond " << kMaxCoordinate
-        << " distance computations overflow";
-      throw std::invalid_argument(s.str());
-    }
-    impl->box.min = lo;
-    impl->box.max = hi;
-    impl->diagonal = (hi - lo).norm();
-    if (!(impl->diagonal >= kMinDiagonal)) {
-      std::ostringstream s;
-      s << "the mesh spans " << impl->diagonal << " scene units; below " << kMinDiagonal
-        << " distance computations underflow";
-      throw std::invalid_argument(s.str());
-    }
-  }
-  const std::vector<Vec3>& W = welded;
+  const detail::WeldedVertices welded = detail::weldVertices(mesh_W.vertices);
+  const std::vector<Vec3>& W = welded.vertices;
+  detail::KeptTriangles kept = detail::dropRepeatedCorners(mesh_W, welded);
+  report.repeated_vertex_dropped = kept.repeated_dropped;
+  const detail::UsedBox used = detail::boundUsedVertices(kept.triangles, W);
 
   // Topology; then the two repairs that cannot change the solid, each kept
   // only when it leaves fewer defective edges.
-  Topology topo = analyse(tris, W, options.orient_outward);
-  const auto zero_count =
-      static_cast<std::size_t>(std::count(zero_area.begin(), zero_area.end(), 1));
-  report.zero_area_kept = zero_count;
-  if (topo.defects() > 0 && zero_count > 0) {
-    std::vector<Tri> without;
-    for (std::size_t f = 0; f < tris.size(); ++f)
-      if (!zero_area[f]) without.push_back(tris[f]);
-    if (!without.empty()) {
-      Topology other = analyse(without, W, options.orient_outward);
-      if (other.defects() < topo.defects()) {
-        topo = std::move(other);
-        tris = std::move(without);
-        report.zero_area_kept = 0;
-        report.zero_area_dropped = zero_count;
-      }
-    }
-  }
-  if (topo.open > 0) {
-    std::vector<Tri> snapped = tris;
-    const std::size_t moved = snapOpenVertices(snapped, W, kSnap * impl->diagonal, impl->box.min);
-    if (moved > 0 && !snapped.empty()) {
-      Topology other = analyse(snapped, W, options.orient_outward);
-      if (other.defects() < topo.defects()) {
-        topo = std::move(other);
-        report.vertices_snapped = moved;
-      }
-    }
-  }
+  detail::Topology topo = detail::analyseEdges(kept.triangles, W, orient);
+  detail::dropDanglingZeroArea(kept.triangles, kept.zero_area, W, orient, topo, &report);
+  detail::weldOpenEdges(kept.triangles, W, orient, kSnap * used.diagonal, used.box.min, topo,
+                        &report);
   report.open_edges = topo.open;
   report.non_manifold_edges = topo.non_manifold;
   report.misoriented_edges = topo.misoriented;
   impl->closed = topo.defects() == 0;
-  impl->sign = options.surface ? MeshSign::kUnsigned
-               : impl->closed  ? MeshSign::kPseudonormal
-                               : MeshSign::kWindingNumber;
-  // Keep only the vertices used.
+  impl->sign = detail::decideSign(options.surface, impl->closed);
+
   impl->triangles = std::move(topo.tris);
-  std::vector<Vec3>& V = impl->vertices;
-  {
-    std::vector<int> remap(welded.size(), -1);
-    for (Tri& t : impl->triangles)
-      for (int& i : t) {
-        if (remap[i] < 0) {
-          remap[i] = static_cast<int>(V.size());
-          V.push_back(welded[i]);
-        }
-        i = remap[i];
-      }
-  }
-  impl->box.min = impl->box.max = V.front();
-  for (const Vec3& v : V) {
-    impl->box.min = impl->box.min.cwiseMin(v);
-    impl->box.max = impl->box.max.cwiseMax(v);
-  }
-  impl->diagonal = (impl->box.max - impl->box.min).norm();
+  impl->vertices = detail::keepUsedVertices(impl->triangles, W);
+  impl->fitBox();
   std::vector<std::array<int, 3>> neighbour = std::move(topo.neighbour);
-  impl->mesh_vertices = V.size();
+  impl->mesh_vertices = impl->vertices.size();
   impl->mesh_triangles = impl->triangles.size();
   if (impl->sign == MeshSign::kWindingNumber) {
-    std::vector<Tri> caps = capHoles(impl->triangles, V, &report.holes);
+    std::vector<Tri> caps = detail::capHoles(impl->triangles, impl->vertices, &report.holes);
     report.cap_triangles = caps.size();
     impl->triangles.insert(impl->triangles.end(), caps.begin(), caps.end());
     neighbour.resize(impl->triangles.size(), {-1, -1, -1});
   }
 
-  // Normals, pseudonormals and the slivers whose normals rounding decides.
-  const auto& T = impl->triangles;
-  const std::size_t nf = T.size();
-  impl->face_normal.resize(nf);
-  impl->sliver_face.assign(nf, 0);
-  impl->vertex_pn.assign(V.size(), Vec3::Zero());
-  impl->sliver_vertex.assign(V.size(), 0);
-  for (std::size_t f = 0; f < nf; ++f) {
-    const Vec3 &a = V[T[f][0]], &b = V[T[f][1]], &c = V[T[f][2]];
-    const Vec3 cross = (b - a).cross(c - a);
-    const double norm = cross.norm();
-    impl->face_normal[f] = norm > 0 ? Vec3(cross / norm) : Vec3::Zero();
-    if (!(relativeWidth(a, b, c) > kSliver)) {
-      impl->sliver_face[f] = 1;
-      for (int v : T[f]) impl->sliver_vertex[v] = 1;
-    }
-    impl->vertex_pn[T[f][0]] += cornerAngle(a, b, c) * impl->face_normal[f];
-    impl->vertex_pn[T[f][1]] += cornerAngle(b, c, a) * impl->face_normal[f];
-    impl->vertex_pn[T[f][2]] += cornerAngle(c, a, b) * impl->face_normal[f];
-  }
-  if (impl->sign == MeshSign::kPseudonormal) {
-    // A vertex whose triangles form more than one fan (two shells touching
-    // at a point) has no meaningful pseudonormal: winding number there.
-    // Corners (f, k) around one vertex are joined across shared edges.
-    std::vector<int> parent(3 * nf);
-    std::iota(parent.begin(), parent.end(), 0);
-    auto root = [&](int c) {
-      while (parent[c] != c) c = parent[c] = parent[parent[c]];
-      return c;
-    };
-    for (std::size_t f = 0; f < nf; ++f)
-      for (int k = 0; k < 3; ++k) {
-        const int g = neighbour[f][k];  // across the edge from corner k to k+1
-        for (int side = 0; side < 2; ++side) {
-          const int v = T[f][(k + side) % 3];
-          for (int kg = 0; kg < 3; ++kg)
-            if (T[g][kg] == v) {
-              const int a = root(static_cast<int>(3 * f) + (k + side) % 3), b = root(3 * g + kg);
-              if (a != b) parent[std::max(a, b)] = std::min(a, b);
-            }
-        }
-      }
-    std::vector<int> fan(V.size(), -1);
-    for (std::size_t f = 0; f < nf; ++f)
-      for (int k = 0; k < 3; ++k) {
-        const int v = T[f][k], r = root(static_cast<int>(3 * f) + k);
-        if (fan[v] < 0)
-          fan[v] = r;
-        else if (fan[v] != r)
-          impl->sliver_vertex[v] = 1;
-      }
-  }
-  impl->edge_pn.resize(nf);
-  impl->sliver_edge.resize(nf);
-  for (std::size_t f = 0; f < nf; ++f)
-    for (int k = 0; k < 3; ++k) {
-      const int g = neighbour[f][k];
-      impl->edge_pn[f][k] = impl->face_normal[f] + (g >= 0 ? impl->face_normal[g] : Vec3::Zero());
-      impl->sliver_edge[f][k] = impl->sliver_face[f] || (g >= 0 && impl->sliver_face[g]);
-    }
-  impl->bvh = detail::TriangleBvh(V, T);
+  impl->buildFaceNormals();
+  if (impl->sign == MeshSign::kPseudonormal) impl->markSplitFans(neighbour);
+  impl->buildEdgePseudonormals(neighbour);
+  impl->bvh = detail::TriangleBvh(impl->vertices, impl->triangles);
   if (impl->sign == MeshSign::kPseudonormal) {
     const Vec3 far = impl->box.max + Vec3::Constant(impl->diagonal);
     impl->winding_agrees = impl->nearest(far).distance > 0.0;
@@ -743,33 +368,7 @@ std::size_t MeshObstacle::triangleCount() const { return impl_->mesh_triangles; 
 std::size_t MeshObstacle::vertexCount() const { return impl_->mesh_vertices; }
 
 std::string MeshObstacle::describe() const {
-  const MeshTopology& t = impl_->topology;
-  std::ostringstream s;
-  if (impl_->closed) {
-    s << "closed";
-  } else {
-    s << "not closed (" << t.open_edges << " open edges, " << t.non_manifold_edges
-      << " non-manifold, " << t.misoriented_edges << " misoriented)";
-  }
-  switch (impl_->sign) {
-    case MeshSign::kPseudonormal:
-      s << "; signed by pseudonormals";
-      break;
-    case MeshSign::kWindingNumber:
-      s << "; inside decided by the generalised winding number, " << t.holes
-        << (t.holes == 1 ? " hole" : " holes") << " capped (" << t.cap_triangles
-        << " cap triangles, part of the obstacle)";
-      break;
-    case MeshSign::kUnsigned:
-      s << "; a surface (unsigned distance), as asked";
-      break;
-  }
-  if (t.zero_area_kept > 0) s << "; " << t.zero_area_kept << " zero-area triangles kept";
-  if (t.zero_area_dropped > 0)
-    s << "; " << t.zero_area_dropped << " dangling zero-area triangles dropped";
-  if (t.vertices_snapped > 0)
-    s << "; " << t.vertices_snapped << " open-edge vertices welded within 1e-9 of the box diagonal";
-  return s.str();
+  return detail::describeTopology(impl_->closed, impl_->sign, impl_->topology);
 }
 
 }  // namespace cannula::geometry
