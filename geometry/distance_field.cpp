@@ -5,7 +5,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
-#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -15,10 +14,11 @@
 #include <thread>
 
 #include "cannula/core/error.h"
-#include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/core/files.h"
+#include "cannula/geometry/mesh_obstacle.h"
+#include "field_grid.h"
 #include "file_check.h"
-#include "triangle_distance.h"
+#include "triangle_field.h"
 
 namespace cannula::geometry {
 
@@ -32,28 +32,8 @@ using Vec3 = Eigen::Vector3d;
 constexpr char kMagic[8] = {'C', 'N', 'L', 'S', 'D', 'F', '1', '\n'};
 constexpr std::size_t kHeader = 8 + 8 + 3 * 4 + 3 * 8 + 8;
 
-struct Grid {
-  Vec3 origin = Vec3::Zero();
-  double cell = 1.0;
-  std::array<int, 3> n{};
-
-  std::size_t count() const {
-    return static_cast<std::size_t>(n[0]) * static_cast<std::size_t>(n[1]) *
-           static_cast<std::size_t>(n[2]);
-  }
-  std::size_t index(int i, int j, int k) const {
-    return (static_cast<std::size_t>(k) * static_cast<std::size_t>(n[1]) +
-            static_cast<std::size_t>(j)) *
-               static_cast<std::size_t>(n[0]) +
-           static_cast<std::size_t>(i);
-  }
-  Vec3 point(int i, int j, int k) const { return origin + cell * Vec3(i, j, k); }
-  Vec3 point(std::size_t idx) const {
-    const auto nx = static_cast<std::size_t>(n[0]), ny = static_cast<std::size_t>(n[1]);
-    return point(static_cast<int>(idx % nx), static_cast<int>((idx / nx) % ny),
-                 static_cast<int>(idx / (nx * ny)));
-  }
-};
+using detail::Grid;
+using detail::workerCount;
 
 // Largest coordinate a field's grid may reach: its float values hold
 // distances of that order.
@@ -110,224 +90,6 @@ double clampedIndex(double u, int n, int* i) {
   if (u > top) u = top;
   *i = std::min(static_cast<int>(u), n - 2);
   return u - *i;
-}
-
-// Nodes whose box [lo, hi] overlaps, per axis; empty (first > last) when it
-// misses the grid or is not finite.
-void nodeRange(const Grid& g, const Vec3& lo, const Vec3& hi, int* first, int* last) {
-  for (int a = 0; a < 3; ++a) {
-    const double f = std::ceil((lo[a] - g.origin[a]) / g.cell);
-    const double l = std::floor((hi[a] - g.origin[a]) / g.cell);
-    if (!(f <= l) || !(l >= 0.0) || !(f <= g.n[a] - 1)) {
-      first[a] = 0;
-      last[a] = -1;
-      continue;
-    }
-    first[a] = static_cast<int>(std::max(f, 0.0));
-    last[a] = static_cast<int>(std::min(l, static_cast<double>(g.n[a] - 1)));
-  }
-}
-
-unsigned workerCount() { return std::max(1u, std::min(8u, std::thread::hardware_concurrency())); }
-
-// "triangles": see the class comment.
-std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g) {
-  const TriangleMesh tm = *mesh.boundaryMesh();
-  const std::size_t count = g.count();
-  const float inf = std::numeric_limits<float>::infinity();
-  std::vector<float> dist(count, inf);
-  std::vector<std::int32_t> nearest(count, -1);
-  const double band = 1.5 * g.cell;
-
-  // 1. Exact distances near every triangle. Threads take slabs of z, so
-  // each node is written by one thread only.
-  auto rasterize = [&](int k_begin, int k_end) {
-    for (std::size_t f = 0; f < tm.triangles.size(); ++f) {
-      const auto& t = tm.triangles[f];
-      const Vec3 &a = tm.vertices[static_cast<std::size_t>(t[0])],
-                 &b = tm.vertices[static_cast<std::size_t>(t[1])],
-                 &c = tm.vertices[static_cast<std::size_t>(t[2])];
-      int first[3], last[3];
-      nodeRange(g, a.cwiseMin(b).cwiseMin(c) - Vec3::Constant(band),
-                a.cwiseMax(b).cwiseMax(c) + Vec3::Constant(band), first, last);
-      first[2] = std::max(first[2], k_begin);
-      last[2] = std::min(last[2], k_end - 1);
-      for (int k = first[2]; k <= last[2]; ++k)
-        for (int j = first[1]; j <= last[1]; ++j)
-          for (int i = first[0]; i <= last[0]; ++i) {
-            const Vec3 p = g.point(i, j, k);
-            const double d2 = (p - detail::closestOnTriangle(p, a, b, c).point).squaredNorm();
-            const std::size_t idx = g.index(i, j, k);
-            const double cur = dist[idx];
-            if (d2 < cur * cur) {
-              dist[idx] = static_cast<float>(std::sqrt(d2));
-              nearest[idx] = static_cast<std::int32_t>(f);
-            }
-          }
-    }
-  };
-  {
-    const int workers =
-        static_cast<int>(std::min<unsigned>(workerCount(), static_cast<unsigned>(g.n[2])));
-    std::vector<std::thread> pool;
-    for (int w = 0; w < workers; ++w)
-      pool.emplace_back(rasterize, g.n[2] * w / workers, g.n[2] * (w + 1) / workers);
-    for (std::thread& t : pool) t.join();
-  }
-
-  // Nodes within the band hold their exact distance: their nearest triangle
-  // is within the band, so it was tried.
-  std::vector<std::uint8_t> exact(count, 0);
-  std::deque<std::uint32_t> queue;
-  for (std::size_t idx = 0; idx < count; ++idx)
-    if (dist[idx] <= band) {
-      exact[idx] = 1;
-      queue.push_back(static_cast<std::uint32_t>(idx));
-    }
-
-  // 2. The rest: each node tries its neighbours' triangles, breadth first
-  // from the band, until nothing improves.
-  const auto nx = static_cast<std::ptrdiff_t>(g.n[0]);
-  const auto nxy = nx * g.n[1];
-  std::vector<std::uint8_t> queued(count, 0);
-  for (std::uint32_t idx : queue) queued[idx] = 1;
-  auto neighbours = [&](std::size_t idx, auto&& visit) {
-    const auto ii = static_cast<std::ptrdiff_t>(idx);
-    const int i = static_cast<int>(ii % nx), j = static_cast<int>((ii / nx) % g.n[1]),
-              k = static_cast<int>(ii / nxy);
-    if (i > 0) visit(idx - 1);
-    if (i + 1 < g.n[0]) visit(idx + 1);
-    if (j > 0) visit(idx - static_cast<std::size_t>(nx));
-    if (j + 1 < g.n[1]) visit(idx + static_cast<std::size_t>(nx));
-    if (k > 0) visit(idx - static_cast<std::size_t>(nxy));
-    if (k + 1 < g.n[2]) visit(idx + static_cast<std::size_t>(nxy));
-  };
-  // Triangles around each vertex, for the local search below.
-  std::vector<std::uint32_t> ring_start(tm.vertices.size() + 1, 0), ring;
-  for (const auto& t : tm.triangles)
-    for (int v : t) ++ring_start[static_cast<std::size_t>(v) + 1];
-  for (std::size_t v = 0; v < tm.vertices.size(); ++v) ring_start[v + 1] += ring_start[v];
-  ring.resize(ring_start.back());
-  {
-    std::vector<std::uint32_t> fill(ring_start.begin(), ring_start.end() - 1);
-    for (std::size_t f = 0; f < tm.triangles.size(); ++f)
-      for (int v : tm.triangles[f])
-        ring[fill[static_cast<std::size_t>(v)]++] = static_cast<std::uint32_t>(f);
-  }
-  auto triangleDistance = [&](const Vec3& p, std::size_t f) {
-    const auto& t = tm.triangles[f];
-    return (p - detail::closestOnTriangle(p, tm.vertices[static_cast<std::size_t>(t[0])],
-                                          tm.vertices[static_cast<std::size_t>(t[1])],
-                                          tm.vertices[static_cast<std::size_t>(t[2])])
-                    .point)
-        .norm();
-  };
-  // From a node's triangle, step to a triangle sharing a vertex with it
-  // while that is nearer: a local minimum on the surface. Neighbours'
-  // triangles alone drift as the front moves out (the nearest triangle of a
-  // far node is often nobody else's), which this corrects.
-  auto descend = [&](std::size_t idx) {
-    const Vec3 p = g.point(idx);
-    auto f = static_cast<std::size_t>(nearest[idx]);
-    double best = triangleDistance(p, f);
-    for (int step = 0; step < 1000; ++step) {
-      std::size_t next = f;
-      for (int v : tm.triangles[f])
-        for (std::uint32_t r = ring_start[static_cast<std::size_t>(v)];
-             r < ring_start[static_cast<std::size_t>(v) + 1]; ++r) {
-          if (ring[r] == f) continue;
-          const double d = triangleDistance(p, ring[r]);
-          if (d < best) best = d, next = ring[r];
-        }
-      if (next == f) break;
-      f = next;
-    }
-    if (static_cast<float>(best) < dist[idx]) {
-      dist[idx] = static_cast<float>(best);
-      nearest[idx] = static_cast<std::int32_t>(f);
-    }
-  };
-  while (!queue.empty()) {
-    const std::size_t idx = queue.front();
-    queue.pop_front();
-    queued[idx] = 0;
-    if (!exact[idx]) descend(idx);
-    const std::int32_t f = nearest[idx];
-    const auto& t = tm.triangles[static_cast<std::size_t>(f)];
-    const Vec3 &a = tm.vertices[static_cast<std::size_t>(t[0])],
-               &b = tm.vertices[static_cast<std::size_t>(t[1])],
-               &c = tm.vertices[static_cast<std::size_t>(t[2])];
-    neighbours(idx, [&](std::size_t m) {
-      if (exact[m] || nearest[m] == f) return;
-      const Vec3 p = g.point(m);
-      // Compared as stored, so every update strictly lowers a float: the
-      // propagation ends.
-      const auto d = static_cast<float>((p - detail::closestOnTriangle(p, a, b, c).point).norm());
-      if (d < dist[m]) {
-        dist[m] = d;
-        nearest[m] = f;
-        if (!queued[m]) {
-          queued[m] = 1;
-          queue.push_back(static_cast<std::uint32_t>(m));
-        }
-      }
-    });
-  }
-
-  // A node the propagation left without a value (every neighbour's
-  // triangle answered a non-finite distance, as rounding can make a sliver
-  // triangle do) asks the mesh itself.
-  for (std::size_t idx = 0; idx < count; ++idx)
-    if (!std::isfinite(dist[idx])) {
-      dist[idx] = static_cast<float>(std::abs(mesh.signedDistance(g.point(idx))));
-      nearest[idx] = -1;
-    }
-
-  // A surface: unsigned, like the mesh's own distance.
-  if (mesh.sign() == MeshSign::kUnsigned) return dist;
-
-  // 3. Signs: exact in the band (the mesh's own sign at the node, from its
-  // nearest triangle: the pseudonormal, or the winding number of the
-  // triangles and caps, which tm includes), then carried to every other
-  // node from a neighbour. A node outside the band is more than 1.5 cells
-  // from the surface, so it and any neighbour (one cell away) are on the
-  // same side. Winding numbers cost a tree walk each: threads take shares.
-  std::vector<std::uint8_t> sign(count, 0);  // 0 unknown, 1 outside, 2 inside
-  std::vector<std::uint32_t> seeds;
-  for (std::size_t idx = 0; idx < count; ++idx)
-    if (exact[idx] || nearest[idx] < 0) seeds.push_back(static_cast<std::uint32_t>(idx));
-  auto signSeeds = [&](std::size_t begin, std::size_t end) {
-    for (std::size_t s = begin; s < end; ++s) {
-      const std::size_t idx = seeds[s];
-      const double d = nearest[idx] >= 0 ? mesh.signedDistanceToTriangle(
-                                               g.point(idx), static_cast<std::size_t>(nearest[idx]))
-                                         : mesh.signedDistance(g.point(idx));
-      dist[idx] = static_cast<float>(d);
-      sign[idx] = d < 0.0 ? 2 : 1;
-    }
-  };
-  if (mesh.sign() == MeshSign::kWindingNumber) {
-    const std::size_t workers =
-        std::min<std::size_t>(workerCount(), std::max<std::size_t>(seeds.size(), 1));
-    std::vector<std::thread> pool;
-    for (std::size_t w = 0; w < workers; ++w)
-      pool.emplace_back(signSeeds, seeds.size() * w / workers, seeds.size() * (w + 1) / workers);
-    for (std::thread& t : pool) t.join();
-  } else {
-    signSeeds(0, seeds.size());
-  }
-  std::deque<std::uint32_t> front(seeds.begin(), seeds.end());
-  while (!front.empty()) {
-    const std::size_t idx = front.front();
-    front.pop_front();
-    neighbours(idx, [&](std::size_t m) {
-      if (sign[m] != 0) return;
-      sign[m] = sign[idx];
-      if (sign[m] == 2) dist[m] = -dist[m];
-      front.push_back(static_cast<std::uint32_t>(m));
-    });
-  }
-  return dist;
 }
 
 // "sampled": see the class comment.
@@ -684,7 +446,7 @@ std::shared_ptr<const DistanceField> DistanceField::build(const Obstacle& source
   const auto* mesh = dynamic_cast<const MeshObstacle*>(&source);
   std::size_t samples = 0;
   if (mesh != nullptr) {
-    field->values_ = buildFromTriangles(*mesh, g);
+    field->values_ = detail::buildFromTriangles(*mesh, g);
   } else {
     // A coarser grid refined fully is far more accurate than a fine one the
     // budget cuts short, so the cell grows until the refinement is expected

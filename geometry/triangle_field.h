@@ -1,0 +1,72 @@
+// Private to the geometry layer: DistanceField's "triangles" build (see the
+// class comment) as named steps, each tested on its own
+// (tests/geometry/test_triangle_field.cpp): seedBand, markExact,
+// propagate, fillUnreached, assignSigns.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "cannula/geometry/mesh_obstacle.h"
+#include "cannula/geometry/triangle_mesh.h"
+#include "field_grid.h"
+
+namespace cannula::geometry::detail {
+
+/// Per node: a distance (unsigned until assignSigns) and the triangle it is
+/// the distance to (-1: none yet, or asked of the mesh itself).
+struct TriangleField {
+  std::vector<float> dist;
+  std::vector<std::int32_t> nearest;
+};
+
+/// Calls visit(m) for each of node idx's (up to six) axis neighbours.
+template <typename Visit>
+void forEachNeighbour(const Grid& g, std::size_t idx, Visit&& visit) {
+  const auto nx = static_cast<std::ptrdiff_t>(g.n[0]);
+  const auto nxy = nx * g.n[1];
+  const auto ii = static_cast<std::ptrdiff_t>(idx);
+  const int i = static_cast<int>(ii % nx), j = static_cast<int>((ii / nx) % g.n[1]),
+            k = static_cast<int>(ii / nxy);
+  if (i > 0) visit(idx - 1);
+  if (i + 1 < g.n[0]) visit(idx + 1);
+  if (j > 0) visit(idx - static_cast<std::size_t>(nx));
+  if (j + 1 < g.n[1]) visit(idx + static_cast<std::size_t>(nx));
+  if (k > 0) visit(idx - static_cast<std::size_t>(nxy));
+  if (k + 1 < g.n[2]) visit(idx + static_cast<std::size_t>(nxy));
+}
+
+/// 1. Each triangle's distance at the nodes in its box grown by `band`,
+/// the smallest kept (as float; nearest: that triangle); infinity and -1
+/// elsewhere. So every node within `band` of the triangles holds its exact
+/// distance. `workers` threads take slabs of z; the result does not depend
+/// on their number.
+TriangleField seedBand(const TriangleMesh& tm, const Grid& g, double band, unsigned workers);
+
+/// The nodes whose distance is at most `band` (exact after seedBand).
+std::vector<std::uint8_t> markExact(const std::vector<float>& dist, double band);
+
+/// 2. The rest: breadth first from the exact nodes, each node tries its
+/// neighbours' triangles and descends from its triangle to nearer ones
+/// sharing a vertex, until nothing improves. Exact nodes are not changed;
+/// every other value is the distance to its nearest[] triangle (an upper
+/// bound on the true distance), or infinity when never reached.
+void propagate(const TriangleMesh& tm, const Grid& g, const std::vector<std::uint8_t>& exact,
+               TriangleField& field);
+
+/// A node left without a finite value asks the mesh (|signedDistance|),
+/// nearest -1.
+void fillUnreached(const MeshObstacle& mesh, const Grid& g, TriangleField& field);
+
+/// 3. Signs (not for an unsigned mesh): exact at the exact nodes and those
+/// with nearest -1 (the mesh's own signed distance, from their nearest
+/// triangle), then carried breadth first to every other node from a
+/// neighbour.
+void assignSigns(const MeshObstacle& mesh, const Grid& g, const std::vector<std::uint8_t>& exact,
+                 TriangleField& field);
+
+/// All of it: the field's values, x fastest.
+std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g);
+
+}  // namespace cannula::geometry::detail
