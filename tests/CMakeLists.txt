@@ -31,7 +31,12 @@ cannula_add_test(test_geometry
           geometry/test_mesh_sign.cpp
           geometry/test_mesh_fcl_reference.cpp
           geometry/test_distance_request.cpp
+          geometry/test_mesh_topology.cpp
+          geometry/test_triangle_field.cpp
   LIBS cannula_geometry fcl ${OCTOMAP_LIBRARIES})
+# The clean-up and field-build steps' private headers (geometry/mesh_topology.h,
+# geometry/triangle_field.h).
+target_include_directories(test_geometry PRIVATE ${PROJECT_SOURCE_DIR}/geometry)
 # The octree tests build their maps with the OctoMap API.
 target_include_directories(test_geometry SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 cannula_add_test(test_io
