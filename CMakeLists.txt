@@ -51,6 +51,7 @@ target_compile_options(cannula_kinematics PRIVATE ${CANNULA_WARNINGS})
 
 # --- geometry: the only layer that sees assimp or OctoMap --------------------
 add_library(cannula_geometry
+  geometry/obstacle_spec.cpp
   geometry/sphere.cpp
   geometry/obstacle_set.cpp
   geometry/loader.cpp

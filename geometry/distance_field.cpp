@@ -431,9 +431,6 @@ std::string hex(std::uint64_t v) {
   return s.str();
 }
 
-bool fileBacked(const std::string& type) {
-  return type == "mesh" || type == "tetmesh" || type == "octomap";
-}
 
 }  // namespace
 
@@ -470,7 +467,7 @@ std::shared_ptr<const DistanceField> DistanceField::build(const Obstacle& source
   field->cell_ = g.cell;
   field->n_ = g.n;
   field->bounds_ = source.bounds();
-  field->type_ = source.type();
+  field->kind_ = source.kind();
   field->setName(source.name());
   if (info != nullptr) {
     info->obstacle = source.name();
@@ -478,7 +475,7 @@ std::shared_ptr<const DistanceField> DistanceField::build(const Obstacle& source
     info->cell = g.cell;
     info->bytes = field->values_.size() * sizeof(float);
     info->from_cache = false;
-    info->method = mesh != nullptr ? "triangles" : "sampled";
+    info->method = mesh != nullptr ? FieldMethod::kTriangles : FieldMethod::kSampled;
     info->samples = samples;
     info->seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
@@ -544,7 +541,7 @@ std::shared_ptr<const DistanceField> DistanceField::load(const std::string& path
   for (float v : field->values_)
     if (!std::isfinite(v)) return nullptr;
   field->bounds_ = source.bounds();
-  field->type_ = source.type();
+  field->kind_ = source.kind();
   field->setName(source.name());
   return field;
 }
@@ -623,14 +620,20 @@ std::uint64_t distanceFieldKey(const Obstacle& obstacle, const ObstacleSpec& spe
     h = fnv(h, tm.triangles.data(), tm.triangles.size() * sizeof(tm.triangles[0]));
     return h;
   }
-  std::ifstream in(spec.file, std::ios::binary);
+  const FileSource* file = spec.file();
+  if (file == nullptr)
+    throw std::invalid_argument("distanceFieldKey: " + spec.name + " is not read from a file");
+  std::ifstream in(file->path, std::ios::binary);
   char buffer[1 << 16];
   while (in.read(buffer, sizeof buffer) || in.gcount() > 0)
     h = fnv(h, buffer, static_cast<std::size_t>(in.gcount()));
-  h = fnvValue(h, spec.file_scale);
-  h = fnv(h, spec.transform.data(), 16 * sizeof(double));
-  h = fnv(h, spec.center.data(), 3 * sizeof(double));
-  h = fnvValue(h, spec.radius);
+  h = fnvValue(h, file->scale);
+  h = fnv(h, file->transform.data(), 16 * sizeof(double));
+  // A sphere's centre and radius, zero for a file: still hashed, so that the
+  // keys of fields cached by earlier versions stay the same.
+  const Eigen::Vector3d no_center = Eigen::Vector3d::Zero();
+  h = fnv(h, no_center.data(), 3 * sizeof(double));
+  h = fnvValue(h, 0.0);
   h = fnvValue(h, static_cast<std::uint64_t>(options.max_samples));  // only sampled fields use it
   return h;
 }
@@ -642,7 +645,7 @@ ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<Obsta
   out.reserve(exact.size());
   for (std::size_t j = 0; j < exact.size(); ++j) {
     const std::shared_ptr<const Obstacle>& obstacle = exact.obstacles()[j];
-    if (!fileBacked(obstacle->type()) || j >= specs.size()) {
+    if (!isFileKind(obstacle->kind()) || j >= specs.size() || specs[j].file() == nullptr) {
       out.push_back(obstacle);
       continue;
     }
@@ -660,7 +663,7 @@ ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<Obsta
         entry.bytes = static_cast<std::size_t>(field->nodes()[0]) * field->nodes()[1] *
                       field->nodes()[2] * sizeof(float);
         entry.from_cache = true;
-        entry.method = "cache";
+        entry.method = FieldMethod::kCache;
         entry.seconds =
             std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
       } else {

@@ -71,11 +71,17 @@ std::uint64_t checkReadable(const std::string& path) {
   return size;
 }
 
+const FileSource& fileOf(const ObstacleSpec& spec) {
+  if (const FileSource* file = spec.file()) return *file;
+  throwInputError(spec.scene_file, spec.key,
+                  std::string("a ") + kindName(spec.kind) + " obstacle needs a file");
+}
+
 std::uint64_t checkSpecFile(const ObstacleSpec& spec) {
-  if (spec.scene_file.empty()) return checkReadable(spec.file);
+  if (spec.scene_file.empty()) return checkReadable(spec.path());
   std::uint64_t size = 0;
-  const std::string why = unreadableReason(spec.file, size);
-  if (!why.empty()) throwInputError(spec.scene_file, spec.key + ".file", spec.file + ": " + why);
+  const std::string why = unreadableReason(spec.path(), size);
+  if (!why.empty()) throwInputError(spec.scene_file, spec.key + ".file", spec.path() + ": " + why);
   return size;
 }
 

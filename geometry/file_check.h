@@ -20,7 +20,11 @@ std::string unreadableReason(const std::string& path, std::uint64_t& size);
 /// reason; returns the file's size in bytes otherwise.
 std::uint64_t checkReadable(const std::string& path);
 
-/// Same for spec.file, naming the scene file and key first where the spec
+/// The file part of a file-backed spec; throws cannula::InputError naming the
+/// scene and key when the spec has none (a sphere's spec).
+const FileSource& fileOf(const ObstacleSpec& spec);
+
+/// Same for spec.path(), naming the scene file and key first where the spec
 /// came from a scene ("scene.json: obstacles[2].file: /x/y.stl: no such file").
 std::uint64_t checkSpecFile(const ObstacleSpec& spec);
 

@@ -17,28 +17,33 @@ namespace cannula::geometry {
 namespace {
 
 std::shared_ptr<Obstacle> makeObstacle(const ObstacleSpec& spec) {
-  std::shared_ptr<Obstacle> obstacle;
-  if (spec.type == "sphere") {
-    obstacle = std::make_shared<Sphere>(spec.center, spec.radius);
-  } else if (spec.type == "mesh") {
-    obstacle = loadMeshObstacle(spec);
-  } else if (spec.type == "tetmesh") {
-    obstacle = loadTetMeshObstacle(spec);
-  } else if (spec.type == "octomap") {
-    obstacle = std::make_shared<OctreeObstacle>(spec);
-  } else {
-    throwInputError(spec.scene_file, spec.key + ".type",
-                    "obstacle type '" + spec.type + "' is not supported yet");
+  if (const SphereSource* sphere = spec.sphereSource()) {
+    if (spec.kind != ObstacleKind::kSphere)
+      throwInputError(spec.scene_file, spec.key + ".type",
+                      std::string("a ") + kindName(spec.kind) + " obstacle needs a file");
+    return std::make_shared<Sphere>(sphere->center, sphere->radius);
   }
-  return obstacle;
+  switch (spec.kind) {
+    case ObstacleKind::kMesh:
+      return loadMeshObstacle(spec);
+    case ObstacleKind::kTetMesh:
+      return loadTetMeshObstacle(spec);
+    case ObstacleKind::kOctomap:
+      return std::make_shared<OctreeObstacle>(spec);
+    case ObstacleKind::kSphere:
+    case ObstacleKind::kOther:
+      break;
+  }
+  throwInputError(spec.scene_file, spec.key + ".type",
+                  std::string("a ") + kindName(spec.kind) + " obstacle is not read from a file");
 }
 
 // Names the obstacle's file (and its scene key) in an error raised by the
 // standard library or a third-party reader while loading it.
 [[noreturn]] void throwLoadError(const ObstacleSpec& spec, const std::string& what) {
-  if (spec.file.empty()) throwInputError(spec.scene_file, spec.key, what);
-  if (spec.scene_file.empty()) throwInputError(spec.file, "", what);
-  throwInputError(spec.scene_file, spec.key + ".file", spec.file + ": " + what);
+  if (spec.file() == nullptr) throwInputError(spec.scene_file, spec.key, what);
+  if (spec.scene_file.empty()) throwInputError(spec.path(), "", what);
+  throwInputError(spec.scene_file, spec.key + ".file", spec.path() + ": " + what);
 }
 
 // A file's obstacle, scaled and transformed, is held to the magnitudes of the
@@ -47,7 +52,7 @@ std::shared_ptr<Obstacle> makeObstacle(const ObstacleSpec& spec) {
 // 1e100 in the scene, before any distance field or search computes with
 // them. (Spheres are their checked center and radius.)
 void checkReach(const ObstacleSpec& spec, const Obstacle& obstacle) {
-  if (spec.file.empty()) return;
+  if (spec.file() == nullptr) return;
   const Aabb box = obstacle.bounds();
   const bool finite = box.min.allFinite() && box.max.allFinite();
   const double reach =
@@ -55,13 +60,13 @@ void checkReach(const ObstacleSpec& spec, const Obstacle& obstacle) {
   if (finite && reach <= kMaxSceneMagnitude) return;
   std::ostringstream what;
   what.precision(3);
-  what << "\"" << spec.file << "\" (scaled and transformed) reaches ";
+  what << "\"" << spec.path() << "\" (scaled and transformed) reaches ";
   if (finite)
     what << reach << " scene units from the origin";
   else
     what << "coordinates that are not finite numbers";
   what << "; every coordinate must be within 1e9 scene units";
-  if (spec.scene_file.empty()) throwInputError(spec.file, "", what.str());
+  if (spec.scene_file.empty()) throwInputError(spec.path(), "", what.str());
   throwInputError(spec.scene_file, spec.key, what.str());
 }
 

@@ -141,17 +141,18 @@ void transformMesh(TriangleMesh& mesh, double scale, const Eigen::Matrix4d& X_SF
 
 std::shared_ptr<MeshObstacle> loadMeshObstacle(const ObstacleSpec& spec) {
   detail::checkSpecFile(spec);
-  TriangleMesh mesh = readMeshFile(spec.file);
-  transformMesh(mesh, spec.file_scale, spec.transform);
+  const FileSource& file = detail::fileOf(spec);
+  TriangleMesh mesh = readMeshFile(file.path);
+  transformMesh(mesh, file.scale, file.transform);
   std::shared_ptr<MeshObstacle> obstacle;
   try {
     obstacle =
-        std::make_shared<MeshObstacle>(mesh, MeshObstacleOptions{"mesh", true, spec.surface});
+        std::make_shared<MeshObstacle>(mesh, MeshObstacleOptions{ObstacleKind::kMesh, true, file.surface});
   } catch (const std::invalid_argument& e) {
-    throwInputError(spec.file, "", std::string("degenerate mesh: ") + e.what());
+    throwInputError(file.path, "", std::string("degenerate mesh: ") + e.what());
   }
   if (obstacle->sign() == MeshSign::kWindingNumber)
-    std::cerr << "cannula: warning: " << spec.file << ": " << obstacle->describe() << "\n";
+    std::cerr << "cannula: warning: " << file.path << ": " << obstacle->describe() << "\n";
   return obstacle;
 }
 

@@ -36,7 +36,7 @@ double cornerAngle(const Vec3& at, const Vec3& u, const Vec3& v) {
 }  // namespace
 
 struct MeshObstacle::Impl {
-  std::string type;
+  ObstacleKind kind = ObstacleKind::kMesh;
   std::vector<Vec3> vertices;  // welded, then cap centroids
   std::vector<Tri> triangles;  // the mesh's, then the caps
   std::size_t mesh_vertices = 0, mesh_triangles = 0;
@@ -259,7 +259,7 @@ struct MeshObstacle::Impl {
 
 MeshObstacle::MeshObstacle(const TriangleMesh& mesh_W, MeshObstacleOptions options) {
   auto impl = std::make_unique<Impl>();
-  impl->type = options.type;
+  impl->kind = options.kind;
   MeshTopology& report = impl->topology;
   const bool orient = options.orient_outward;
 
@@ -360,7 +360,7 @@ std::optional<TriangleMesh> MeshObstacle::boundaryMesh() const {
   return mesh;
 }
 
-std::string MeshObstacle::type() const { return impl_->type; }
+ObstacleKind MeshObstacle::kind() const { return impl_->kind; }
 bool MeshObstacle::closed() const { return impl_->closed; }
 MeshSign MeshObstacle::sign() const { return impl_->sign; }
 const MeshTopology& MeshObstacle::topology() const { return impl_->topology; }

@@ -39,12 +39,12 @@ constexpr double kMaxScale = 1e9;
 // Only a regular file (stat() first: a FIFO or /dev/zero would never end).
 std::string readWholeFile(const ObstacleSpec& spec) {
   std::uint64_t size = 0;
-  std::string why = detail::unreadableReason(spec.file, size);
+  std::string why = detail::unreadableReason(spec.path(), size);
   if (why == "no such file") why = std::strerror(ENOENT);
   if (!why.empty())
     throwInputError(spec.scene_file, spec.key + ".file",
-                    "cannot read \"" + spec.file + "\": " + why);
-  return detail::readRegularFile(spec.file);
+                    "cannot read \"" + spec.path() + "\": " + why);
+  return detail::readRegularFile(spec.path());
 }
 
 struct Header {
@@ -202,9 +202,9 @@ class DataChecker {
 
 std::shared_ptr<const octomap::OcTree> readTree(const ObstacleSpec& spec) {
   const std::string bytes = readWholeFile(spec);
-  const Header header = parseHeader(bytes, spec.file);
+  const Header header = parseHeader(bytes, spec.path());
   if (header.size > 0) {
-    DataChecker check(bytes, header.data_begin, spec.file);
+    DataChecker check(bytes, header.data_begin, spec.path());
     if (header.binary) {
       check.countRoot();
       check.binaryNode(0);
@@ -226,7 +226,7 @@ std::shared_ptr<const octomap::OcTree> readTree(const ObstacleSpec& spec) {
       tree->readData(data);
   }
   if (tree->size() != header.size)
-    throwInputError(spec.file, "",
+    throwInputError(spec.path(), "",
                     "OctoMap read " + std::to_string(tree->size()) + " nodes, the header says " +
                         std::to_string(header.size));
   // Inner nodes must hold their children's maximum: the search prunes on them.
@@ -404,8 +404,9 @@ struct OctreeObstacle::Impl {
 OctreeObstacle::OctreeObstacle(const ObstacleSpec& spec) {
   auto impl = std::make_unique<Impl>();
   const std::string transform_key = spec.key + ".transform";
-  const Eigen::Matrix3d A = spec.transform.topLeftCorner<3, 3>() * spec.file_scale;
-  const Eigen::Vector3d t = spec.transform.topRightCorner<3, 1>();
+  const FileSource& file = detail::fileOf(spec);
+  const Eigen::Matrix3d A = file.transform.topLeftCorner<3, 3>() * file.scale;
+  const Eigen::Vector3d t = file.transform.topRightCorner<3, 1>();
   if (!A.allFinite() || !t.allFinite())
     throwInputError(spec.scene_file, transform_key,
                     "the transform times the unit conversion is not a finite matrix");
@@ -456,7 +457,7 @@ OctreeObstacle::OctreeObstacle(const ObstacleSpec& spec) {
     lo = lo.cwiseMin(c - Eigen::Vector3d::Constant(half));
     hi = hi.cwiseMax(c + Eigen::Vector3d::Constant(half));
   }
-  if (impl->occupied_leaves == 0) throwInputError(spec.file, "", "the map has no occupied cell");
+  if (impl->occupied_leaves == 0) throwInputError(spec.path(), "", "the map has no occupied cell");
   impl->bounds_W.min = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
   impl->bounds_W.max = -impl->bounds_W.min;
   for (int corner = 0; corner < 8; ++corner) {

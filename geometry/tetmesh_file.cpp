@@ -532,19 +532,20 @@ TriangleMesh tetMeshBoundary(const TetMesh& mesh) {
 
 std::shared_ptr<MeshObstacle> loadTetMeshObstacle(const ObstacleSpec& spec) {
   detail::checkSpecFile(spec);
-  TetMesh tets = readTetMeshFile(spec.file);
-  const Eigen::Matrix3d R = spec.transform.topLeftCorner<3, 3>();
-  const Eigen::Vector3d t = spec.transform.topRightCorner<3, 1>();
-  for (Vec3& v : tets.nodes) v = R * (spec.file_scale * v) + t;
+  const FileSource& file = detail::fileOf(spec);
+  TetMesh tets = readTetMeshFile(file.path);
+  const Eigen::Matrix3d R = file.transform.topLeftCorner<3, 3>();
+  const Eigen::Vector3d t = file.transform.topRightCorner<3, 1>();
+  for (Vec3& v : tets.nodes) v = R * (file.scale * v) + t;
   std::shared_ptr<MeshObstacle> obstacle;
   try {
     obstacle = std::make_shared<MeshObstacle>(tetMeshBoundary(tets),
-                                              MeshObstacleOptions{"tetmesh", false});
+                                              MeshObstacleOptions{ObstacleKind::kTetMesh, false});
   } catch (const std::invalid_argument& e) {
-    throwInputError(spec.file, "", std::string("degenerate tetrahedral mesh: ") + e.what());
+    throwInputError(file.path, "", std::string("degenerate tetrahedral mesh: ") + e.what());
   }
   if (!obstacle->closed())
-    std::cerr << "cannula: warning: " << spec.file
+    std::cerr << "cannula: warning: " << file.path
               << ": the tetrahedral mesh's boundary is " << obstacle->describe() << "\n";
   return obstacle;
 }

@@ -512,7 +512,7 @@ std::string benchJson(const std::vector<BenchGroup>& groups, planner::Method def
                           {"seconds", f.seconds},
                           {"bytes", f.bytes},
                           {"from_cache", f.from_cache},
-                          {"method", f.method}});
+                          {"method", geometry::fieldMethodName(f.method)}});
         fields.push_back(list);
       }
       mj["fields"] = fields;

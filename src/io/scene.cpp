@@ -118,8 +118,8 @@ Eigen::Matrix4d parseTransform(const JsonReader& r, const Json& j, const std::st
 // conversion) must scale by 1e-9 to 1e9 in every direction, and by no more
 // than 1e9 times as much in one as in another: outside that its products or
 // its inverse (octomaps map every query back) overflow, or lose every digit.
-void checkScale(const JsonReader& r, const geometry::ObstacleSpec& spec, const std::string& where) {
-  const Eigen::Matrix3d A = spec.transform.topLeftCorner<3, 3>() * spec.file_scale;
+void checkScale(const JsonReader& r, const geometry::FileSource& file, const std::string& where) {
+  const Eigen::Matrix3d A = file.transform.topLeftCorner<3, 3>() * file.scale;
   const Eigen::Vector3d singular = Eigen::JacobiSVD<Eigen::Matrix3d>(A).singularValues();
   const double largest = singular.maxCoeff(), smallest = singular.minCoeff();
   std::ostringstream what;
@@ -146,38 +146,45 @@ geometry::ObstacleSpec parseObstacle(const JsonReader& r, const Json& j, const s
   geometry::ObstacleSpec spec;
   spec.scene_file = r.file();
   spec.key = where;
-  spec.type = r.string(r.require(j, "type", where), JsonReader::child(where, "type"));
-  spec.name = spec.type + " #" + std::to_string(index + 1);
-  if (const Json* v = r.find(j, "name")) spec.name = r.string(*v, JsonReader::child(where, "name"));
-  if (spec.type == "sphere") {
-    r.warnUnknown(j, where, {"type", "name", "center", "radius"});
-    spec.center = point(r, r.require(j, "center", where), JsonReader::child(where, "center"));
-    spec.radius =
-        positiveLength(r, r.require(j, "radius", where), JsonReader::child(where, "radius"));
-  } else if (spec.type == "mesh" || spec.type == "tetmesh" || spec.type == "octomap") {
-    if (spec.type == "mesh")
-      r.warnUnknown(j, where, {"type", "name", "file", "units", "transform", "surface"});
-    else
-      r.warnUnknown(j, where, {"type", "name", "file", "units", "transform"});
-    const std::string file_key = JsonReader::child(where, "file");
-    spec.file_key_value = r.string(r.require(j, "file", where), file_key);
-    if (spec.file_key_value.empty()) r.fail(file_key, "empty path");
-    const std::filesystem::path p(spec.file_key_value);
-    spec.file = (p.is_absolute() ? p : folder / p).lexically_normal().string();
-    double file_unit_in_cm = scene_unit_in_cm;
-    if (const Json* v = r.find(j, "units"))
-      unitsOf(r, *v, JsonReader::child(where, "units"), file_unit_in_cm);
-    spec.file_scale = file_unit_in_cm / scene_unit_in_cm;
-    if (const Json* v = r.find(j, "transform")) {
-      spec.transform = parseTransform(r, *v, JsonReader::child(where, "transform"));
-      checkScale(r, spec, JsonReader::child(where, "transform"));
-    }
-    if (const Json* v = r.find(j, "surface"); v && spec.type == "mesh")
-      spec.surface = r.boolean(*v, JsonReader::child(where, "surface"));
-  } else {
+  const std::string type = r.string(r.require(j, "type", where), JsonReader::child(where, "type"));
+  const std::optional<geometry::ObstacleKind> kind = geometry::parseObstacleKind(type);
+  if (!kind)
     r.fail(JsonReader::child(where, "type"),
-           "unknown obstacle type \"" + spec.type + "\" (expected sphere, mesh, tetmesh or octomap)");
+           "unknown obstacle type \"" + type + "\" (expected sphere, mesh, tetmesh or octomap)");
+  spec.kind = *kind;
+  spec.name = type + " #" + std::to_string(index + 1);
+  if (const Json* v = r.find(j, "name")) spec.name = r.string(*v, JsonReader::child(where, "name"));
+  if (spec.kind == geometry::ObstacleKind::kSphere) {
+    r.warnUnknown(j, where, {"type", "name", "center", "radius"});
+    geometry::SphereSource sphere;
+    sphere.center = point(r, r.require(j, "center", where), JsonReader::child(where, "center"));
+    sphere.radius =
+        positiveLength(r, r.require(j, "radius", where), JsonReader::child(where, "radius"));
+    spec.source = sphere;
+    return spec;
   }
+  const bool mesh = spec.kind == geometry::ObstacleKind::kMesh;
+  if (mesh)
+    r.warnUnknown(j, where, {"type", "name", "file", "units", "transform", "surface"});
+  else
+    r.warnUnknown(j, where, {"type", "name", "file", "units", "transform"});
+  geometry::FileSource file;
+  const std::string file_key = JsonReader::child(where, "file");
+  file.path_as_written = r.string(r.require(j, "file", where), file_key);
+  if (file.path_as_written.empty()) r.fail(file_key, "empty path");
+  const std::filesystem::path p(file.path_as_written);
+  file.path = (p.is_absolute() ? p : folder / p).lexically_normal().string();
+  double file_unit_in_cm = scene_unit_in_cm;
+  if (const Json* v = r.find(j, "units"))
+    unitsOf(r, *v, JsonReader::child(where, "units"), file_unit_in_cm);
+  file.scale = file_unit_in_cm / scene_unit_in_cm;
+  if (const Json* v = r.find(j, "transform")) {
+    file.transform = parseTransform(r, *v, JsonReader::child(where, "transform"));
+    checkScale(r, file, JsonReader::child(where, "transform"));
+  }
+  if (const Json* v = r.find(j, "surface"); v && mesh)
+    file.surface = r.boolean(*v, JsonReader::child(where, "surface"));
+  spec.source = file;
   return spec;
 }
 

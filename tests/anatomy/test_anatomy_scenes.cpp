@@ -41,9 +41,9 @@ const std::vector<SceneCase>& sceneCases() {
 
 // Every file an obstacle needs (a TetGen mesh is a .node and an .ele).
 std::vector<std::string> neededFiles(const geometry::ObstacleSpec& spec) {
-  std::vector<std::string> files = {spec.file};
-  if (fs::path(spec.file).extension() == ".ele")
-    files.push_back(fs::path(spec.file).replace_extension(".node").string());
+  std::vector<std::string> files = {spec.path()};
+  if (fs::path(spec.path()).extension() == ".ele")
+    files.push_back(fs::path(spec.path()).replace_extension(".node").string());
   return files;
 }
 
@@ -76,11 +76,12 @@ TEST(AnatomyScenes, SceneFilesParseWithTheExpectedContent) {
       reach += tube.max_length;
     }
     for (std::size_t i = 0; i < scene.obstacles.size(); ++i) {
-      EXPECT_EQ(scene.obstacles[i].type, c.obstacle_types[i]);
-      EXPECT_EQ(scene.obstacles[i].file_key_value, c.obstacle_files[i]);
-      EXPECT_EQ(fs::path(scene.obstacles[i].file).lexically_normal(),
+      EXPECT_EQ(geometry::kindName(scene.obstacles[i].kind), c.obstacle_types[i]);
+      ASSERT_NE(scene.obstacles[i].file(), nullptr);
+      EXPECT_EQ(scene.obstacles[i].file()->path_as_written, c.obstacle_files[i]);
+      EXPECT_EQ(fs::path(scene.obstacles[i].path()).lexically_normal(),
                 fs::path(kAnatomyDir + "/" + c.obstacle_files[i]).lexically_normal());
-      EXPECT_DOUBLE_EQ(scene.obstacles[i].file_scale, 1.0);
+      EXPECT_DOUBLE_EQ(scene.obstacles[i].file()->scale, 1.0);
     }
     ASSERT_EQ(scene.targets.size(), c.targets);
     ASSERT_TRUE(scene.target.has_value());
@@ -106,7 +107,7 @@ TEST(AnatomyScenes, GeneratedObstaclesAgreeWithTheirSourceMasks) {
     const geometry::ObstacleSet obstacles = geometry::loadObstacles(scene.obstacles);
     ASSERT_EQ(obstacles.size(), scene.obstacles.size());
     for (std::size_t i = 0; i < obstacles.size(); ++i) {
-      const std::string key = fs::path(scene.obstacles[i].file).filename().string();
+      const std::string key = fs::path(scene.obstacles[i].path()).filename().string();
       SCOPED_TRACE(key);
       // Marching cubes of a padded mask gives closed surfaces: signed distances.
       if (const auto* mesh = dynamic_cast<const geometry::MeshObstacle*>(&obstacles[i])) {

@@ -87,8 +87,9 @@ std::shared_ptr<const cannula::geometry::Obstacle> makeObstacle(bool tetmesh, in
     cannula::test::writeMsh(dir.file("s.msh"), cannula::test::coneTetrahedra(m, Vec3::Zero()),
                             "4.1");
     cannula::geometry::ObstacleSpec spec;
-    spec.type = "tetmesh";
-    spec.file = dir.file("s.msh");
+    spec.kind = cannula::geometry::ObstacleKind::kTetMesh;
+    spec.source = cannula::geometry::FileSource{};
+    spec.file()->path = dir.file("s.msh");
     o = cannula::geometry::loadObstacle(spec);
   } else {
     o = std::make_shared<MeshObstacle>(m);
@@ -225,9 +226,10 @@ void BM_LoadBinaryStl(benchmark::State& state) {
   const std::string path = dir.file("big.stl");
   cannula::test::writeStl(path, m, true);
   cannula::geometry::ObstacleSpec spec;
-  spec.type = "mesh";
-  spec.file = path;
-  spec.file_scale = 0.1;
+  spec.kind = cannula::geometry::ObstacleKind::kMesh;
+  spec.source = cannula::geometry::FileSource{};
+  spec.file()->path = path;
+  spec.file()->scale = 0.1;
   for (auto _ : state) {
     const auto o = cannula::geometry::loadObstacle(spec);
     benchmark::DoNotOptimize(o.get());

@@ -99,12 +99,13 @@ const Loaded& octree(double res_m) {
   static cannula::test::TempDir dir;
   const std::string path = dir.write("ball-" + std::to_string(res_m) + ".bt", BallWriter(res_m).bt());
   cannula::geometry::ObstacleSpec spec;
-  spec.type = "octomap";
+  spec.kind = cannula::geometry::ObstacleKind::kOctomap;
+  spec.source = cannula::geometry::FileSource{};
   spec.name = "organ";
   spec.scene_file = "bench.json";
   spec.key = "obstacles[0]";
-  spec.file = path;
-  spec.file_scale = 1000.0;
+  spec.file()->path = path;
+  spec.file()->scale = 1000.0;
   Loaded loaded;
   loaded.obstacle = cannula::geometry::loadObstacle(spec);
   loaded.leaves = dynamic_cast<const cannula::geometry::OctreeObstacle&>(*loaded.obstacle).occupiedLeafCount();

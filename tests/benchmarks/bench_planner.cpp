@@ -126,7 +126,7 @@ class ExactOnly final : public geometry::Obstacle {
     return inner_->signedDistance(p);
   }
   geometry::Aabb bounds() const override { return inner_->bounds(); }
-  std::string type() const override { return inner_->type(); }
+  geometry::ObstacleKind kind() const override { return inner_->kind(); }
 
  private:
   std::shared_ptr<const geometry::Obstacle> inner_;

@@ -94,11 +94,12 @@ void exercise(const geometry::Obstacle& obstacle) {
 
 void runObstacle(const TargetInfo& target, const std::string& path) {
   geometry::ObstacleSpec spec;
-  spec.type = target.type;
+  spec.kind = *geometry::parseObstacleKind(target.type);
+  spec.source = geometry::FileSource{};
   spec.name = target.name;
   spec.key = "obstacles[0]";
-  spec.file = path;
-  spec.file_key_value = path;
+  spec.file()->path = path;
+  spec.file()->path_as_written = path;
   exercise(*geometry::loadObstacle(spec));
 }
 

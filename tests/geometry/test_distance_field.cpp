@@ -51,7 +51,7 @@ TEST(DistanceField, BoxMeshNodesAreExactNearTheSurfaceAndClosedForm) {
   ASSERT_TRUE(box.closed());
   DistanceFieldInfo info;
   const auto field = DistanceField::build(box, fieldOptions(), &info);
-  EXPECT_EQ(info.method, "triangles");
+  EXPECT_EQ(info.method, FieldMethod::kTriangles);
   EXPECT_EQ(info.nodes, field->nodes());
   EXPECT_EQ(info.bytes, 4u * field->nodes()[0] * field->nodes()[1] * field->nodes()[2]);
   // A box's nearest triangle is found exactly by the propagation too (its
@@ -166,7 +166,7 @@ TEST(DistanceField, SampledBuildOfAnyObstacleMatchesIt) {
   const Sphere ball(Eigen::Vector3d(0.5, 0.0, -0.5), 1.2);
   DistanceFieldInfo info;
   const auto field = DistanceField::build(ball, fieldOptions(0.05, 0.6), &info);
-  EXPECT_EQ(info.method, "sampled");
+  EXPECT_EQ(info.method, FieldMethod::kSampled);
   int exact_nodes = 0;
   double worst = 0.0;
   for (int k = 0; k < field->nodes()[2]; ++k)
@@ -236,8 +236,8 @@ TEST(DistanceField, ObstacleSetSwapsFileBackedObstaclesAndCachesByContent) {
   auto ball = std::make_shared<Sphere>(Eigen::Vector3d(3, 0, 0), 0.5);
   const ObstacleSet exact({box, ball});
   std::vector<ObstacleSpec> specs(2);
-  specs[0].type = "mesh";
-  specs[1].type = "sphere";
+  specs[0] = ObstacleSpec::fromFile(ObstacleKind::kMesh, "");
+  specs[1] = ObstacleSpec::sphere(Eigen::Vector3d(3, 0, 0), 0.5);
   const std::string cache = dir.file("cache");
   std::vector<DistanceFieldInfo> first, second;
   const ObstacleSet a = withDistanceFields(exact, specs, fieldOptions(0.1, 0.3), cache, &first);

@@ -258,7 +258,7 @@ TEST(DistanceRequest, TetMeshBoundaryWithCavity) {
       for (int z = 0; z < 3; ++z)
         if (!(x == 1 && y == 1 && z == 1)) cells.emplace_back(x, y, z);
   const MeshObstacle tet(tetMeshBoundary(test::cubeCellsTetrahedra(cells, 1.0)),
-                         MeshObstacleOptions{"tetmesh", false});
+                         MeshObstacleOptions{ObstacleKind::kTetMesh, false});
   ASSERT_TRUE(tet.closed());
   auto points = pointsAround(tet, 2.0, 500, 4);
   std::mt19937_64 rng(5);
@@ -284,17 +284,18 @@ TEST(DistanceRequest, OctreeBoundsAndGradient) {
   test::fill(tree, grid.occupied, grid.free);
   ASSERT_TRUE(tree.writeBinary(dir.file("ball.bt")));
   ObstacleSpec spec;
-  spec.type = "octomap";
+  spec.kind = geometry::ObstacleKind::kOctomap;
+  spec.source = geometry::FileSource{};
   spec.name = "map";
   spec.scene_file = "scene.json";
   spec.key = "obstacles[0]";
-  spec.file = spec.file_key_value = dir.file("ball.bt");
-  spec.file_scale = 1.0;
+  spec.file()->path = spec.file()->path_as_written = dir.file("ball.bt");
+  spec.file()->scale = 1.0;
   // A rigid motion with scale 2: bounds are scene units, the search map units.
-  spec.transform = Eigen::Matrix4d::Identity();
-  spec.transform.topLeftCorner<3, 3>() =
+  spec.file()->transform = Eigen::Matrix4d::Identity();
+  spec.file()->transform.topLeftCorner<3, 3>() =
       2.0 * Eigen::AngleAxisd(0.7, Vec3(1, 2, 3).normalized()).toRotationMatrix();
-  spec.transform.topRightCorner<3, 1>() = Vec3(5, -3, 2);
+  spec.file()->transform.topRightCorner<3, 1>() = Vec3(5, -3, 2);
   const OctreeObstacle octree(spec);
   const auto points = pointsAround(octree, 4.0, 400, 6);
   const BoundStats stats = checkBounds(octree, points, boundsFor(1.0));
@@ -345,7 +346,7 @@ TEST(DistanceRequest, DefaultImplementationAnswersSignedDistance) {
    public:
     double signedDistance(const Vec3& p) const override { return p.z(); }
     Aabb bounds() const override { return {Vec3(-1, -1, -1), Vec3(1, 1, 0)}; }
-    std::string type() const override { return "plane"; }
+    geometry::ObstacleKind kind() const override { return geometry::ObstacleKind::kOther; }
   };
   const Plane plane;
   const auto points = pointsAround(plane, 2.0, 100, 8);

@@ -32,7 +32,7 @@ class Counting final : public Obstacle {
     return inner_->signedDistance(p);
   }
   Aabb bounds() const override { return inner_->bounds(); }
-  std::string type() const override { return inner_->type(); }
+  geometry::ObstacleKind kind() const override { return inner_->kind(); }
   mutable std::atomic<long> calls{0};
 
  private:
@@ -50,7 +50,7 @@ class SolidBox final : public Obstacle {
     return q.cwiseMax(0.0).norm() + std::min(q.maxCoeff(), 0.0);
   }
   Aabb bounds() const override { return {lo_, hi_}; }
-  std::string type() const override { return "box"; }
+  geometry::ObstacleKind kind() const override { return geometry::ObstacleKind::kOther; }
 
  private:
   Eigen::Vector3d lo_, hi_;
@@ -139,7 +139,7 @@ TEST(FieldOverflow, SampledBuildOfAVastSurfaceStaysWithinItsQueryBudget) {
   o.margin = 10.0;
   DistanceFieldInfo info;
   const auto field = DistanceField::build(counted, o, &info);
-  EXPECT_EQ(info.method, "sampled");
+  EXPECT_EQ(info.method, FieldMethod::kSampled);
   EXPECT_EQ(static_cast<long>(info.samples), counted.calls.load());
   EXPECT_LE(double(counted.calls.load()), queryBound(o));
   EXPECT_LE(nodeCount(*field), o.max_nodes);
@@ -175,13 +175,14 @@ TEST(FieldOverflow, DenseOctomapBuildsItsFieldWithinTheBudget) {
   tree.prune();
   ASSERT_TRUE(tree.writeBinary(dir.file("dense.bt")));
   ObstacleSpec spec;
-  spec.type = "octomap";
+  spec.kind = geometry::ObstacleKind::kOctomap;
+  spec.source = geometry::FileSource{};
   spec.name = "dense";
   spec.scene_file = "scene.json";
   spec.key = "obstacles[0]";
-  spec.file = dir.file("dense.bt");
-  spec.file_key_value = "dense.bt";
-  spec.file_scale = 1000.0;  // m in a scene in mm
+  spec.file()->path = dir.file("dense.bt");
+  spec.file()->path_as_written = "dense.bt";
+  spec.file()->scale = 1000.0;  // m in a scene in mm
   auto map = std::make_shared<OctreeObstacle>(spec);
   const Counting counted(map);
   DistanceFieldOptions o;

@@ -35,8 +35,9 @@ namespace {
 
 ObstacleSpec fileSpec(const std::string& type, const std::string& path) {
   ObstacleSpec spec;
-  spec.type = type;
-  spec.file = path;
+  spec.kind = *geometry::parseObstacleKind(type);
+  spec.source = geometry::FileSource{};
+  spec.file()->path = path;
   return spec;
 }
 
@@ -72,7 +73,7 @@ void expectInputErrorWithin(const ObstacleSpec& spec, const std::string& message
         std::_Exit(0);
       },
       ::testing::ExitedWithCode(2), message_regex)
-      << spec.type << " " << spec.file;
+      << kindName(spec.kind) << " " << spec.path();
 }
 
 std::string le32(std::uint32_t v) {
@@ -419,10 +420,35 @@ TEST(MalformedFiles, ObstaclesReachingPast1e9AreRefusedByTheLoader) {
   EXPECT_EQ(loadError(spec), "");
   spec.scene_file = "scene.json";
   spec.key = "obstacles[1]";
-  spec.file_scale = 1e10;
+  spec.file()->scale = 1e10;
   const std::string e = loadError(spec);
   EXPECT_EQ(e.rfind("scene.json: obstacles[1]: ", 0), 0u) << e;
   EXPECT_TRUE(has(e, "reaches 1e+10 scene units")) << e;
+}
+
+// Obstacle kinds are a type: names and kinds map one to one (kOther has no
+// scene name), and a spec whose kind and source disagree is refused with a
+// message naming the key, never loaded as something else.
+TEST(MalformedFiles, ObstacleKindAndSourceMustAgree) {
+  for (ObstacleKind k :
+       {ObstacleKind::kSphere, ObstacleKind::kMesh, ObstacleKind::kTetMesh, ObstacleKind::kOctomap}) {
+    EXPECT_EQ(parseObstacleKind(kindName(k)), k);
+    EXPECT_EQ(isFileKind(k), k != ObstacleKind::kSphere);
+  }
+  EXPECT_FALSE(parseObstacleKind("other").has_value());
+  EXPECT_FALSE(parseObstacleKind("Mesh").has_value());
+  ObstacleSpec mesh_without_file = ObstacleSpec::sphere(Eigen::Vector3d::Zero(), 1.0);
+  mesh_without_file.kind = ObstacleKind::kMesh;
+  mesh_without_file.scene_file = "scene.json";
+  mesh_without_file.key = "obstacles[0]";
+  EXPECT_EQ(loadError(mesh_without_file), "scene.json: obstacles[0].type: a mesh obstacle needs a file");
+  ObstacleSpec sphere_with_file = ObstacleSpec::fromFile(ObstacleKind::kSphere, "ball.stl");
+  sphere_with_file.scene_file = "scene.json";
+  sphere_with_file.key = "obstacles[1]";
+  EXPECT_EQ(loadError(sphere_with_file),
+            "scene.json: obstacles[1].type: a sphere obstacle is not read from a file");
+  EXPECT_EQ(loadObstacle(ObstacleSpec::sphere(Eigen::Vector3d(1, 2, 3), 2.0))->kind(),
+            ObstacleKind::kSphere);
 }
 
 }  // namespace

@@ -307,10 +307,11 @@ TEST(MeshFile, EveryFormatAndUnitAgreesWithTheAnalyticSphere) {
       for (auto& v : m.vertices) v *= 0.1 / scale;
       writeFormat(fmt, path, m);
       ObstacleSpec spec;
-      spec.type = "mesh";
-      spec.file = path;
-      spec.file_scale = scale;
-      spec.transform = X;
+      spec.kind = geometry::ObstacleKind::kMesh;
+      spec.source = geometry::FileSource{};
+      spec.file()->path = path;
+      spec.file()->scale = scale;
+      spec.file()->transform = X;
       const auto obstacle = loadObstacle(spec);
       EXPECT_EQ(obstacle->type(), "mesh");
       const auto* mesh = dynamic_cast<const MeshObstacle*>(obstacle.get());
@@ -341,8 +342,9 @@ std::string loadError(const ObstacleSpec& spec) {
 
 ObstacleSpec meshSpec(const std::string& path) {
   ObstacleSpec spec;
-  spec.type = "mesh";
-  spec.file = path;
+  spec.kind = geometry::ObstacleKind::kMesh;
+  spec.source = geometry::FileSource{};
+  spec.file()->path = path;
   return spec;
 }
 

@@ -69,9 +69,10 @@ void expectSphereSigns(const MeshObstacle& mesh, const TriangleMesh& m, const st
 
 ObstacleSpec meshSpec(const std::string& path, double scale) {
   ObstacleSpec spec;
-  spec.type = "mesh";
-  spec.file = path;
-  spec.file_scale = scale;
+  spec.kind = geometry::ObstacleKind::kMesh;
+  spec.source = geometry::FileSource{};
+  spec.file()->path = path;
+  spec.file()->scale = scale;
   return spec;
 }
 
@@ -275,7 +276,7 @@ TEST(MeshSign, TrustedOrientationWithFlippedTrianglesIsSignedByWindingNumber) {
   // surface may the sign differ, and inside distances may be smaller).
   const TriangleMesh m = test::icosphere(3, kR, kCentre);
   MeshObstacleOptions trusted;
-  trusted.type = "tetmesh";
+  trusted.kind = ObstacleKind::kTetMesh;
   trusted.orient_outward = false;
   const MeshObstacle mesh(test::flipped(m, 17), trusted);
   EXPECT_FALSE(mesh.closed());
@@ -391,7 +392,7 @@ TEST(MeshSign, OverflowingOrUnderflowingCoordinatesAreRefused) {
   const std::string path = dir.file("ball.obj");
   test::writeObj(path, m);
   ObstacleSpec spec = meshSpec(path, 1.0);
-  spec.transform.topLeftCorner<3, 3>() *= 1e100;
+  spec.file()->transform.topLeftCorner<3, 3>() *= 1e100;
   try {
     loadMeshObstacle(spec);
     ADD_FAILURE() << "no error";
@@ -424,7 +425,7 @@ TEST(MeshSign, LoaderWarnsWhatItFoundAndHowItDecided) {
   EXPECT_EQ(err.find('\n'), err.size() - 1) << err;
   // "surface": true is an unsigned sheet, without a warning.
   ObstacleSpec sheet = meshSpec(path, 1.0);
-  sheet.surface = true;
+  sheet.file()->surface = true;
   ::testing::internal::CaptureStderr();
   const auto surface = loadMeshObstacle(sheet);
   err = ::testing::internal::GetCapturedStderr();

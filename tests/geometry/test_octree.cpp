@@ -33,14 +33,15 @@ using test::VoxelGrid;
 ObstacleSpec octomapSpec(const std::string& file, double file_scale = 1.0,
                          const Eigen::Matrix4d& X = Eigen::Matrix4d::Identity()) {
   ObstacleSpec spec;
-  spec.type = "octomap";
+  spec.kind = geometry::ObstacleKind::kOctomap;
+  spec.source = geometry::FileSource{};
   spec.name = "map";
   spec.scene_file = "scene.json";
   spec.key = "obstacles[0]";
-  spec.file = file;
-  spec.file_key_value = file;
-  spec.file_scale = file_scale;
-  spec.transform = X;
+  spec.file()->path = file;
+  spec.file()->path_as_written = file;
+  spec.file()->scale = file_scale;
+  spec.file()->transform = X;
   return spec;
 }
 

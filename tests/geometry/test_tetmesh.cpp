@@ -25,9 +25,10 @@ Vec3 randomDirection(std::mt19937_64& rng) {
 
 ObstacleSpec tetSpec(const std::string& path, double scale = 1.0) {
   ObstacleSpec spec;
-  spec.type = "tetmesh";
-  spec.file = path;
-  spec.file_scale = scale;
+  spec.kind = geometry::ObstacleKind::kTetMesh;
+  spec.source = geometry::FileSource{};
+  spec.file()->path = path;
+  spec.file()->scale = scale;
   return spec;
 }
 
@@ -75,7 +76,7 @@ TEST(TetMesh, BoundaryOfOneTetrahedronIsOutwardWhateverItsOrientation) {
       const Vec3 &p = b.vertices[f[0]], &q = b.vertices[f[1]], &r = b.vertices[f[2]];
       EXPECT_GT((q - p).cross(r - p).dot(p - centroid), 0.0);
     }
-    const MeshObstacle o(b, {"tetmesh", false});
+    const MeshObstacle o(b, {ObstacleKind::kTetMesh, false});
     EXPECT_TRUE(o.closed());
     EXPECT_NEAR(o.signedDistance({0.1, 0.1, 0.1}), -0.1, 1e-15);
     EXPECT_NEAR(o.signedDistance({-0.5, 0.2, 0.2}), 0.5, 1e-15);
@@ -87,7 +88,7 @@ TEST(TetMesh, InteriorFacesCancelAndACubeIsTheExactBox) {
   const TetMesh t = test::cubeCellsTetrahedra({{0, 0, 0}, {1, 0, 0}}, 0.5);
   const TriangleMesh b = tetMeshBoundary(t);
   EXPECT_EQ(b.triangles.size(), 20u);  // 10 squares of 2 triangles
-  const MeshObstacle o(b, {"tetmesh", false});
+  const MeshObstacle o(b, {ObstacleKind::kTetMesh, false});
   ASSERT_TRUE(o.closed());
   EXPECT_EQ(o.type(), "tetmesh");
   std::mt19937_64 rng(6);
@@ -105,7 +106,7 @@ TEST(TetMesh, CavityInsideTheVolumeIsOutside) {
     for (int j = 0; j < 3; ++j)
       for (int k = 0; k < 3; ++k)
         if (!(i == 1 && j == 1 && k == 1)) cells.emplace_back(i, j, k);
-  const MeshObstacle o(tetMeshBoundary(test::cubeCellsTetrahedra(cells, 1.0)), {"tetmesh", false});
+  const MeshObstacle o(tetMeshBoundary(test::cubeCellsTetrahedra(cells, 1.0)), {ObstacleKind::kTetMesh, false});
   ASSERT_TRUE(o.closed());
   EXPECT_NEAR(o.signedDistance({1.5, 1.5, 1.5}), 0.5, 1e-12);   // centre of the cavity
   EXPECT_NEAR(o.signedDistance({1.5, 1.5, 1.2}), 0.2, 1e-12);
@@ -119,9 +120,9 @@ TEST(TetMesh, EveryFormatAgreesWithTheAnalyticSphereAndTheSurfaceMesh) {
   const TriangleMesh sphere = test::icosphere(3, 0.012);
   const TetMesh tets = test::coneTetrahedra(sphere, Vec3::Zero());
   const Vec3 c(5, -3, 40);  // mm
-  ObstacleSpec spec;
-  spec.file_scale = 1000.0;
-  spec.transform.topRightCorner<3, 1>() = c;
+  ObstacleSpec spec = ObstacleSpec::fromFile(ObstacleKind::kTetMesh, "");
+  spec.file()->scale = 1000.0;
+  spec.file()->transform.topRightCorner<3, 1>() = c;
   TriangleMesh sphere_mm = sphere;
   for (auto& v : sphere_mm.vertices) v = 1000.0 * v + c;
   const MeshObstacle surface(sphere_mm);
@@ -135,8 +136,7 @@ TEST(TetMesh, EveryFormatAgreesWithTheAnalyticSphereAndTheSurfaceMesh) {
   test::writeVtk(dir.file("s51.vtk"), tets, true);
   for (const std::string& f : files) {
     ObstacleSpec s = spec;
-    s.type = "tetmesh";
-    s.file = dir.file(f);
+    s.file()->path = dir.file(f);
     const auto o = loadObstacle(s);
     const auto* mesh = dynamic_cast<const MeshObstacle*>(o.get());
     ASSERT_NE(mesh, nullptr) << f;

@@ -52,9 +52,10 @@ TEST(Scene, ReadsEveryKey) {
   ASSERT_EQ(s.obstacles.size(), 2u);
   EXPECT_EQ(s.obstacles[0].name, "vessel");
   EXPECT_EQ(s.obstacles[1].name, "mesh #2");
-  EXPECT_EQ(s.obstacles[1].file, "/data/scenes/meshes/a.stl");
-  EXPECT_NEAR(s.obstacles[1].file_scale, 0.1, 1e-15);
-  EXPECT_EQ(s.obstacles[1].transform(1, 3), 2.0);
+  EXPECT_EQ(s.obstacles[1].kind, geometry::ObstacleKind::kMesh);
+  EXPECT_EQ(s.obstacles[1].path(), "/data/scenes/meshes/a.stl");
+  EXPECT_NEAR(s.obstacles[1].file()->scale, 0.1, 1e-15);
+  EXPECT_EQ(s.obstacles[1].file()->transform(1, 3), 2.0);
   ASSERT_TRUE(s.target.has_value());
   EXPECT_EQ(s.targets.size(), 2u);
   EXPECT_NEAR(s.planner.tolerance, 0.2, 1e-15);

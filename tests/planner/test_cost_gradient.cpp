@@ -40,7 +40,7 @@ class GradientFreeBox final : public geometry::Obstacle {
     return q.cwiseMax(0.0).norm() + std::min(q.maxCoeff(), 0.0);
   }
   geometry::Aabb bounds() const override { return {center_ - half_, center_ + half_}; }
-  std::string type() const override { return "box"; }
+  geometry::ObstacleKind kind() const override { return geometry::ObstacleKind::kOther; }
 
  private:
   Eigen::Vector3d center_, half_;

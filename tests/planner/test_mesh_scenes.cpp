@@ -84,7 +84,7 @@ void planEveryTargetValidAgainstTheSpheres(Kind kind) {
   // The optimizer sees the mesh through a distance field (sqp's default);
   // validation below and in the planner sees the mesh itself.
   ASSERT_EQ(problem->fields.size(), 1u);
-  EXPECT_EQ(problem->fields[0].method, "triangles");
+  EXPECT_EQ(problem->fields[0].method, geometry::FieldMethod::kTriangles);
   EXPECT_NE(dynamic_cast<const geometry::DistanceField*>(&problem->cost_obstacles[0]), nullptr);
   EXPECT_EQ(dynamic_cast<const geometry::DistanceField*>(&problem->obstacles[0]), nullptr);
   {

@@ -44,7 +44,7 @@ class Poisoned final : public geometry::Obstacle {
   geometry::Aabb bounds() const override {
     return {Eigen::Vector3d::Constant(-10), Eigen::Vector3d::Constant(10)};
   }
-  std::string type() const override { return "poisoned"; }
+  geometry::ObstacleKind kind() const override { return geometry::ObstacleKind::kOther; }
 
  private:
   geometry::Sphere sphere_;
@@ -59,7 +59,7 @@ class Undefined final : public geometry::Obstacle {
   geometry::Aabb bounds() const override {
     return {Eigen::Vector3d::Constant(kNaN), Eigen::Vector3d::Constant(kNaN)};
   }
-  std::string type() const override { return "undefined"; }
+  geometry::ObstacleKind kind() const override { return geometry::ObstacleKind::kOther; }
 };
 
 CircularArcModel straightModel() {
@@ -207,13 +207,14 @@ std::string cubeMap(const test::TempDir& dir) {
 
 geometry::ObstacleSpec octomapSpec(const std::string& file, double scale) {
   geometry::ObstacleSpec spec;
-  spec.type = "octomap";
+  spec.kind = geometry::ObstacleKind::kOctomap;
+  spec.source = geometry::FileSource{};
   spec.name = "map";
   spec.scene_file = "scene.json";
   spec.key = "obstacles[0]";
-  spec.file = file;
-  spec.file_key_value = "cube.bt";
-  spec.transform.topLeftCorner<3, 3>() *= scale;
+  spec.file()->path = file;
+  spec.file()->path_as_written = "cube.bt";
+  spec.file()->transform.topLeftCorner<3, 3>() *= scale;
   return spec;
 }
 

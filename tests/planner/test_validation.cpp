@@ -194,7 +194,7 @@ class CountingSphere final : public geometry::Obstacle {
     return sphere_.signedDistance(p);
   }
   geometry::Aabb bounds() const override { return sphere_.bounds(); }
-  std::string type() const override { return "sphere"; }
+  geometry::ObstacleKind kind() const override { return geometry::ObstacleKind::kSphere; }
   mutable int calls = 0;
 
  private:
@@ -264,7 +264,7 @@ class RequestCounter final : public geometry::Obstacle {
     return r;
   }
   geometry::Aabb bounds() const override { return inner_->bounds(); }
-  std::string type() const override { return inner_->type(); }
+  geometry::ObstacleKind kind() const override { return inner_->kind(); }
   mutable long calls = 0, bounded = 0, cut = 0;
 
  private:

@@ -170,13 +170,14 @@ TEST(ExportObjects, MeshObstaclesAsLoadedAfterUnitsAndTransform) {
                                      "v 0 0 0\nv 10 0 0\nv 0 10 0\nv 0 0 10\n"
                                      "f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n");
   geometry::ObstacleSpec spec;
-  spec.type = "mesh";
+  spec.kind = geometry::ObstacleKind::kMesh;
+  spec.source = geometry::FileSource{};
   spec.name = "tet";
-  spec.file = file;
+  spec.file()->path = file;
   spec.scene_file = dir.file("scene.json");
   spec.key = "obstacles[0]";
-  spec.file_scale = 0.1;
-  spec.transform << 0, -1, 0, 5,  //
+  spec.file()->scale = 0.1;
+  spec.file()->transform << 0, -1, 0, 5,  //
       1, 0, 0, 6,                 //
       0, 0, 1, 7,                 //
       0, 0, 0, 1;
@@ -198,7 +199,7 @@ TEST(ExportObjects, MeshObstaclesAsLoadedAfterUnitsAndTransform) {
   ASSERT_EQ(mesh.vertices.size(), 4u);
   for (const Eigen::Vector3d& p_file : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(10, 0, 0),
                                         Eigen::Vector3d(0, 10, 0), Eigen::Vector3d(0, 0, 10)}) {
-    const Eigen::Vector3d expected = (spec.transform * (0.1 * p_file).homogeneous()).head<3>();
+    const Eigen::Vector3d expected = (spec.file()->transform * (0.1 * p_file).homogeneous()).head<3>();
     double nearest = 1e300;
     for (const auto& p : mesh.vertices) nearest = std::min(nearest, (p - expected).norm());
     EXPECT_NEAR(nearest, 0.0, 1e-12) << expected.transpose();

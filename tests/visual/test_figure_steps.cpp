@@ -24,7 +24,7 @@ class BoundsOnly final : public geometry::Obstacle {
   explicit BoundsOnly(geometry::Aabb box) : box_(box) { setName("bounds"); }
   double signedDistance(const Eigen::Vector3d& p) const override { return p.norm(); }
   geometry::Aabb bounds() const override { return box_; }
-  std::string type() const override { return "octomap"; }
+  geometry::ObstacleKind kind() const override { return geometry::ObstacleKind::kOctomap; }
 
  private:
   geometry::Aabb box_;

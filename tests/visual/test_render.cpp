@@ -252,7 +252,7 @@ class BoxOnly final : public geometry::Obstacle {
   geometry::Aabb bounds() const override {
     return {Eigen::Vector3d(8, 8, 2), Eigen::Vector3d(12, 10, 5)};
   }
-  std::string type() const override { return "octomap"; }
+  geometry::ObstacleKind kind() const override { return geometry::ObstacleKind::kOctomap; }
 };
 
 TEST(Figure, ObstacleWithoutSurfaceIsItsBoxOutline) {

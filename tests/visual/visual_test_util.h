@@ -29,7 +29,7 @@ class SurfaceObstacle final : public geometry::Obstacle {
   }
   geometry::Aabb bounds() const override { return box_; }
   std::optional<geometry::TriangleMesh> boundaryMesh() const override { return mesh_; }
-  std::string type() const override { return "mesh"; }
+  geometry::ObstacleKind kind() const override { return geometry::ObstacleKind::kMesh; }
 
  private:
   geometry::TriangleMesh mesh_;

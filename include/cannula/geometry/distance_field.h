@@ -34,6 +34,18 @@ struct DistanceFieldOptions {
   std::size_t max_samples = std::size_t{1} << 20;
 };
 
+/// How a distance field was made: from the mesh's triangles (exact at the
+/// nodes), by sampling the obstacle's distance (octomaps), or read from the
+/// field cache.
+enum class FieldMethod { kTriangles, kSampled, kCache };
+
+/// "triangles", "sampled" or "cache" (the bench report's names).
+inline const char* fieldMethodName(FieldMethod method) {
+  return method == FieldMethod::kTriangles ? "triangles"
+         : method == FieldMethod::kSampled ? "sampled"
+                                           : "cache";
+}
+
 /// What was built or loaded, for messages and benchmarks.
 struct DistanceFieldInfo {
   std::string obstacle;        ///< the obstacle's name
@@ -43,7 +55,7 @@ struct DistanceFieldInfo {
   std::size_t bytes = 0;       ///< memory of the values
   bool from_cache = false;     ///< read from the cache instead of built
   std::string cache_file;      ///< where it was read or written; empty: no cache
-  std::string method;  ///< "triangles" or "sampled" (see DistanceField::build), "cache" when read
+  FieldMethod method = FieldMethod::kTriangles;  ///< how it was made (see FieldMethod)
   std::size_t samples = 0;  ///< "sampled": exact queries of the obstacle made (else 0)
 };
 
@@ -104,7 +116,7 @@ class DistanceField final : public Obstacle {
   void save(const std::string& path, std::uint64_t key) const;
   /// Reads a field written by save() with the same key; nullptr when the file
   /// is missing, another version, corrupt or has another key (a stale cache
-  /// entry is rebuilt, never trusted). bounds(), type() and name come from `source`.
+  /// entry is rebuilt, never trusted). bounds(), kind() and name come from `source`.
   static std::shared_ptr<const DistanceField> load(const std::string& path, std::uint64_t key,
                                                    const Obstacle& source);
 
@@ -119,7 +131,7 @@ class DistanceField final : public Obstacle {
   /// The source's bounds.
   Aabb bounds() const override { return bounds_; }
   /// The source's type.
-  std::string type() const override { return type_; }
+  ObstacleKind kind() const override { return kind_; }
 
   const std::array<int, 3>& nodes() const { return n_; }
   double cell() const { return cell_; }
@@ -138,7 +150,7 @@ class DistanceField final : public Obstacle {
   std::array<int, 3> n_{};
   std::vector<float> values_;
   Aabb bounds_;
-  std::string type_;
+  ObstacleKind kind_ = ObstacleKind::kOther;
 };
 
 /// Fingerprint of an obstacle for the field cache: a 64-bit hash of its

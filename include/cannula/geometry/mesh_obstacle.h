@@ -15,8 +15,8 @@ namespace cannula::geometry {
 
 /// How a MeshObstacle treats the triangles it is given.
 struct MeshObstacleOptions {
-  /// What type() answers: "mesh" or "tetmesh".
-  std::string type = "mesh";
+  /// What kind() answers: kMesh or kTetMesh.
+  ObstacleKind kind = ObstacleKind::kMesh;
   /// true: each component (triangles joined across edges of exactly two
   /// triangles) is oriented consistently and then outward, by the sign of the
   /// volume it encloses with its holes coned off from their centroid; so
@@ -151,7 +151,7 @@ class MeshObstacle final : public Obstacle {
   /// The welded triangles, oriented as used (outward where the mesh was
   /// oriented), then the caps (winding-number meshes).
   std::optional<TriangleMesh> boundaryMesh() const override;
-  std::string type() const override;
+  ObstacleKind kind() const override;
 
   /// Whether the cleaned-up mesh is closed (see the class comment).
   bool closed() const;

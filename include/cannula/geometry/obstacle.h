@@ -7,6 +7,7 @@
 #include <optional>
 #include <string>
 
+#include "cannula/geometry/obstacle_spec.h"
 #include "cannula/geometry/triangle_mesh.h"
 
 namespace cannula::geometry {
@@ -101,8 +102,10 @@ class Obstacle {
   /// boundaries); nothing for analytic shapes, which exporters tessellate.
   virtual std::optional<TriangleMesh> boundaryMesh() const { return std::nullopt; }
 
-  /// The scene's type name ("sphere", "mesh", ...).
-  virtual std::string type() const = 0;
+  /// What the obstacle is (the scene's type); kOther for obstacles built in code.
+  virtual ObstacleKind kind() const = 0;
+  /// kindName(kind()): "sphere", "mesh", "tetmesh", "octomap" or "other".
+  std::string type() const { return kindName(kind()); }
 
   /// A name for messages: the scene's `name`, or type and index.
   const std::string& name() const { return name_; }

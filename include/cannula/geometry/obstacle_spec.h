@@ -4,30 +4,66 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <optional>
 #include <string>
+#include <variant>
 
 namespace cannula::geometry {
 
-struct ObstacleSpec {
-  std::string type;  ///< "sphere", "mesh", "tetmesh", "octomap"
-  std::string name;  ///< the scene's `name`, or "TYPE #INDEX"
-  /// Where the spec came from, for messages: the scene file and "obstacles[i]".
-  std::string scene_file;
-  std::string key;
+/// What an obstacle is: the scene's obstacle types, and kOther for
+/// obstacles built in code (test shapes, wrappers).
+enum class ObstacleKind { kSphere, kMesh, kTetMesh, kOctomap, kOther };
 
-  // sphere (scene units)
+/// The scene's type name: "sphere", "mesh", "tetmesh", "octomap" ("other"
+/// for kOther).
+const char* kindName(ObstacleKind kind);
+
+/// The kind a scene's `type` names, or nothing for an unknown name (kOther
+/// has no scene name).
+std::optional<ObstacleKind> parseObstacleKind(const std::string& name);
+
+/// Whether obstacles of this kind are read from a file (mesh, tetmesh, octomap).
+bool isFileKind(ObstacleKind kind);
+
+/// A sphere obstacle, in scene units.
+struct SphereSource {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
   double radius = 0.0;
+};
 
-  // file-backed obstacles
-  std::string file;            ///< path resolved against the scene's folder
-  std::string file_key_value;  ///< the path as written in the scene
+/// A file-backed obstacle (mesh, tetmesh, octomap).
+struct FileSource {
+  std::string path;          ///< resolved against the scene's folder
+  std::string path_as_written;  ///< the `file` value as the scene has it
   /// Scene units per file unit (file `units` over scene `units`).
-  double file_scale = 1.0;
+  double scale = 1.0;
   /// Applied after unit conversion, scene units: p_scene = X * (scale * p_file).
   Eigen::Matrix4d transform = Eigen::Matrix4d::Identity();
   /// mesh: `"surface": true`, the triangles are an unsigned sheet, not a solid.
   bool surface = false;
+};
+
+struct ObstacleSpec {
+  ObstacleKind kind = ObstacleKind::kSphere;
+  std::string name;  ///< the scene's `name`, or "TYPE #INDEX"
+  /// Where the spec came from, for messages: the scene file and "obstacles[i]".
+  std::string scene_file;
+  std::string key;
+  /// A sphere's shape or a file's location: which one follows from `kind`.
+  std::variant<SphereSource, FileSource> source;
+
+  /// A file-backed spec of `kind` reading `path` (as written: `path` too).
+  static ObstacleSpec fromFile(ObstacleKind kind, const std::string& path);
+  /// A sphere spec.
+  static ObstacleSpec sphere(const Eigen::Vector3d& center, double radius);
+
+  /// The file part, or nullptr for a sphere.
+  const FileSource* file() const { return std::get_if<FileSource>(&source); }
+  FileSource* file() { return std::get_if<FileSource>(&source); }
+  /// The sphere part, or nullptr for a file-backed spec.
+  const SphereSource* sphereSource() const { return std::get_if<SphereSource>(&source); }
+  /// The file's path, or "" for a sphere (for messages).
+  const std::string& path() const;
 };
 
 }  // namespace cannula::geometry

@@ -63,7 +63,7 @@ class OctreeObstacle final : public Obstacle {
                           const DistanceRequest& request) const override;
   /// A box containing every occupied cell (world, scene units).
   Aabb bounds() const override;
-  std::string type() const override { return "octomap"; }
+  ObstacleKind kind() const override { return ObstacleKind::kOctomap; }
 
   /// Leaf edge length of the finest cells, in scene units.
   double resolution() const;

@@ -20,7 +20,7 @@ class Sphere final : public Obstacle {
   DistanceResult distance(const Eigen::Vector3d& p_W,
                           const DistanceRequest& request) const override;
   Aabb bounds() const override;
-  std::string type() const override { return "sphere"; }
+  ObstacleKind kind() const override { return ObstacleKind::kSphere; }
 
   const Eigen::Vector3d& center() const { return center_W_; }
   double radius() const { return radius_; }
