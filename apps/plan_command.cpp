@@ -55,8 +55,8 @@ void printSummary(const evaluation::Problem& problem, const planner::PlanResult&
     if (!plan.closest_obstacle.empty()) out << " (from " << plan.closest_obstacle << ")";
     out << ", cost " << plan.cost << "\n";
     for (std::size_t i = 0; i < problem.model.tubeCount(); ++i)
-      out << "  " << problem.model.tube(i).name << ": length " << fixed(plan.q[2 * i], 3) << " "
-          << u << ", rotation " << fixed(plan.q[2 * i + 1] * 180.0 / kPi, 1) << " deg\n";
+      out << "  " << problem.model.tube(i).name << ": length " << fixed(kinematics::length(plan.q, i), 3) << " "
+          << u << ", rotation " << fixed(kinematics::rotation(plan.q, i) * 180.0 / kPi, 1) << " deg\n";
   }
   if (!output.empty()) out << "  plan written to " << output << "\n";
 }

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <stdexcept>
 #include <utility>
 
 namespace cannula::planner {
@@ -49,8 +50,15 @@ double CostFunction::cost(const kinematics::Backbone& backbone, Workspace& works
   return costOfPoints(workspace.points_);
 }
 
+void CostFunction::checkWorkspace(const Workspace& workspace) const {
+  if (workspace.model_ != &model_)
+    throw std::invalid_argument(
+        "CostFunction: a workspace made by the makeWorkspace() of a cost of another model");
+}
+
 double CostFunction::cost(const kinematics::Configuration& q, Workspace& workspace) const {
-  assert(workspace.model_ == &model_);
+  kinematics::checkConfigurationSize(q, model_.tubeCount(), "CostFunction::cost");
+  checkWorkspace(workspace);
   model_.backbone(q, *workspace.model_workspace_, workspace.backbone_);
   return cost(workspace.backbone_, workspace);
 }
@@ -125,7 +133,8 @@ double CostFunction::numericGradient(const kinematics::Configuration& q, Eigen::
 
 double CostFunction::evaluate(const kinematics::Configuration& q, Eigen::VectorXd* gradient,
                               Workspace& workspace) const {
-  assert(workspace.model_ == &model_);
+  kinematics::checkConfigurationSize(q, model_.tubeCount(), "CostFunction::evaluate");
+  checkWorkspace(workspace);
   if (gradient == nullptr) return cost(q, workspace);
   const auto n = static_cast<Eigen::Index>(model_.dof());
   gradient->setZero(n);

@@ -9,12 +9,13 @@ Bounds configurationBounds(const kinematics::KinematicModel& model) {
   const auto n = static_cast<Eigen::Index>(model.dof());
   Bounds b{Eigen::VectorXd(n), Eigen::VectorXd(n), Eigen::Matrix<bool, Eigen::Dynamic, 1>(n)};
   for (std::size_t i = 0; i < model.tubeCount(); ++i) {
-    b.lower[2 * i] = model.tube(i).min_length;
-    b.upper[2 * i] = model.tube(i).max_length;
-    b.periodic[2 * i] = false;
-    b.lower[2 * i + 1] = 0.0;
-    b.upper[2 * i + 1] = kTwoPi;
-    b.periodic[2 * i + 1] = true;
+    const Eigen::Index l = kinematics::lengthIndex(i), r = kinematics::rotationIndex(i);
+    b.lower[l] = model.tube(i).min_length;
+    b.upper[l] = model.tube(i).max_length;
+    b.periodic[l] = false;
+    b.lower[r] = 0.0;
+    b.upper[r] = kTwoPi;
+    b.periodic[r] = true;
   }
   return b;
 }
@@ -29,8 +30,8 @@ SolveOutcome paperSolve(const SolveContext& context, Eigen::VectorXd q) {
   gd.function_tolerance = options.function_tolerance;
   gd.gradient_step.resize(q.size());
   for (std::size_t i = 0; i < model.tubeCount(); ++i) {
-    gd.gradient_step[2 * i] = options.gradient_step;               // scene units
-    gd.gradient_step[2 * i + 1] = options.gradient_step_rotation;  // radians
+    gd.gradient_step[kinematics::lengthIndex(i)] = options.gradient_step;             // scene units
+    gd.gradient_step[kinematics::rotationIndex(i)] = options.gradient_step_rotation;  // radians
   }
   SolveOutcome outcome;
   std::function<bool(const Eigen::VectorXd&)> stop;

@@ -67,8 +67,8 @@ Eigen::VectorXd initialConfiguration(const kinematics::KinematicModel& model,
                        : std::min(tube.max_length, options.straight_initial_length);
     if (wide) range = std::min(tube.max_length, 2.0 * range);
     const double l = uniform01(rng) * range;
-    q[2 * i] = std::min(std::max(l, tube.min_length), tube.max_length);
-    q[2 * i + 1] = uniform01(rng) * kTwoPi;
+    kinematics::length(q, i) = std::min(std::max(l, tube.min_length), tube.max_length);
+    kinematics::rotation(q, i) = uniform01(rng) * kTwoPi;
   }
   return q;
 }

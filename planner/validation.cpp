@@ -242,6 +242,7 @@ std::string format(double v) {
 ValidationReport validate(const kinematics::KinematicModel& model,
                           const geometry::ObstacleSet& obstacles, const Eigen::VectorXd& q,
                           const Eigen::Vector3d& target, const ValidationOptions& options) {
+  kinematics::checkConfigurationSize(q, model.tubeCount(), "validate");
   ValidationReport report;
   // A NaN or infinite number anywhere (the configuration, the curve it
   // gives, the target, the requirements) decides nothing but failure: no

@@ -1,10 +1,31 @@
 #include "cannula/kinematics/jacobian.h"
 
+#include "cannula/kinematics/kinematic_model.h"
+
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cassert>
+#include <stdexcept>
+#include <string>
 
 namespace cannula::kinematics {
+
+namespace {
+
+// Arguments a caller can get wrong, checked in every build (not by assert).
+void checkArc(std::size_t arc, std::size_t arcs, const char* where) {
+  if (arc >= arcs)
+    throw std::out_of_range(std::string(where) + ": arc " + std::to_string(arc) + " of a backbone of " +
+                            std::to_string(arcs) + " arcs");
+}
+
+void checkGradientSize(Eigen::Index size, std::size_t dof) {
+  if (static_cast<std::size_t>(size) != dof)
+    throw std::invalid_argument("BackboneJacobian: a gradient of " + std::to_string(size) +
+                                " values, expected " + std::to_string(dof));
+}
+
+}  // namespace
 
 BackboneJacobian::BackboneJacobian(const Backbone& backbone) { assign(backbone); }
 
@@ -29,19 +50,19 @@ void BackboneJacobian::proximalColumns(std::size_t m, const Eigen::Vector3d& P,
     if (i < m) {
       const Arc& next = arcs_[i + 1].arc;
       col -= next.R_WS.col(2).cross(P - next.p_WS);
-      J.col(2 * i) = arcs_[i].t + arc.curvature * arc.R_WS.col(1).cross(P - arcs_[i].e);
+      J.col(lengthIndex(i)) = arcs_[i].t + arc.curvature * arc.R_WS.col(1).cross(P - arcs_[i].e);
     }
-    J.col(2 * i + 1) = col;
+    J.col(rotationIndex(i)) = col;
   }
 }
 
 PointJacobian BackboneJacobian::point(std::size_t arc, double fraction) const {
-  assert(arc < arcs_.size());
+  checkArc(arc, arcs_.size(), "BackboneJacobian::point");
   PointJacobian J = PointJacobian::Zero(3, static_cast<Eigen::Index>(dof()));
   const Arc& a = arcs_[arc].arc;
   const double t = fraction * a.length;
   proximalColumns(arc, a.point(t), J);
-  J.col(2 * arc) = fraction * a.frame(t).col(2);
+  J.col(lengthIndex(arc)) = fraction * a.frame(t).col(2);
   return J;
 }
 
@@ -56,13 +77,14 @@ void BackboneJacobian::tip(PointJacobian& J) const {
   if (arcs_.empty()) return;
   const std::size_t m = arcs_.size() - 1;
   proximalColumns(m, tip_, J);
-  J.col(2 * m) = arcs_[m].t;
+  J.col(lengthIndex(m)) = arcs_[m].t;
 }
 
 void BackboneJacobian::addLengthGradient(std::size_t arc, double scale,
                                          Eigen::Ref<Eigen::VectorXd> out) const {
-  assert(arc < arcs_.size() && static_cast<std::size_t>(out.size()) == dof());
-  out[static_cast<Eigen::Index>(2 * arc)] += scale;
+  checkArc(arc, arcs_.size(), "BackboneJacobian");
+  checkGradientSize(out.size(), dof());
+  out[lengthIndex(arc)] += scale;
 }
 
 void BackboneJacobian::addSampleGradients(std::size_t arc, const ArcSample* samples,
@@ -77,12 +99,13 @@ void BackboneJacobian::addSampleGradients(std::size_t arc, const ArcSample* samp
     slide += s.fraction * s.g_W.dot(s.tangent_W);
   }
   addWrench(arc, force, moment, out);
-  out[static_cast<Eigen::Index>(2 * arc)] += slide;
+  out[lengthIndex(arc)] += slide;
 }
 
 void BackboneJacobian::addGradient(std::size_t m, double fraction, const Eigen::Vector3d& g,
                                    Eigen::Ref<Eigen::VectorXd> out) const {
-  assert(m < arcs_.size() && static_cast<std::size_t>(out.size()) == dof());
+  checkArc(m, arcs_.size(), "BackboneJacobian");
+  checkGradientSize(out.size(), dof());
   const Arc& a = arcs_[m].arc;
   const double t = fraction * a.length;
   const Eigen::Vector3d P = a.point(t);
@@ -93,18 +116,19 @@ void BackboneJacobian::addGradient(std::size_t m, double fraction, const Eigen::
     if (i < m) {
       const Arc& next = arcs_[i + 1].arc;
       d_theta -= next.R_WS.col(2).dot((P - next.p_WS).cross(g));
-      out[2 * i] +=
+      out[lengthIndex(i)] +=
           g.dot(arcs_[i].t) + arc.curvature * arc.R_WS.col(1).dot((P - arcs_[i].e).cross(g));
     }
-    out[2 * i + 1] += d_theta;
+    out[rotationIndex(i)] += d_theta;
   }
-  out[2 * m] += fraction * g.dot(a.frame(t).col(2));
+  out[lengthIndex(m)] += fraction * g.dot(a.frame(t).col(2));
 }
 
 void BackboneJacobian::addWrench(std::size_t m, const Eigen::Vector3d& force,
                                  const Eigen::Vector3d& moment,
                                  Eigen::Ref<Eigen::VectorXd> out) const {
-  assert(m < arcs_.size() && static_cast<std::size_t>(out.size()) == dof());
+  checkArc(m, arcs_.size(), "BackboneJacobian");
+  checkGradientSize(out.size(), dof());
   // sum_k (P_k - c) x g_k = moment - c x force for any point c.
   for (std::size_t i = 0; i <= m; ++i) {
     const Arc& arc = arcs_[i].arc;
@@ -112,10 +136,10 @@ void BackboneJacobian::addWrench(std::size_t m, const Eigen::Vector3d& force,
     if (i < m) {
       const Arc& next = arcs_[i + 1].arc;
       d_theta -= next.R_WS.col(2).dot(moment - next.p_WS.cross(force));
-      out[2 * i] += force.dot(arcs_[i].t) +
+      out[lengthIndex(i)] += force.dot(arcs_[i].t) +
                     arc.curvature * arc.R_WS.col(1).dot(moment - arcs_[i].e.cross(force));
     }
-    out[2 * i + 1] += d_theta;
+    out[rotationIndex(i)] += d_theta;
   }
 }
 
@@ -137,7 +161,7 @@ PointJacobian BackboneJacobian::pointAt(double s) const {
   proximalColumns(m, a.point(t), J);
   // t = s * total - (l_1 + ... + l_(m-1)): dt/dl_j = s - 1 before arc m, s from arc m on.
   const Eigen::Vector3d tangent = a.frame(t).col(2);
-  for (std::size_t j = 0; j < arcs_.size(); ++j) J.col(2 * j) += (j < m ? s - 1.0 : s) * tangent;
+  for (std::size_t j = 0; j < arcs_.size(); ++j) J.col(lengthIndex(j)) += (j < m ? s - 1.0 : s) * tangent;
   return J;
 }
 

@@ -1,9 +1,19 @@
 #include "cannula/kinematics/kinematic_model.h"
 
+#include <stdexcept>
+#include <string>
+
 #include <cassert>
 #include <cmath>
 
 namespace cannula::kinematics {
+
+void checkConfigurationSize(const Configuration& q, std::size_t tubes, const char* where) {
+  if (static_cast<std::size_t>(q.size()) == 2 * tubes) return;
+  throw std::invalid_argument(std::string(where) + ": a configuration of " +
+                              std::to_string(q.size()) + " values, expected " +
+                              std::to_string(2 * tubes) + " (a length and a rotation per tube)");
+}
 
 std::unique_ptr<KinematicModel::Workspace> KinematicModel::makeWorkspace() const {
   return std::make_unique<Workspace>();
@@ -69,7 +79,7 @@ Backbone CircularArcModel::backbone(const Configuration& q) const {
 }
 
 void CircularArcModel::backbone(const Configuration& q, Workspace&, Backbone& out) const {
-  assert(static_cast<std::size_t>(q.size()) == dof());
+  checkConfigurationSize(q, tubes_.size(), "CircularArcModel::backbone");
   out.clear();
   out.reserve(tubes_.size());
   Eigen::Matrix3d R = base_.R_WB;

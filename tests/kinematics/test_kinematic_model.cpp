@@ -7,6 +7,8 @@
 #include <cmath>
 #include <memory>
 #include <random>
+#include <stdexcept>
+#include <string>
 
 #include "cannula/kinematics/jacobian.h"
 #include "cannula/kinematics/kinematic_model.h"
@@ -235,6 +237,37 @@ TEST(KinematicModelWorkspace, DefaultInPlaceBackboneAssigns) {
   static_cast<const KinematicModel&>(model).backbone(q, *workspace, out);
   EXPECT_EQ(out.tip(), inner.tip(q));
   EXPECT_EQ(out.arcs().size(), 3u);
+}
+
+// A configuration of the wrong size is refused at every entry point, in
+// every build type (an assert would let a Release build read past q).
+TEST(KinematicModelArguments, WrongConfigurationSizesAreRefusedWithTheSizes) {
+  const CircularArcModel model({curved(10), curved(5), curved(2)},
+                               BasePose::fromDirection({0, 0, 0}, {0, 0, 1}));
+  for (const Eigen::Index n : {0, 4, 5, 7}) {
+    const Configuration q = Configuration::Constant(n, 1.0);
+    try {
+      model.backbone(q);
+      FAIL() << "a configuration of " << n << " values was accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_EQ(std::string(e.what()), "CircularArcModel::backbone: a configuration of " +
+                                           std::to_string(n) +
+                                           " values, expected 6 (a length and a rotation per tube)");
+    }
+    EXPECT_THROW(model.tip(q), std::invalid_argument);
+  }
+  Configuration q = Configuration::Zero(6);
+  length(q, 1) = 2.5;
+  rotation(q, 2) = 0.5;
+  EXPECT_EQ(q[lengthIndex(1)], 2.5);
+  EXPECT_EQ(q[3], 0.0);
+  EXPECT_EQ(q[rotationIndex(2)], 0.5);
+  EXPECT_EQ(q[5], 0.5);
+  const BackboneJacobian jacobian(model.backbone(q));
+  EXPECT_THROW(jacobian.point(3, 0.5), std::out_of_range);
+  Eigen::VectorXd short_gradient = Eigen::VectorXd::Zero(4);
+  EXPECT_THROW(jacobian.addGradient(0, 0.5, Eigen::Vector3d::UnitX(), short_gradient),
+               std::invalid_argument);
 }
 
 }  // namespace

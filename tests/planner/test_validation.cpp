@@ -1,11 +1,15 @@
 #include <gtest/gtest.h>
 
+#include <stdexcept>
+#include <string>
+
 #include <cmath>
 #include <limits>
 #include <random>
 
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/geometry/sphere.h"
+#include "cannula/planner/cost.h"
 #include "cannula/planner/validation.h"
 #include "geometry/mesh_test_util.h"
 
@@ -49,6 +53,31 @@ TEST(Validation, FindsAViolationBetweenSamplePoints) {
   EXPECT_FALSE(report.clearance_ok);
   EXPECT_FALSE(report.valid);
   EXPECT_NEAR(report.min_clearance, -0.01, 1e-8);
+}
+
+// A configuration of the wrong size is an error naming both sizes, for the
+// validation and the cost alike (never a read past q in a Release build).
+TEST(Validation, WrongConfigurationSizeIsAnErrorWithTheSizes) {
+  const auto model = straightModel();
+  ObstacleSet obstacles({std::make_shared<Sphere>(Eigen::Vector3d(3, 0, 0), 1.0)});
+  const Eigen::VectorXd q3 = Eigen::VectorXd::Constant(3, 1.0);
+  try {
+    validate(model, obstacles, q3, {0, 0, 1}, opts());
+    FAIL() << "a configuration of 3 values was validated";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "validate: a configuration of 3 values, expected 2 (a length and a rotation per tube)");
+  }
+  const CostFunction cost(model, obstacles, 0.5, 0.01);
+  EXPECT_THROW(cost.cost(q3), std::invalid_argument);
+  Eigen::VectorXd gradient;
+  EXPECT_THROW(cost.evaluate(q3, &gradient), std::invalid_argument);
+  // A workspace of another cost function is refused too.
+  const CircularArcModel other = straightModel();
+  const CostFunction other_cost(other, obstacles, 0.5, 0.01);
+  CostFunction::Workspace foreign = other_cost.makeWorkspace();
+  EXPECT_THROW(cost.cost(q1(1.0), foreign), std::invalid_argument);
+  EXPECT_NO_THROW(other_cost.cost(q1(1.0), foreign));
 }
 
 TEST(Validation, ExactClearanceOfACurvedArc) {

@@ -21,8 +21,22 @@ namespace cannula::kinematics {
 /// radians about the base frame's z axis (absolute).
 using Configuration = Eigen::VectorXd;
 
-inline double length(const Configuration& q, std::size_t tube) { return q[2 * tube]; }
-inline double rotation(const Configuration& q, std::size_t tube) { return q[2 * tube + 1]; }
+/// Where tube `tube`'s length and rotation sit in q (and in gradients,
+/// Jacobian columns and bounds indexed like q).
+inline Eigen::Index lengthIndex(std::size_t tube) { return static_cast<Eigen::Index>(2 * tube); }
+inline Eigen::Index rotationIndex(std::size_t tube) {
+  return static_cast<Eigen::Index>(2 * tube + 1);
+}
+inline double length(const Configuration& q, std::size_t tube) { return q[lengthIndex(tube)]; }
+inline double rotation(const Configuration& q, std::size_t tube) { return q[rotationIndex(tube)]; }
+inline double& length(Configuration& q, std::size_t tube) { return q[lengthIndex(tube)]; }
+inline double& rotation(Configuration& q, std::size_t tube) { return q[rotationIndex(tube)]; }
+
+/// Throws std::invalid_argument "WHERE: a configuration of M values, expected
+/// N (a length and a rotation per tube)" unless q holds 2 * tubes values:
+/// the check every entry point taking a configuration makes (not an assert,
+/// which a Release build drops).
+void checkConfigurationSize(const Configuration& q, std::size_t tubes, const char* where);
 
 /// Abstract kinematic model. Implementations are immutable; all methods are
 /// const and safe to call from several threads at once (the overloads taking

@@ -99,6 +99,9 @@ class CostFunction {
   double spacing() const { return spacing_; }
 
  private:
+  /// Throws std::invalid_argument unless `workspace` was made by this cost's
+  /// makeWorkspace() (its model's workspace is of that model's type).
+  void checkWorkspace(const Workspace& workspace) const;
   double costOfPoints(const std::vector<kinematics::BackbonePoint>& points) const;
   double numericGradient(const kinematics::Configuration& q, Eigen::VectorXd& gradient,
                          Workspace& workspace) const;
