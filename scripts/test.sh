@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The README's second command (and CI's): installs what is missing, builds, and
-# runs the whole test suite with ctest, then installs cannula into a scratch
+# The README's second command (and CI's): installs what is missing, builds,
+# builds the anatomy scenes' data, runs the whole test suite with ctest (the
+# anatomy tests required to run), then installs cannula into a scratch
 # prefix and builds and runs tests/consumer against it (scripts/consumer-test.sh).
 #
 #   bash scripts/test.sh [--sanitizers] [--fuzz]
@@ -36,7 +37,11 @@ step() {  # name, command...
 bash "$top/scripts/install-deps.sh"
 step build bash "$top/scripts/build.sh"
 if [ ${#failed[@]} -eq 0 ]; then
-  step tests bash -c "cd '$top/build' && ctest --output-on-failure -j '$(nproc)' --timeout 600"
+  # The anatomy scenes' obstacle files (assets/anatomy/build.sh, ~30 s) so
+  # that their tests run instead of skipping; with CANNULA_REQUIRE_ANATOMY a
+  # missing file fails.
+  step anatomy-data bash "$top/assets/anatomy/build.sh"
+  step tests env CANNULA_REQUIRE_ANATOMY=1 bash -c "cd '$top/build' && ctest --output-on-failure -j '$(nproc)' --timeout 600"
   step consumer bash "$top/scripts/consumer-test.sh"
 fi
 if [ "$sanitizers" -eq 1 ]; then step sanitizers bash "$top/scripts/sanitize.sh"; fi

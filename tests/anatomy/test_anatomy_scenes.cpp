@@ -4,6 +4,8 @@
 // wrote to generated/summary.json).
 #include <gtest/gtest.h>
 
+#include <cstdlib>
+
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -101,8 +103,13 @@ TEST(AnatomyScenes, GeneratedObstaclesAgreeWithTheirSourceMasks) {
     SCOPED_TRACE(c.file);
     const io::Scene scene = io::loadScene(kAnatomyDir + "/" + c.file);
     const std::string missing = missingGenerated(scene);
-    if (!missing.empty())
+    if (!missing.empty()) {
+      // CI (scripts/test.sh) builds the data first and sets
+      // CANNULA_REQUIRE_ANATOMY: there a missing file fails, never skips.
+      if (std::getenv("CANNULA_REQUIRE_ANATOMY") != nullptr)
+        FAIL() << missing << " is missing although CANNULA_REQUIRE_ANATOMY is set";
       GTEST_SKIP() << missing << " is missing: run assets/anatomy/build.sh to generate the anatomy files";
+    }
     const nlohmann::json summary = readSummary();
     const geometry::ObstacleSet obstacles = geometry::loadObstacles(scene.obstacles);
     ASSERT_EQ(obstacles.size(), scene.obstacles.size());
