@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "cannula/core/math.h"
+
 namespace cannula::geometry::detail {
 
 namespace {
@@ -282,7 +284,7 @@ double TriangleBvh::windingNumber(const Vec3& p, double beta) const {
     stack[top++] = node.first;
     stack[top++] = index + 1;
   }
-  return total / (4.0 * M_PI);
+  return total / (2.0 * kTwoPi);
 }
 
 }  // namespace cannula::geometry::detail

@@ -117,17 +117,9 @@ double CostFunction::evaluate(const kinematics::Configuration& q, Eigen::VectorX
 double CostFunction::numericGradient(const kinematics::Configuration& q, Eigen::VectorXd& gradient,
                                      Workspace& workspace) const {
   // No closed-form derivatives from the model: central differences of c(q).
-  Eigen::VectorXd& x = workspace.x_;
-  x = q;
-  for (Eigen::Index i = 0; i < q.size(); ++i) {
-    const double h = i % 2 == 0 ? 1e-4 * spacing_ : 1e-6;
-    x[i] = q[i] + h;
-    const double hi = cost(x, workspace);
-    x[i] = q[i] - h;
-    const double lo = cost(x, workspace);
-    x[i] = q[i];
-    gradient[i] = (hi - lo) / (2.0 * h);
-  }
+  kinematics::centralDifferences(
+      q, spacing_, workspace.x_, [&](const Eigen::VectorXd& at) { return cost(at, workspace); },
+      [&](Eigen::Index i, double d) { gradient[i] = d; });
   return cost(q, workspace);
 }
 

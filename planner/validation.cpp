@@ -6,6 +6,8 @@
 #include <sstream>
 #include <vector>
 
+#include "cannula/core/math.h"
+
 namespace cannula::planner {
 
 namespace {
@@ -97,7 +99,7 @@ double certifyBound(const kinematics::Arc& arc, double piece_length, double requ
 // of tiny radius of curvature cannot make the search take millions of pieces).
 double searchedLength(const kinematics::Arc& arc) {
   if (!(arc.curvature > 0.0)) return arc.length;
-  return std::min(arc.length, 2.0 * M_PI / arc.curvature);
+  return std::min(arc.length, kTwoPi / arc.curvature);
 }
 
 // Branch and bound over one arc against one obstacle; see validate()'s comment.

@@ -32,17 +32,10 @@ void KinematicModel::tipAndJacobian(const Configuration& q, double length_scale,
                                     Eigen::Vector3d& tip_W, PointJacobian& J) const {
   tip_W = tip(q);
   J.resize(3, q.size());
-  const double length_step = 1e-4 * length_scale;
-  Configuration x = q;
-  for (Eigen::Index i = 0; i < q.size(); ++i) {
-    const double h = i % 2 == 0 ? length_step : 1e-6;
-    x[i] = q[i] + h;
-    const Eigen::Vector3d hi = tip(x);
-    x[i] = q[i] - h;
-    const Eigen::Vector3d lo = tip(x);
-    x[i] = q[i];
-    J.col(i) = (hi - lo) / (2.0 * h);
-  }
+  Configuration x;
+  centralDifferences(
+      q, length_scale, x, [&](const Configuration& at) -> Eigen::Vector3d { return tip(at); },
+      [&](Eigen::Index i, const Eigen::Vector3d& d) { J.col(i) = d; });
 }
 
 PointJacobian KinematicModel::tipJacobian(const Configuration& q, double length_scale) const {

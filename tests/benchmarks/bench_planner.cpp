@@ -15,6 +15,7 @@
 
 #include "cannula/evaluation/paper_protocol.h"
 #include "cannula/evaluation/problem.h"
+#include "cannula/evaluation/statistics.h"
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/io/scene.h"
 #include "cannula/planner/cost.h"
@@ -26,12 +27,6 @@ using namespace cannula;
 
 const std::string kExample = std::string(CANNULA_ASSETS_DIR) + "/example/example.json";
 
-double median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
 
 // Plans every target once per iteration; counters per target.
 void planAll(benchmark::State& state,
@@ -63,9 +58,9 @@ void planAll(benchmark::State& state,
     }
   }
   state.counters["targets"] = total;
-  state.counters["median_ms"] = 1e3 * median(times);
+  state.counters["median_ms"] = 1e3 * evaluation::median(times);
   state.counters["success_pct"] = total > 0 ? 100.0 * success / total : 0.0;
-  state.counters["median_cost"] = median(costs);
+  state.counters["median_cost"] = evaluation::median(costs);
 }
 
 std::vector<std::unique_ptr<evaluation::Problem>> exampleProblems() {

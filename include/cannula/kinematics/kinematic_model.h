@@ -32,6 +32,26 @@ inline double rotation(const Configuration& q, std::size_t tube) { return q[rota
 inline double& length(Configuration& q, std::size_t tube) { return q[lengthIndex(tube)]; }
 inline double& rotation(Configuration& q, std::size_t tube) { return q[rotationIndex(tube)]; }
 
+/// Central differences of f(q) along every coordinate of q, with the steps
+/// the library uses wherever a model has no closed form: lengths
+/// 1e-4 * length_scale (scene units), rotations 1e-6 rad. Calls
+/// column(i, (f(q + h e_i) - f(q - h e_i)) / (2 h)) for each i; `x` is
+/// scratch (left equal to q), so a caller can reuse it without allocating.
+template <typename F, typename Column>
+void centralDifferences(const Configuration& q, double length_scale, Configuration& x, F&& f,
+                        Column&& column) {
+  x = q;
+  for (Eigen::Index i = 0; i < q.size(); ++i) {
+    const double h = i % 2 == 0 ? 1e-4 * length_scale : 1e-6;
+    x[i] = q[i] + h;
+    const auto hi = f(x);
+    x[i] = q[i] - h;
+    const auto lo = f(x);
+    x[i] = q[i];
+    column(i, (hi - lo) / (2.0 * h));
+  }
+}
+
 /// Throws std::invalid_argument "WHERE: a configuration of M values, expected
 /// N (a length and a rotation per tube)" unless q holds 2 * tubes values:
 /// the check every entry point taking a configuration makes (not an assert,
