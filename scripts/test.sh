@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The README's second command (and CI's): installs what is missing, builds,
+# The README's second command (and CI's): installs what is missing, checks
+# the formatting (scripts/format.sh --check), builds,
 # builds the anatomy scenes' data, runs the whole test suite with ctest (the
 # anatomy tests required to run), then installs cannula into a scratch
 # prefix and builds and runs tests/consumer against it (scripts/consumer-test.sh).
@@ -35,6 +36,7 @@ step() {  # name, command...
   fi
 }
 bash "$top/scripts/install-deps.sh"
+step format bash "$top/scripts/format.sh" --check
 step build bash "$top/scripts/build.sh"
 if [ ${#failed[@]} -eq 0 ]; then
   # The anatomy scenes' obstacle files (assets/anatomy/build.sh, ~30 s) so
