@@ -83,9 +83,10 @@ int runBatchCommand(const BatchArgs& args) {
   options.output = args.output == "-" ? "" : args.output;
   options.resume = args.resume;
 
-  const std::vector<evaluation::BatchScene> scenes = args.manifest.empty()
-                                                      ? evaluation::loadBatchScenes(args.scenes, planningProblemOptions())
-                                                      : evaluation::loadManifestScenes(args.manifest, planningProblemOptions());
+  const std::vector<evaluation::BatchScene> scenes =
+      args.manifest.empty()
+          ? evaluation::loadBatchScenes(args.scenes, planningProblemOptions())
+          : evaluation::loadManifestScenes(args.manifest, planningProblemOptions());
   ProgressPrinter printer(::isatty(STDERR_FILENO) != 0);
   evaluation::BatchProgressFn progress;
   if (!args.quiet) progress = [&printer](const evaluation::BatchProgress& p) { printer(p); };

@@ -6,8 +6,8 @@
 #include <random>
 
 #include "cannula/core/error.h"
-#include "cannula/io/plan_io.h"
 #include "cannula/evaluation/bench.h"
+#include "cannula/io/plan_io.h"
 #include "cannula/planner/options.h"
 #include "commands.h"
 
@@ -99,17 +99,15 @@ int runBenchCommand(const BenchArgs& args) {
   std::vector<evaluation::BenchGroup> groups;
   if (!args.no_protocol) {
     const auto scenes = evaluation::paperProtocolScenes(args.protocol);
-    evaluation::BenchGroup g =
-        evaluation::runBenchGroup("paper protocol, seed " + std::to_string(args.protocol.seed),
-                               "protocol", scenes, methods(0, args.paper_targets), log,
-                               planningProblemOptions());
+    evaluation::BenchGroup g = evaluation::runBenchGroup(
+        "paper protocol, seed " + std::to_string(args.protocol.seed), "protocol", scenes,
+        methods(0, args.paper_targets), log, planningProblemOptions());
     groups.push_back(std::move(g));
   }
   for (const std::string& a : args.anatomy) {
     evaluation::BenchGroup g = evaluation::runBenchGroup(
         "anatomy " + std::filesystem::path(a).stem().string(), "anatomy", {{a, ""}},
-        methods(args.anatomy_targets, args.anatomy_paper_targets), log,
-        planningProblemOptions());
+        methods(args.anatomy_targets, args.anatomy_paper_targets), log, planningProblemOptions());
     groups.push_back(std::move(g));
   }
   if (args.scaling) {
@@ -121,9 +119,9 @@ int runBenchCommand(const BenchArgs& args) {
       long triangles = 0;
       const auto scenes =
           evaluation::scalingScenes(dimension, value, args.scaling_options, dir.path(), &triangles);
-      evaluation::BenchGroup g = evaluation::runBenchGroup(dimension + " " + std::to_string(value),
-                                                     "scaling", scenes, {def}, log,
-                                                     planningProblemOptions());
+      evaluation::BenchGroup g =
+          evaluation::runBenchGroup(dimension + " " + std::to_string(value), "scaling", scenes,
+                                    {def}, log, planningProblemOptions());
       g.dimension = dimension;
       g.value = value;
       g.triangles = triangles;
@@ -138,8 +136,7 @@ int runBenchCommand(const BenchArgs& args) {
   }
 
   std::cout << evaluation::benchText(groups, method) << std::flush;
-  if (!args.json.empty())
-    io::writeFileAtomically(args.json, evaluation::benchJson(groups, method));
+  if (!args.json.empty()) io::writeFileAtomically(args.json, evaluation::benchJson(groups, method));
   return kExitOk;
 }
 
@@ -159,9 +156,10 @@ void addBenchCommand(CLI::App& app, Run& run) {
   cmd->add_option("--targets", args->protocol.targets,
                   "Targets per paper-protocol environment (default 20)")
       ->check(CLI::Range(1, 1000000));
-  cmd->add_option("--method", args->method,
-                  std::string("The method compared with \"paper\" (default: planner.method's default, ") +
-                      planner::methodName(planner::PlannerOptions{}.method) + ")")
+  cmd->add_option(
+         "--method", args->method,
+         std::string("The method compared with \"paper\" (default: planner.method's default, ") +
+             planner::methodName(planner::PlannerOptions{}.method) + ")")
       ->check(CLI::IsMember({"paper", "sqp"}));
   cmd->add_option("--paper-targets", args->paper_targets,
                   "The paper method plans only the first N targets of each protocol environment "

@@ -39,9 +39,9 @@ void printSummary(const evaluation::Problem& problem, const planner::PlanResult&
   const std::string& u = scene.units;
   std::ostream& out = std::cerr;
   out << "cannula: " << scene.name << ": " << (plan.success() ? "success" : "FAILED") << " in "
-      << fixed(plan.time_s, 3) << " s (" << (plan.method ? planner::methodName(*plan.method) : "no") << " method, " << plan.restarts
-      << " restarts, " << plan.checked_restarts << " checked, " << plan.valid_restarts
-      << " valid)\n";
+      << fixed(plan.time_s, 3) << " s (" << (plan.method ? planner::methodName(*plan.method) : "no")
+      << " method, " << plan.restarts << " restarts, " << plan.checked_restarts << " checked, "
+      << plan.valid_restarts << " valid)\n";
   if (!plan.success()) out << "  reason: " << plan.reason << "\n";
   for (const geometry::DistanceFieldInfo& f : problem.fields)
     out << "  distance field of " << f.obstacle << ": " << f.nodes[0] << "x" << f.nodes[1] << "x"
@@ -55,8 +55,9 @@ void printSummary(const evaluation::Problem& problem, const planner::PlanResult&
     if (!plan.closest_obstacle.empty()) out << " (from " << plan.closest_obstacle << ")";
     out << ", cost " << plan.cost << "\n";
     for (std::size_t i = 0; i < problem.model.tubeCount(); ++i)
-      out << "  " << problem.model.tube(i).name << ": length " << fixed(kinematics::length(plan.q, i), 3) << " "
-          << u << ", rotation " << fixed(kinematics::rotation(plan.q, i) * 180.0 / kPi, 1) << " deg\n";
+      out << "  " << problem.model.tube(i).name << ": length "
+          << fixed(kinematics::length(plan.q, i), 3) << " " << u << ", rotation "
+          << fixed(kinematics::rotation(plan.q, i) * 180.0 / kPi, 1) << " deg\n";
   }
   if (!output.empty()) out << "  plan written to " << output << "\n";
 }

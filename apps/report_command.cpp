@@ -2,8 +2,8 @@
 #include <iostream>
 
 #include "cannula/core/error.h"
-#include "cannula/io/plan_io.h"
 #include "cannula/evaluation/report.h"
+#include "cannula/io/plan_io.h"
 #include "commands.h"
 
 namespace cannula::app {
@@ -26,7 +26,8 @@ int runReport(const ReportArgs& args) {
     if (f.rows.empty()) throwInputError(file, "", "holds no result rows");
     for (io::ResultRow& r : f.rows) rows.push_back(std::move(r));
   }
-  const evaluation::Report report = evaluation::buildReport(rows, args.results.size() == 1 ? args.results[0] : "");
+  const evaluation::Report report =
+      evaluation::buildReport(rows, args.results.size() == 1 ? args.results[0] : "");
   std::string markdown = args.markdown, csv = args.csv, svg = args.svg;
   if (!args.folder.empty()) {
     std::error_code ec;

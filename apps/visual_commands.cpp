@@ -5,8 +5,8 @@
 #include <memory>
 
 #include "cannula/core/error.h"
-#include "cannula/io/plan_io.h"
 #include "cannula/evaluation/problem.h"
+#include "cannula/io/plan_io.h"
 #include "cannula/visual/figure.h"
 #include "cannula/visual/mesh_export.h"
 #include "commands.h"
@@ -29,10 +29,14 @@ struct RenderArgs {
 
 const char* formatName(visual::MeshFormat format) {
   switch (format) {
-    case visual::MeshFormat::kPly: return "PLY";
-    case visual::MeshFormat::kStl: return "STL";
-    case visual::MeshFormat::kObj: return "OBJ";
-    case visual::MeshFormat::kVtk: return "VTK";
+    case visual::MeshFormat::kPly:
+      return "PLY";
+    case visual::MeshFormat::kStl:
+      return "STL";
+    case visual::MeshFormat::kObj:
+      return "OBJ";
+    case visual::MeshFormat::kVtk:
+      return "VTK";
   }
   return "";
 }
@@ -40,14 +44,17 @@ const char* formatName(visual::MeshFormat format) {
 int runExport(const ExportArgs& args) {
   const auto format = visual::formatFromPath(args.output);
   if (!format)
-    throwInputError("", "-o", "unknown extension of \"" + args.output +
-                                  "\" (expected .ply, .stl, .obj or .vtk)");
+    throwInputError(
+        "", "-o",
+        "unknown extension of \"" + args.output + "\" (expected .ply, .stl, .obj or .vtk)");
   if (args.backbone && !visual::formatHasLines(*format))
-    throwInputError("", "--backbone", std::string(formatName(*format)) +
-                                          " holds triangles only, not lines: write the backbone to a "
-                                          ".vtk or .obj file");
+    throwInputError("", "--backbone",
+                    std::string(formatName(*format)) +
+                        " holds triangles only, not lines: write the backbone to a "
+                        ".vtk or .obj file");
   const planner::PlanResult plan = io::loadPlan(args.plan);
-  const std::unique_ptr<evaluation::Problem> problem = evaluation::loadProblem(args.scene, kNoFields);
+  const std::unique_ptr<evaluation::Problem> problem =
+      evaluation::loadProblem(args.scene, kNoFields);
   const visual::PlanView view =
       visual::makePlanView(problem->scene, problem->model, problem->obstacles, plan, args.plan);
   visual::ExportOptions options;
@@ -61,7 +68,8 @@ int runExport(const ExportArgs& args) {
   if (!args.quiet) {
     for (const std::string& name : skipped)
       std::cerr << "cannula: note: obstacle " << name << " has no surface to export (skipped)\n";
-    std::cerr << "cannula: wrote " << (files.size() == 1 ? files[0].first : std::to_string(files.size()) + " files")
+    std::cerr << "cannula: wrote "
+              << (files.size() == 1 ? files[0].first : std::to_string(files.size()) + " files")
               << " (" << formatName(*format) << ", " << problem->scene.units << "):";
     for (std::size_t i = 0; i < objects.size(); ++i) {
       std::cerr << (i ? "," : "") << " " << objects[i].name << " ("
@@ -80,7 +88,8 @@ int runExport(const ExportArgs& args) {
 int runRender(const RenderArgs& args) {
   checkSvgOutput(args.output, "-o");
   const planner::PlanResult plan = io::loadPlan(args.plan);
-  const std::unique_ptr<evaluation::Problem> problem = evaluation::loadProblem(args.scene, kNoFields);
+  const std::unique_ptr<evaluation::Problem> problem =
+      evaluation::loadProblem(args.scene, kNoFields);
   const visual::PlanView view =
       visual::makePlanView(problem->scene, problem->model, problem->obstacles, plan, args.plan);
   io::writeFileAtomically(args.output, visual::renderFigure(view));
@@ -92,8 +101,7 @@ int runRender(const RenderArgs& args) {
 void checkSvgOutput(const std::string& path, const std::string& option) {
   std::string ext = std::filesystem::path(path).extension().string();
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  if (ext != ".svg")
-    throwInputError("", option, "expected a .svg file name, got \"" + path + "\"");
+  if (ext != ".svg") throwInputError("", option, "expected a .svg file name, got \"" + path + "\"");
 }
 
 void addExportCommand(CLI::App& app, Run& run) {
@@ -106,9 +114,11 @@ void addExportCommand(CLI::App& app, Run& run) {
   cmd->add_option("plan", args->plan, "Plan file (JSON, as written by `cannula plan`)")->required();
   cmd->add_option("--scene", args->scene, "The scene the plan was made for")->required();
   cmd->add_option("-o,--output", args->output, "Mesh file: .ply, .stl, .obj or .vtk")->required();
-  cmd->add_flag("--backbone", args->backbone, "Add the backbone as a polyline (.vtk and .obj only)");
-  cmd->add_flag("--obstacles", args->obstacles,
-                "Add the obstacles (spheres tessellated, file meshes as loaded, after units and transform)");
+  cmd->add_flag("--backbone", args->backbone,
+                "Add the backbone as a polyline (.vtk and .obj only)");
+  cmd->add_flag(
+      "--obstacles", args->obstacles,
+      "Add the obstacles (spheres tessellated, file meshes as loaded, after units and transform)");
   cmd->add_flag("--split", args->split, "One file per object: STEM.NAME.EXT beside -o");
   cmd->add_flag("-q,--quiet", args->quiet, "No summary on standard error");
   cmd->callback([args, &run] { run = [args] { return runExport(*args); }; });

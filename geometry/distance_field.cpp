@@ -431,7 +431,6 @@ std::string hex(std::uint64_t v) {
   return s.str();
 }
 
-
 }  // namespace
 
 std::shared_ptr<const DistanceField> DistanceField::build(const Obstacle& source,

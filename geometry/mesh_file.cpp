@@ -1,11 +1,11 @@
 #include "cannula/geometry/mesh_file.h"
 
-#include <assimp/Importer.hpp>
 #include <assimp/config.h>
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
 #include <algorithm>
+#include <assimp/Importer.hpp>
 #include <cstdint>
 #include <cstring>
 #include <iostream>
@@ -31,9 +31,9 @@ TriangleMesh importMesh(const std::string& path) {
                               aiComponent_NORMALS | aiComponent_TANGENTS_AND_BITANGENTS |
                                   aiComponent_COLORS | aiComponent_TEXCOORDS |
                                   aiComponent_BONEWEIGHTS | aiComponent_ANIMATIONS |
-                                  aiComponent_TEXTURES | aiComponent_LIGHTS |
-                                  aiComponent_CAMERAS);
-  importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
+                                  aiComponent_TEXTURES | aiComponent_LIGHTS | aiComponent_CAMERAS);
+  importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE,
+                              aiPrimitiveType_POINT | aiPrimitiveType_LINE);
   // No aiProcess_FindDegenerates: it drops triangles under an absolute area
   // (AI_CONFIG_PP_FD_CHECKAREA, 1e-6 file units squared), which opens closed
   // meshes and depends on the file's units; MeshObstacle keeps every
@@ -146,8 +146,8 @@ std::shared_ptr<MeshObstacle> loadMeshObstacle(const ObstacleSpec& spec) {
   transformMesh(mesh, file.scale, file.transform);
   std::shared_ptr<MeshObstacle> obstacle;
   try {
-    obstacle =
-        std::make_shared<MeshObstacle>(mesh, MeshObstacleOptions{ObstacleKind::kMesh, true, file.surface});
+    obstacle = std::make_shared<MeshObstacle>(
+        mesh, MeshObstacleOptions{ObstacleKind::kMesh, true, file.surface});
   } catch (const std::invalid_argument& e) {
     throwInputError(file.path, "", std::string("degenerate mesh: ") + e.what());
   }

@@ -66,8 +66,9 @@ class Lines {
   bool done() const { return next_ >= lines_.size(); }
   /// The next non-empty line; `what` says what was expected at the end of file.
   const std::vector<std::string>& next(const std::string& what) {
-    if (done()) throwInputError(path_, "line " + std::to_string(lastLine() + 1),
-                                "unexpected end of file (expected " + what + ")");
+    if (done())
+      throwInputError(path_, "line " + std::to_string(lastLine() + 1),
+                      "unexpected end of file (expected " + what + ")");
     current_ = next_++;
     return lines_[current_].tokens;
   }
@@ -142,8 +143,9 @@ class Lines {
   }
   std::string token(const std::string& what) {
     std::string t;
-    if (!nextToken(t)) throwInputError(path_, "line " + std::to_string(lastLine() + 1),
-                                       "unexpected end of file (expected " + what + ")");
+    if (!nextToken(t))
+      throwInputError(path_, "line " + std::to_string(lastLine() + 1),
+                      "unexpected end of file (expected " + what + ")");
     return t;
   }
   void startTokensAt(std::size_t line_index) {
@@ -175,11 +177,10 @@ struct Builder {
 // Nodes per Gmsh element type (the types Gmsh writes; others are refused).
 int gmshNodesPerElement(long long type) {
   static const std::unordered_map<long long, int> kNodes = {
-      {1, 2},   {2, 3},   {3, 4},   {4, 4},   {5, 8},   {6, 6},   {7, 5},   {8, 3},
-      {9, 6},   {10, 9},  {11, 10}, {12, 27}, {13, 18}, {14, 14}, {15, 1},  {16, 8},
-      {17, 20}, {18, 15}, {19, 13}, {20, 9},  {21, 10}, {22, 12}, {23, 15}, {24, 15},
-      {25, 21}, {26, 4},  {27, 5},  {28, 6},  {29, 20}, {30, 35}, {31, 56}, {92, 64},
-      {93, 125}};
+      {1, 2},   {2, 3},   {3, 4},   {4, 4},   {5, 8},   {6, 6},   {7, 5},   {8, 3},   {9, 6},
+      {10, 9},  {11, 10}, {12, 27}, {13, 18}, {14, 14}, {15, 1},  {16, 8},  {17, 20}, {18, 15},
+      {19, 13}, {20, 9},  {21, 10}, {22, 12}, {23, 15}, {24, 15}, {25, 21}, {26, 4},  {27, 5},
+      {28, 6},  {29, 20}, {30, 35}, {31, 56}, {92, 64}, {93, 125}};
   const auto it = kNodes.find(type);
   return it == kNodes.end() ? -1 : it->second;
 }
@@ -200,12 +201,13 @@ TetMesh readGmsh(const std::string& path) {
   bool have_nodes = false, have_elements = false;
   auto nodeOf = [&](const std::string& s) {
     const auto it = node_index.find(in.integer(s));
-    if (it == node_index.end()) in.fail("element refers to node " + s + ", which $Nodes does not list");
+    if (it == node_index.end())
+      in.fail("element refers to node " + s + ", which $Nodes does not list");
     return it->second;
   };
   auto addTet = [&](const std::vector<std::string>& t, std::size_t first) {
-    b.mesh.tets.push_back({nodeOf(t[first]), nodeOf(t[first + 1]), nodeOf(t[first + 2]),
-                           nodeOf(t[first + 3])});
+    b.mesh.tets.push_back(
+        {nodeOf(t[first]), nodeOf(t[first + 1]), nodeOf(t[first + 2]), nodeOf(t[first + 3])});
     b.tet_lines.push_back(in.line());
   };
   while (!in.done()) {
@@ -439,7 +441,8 @@ TetMesh readVtk(const std::string& path) {
           cells.push_back(std::move(cell));
           read += n + 1;
         }
-        if (read != size) in.fail("CELLS size " + std::to_string(size) + " does not match the list");
+        if (read != size)
+          in.fail("CELLS size " + std::to_string(size) + " does not match the list");
       }
       have_cells = true;
     } else if (tok == "CELL_TYPES") {
@@ -454,9 +457,9 @@ TetMesh readVtk(const std::string& path) {
   if (!have_points) throwInputError(path, "", "no POINTS");
   if (!have_cells || !have_types) throwInputError(path, "", "no CELLS and CELL_TYPES");
   if (types.size() != cells.size())
-    throwInputError(path, "CELL_TYPES",
-                    std::to_string(types.size()) + " types for " + std::to_string(cells.size()) +
-                        " cells");
+    throwInputError(
+        path, "CELL_TYPES",
+        std::to_string(types.size()) + " types for " + std::to_string(cells.size()) + " cells");
   for (std::size_t i = 0; i < cells.size(); ++i) {
     if (types[i] != 10 && types[i] != 24) continue;  // tetra, quadratic tetra
     const std::size_t want = types[i] == 10 ? 4 : 10;
@@ -466,7 +469,8 @@ TetMesh readVtk(const std::string& path) {
     std::array<int, 4> tet{};
     for (int k = 0; k < 4; ++k) {
       if (cells[i][k] >= static_cast<long long>(mesh.nodes.size()))
-        throwInputError(path, where, "point index " + std::to_string(cells[i][k]) + " out of range");
+        throwInputError(path, where,
+                        "point index " + std::to_string(cells[i][k]) + " out of range");
       tet[k] = static_cast<int>(cells[i][k]);
     }
     mesh.tets.push_back(tet);
@@ -483,8 +487,9 @@ TetMesh readTetMeshFile(const std::string& path) {
   if (ext == "node" || ext == "ele") return readTetGen(path, ext);
   if (ext == "vtk") return readVtk(path);
   detail::checkReadable(path);
-  throwInputError(path, "",
-                  "unknown tetrahedral mesh format \"." + ext + "\" (expected .msh, .node/.ele or .vtk)");
+  throwInputError(
+      path, "",
+      "unknown tetrahedral mesh format \"." + ext + "\" (expected .msh, .node/.ele or .vtk)");
 }
 
 TriangleMesh tetMeshBoundary(const TetMesh& mesh) {
@@ -498,18 +503,19 @@ TriangleMesh tetMeshBoundary(const TetMesh& mesh) {
   for (std::size_t i = 0; i < mesh.tets.size(); ++i) {
     std::array<int, 4> t = mesh.tets[i];
     for (int k : t)
-      if (k < 0 || k >= n) throw std::invalid_argument("tetrahedron " + std::to_string(i) + " refers to a missing node");
-    const Vec3 &a = mesh.nodes[t[0]], &b = mesh.nodes[t[1]], &c = mesh.nodes[t[2]], &d = mesh.nodes[t[3]];
+      if (k < 0 || k >= n)
+        throw std::invalid_argument("tetrahedron " + std::to_string(i) +
+                                    " refers to a missing node");
+    const Vec3 &a = mesh.nodes[t[0]], &b = mesh.nodes[t[1]], &c = mesh.nodes[t[2]],
+               &d = mesh.nodes[t[3]];
     const double vol6 = (b - a).dot((c - a).cross(d - a));
     const double scale = std::max({(b - a).norm(), (c - a).norm(), (d - a).norm()});
     if (!(std::abs(vol6) > 1e-12 * scale * scale * scale))
       throw std::invalid_argument("tetrahedron " + std::to_string(i) + " has zero volume");
     if (vol6 < 0) std::swap(t[2], t[3]);
     // Positive tetrahedron (a, b, c, d): faces opposite each corner, outward.
-    const std::array<std::array<int, 3>, 4> out = {{{t[1], t[2], t[3]},
-                                                    {t[0], t[3], t[2]},
-                                                    {t[0], t[1], t[3]},
-                                                    {t[0], t[2], t[1]}}};
+    const std::array<std::array<int, 3>, 4> out = {
+        {{t[1], t[2], t[3]}, {t[0], t[3], t[2]}, {t[0], t[1], t[3]}, {t[0], t[2], t[1]}}};
     for (const auto& f : out) {
       std::array<int, 3> key = f;
       std::sort(key.begin(), key.end());
@@ -545,8 +551,8 @@ std::shared_ptr<MeshObstacle> loadTetMeshObstacle(const ObstacleSpec& spec) {
     throwInputError(file.path, "", std::string("degenerate tetrahedral mesh: ") + e.what());
   }
   if (!obstacle->closed())
-    std::cerr << "cannula: warning: " << file.path
-              << ": the tetrahedral mesh's boundary is " << obstacle->describe() << "\n";
+    std::cerr << "cannula: warning: " << file.path << ": the tetrahedral mesh's boundary is "
+              << obstacle->describe() << "\n";
   return obstacle;
 }
 

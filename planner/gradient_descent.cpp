@@ -64,7 +64,8 @@ GradientDescentSummary gradientDescent(const std::function<double(const Eigen::V
   summary.message = "iteration limit reached";
   Eigen::VectorXd trial(x.size());
   for (int it = 0; it < options.max_iterations; ++it) {
-    Eigen::VectorXd g = numericGradient(f, bounds, x, fx, options.gradient_step, summary.evaluations);
+    Eigen::VectorXd g =
+        numericGradient(f, bounds, x, fx, options.gradient_step, summary.evaluations);
     const double gnorm = g.norm();
     if (!(gnorm > 0.0) || !std::isfinite(gnorm)) {
       summary.termination = Termination::kConverged;

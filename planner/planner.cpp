@@ -127,9 +127,8 @@ struct Search {
 // paper method, the reference) validated in full.
 Slot runRestart(const Search& search, int r) {
   Slot slot;
-  detail::SolveOutcome solved =
-      (search.paper ? &detail::paperSolve : &detail::sqpSolve)(
-          search.context, initialConfiguration(search.model, search.options, r));
+  detail::SolveOutcome solved = (search.paper ? &detail::paperSolve : &detail::sqpSolve)(
+      search.context, initialConfiguration(search.model, search.options, r));
   slot.evaluations = solved.evaluations;
   slot.timed_out = solved.timed_out || search.context.pastDeadline();
   slot.attempt.q = std::move(solved.q);
@@ -157,8 +156,7 @@ void judgeFinished(const Search& search, std::vector<Slot>& slots,
           validate(search.model, search.obstacles, slot.attempt.q, search.target, search.certify);
       slot.checked = true;
     }
-    schedule.record(slot.checked && slot.attempt.report.valid, slot.attempt.cost,
-                    slot.timed_out);
+    schedule.record(slot.checked && slot.attempt.report.valid, slot.attempt.cost, slot.timed_out);
   }
 }
 
@@ -178,7 +176,8 @@ std::vector<Slot> runRestarts(const Search& search, detail::RestartSchedule& sch
         std::lock_guard<std::mutex> lock(mutex);
         if (failure || next >= schedule.end()) return;
         r = next++;
-        if (static_cast<std::size_t>(r) >= slots.size()) slots.resize(static_cast<std::size_t>(r) + 1);
+        if (static_cast<std::size_t>(r) >= slots.size())
+          slots.resize(static_cast<std::size_t>(r) + 1);
       }
       try {
         Slot slot = runRestart(search, r);
@@ -210,9 +209,7 @@ struct Selection {
   Attempt best_valid;
   Attempt best_failed;
   bool timed_out = false;
-  Attempt* chosen() {
-    return have_valid ? &best_valid : (have_attempt ? &best_failed : nullptr);
-  }
+  Attempt* chosen() { return have_valid ? &best_valid : (have_attempt ? &best_failed : nullptr); }
 };
 
 Selection selectPlan(const Search& search, std::vector<Slot>& slots, int end, PlanResult& result) {
@@ -242,8 +239,8 @@ Selection selectPlan(const Search& search, std::vector<Slot>& slots, int end, Pl
 }
 
 // Why no valid plan was found: how many restarts ran and what stopped them.
-std::string failureReason(const PlannerOptions& options, int restarts, int minimum,
-                          bool timed_out, const Attempt* best) {
+std::string failureReason(const PlannerOptions& options, int restarts, int minimum, bool timed_out,
+                          const Attempt* best) {
   const std::string past =
       restarts > minimum ? " (none of the first " + std::to_string(minimum) + " valid)" : "";
   const std::string ran =

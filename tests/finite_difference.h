@@ -9,8 +9,9 @@ namespace cannula::test {
 
 /// d f / d x by central differences with step h per coordinate: the columns
 /// of the m x n Jacobian of f: R^n -> R^m.
-inline Eigen::MatrixXd centralJacobian(const std::function<Eigen::VectorXd(const Eigen::VectorXd&)>& f,
-                                       const Eigen::VectorXd& x, double h) {
+inline Eigen::MatrixXd centralJacobian(
+    const std::function<Eigen::VectorXd(const Eigen::VectorXd&)>& f, const Eigen::VectorXd& x,
+    double h) {
   const Eigen::VectorXd f0 = f(x);
   Eigen::MatrixXd J(f0.size(), x.size());
   Eigen::VectorXd xp = x;
@@ -28,8 +29,8 @@ inline Eigen::MatrixXd centralJacobian(const std::function<Eigen::VectorXd(const
 /// Gradient of a scalar function by central differences.
 inline Eigen::VectorXd centralGradient(const std::function<double(const Eigen::VectorXd&)>& f,
                                        const Eigen::VectorXd& x, double h) {
-  return centralJacobian([&](const Eigen::VectorXd& y) { return Eigen::VectorXd::Constant(1, f(y)); },
-                         x, h)
+  return centralJacobian(
+             [&](const Eigen::VectorXd& y) { return Eigen::VectorXd::Constant(1, f(y)); }, x, h)
       .row(0)
       .transpose();
 }

@@ -58,13 +58,13 @@ inline VoxelGrid voxelise(const octomap::OcTree& tree, const std::vector<Ball>& 
   for (unsigned x = lo[0]; x <= hi[0]; ++x)
     for (unsigned y = lo[1]; y <= hi[1]; ++y)
       for (unsigned z = lo[2]; z <= hi[2]; ++z) {
-        const Voxel v{{tree.keyToCoord(static_cast<octomap::key_type>(x)),
-                       tree.keyToCoord(static_cast<octomap::key_type>(y)),
-                       tree.keyToCoord(static_cast<octomap::key_type>(z))},
-                      res,
-                      octomap::OcTreeKey(static_cast<octomap::key_type>(x),
-                                         static_cast<octomap::key_type>(y),
-                                         static_cast<octomap::key_type>(z))};
+        const Voxel v{
+            {tree.keyToCoord(static_cast<octomap::key_type>(x)),
+             tree.keyToCoord(static_cast<octomap::key_type>(y)),
+             tree.keyToCoord(static_cast<octomap::key_type>(z))},
+            res,
+            octomap::OcTreeKey(static_cast<octomap::key_type>(x), static_cast<octomap::key_type>(y),
+                               static_cast<octomap::key_type>(z))};
         bool claimed = false, near = false;
         for (const Ball& ball : balls) {
           const double d = rule == Voxelise::kCenterInside ? (v.center - ball.center).norm()

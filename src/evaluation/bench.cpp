@@ -386,8 +386,8 @@ std::string benchText(const std::vector<BenchGroup>& groups, planner::Method def
     out << "\n== " << g.name << ": " << g.scene_names.size()
         << (g.scene_names.size() == 1 ? " scene, " : " scenes, ") << all << " targets ==\n";
     for (const BenchMethodRun& m : g.methods) {
-      out << "setup " << planner::methodName(m.spec.method) << ": " << fmt(sum(m.setup_s), "%.3f") << " s total, "
-          << fmt(maxOf(m.setup_s), "%.3f") << " s max per scene, peak memory +"
+      out << "setup " << planner::methodName(m.spec.method) << ": " << fmt(sum(m.setup_s), "%.3f")
+          << " s total, " << fmt(maxOf(m.setup_s), "%.3f") << " s max per scene, peak memory +"
           << fmt(maxOf(m.setup_peak_mib), "%.1f") << " MiB max";
       out << fieldText(m);
       const std::string lim = limitText(m.spec);
@@ -395,7 +395,8 @@ std::string benchText(const std::vector<BenchGroup>& groups, planner::Method def
       out << "\n";
     }
     out << header;
-    for (const BenchMethodRun& m : g.methods) out << statsRow(planner::methodName(m.spec.method), m.stats);
+    for (const BenchMethodRun& m : g.methods)
+      out << statsRow(planner::methodName(m.spec.method), m.stats);
     const BenchMethodRun* d = findMethod(g, default_method_id);
     const BenchMethodRun* r = findMethod(g, reference_method_id);
     if (d != nullptr && r != nullptr && d != r) {

@@ -10,7 +10,8 @@ geometry::ObstacleSet costObstacles(const io::Scene& scene, const ProblemOptions
                                     const geometry::ObstacleSet& exact,
                                     std::vector<geometry::DistanceFieldInfo>* fields) {
   const PlannerOptions& o = scene.planner;
-  if (o.method == planner::Method::kPaper || !o.distance_fields || !options.distance_fields) return exact;
+  if (o.method == planner::Method::kPaper || !o.distance_fields || !options.distance_fields)
+    return exact;
   geometry::DistanceFieldOptions field;
   field.cell = o.field_cell;
   field.margin = o.field_margin;

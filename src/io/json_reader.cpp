@@ -125,7 +125,8 @@ bool JsonReader::boolean(const Json& j, const std::string& where) const {
 Eigen::Vector3d JsonReader::vec3(const Json& j, const std::string& where) const {
   if (!j.is_array() || j.size() != 3) fail(where, "expected [x, y, z], got " + describe(j));
   Eigen::Vector3d v;
-  for (std::size_t i = 0; i < 3; ++i) v[static_cast<Eigen::Index>(i)] = number(j[i], element(where, i));
+  for (std::size_t i = 0; i < 3; ++i)
+    v[static_cast<Eigen::Index>(i)] = number(j[i], element(where, i));
   return v;
 }
 
@@ -142,16 +143,21 @@ void JsonReader::warnUnknown(const Json& object, const std::string& where,
 
 std::string describe(const Json& j) {
   switch (j.type()) {
-    case Json::value_t::null: return "null";
-    case Json::value_t::object: return "an object";
-    case Json::value_t::array: return "an array of " + std::to_string(j.size());
+    case Json::value_t::null:
+      return "null";
+    case Json::value_t::object:
+      return "an object";
+    case Json::value_t::array:
+      return "an array of " + std::to_string(j.size());
     case Json::value_t::string: {
       std::string s = j.get<std::string>();
       if (s.size() > 40) s = s.substr(0, 40) + "...";
       return "the string \"" + s + "\"";
     }
-    case Json::value_t::boolean: return j.get<bool>() ? "true" : "false";
-    default: return j.dump();
+    case Json::value_t::boolean:
+      return j.get<bool>() ? "true" : "false";
+    default:
+      return j.dump();
   }
 }
 

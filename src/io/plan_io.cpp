@@ -1,13 +1,14 @@
 #include "cannula/io/plan_io.h"
 
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <sstream>
-#include <sys/stat.h>
-#include <unistd.h>
 
 #include "cannula/core/error.h"
 #include "json_reader.h"
@@ -81,7 +82,8 @@ planner::PlanResult loadPlan(const std::string& path) {
   if (const Json* v = r.find(root, "tip")) plan.tip = r.vec3(*v, "tip");
   if (const Json* v = r.find(root, "tip_error")) plan.tip_error = r.number(*v, "tip_error");
   if (const Json* v = r.find(root, "cost")) plan.cost = r.number(*v, "cost");
-  if (const Json* v = r.find(root, "min_clearance")) plan.min_clearance = r.number(*v, "min_clearance");
+  if (const Json* v = r.find(root, "min_clearance"))
+    plan.min_clearance = r.number(*v, "min_clearance");
   if (const Json* v = r.find(root, "time_s")) plan.time_s = r.number(*v, "time_s");
   if (const Json* v = r.find(root, "reason")) plan.reason = r.string(*v, "reason");
   if (const Json* v = r.find(root, "method")) {

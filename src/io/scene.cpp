@@ -64,8 +64,8 @@ std::string unitsOf(const JsonReader& r, const Json& j, const std::string& where
 kinematics::Tube parseTube(const JsonReader& r, const Json& j, const std::string& where,
                            std::size_t index) {
   r.object(j, where);
-  r.warnUnknown(j, where, {"name", "radius_of_curvature", "min_length", "max_length",
-                           "outer_diameter"});
+  r.warnUnknown(j, where,
+                {"name", "radius_of_curvature", "min_length", "max_length", "outer_diameter"});
   kinematics::Tube tube;
   tube.name = "tube " + std::to_string(index + 1);
   if (const Json* v = r.find(j, "name")) tube.name = r.string(*v, JsonReader::child(where, "name"));
@@ -92,14 +92,17 @@ kinematics::Tube parseTube(const JsonReader& r, const Json& j, const std::string
 
 Eigen::Matrix4d parseTransform(const JsonReader& r, const Json& j, const std::string& where) {
   Eigen::Matrix4d X;
-  const bool nested = j.is_array() && j.size() == 4 &&
-                      std::all_of(j.begin(), j.end(), [](const Json& row) { return row.is_array(); });
+  const bool nested =
+      j.is_array() && j.size() == 4 &&
+      std::all_of(j.begin(), j.end(), [](const Json& row) { return row.is_array(); });
   const bool flat = j.is_array() && j.size() == 16;
   if (!nested && !flat)
-    r.fail(where, "expected a 4x4 row-major matrix (4 rows of 4, or 16 numbers), got " + describe(j));
+    r.fail(where,
+           "expected a 4x4 row-major matrix (4 rows of 4, or 16 numbers), got " + describe(j));
   for (int row = 0; row < 4; ++row) {
     if (nested && j[row].size() != 4)
-      r.fail(JsonReader::element(where, row), "expected a row of 4 numbers, got " + describe(j[row]));
+      r.fail(JsonReader::element(where, row),
+             "expected a row of 4 numbers, got " + describe(j[row]));
     for (int col = 0; col < 4; ++col) {
       const Json& v = nested ? j[row][col] : j[row * 4 + col];
       const std::string at = nested ? JsonReader::element(JsonReader::element(where, row), col)
@@ -192,12 +195,36 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
   const std::string where = "planner";
   r.object(j, where);
   r.warnUnknown(j, where,
-                {"method", "tolerance", "spacing", "time_limit", "restarts", "max_restarts", "seed", "straight_initial_length",
-                 "mu0", "beta", "mu_max_factor", "max_penalty_iterations", "initial_step",
-                 "armijo_sigma", "max_iterations", "function_tolerance", "gradient_step",
-                 "gradient_step_rotation", "barrier_distance", "validation_tolerance",
-                 "tip_fraction", "cost_settle", "sqp_evaluations", "patience", "threads",
-                 "distance_fields", "field_cell", "field_margin", "field_max_nodes", "field_cache"});
+                {"method",
+                 "tolerance",
+                 "spacing",
+                 "time_limit",
+                 "restarts",
+                 "max_restarts",
+                 "seed",
+                 "straight_initial_length",
+                 "mu0",
+                 "beta",
+                 "mu_max_factor",
+                 "max_penalty_iterations",
+                 "initial_step",
+                 "armijo_sigma",
+                 "max_iterations",
+                 "function_tolerance",
+                 "gradient_step",
+                 "gradient_step_rotation",
+                 "barrier_distance",
+                 "validation_tolerance",
+                 "tip_fraction",
+                 "cost_settle",
+                 "sqp_evaluations",
+                 "patience",
+                 "threads",
+                 "distance_fields",
+                 "field_cell",
+                 "field_margin",
+                 "field_max_nodes",
+                 "field_cache"});
   auto key = [&](const char* k) { return JsonReader::child(where, k); };
   auto positive = [&](const char* k, double& out) {
     if (const Json* v = r.find(j, k)) out = r.positive(*v, key(k));
@@ -221,7 +248,8 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
   count("restarts", o.restarts, 1);
   count("max_restarts", o.max_restarts, 0);
   if (const Json* v = r.find(j, "seed"))
-    o.seed = static_cast<std::uint64_t>(r.integer(*v, key("seed"), 0, std::numeric_limits<long long>::max()));
+    o.seed = static_cast<std::uint64_t>(
+        r.integer(*v, key("seed"), 0, std::numeric_limits<long long>::max()));
   positiveLen("straight_initial_length", o.straight_initial_length);
   positive("mu0", o.mu0);
   positive("beta", o.beta);
@@ -245,11 +273,13 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
   positiveLen("validation_tolerance", o.validation_tolerance);
   positive("tip_fraction", o.tip_fraction);
   if (o.tip_fraction > 1.0) r.fail(key("tip_fraction"), "expected a number in (0, 1]");
-  if (const Json* v = r.find(j, "cost_settle")) o.cost_settle = r.nonNegative(*v, key("cost_settle"));
+  if (const Json* v = r.find(j, "cost_settle"))
+    o.cost_settle = r.nonNegative(*v, key("cost_settle"));
   count("sqp_evaluations", o.sqp_evaluations, 1);
   count("patience", o.patience, 0);
   count("threads", o.threads, 1);
-  if (const Json* v = r.find(j, "distance_fields")) o.distance_fields = r.boolean(*v, key("distance_fields"));
+  if (const Json* v = r.find(j, "distance_fields"))
+    o.distance_fields = r.boolean(*v, key("distance_fields"));
   positiveLen("field_cell", o.field_cell);
   positiveLen("field_margin", o.field_margin);
   if (const Json* v = r.find(j, "field_max_nodes"))
@@ -257,7 +287,8 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
   if (const Json* v = r.find(j, "field_cache")) {
     o.field_cache = r.string(*v, key("field_cache"));
     if (o.field_cache.empty()) r.fail(key("field_cache"), "expected a folder, got an empty string");
-    o.field_cache = (std::filesystem::path(r.file()).parent_path() / o.field_cache).lexically_normal().string();
+    o.field_cache =
+        (std::filesystem::path(r.file()).parent_path() / o.field_cache).lexically_normal().string();
   }
 }
 
@@ -266,14 +297,17 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
 Scene parseScene(const std::string& text, const std::string& path) {
   const JsonReader r(path);
   const Json root = r.parse(text);
-  if (!root.is_object()) r.fail("", "expected a JSON object at the top level, got " + describe(root));
-  r.warnUnknown(root, "", {"name", "units", "robot", "start", "clearance", "obstacles", "target",
-                           "targets", "planner"});
+  if (!root.is_object())
+    r.fail("", "expected a JSON object at the top level, got " + describe(root));
+  r.warnUnknown(root, "",
+                {"name", "units", "robot", "start", "clearance", "obstacles", "target", "targets",
+                 "planner"});
   Scene scene;
   scene.file = path;
   scene.name = std::filesystem::path(path).stem().string();
   if (const Json* v = r.find(root, "name")) scene.name = r.string(*v, "name");
-  if (const Json* v = r.find(root, "units")) scene.units = unitsOf(r, *v, "units", scene.unit_in_cm);
+  if (const Json* v = r.find(root, "units"))
+    scene.units = unitsOf(r, *v, "units", scene.unit_in_cm);
 
   const Json& robot = r.object(r.require(root, "robot", ""), "robot");
   r.warnUnknown(robot, "robot", {"tubes"});
@@ -293,8 +327,9 @@ Scene parseScene(const std::string& text, const std::string& path) {
     const Eigen::Vector3d reference = point(r, *v, "start.reference");
     const Eigen::Vector3d z = direction.normalized();
     if (!((reference - reference.dot(z) * z).norm() > 1e-9 * std::max(1.0, reference.norm())))
-      r.fail("start.reference", reference.norm() > 0.0 ? "the reference is parallel to the direction"
-                                                        : "the reference is zero");
+      r.fail("start.reference", reference.norm() > 0.0
+                                    ? "the reference is parallel to the direction"
+                                    : "the reference is zero");
     scene.base = kinematics::BasePose::fromDirection(position, direction, &reference);
   } else {
     scene.base = kinematics::BasePose::fromDirection(position, direction);

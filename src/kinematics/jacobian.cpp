@@ -1,12 +1,12 @@
 #include "cannula/kinematics/jacobian.h"
 
-#include "cannula/kinematics/kinematic_model.h"
-
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cassert>
 #include <stdexcept>
 #include <string>
+
+#include "cannula/kinematics/kinematic_model.h"
 
 namespace cannula::kinematics {
 
@@ -15,8 +15,8 @@ namespace {
 // Arguments a caller can get wrong, checked in every build (not by assert).
 void checkArc(std::size_t arc, std::size_t arcs, const char* where) {
   if (arc >= arcs)
-    throw std::out_of_range(std::string(where) + ": arc " + std::to_string(arc) + " of a backbone of " +
-                            std::to_string(arcs) + " arcs");
+    throw std::out_of_range(std::string(where) + ": arc " + std::to_string(arc) +
+                            " of a backbone of " + std::to_string(arcs) + " arcs");
 }
 
 void checkGradientSize(Eigen::Index size, std::size_t dof) {
@@ -137,7 +137,7 @@ void BackboneJacobian::addWrench(std::size_t m, const Eigen::Vector3d& force,
       const Arc& next = arcs_[i + 1].arc;
       d_theta -= next.R_WS.col(2).dot(moment - next.p_WS.cross(force));
       out[lengthIndex(i)] += force.dot(arcs_[i].t) +
-                    arc.curvature * arc.R_WS.col(1).dot(moment - arcs_[i].e.cross(force));
+                             arc.curvature * arc.R_WS.col(1).dot(moment - arcs_[i].e.cross(force));
     }
     out[rotationIndex(i)] += d_theta;
   }
@@ -161,7 +161,8 @@ PointJacobian BackboneJacobian::pointAt(double s) const {
   proximalColumns(m, a.point(t), J);
   // t = s * total - (l_1 + ... + l_(m-1)): dt/dl_j = s - 1 before arc m, s from arc m on.
   const Eigen::Vector3d tangent = a.frame(t).col(2);
-  for (std::size_t j = 0; j < arcs_.size(); ++j) J.col(lengthIndex(j)) += (j < m ? s - 1.0 : s) * tangent;
+  for (std::size_t j = 0; j < arcs_.size(); ++j)
+    J.col(lengthIndex(j)) += (j < m ? s - 1.0 : s) * tangent;
   return J;
 }
 

@@ -1,10 +1,9 @@
 #include "cannula/kinematics/kinematic_model.h"
 
-#include <stdexcept>
-#include <string>
-
 #include <cassert>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 namespace cannula::kinematics {
 

@@ -221,7 +221,8 @@ std::string headerNumbers(const planner::PlanResult& plan, const std::string& un
     numbers = "no configuration";
   }
   numbers += "  \xC2\xB7  time " + g(plan.time_s, 3) + " s";
-  if (plan.method) numbers += std::string("  \xC2\xB7  method ") + planner::methodName(*plan.method);
+  if (plan.method)
+    numbers += std::string("  \xC2\xB7  method ") + planner::methodName(*plan.method);
   return numbers;
 }
 

@@ -28,8 +28,8 @@ PlanView makePlanView(const io::Scene& scene, const kinematics::KinematicModel& 
   if (plan.hasAttempt()) {
     if (static_cast<std::size_t>(plan.q.size()) != model.dof())
       throwInputError(plan_file, "tubes",
-                      "expected " + std::to_string(model.tubeCount()) + " tubes (the scene's), got " +
-                          std::to_string(plan.q.size() / 2));
+                      "expected " + std::to_string(model.tubeCount()) +
+                          " tubes (the scene's), got " + std::to_string(plan.q.size() / 2));
     if (!plan.q.allFinite()) throwInputError(plan_file, "tubes", "non-finite length or rotation");
     view.backbone = model.backbone(plan.q);
   }
@@ -49,7 +49,8 @@ PlanView makePlanView(const io::Scene& scene, const kinematics::KinematicModel& 
   }
   const double one_mm = 0.1 / scene.unit_in_cm;
   view.diameters = drawnTubeDiameters(scene.tubes, (view.box.max - view.box.min).norm(), one_mm);
-  for (const auto& tube : scene.tubes) view.default_diameter.push_back(!(tube.outer_diameter > 0.0));
+  for (const auto& tube : scene.tubes)
+    view.default_diameter.push_back(!(tube.outer_diameter > 0.0));
   return view;
 }
 

@@ -5,7 +5,6 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
-
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -63,7 +62,9 @@ nlohmann::json readSummary() {
   return nlohmann::json::parse(in);
 }
 
-Eigen::Vector3d vec(const nlohmann::json& j) { return {j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>()}; }
+Eigen::Vector3d vec(const nlohmann::json& j) {
+  return {j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>()};
+}
 
 TEST(AnatomyScenes, SceneFilesParseWithTheExpectedContent) {
   for (const SceneCase& c : sceneCases()) {
@@ -108,7 +109,8 @@ TEST(AnatomyScenes, GeneratedObstaclesAgreeWithTheirSourceMasks) {
       // CANNULA_REQUIRE_ANATOMY: there a missing file fails, never skips.
       if (std::getenv("CANNULA_REQUIRE_ANATOMY") != nullptr)
         FAIL() << missing << " is missing although CANNULA_REQUIRE_ANATOMY is set";
-      GTEST_SKIP() << missing << " is missing: run assets/anatomy/build.sh to generate the anatomy files";
+      GTEST_SKIP() << missing
+                   << " is missing: run assets/anatomy/build.sh to generate the anatomy files";
     }
     const nlohmann::json summary = readSummary();
     const geometry::ObstacleSet obstacles = geometry::loadObstacles(scene.obstacles);
@@ -126,7 +128,8 @@ TEST(AnatomyScenes, GeneratedObstaclesAgreeWithTheirSourceMasks) {
       // Inside points are >= 2 mm (skull: 1.5 mm) deep in the voxel mask;
       // the smoothed surface stays within about half a voxel of the mask's
       // boundary, so they are inside by a good margin.
-      for (const auto& p : probes.at("inside")) EXPECT_LT(obstacles[i].signedDistance(vec(p)), -0.5) << p;
+      for (const auto& p : probes.at("inside"))
+        EXPECT_LT(obstacles[i].signedDistance(vec(p)), -0.5) << p;
       // Outside points are 2..5 mm from the mask (voxel centre to centre).
       for (const auto& p : probes.at("outside")) {
         const double d = obstacles[i].signedDistance(vec(p));
@@ -138,7 +141,8 @@ TEST(AnatomyScenes, GeneratedObstaclesAgreeWithTheirSourceMasks) {
       const double outer_need = 0.5 * scene.tubes.front().outer_diameter + scene.clearance;
       const double inner_need = 0.5 * scene.tubes.back().outer_diameter + scene.clearance;
       EXPECT_GT(obstacles[i].signedDistance(scene.base.p_WB), outer_need);
-      for (const auto& t : scene.targets) EXPECT_GT(obstacles[i].signedDistance(t), inner_need) << t.transpose();
+      for (const auto& t : scene.targets)
+        EXPECT_GT(obstacles[i].signedDistance(t), inner_need) << t.transpose();
     }
     if (c.file == "skull-ct.json") {
       // The burr hole (radius 7 mm) leaves the entry axis clear through the bone.

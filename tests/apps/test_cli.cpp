@@ -1,11 +1,11 @@
 // End-to-end tests of the `cannula` executable: exit codes, output files and
 // one-line errors (CONTRACT section 5).
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <array>
 #include <cstdio>
 #include <nlohmann/json.hpp>
-#include <sys/wait.h>
 
 #include "test_util.h"
 
@@ -98,11 +98,12 @@ TEST(Cli, MissingOrCorruptOctomapIsOneLineExitTwo) {
   scene["obstacles"].push_back({{"type", "octomap"}, {"file", "map.bt"}, {"units", "m"}});
   const std::string path = dir.write("s.json", scene.dump());
   // Missing: the scene's key and the resolved file.
-  expectBadInput("plan " + path + " -o " + out, path + ": obstacles[6].file: cannot read \"" + dir.file("map.bt"),
-                 out);
+  expectBadInput("plan " + path + " -o " + out,
+                 path + ": obstacles[6].file: cannot read \"" + dir.file("map.bt"), out);
   // Corrupt: a valid header, then data cut short.
-  dir.write("map.bt", std::string("# Octomap OcTree binary file\nid OcTree\nsize 9\nres 0.01\ndata\n") +
-                          std::string(1, '\x03'));
+  dir.write("map.bt",
+            std::string("# Octomap OcTree binary file\nid OcTree\nsize 9\nres 0.01\ndata\n") +
+                std::string(1, '\x03'));
   expectBadInput("plan " + path + " -o " + out, dir.file("map.bt") + ": byte ", out);
 }
 
@@ -124,13 +125,16 @@ TEST(Cli, BadMeshOrTetMeshFileIsOneLineExitTwoNamingTheFile) {
   stl.append(reinterpret_cast<const char*>(count), 4);
   stl.append(50, '\0');
   dir.write("cut.stl", stl);
-  expectBadInput("plan " + withObstacle("mesh", "cut.stl") + " -o " + out, dir.file("cut.stl") + ": ", out);
+  expectBadInput("plan " + withObstacle("mesh", "cut.stl") + " -o " + out,
+                 dir.file("cut.stl") + ": ", out);
   // A NaN vertex.
   dir.write("nan.obj", "v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n");
-  expectBadInput("plan " + withObstacle("mesh", "nan.obj") + " -o " + out, dir.file("nan.obj") + ": ", out);
+  expectBadInput("plan " + withObstacle("mesh", "nan.obj") + " -o " + out,
+                 dir.file("nan.obj") + ": ", out);
   // A .msh without tetrahedra.
-  dir.write("tris.msh", "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n3\n1 0 0 0\n2 1 0 0\n3 0 1 0\n"
-                        "$EndNodes\n$Elements\n1\n1 2 0 1 2 3\n$EndElements\n");
+  dir.write("tris.msh",
+            "$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n3\n1 0 0 0\n2 1 0 0\n3 0 1 0\n"
+            "$EndNodes\n$Elements\n1\n1 2 0 1 2 3\n$EndElements\n");
   expectBadInput("plan " + withObstacle("tetmesh", "tris.msh") + " -o " + out,
                  dir.file("tris.msh") + ": no tetrahedra", out);
   // A syntax error names the line.
@@ -146,11 +150,13 @@ TEST(Cli, PlanTakesATimeLimitAndARestartCap) {
   EXPECT_EQ(huge.code, 0) << huge.err;
   const auto plan = nlohmann::json::parse(huge.out);
   EXPECT_EQ(plan["status"], "success");
-  const Outcome capped = runCli("plan " + kExample + " --quiet --target=10,10,500 --max-restarts 13");
+  const Outcome capped =
+      runCli("plan " + kExample + " --quiet --target=10,10,500 --max-restarts 13");
   EXPECT_EQ(capped.code, 3) << capped.err;
   const auto failed = nlohmann::json::parse(capped.out);
   EXPECT_EQ(failed["restarts"], 13);
-  EXPECT_NE(failed["reason"].get<std::string>().find("no valid plan in 13 restarts"), std::string::npos)
+  EXPECT_NE(failed["reason"].get<std::string>().find("no valid plan in 13 restarts"),
+            std::string::npos)
       << failed["reason"];
   EXPECT_EQ(runCli("plan " + kExample + " --quiet --max-restarts -1").code, 2);
   EXPECT_EQ(runCli("plan " + kExample + " --quiet --time-limit -5").code, 2);
@@ -159,7 +165,8 @@ TEST(Cli, PlanTakesATimeLimitAndARestartCap) {
 TEST(Cli, HelpDocumentsEveryPlanFlag) {
   const Outcome r = runCli("plan --help");
   EXPECT_EQ(r.code, 0);
-  for (const char* flag : {"--target", "--output", "--seed", "--time-limit", "--max-restarts", "--quiet"})
+  for (const char* flag :
+       {"--target", "--output", "--seed", "--time-limit", "--max-restarts", "--quiet"})
     EXPECT_NE(r.out.find(flag), std::string::npos) << flag;
 }
 
@@ -168,9 +175,11 @@ TEST(Cli, HelpDocumentsEveryPlanFlag) {
 // test_batch), and `plan` says it built one.
 TEST(Cli, PlanAndBatchAgreeOnAMeshSceneWithADistanceField) {
   cannula::test::TempDir dir;
-  dir.write("box.off", "OFF\n8 12 0\n9 9.5 5\n11 9.5 5\n9 11.5 5\n11 11.5 5\n9 9.5 7\n11 9.5 7\n9 11.5 7\n11 11.5 7\n"
-                       "3 0 2 1\n3 1 2 3\n3 4 5 6\n3 5 7 6\n3 0 1 4\n3 1 5 4\n"
-                       "3 2 6 3\n3 3 6 7\n3 0 4 2\n3 2 4 6\n3 1 3 5\n3 3 7 5\n");
+  dir.write("box.off",
+            "OFF\n8 12 0\n9 9.5 5\n11 9.5 5\n9 11.5 5\n11 11.5 5\n9 9.5 7\n11 9.5 7\n9 11.5 7\n11 "
+            "11.5 7\n"
+            "3 0 2 1\n3 1 2 3\n3 4 5 6\n3 5 7 6\n3 0 1 4\n3 1 5 4\n"
+            "3 2 6 3\n3 3 6 7\n3 0 4 2\n3 2 4 6\n3 1 3 5\n3 3 7 5\n");
   dir.write("mesh.json", R"({"name": "mesh", "units": "cm",
   "robot": {"tubes": [{"radius_of_curvature": 10, "max_length": 20},
                       {"radius_of_curvature": 5, "max_length": 20},
@@ -179,10 +188,12 @@ TEST(Cli, PlanAndBatchAgreeOnAMeshSceneWithADistanceField) {
   "obstacles": [{"type": "mesh", "file": "box.off", "units": "cm", "name": "box"}],
   "targets": [[11, 9, 14]],
   "planner": {"restarts": 4, "seed": 3, "field_cell": 0.2}})");
-  const cannula::test::CliOutcome plan = cannula::test::runCannula("plan " + dir.file("mesh.json") + " --target=11,9,14");
+  const cannula::test::CliOutcome plan =
+      cannula::test::runCannula("plan " + dir.file("mesh.json") + " --target=11,9,14");
   ASSERT_EQ(plan.code, 0) << plan.err;
   EXPECT_NE(plan.err.find("distance field of box:"), std::string::npos) << plan.err;
-  const cannula::test::CliOutcome batch = cannula::test::runCannula("batch " + dir.file("mesh.json") + " -q");
+  const cannula::test::CliOutcome batch =
+      cannula::test::runCannula("batch " + dir.file("mesh.json") + " -q");
   ASSERT_EQ(batch.code, 0) << batch.err;
   const auto a = nlohmann::json::parse(plan.out);
   const auto b = nlohmann::json::parse(batch.out.substr(0, batch.out.find('\n')));

@@ -1,11 +1,11 @@
 // `cannula export`, `cannula render` and `cannula plan --figure` end to end:
 // exit codes, extension dispatch, one-line errors, nothing written on bad input.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include <array>
 #include <cstdio>
 #include <filesystem>
-#include <sys/wait.h>
 
 #include "test_util.h"
 
@@ -60,13 +60,16 @@ TEST(CliVisual, ExportDispatchesOnTheExtension) {
 TEST(CliVisual, ExportBackboneAndSplit) {
   cannula::test::TempDir dir;
   const std::string plan = dir.write("plan.json", kPlan);
-  Outcome r = runCli("export " + plan + " --scene " + kExample + " --backbone -o " + dir.file("p.vtk"));
+  Outcome r =
+      runCli("export " + plan + " --scene " + kExample + " --backbone -o " + dir.file("p.vtk"));
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(cannula::test::readText(dir.file("p.vtk")).find("\nLINES 1 "), std::string::npos);
-  r = runCli("export " + plan + " --scene " + kExample + " --split --obstacles -o " + dir.file("m.ply"));
+  r = runCli("export " + plan + " --scene " + kExample + " --split --obstacles -o " +
+             dir.file("m.ply"));
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_FALSE(exists(dir.file("m.ply")));
-  for (const char* name : {"tube_outer", "tube_middle", "tube_inner", "obstacle_vessel", "obstacle_gland"})
+  for (const char* name :
+       {"tube_outer", "tube_middle", "tube_inner", "obstacle_vessel", "obstacle_gland"})
     EXPECT_TRUE(exists(dir.file(std::string("m.") + name + ".ply"))) << name;
 }
 
@@ -77,14 +80,16 @@ TEST(CliVisual, BadExportInputIsOneLineExitTwoNothingWritten) {
     std::string args, needle, output;
   };
   const std::vector<Case> cases = {
-      {"export " + plan + " --scene " + kExample + " -o " + dir.file("a.xyz"), "-o", dir.file("a.xyz")},
-      {"export " + plan + " --scene " + kExample + " --backbone -o " + dir.file("b.stl"), "--backbone",
-       dir.file("b.stl")},
+      {"export " + plan + " --scene " + kExample + " -o " + dir.file("a.xyz"), "-o",
+       dir.file("a.xyz")},
+      {"export " + plan + " --scene " + kExample + " --backbone -o " + dir.file("b.stl"),
+       "--backbone", dir.file("b.stl")},
       {"export " + dir.file("missing.json") + " --scene " + kExample + " -o " + dir.file("c.obj"),
        "missing.json", dir.file("c.obj")},
-      {"export " + plan + " --scene " + dir.file("nope.json") + " -o " + dir.file("d.obj"), "nope.json",
-       dir.file("d.obj")},
-      {"render " + plan + " --scene " + kExample + " -o " + dir.file("e.png"), "-o", dir.file("e.png")},
+      {"export " + plan + " --scene " + dir.file("nope.json") + " -o " + dir.file("d.obj"),
+       "nope.json", dir.file("d.obj")},
+      {"render " + plan + " --scene " + kExample + " -o " + dir.file("e.png"), "-o",
+       dir.file("e.png")},
       {"render " + dir.file("missing.json") + " --scene " + kExample + " -o " + dir.file("f.svg"),
        "missing.json", dir.file("f.svg")},
   };
@@ -100,7 +105,8 @@ TEST(CliVisual, BadExportInputIsOneLineExitTwoNothingWritten) {
 TEST(CliVisual, PlanWithTheWrongTubeCountIsBadInput) {
   cannula::test::TempDir dir;
   const std::string plan = dir.write(
-      "two.json", R"({"status": "failed", "tubes": [{"length": 1, "rotation": 0}, {"length": 1, "rotation": 0}]})");
+      "two.json",
+      R"({"status": "failed", "tubes": [{"length": 1, "rotation": 0}, {"length": 1, "rotation": 0}]})");
   const Outcome r = runCli("render " + plan + " --scene " + kExample + " -o " + dir.file("x.svg"));
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("two.json: tubes: expected 3 tubes"), std::string::npos) << r.err;
@@ -110,7 +116,8 @@ TEST(CliVisual, PlanWithTheWrongTubeCountIsBadInput) {
 TEST(CliVisual, RenderWritesAnSvg) {
   cannula::test::TempDir dir;
   const std::string plan = dir.write("plan.json", kPlan);
-  const Outcome r = runCli("render " + plan + " --scene " + kExample + " -o " + dir.file("fig.svg"));
+  const Outcome r =
+      runCli("render " + plan + " --scene " + kExample + " -o " + dir.file("fig.svg"));
   EXPECT_EQ(r.code, 0) << r.err;
   const std::string svg = cannula::test::readText(dir.file("fig.svg"));
   EXPECT_EQ(svg.rfind("<?xml", 0), 0u);
@@ -119,7 +126,8 @@ TEST(CliVisual, RenderWritesAnSvg) {
 
 TEST(CliVisual, PlanFigureIsWrittenBesideThePlan) {
   cannula::test::TempDir dir;
-  Outcome r = runCli("plan " + kExample + " -o " + dir.file("plan.json") + " --figure " + dir.file("f.svg"));
+  Outcome r = runCli("plan " + kExample + " -o " + dir.file("plan.json") + " --figure " +
+                     dir.file("f.svg"));
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(cannula::test::readText(dir.file("f.svg")).find(">success</tspan>"), std::string::npos);
   EXPECT_NE(r.err.find("figure written to"), std::string::npos);

@@ -8,7 +8,8 @@
 // the ball occupied, cubes outside unknown, finest cells touching it occupied), so
 // the interior is stored as coarse cubes, as a pruned map would hold it.
 //
-//   cmake --build BUILD --target bench_geometry && BUILD/tests/bench_geometry --benchmark_filter=Octree
+//   cmake --build BUILD --target bench_geometry && BUILD/tests/bench_geometry
+//   --benchmark_filter=Octree
 #include <benchmark/benchmark.h>
 
 #include <Eigen/Core>
@@ -97,7 +98,8 @@ const Loaded& octree(double res_m) {
   auto it = cache.find(res_m);
   if (it != cache.end()) return it->second;
   static cannula::test::TempDir dir;
-  const std::string path = dir.write("ball-" + std::to_string(res_m) + ".bt", BallWriter(res_m).bt());
+  const std::string path =
+      dir.write("ball-" + std::to_string(res_m) + ".bt", BallWriter(res_m).bt());
   cannula::geometry::ObstacleSpec spec;
   spec.kind = cannula::geometry::ObstacleKind::kOctomap;
   spec.source = cannula::geometry::FileSource{};
@@ -108,7 +110,8 @@ const Loaded& octree(double res_m) {
   spec.file()->scale = 1000.0;
   Loaded loaded;
   loaded.obstacle = cannula::geometry::loadObstacle(spec);
-  loaded.leaves = dynamic_cast<const cannula::geometry::OctreeObstacle&>(*loaded.obstacle).occupiedLeafCount();
+  loaded.leaves =
+      dynamic_cast<const cannula::geometry::OctreeObstacle&>(*loaded.obstacle).occupiedLeafCount();
   return cache.emplace(res_m, loaded).first->second;
 }
 

@@ -27,7 +27,6 @@ using namespace cannula;
 
 const std::string kExample = std::string(CANNULA_ASSETS_DIR) + "/example/example.json";
 
-
 // Plans every target once per iteration; counters per target.
 void planAll(benchmark::State& state,
              const std::vector<std::unique_ptr<evaluation::Problem>>& problems,

@@ -32,9 +32,10 @@ int main(int argc, char** argv) {
     const planner::PlanResult plan = planner.plan(*scene.target);
     const Eigen::Vector3d tip = model.tip(plan.q);
     const double error = (tip - *scene.target).norm();
-    std::printf("status %s, %zu tubes, tip error %.4f (tolerance %.4f), min clearance %.4f, cost %.4f\n",
-                plan.success() ? "success" : "failed", model.tubeCount(), error,
-                scene.planner.tolerance, plan.min_clearance, plan.cost);
+    std::printf(
+        "status %s, %zu tubes, tip error %.4f (tolerance %.4f), min clearance %.4f, cost %.4f\n",
+        plan.success() ? "success" : "failed", model.tubeCount(), error, scene.planner.tolerance,
+        plan.min_clearance, plan.cost);
     bool ok = plan.success() && error <= scene.planner.tolerance;
     for (std::size_t i = 0; i < model.tubeCount(); ++i) {
       const double l = kinematics::length(plan.q, i);

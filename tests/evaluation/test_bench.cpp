@@ -90,9 +90,9 @@ class BenchGroupRun : public ::testing::Test {
     o.seed = 3;
     o.environments = 1;
     o.targets = 2;
-    group_ = new evaluation::BenchGroup(
-        evaluation::runBenchGroup("tiny", "protocol", evaluation::paperProtocolScenes(o),
-                               {{planner::Method::kSqp, 0, std::nullopt}, {planner::Method::kPaper, 1, 120.0}}));
+    group_ = new evaluation::BenchGroup(evaluation::runBenchGroup(
+        "tiny", "protocol", evaluation::paperProtocolScenes(o),
+        {{planner::Method::kSqp, 0, std::nullopt}, {planner::Method::kPaper, 1, 120.0}}));
   }
   static void TearDownTestSuite() { delete group_; }
   static evaluation::BenchGroup* group_;
@@ -185,7 +185,8 @@ std::map<std::string, std::vector<std::string>> tableRows(const std::string& tex
 
 TEST_F(BenchGroupRun, TextAndJsonAgree) {
   const std::string text = evaluation::benchText({*group_}, planner::Method::kSqp);
-  const nlohmann::json j = nlohmann::json::parse(evaluation::benchJson({*group_}, planner::Method::kSqp));
+  const nlohmann::json j =
+      nlohmann::json::parse(evaluation::benchJson({*group_}, planner::Method::kSqp));
   const auto rows = tableRows(text);
   // sqp ran 2 targets and paper 1: the table adds "sqp (same targets)".
   EXPECT_NE(text.find("sqp (same targets)"), std::string::npos) << text;

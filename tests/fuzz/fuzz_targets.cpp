@@ -15,11 +15,11 @@
 #include <typeinfo>
 
 #include "cannula/core/error.h"
+#include "cannula/evaluation/problem.h"
 #include "cannula/geometry/distance_field.h"
 #include "cannula/geometry/loader.h"
 #include "cannula/io/scene.h"
 #include "cannula/kinematics/kinematic_model.h"
-#include "cannula/evaluation/problem.h"
 #include "geometry/mesh_test_util.h"
 #include "octree_test_util.h"
 

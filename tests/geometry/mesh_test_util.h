@@ -79,7 +79,8 @@ inline double minDistanceToTriangles(const TriangleMesh& m, const Eigen::Vector3
 inline TriangleMesh boxMesh(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
   TriangleMesh m;
   for (int i = 0; i < 8; ++i)
-    m.vertices.emplace_back(i & 1 ? hi.x() : lo.x(), i & 2 ? hi.y() : lo.y(), i & 4 ? hi.z() : lo.z());
+    m.vertices.emplace_back(i & 1 ? hi.x() : lo.x(), i & 2 ? hi.y() : lo.y(),
+                            i & 4 ? hi.z() : lo.z());
   m.triangles = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
                  {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
   return m;
@@ -144,13 +145,16 @@ inline std::string num(double x) {
 inline void writeStl(const std::string& path, const TriangleMesh& m, bool binary) {
   std::ofstream out(path, std::ios::binary);
   auto normal = [&](const std::array<int, 3>& t) {
-    return (m.vertices[t[1]] - m.vertices[t[0]]).cross(m.vertices[t[2]] - m.vertices[t[0]]).normalized();
+    return (m.vertices[t[1]] - m.vertices[t[0]])
+        .cross(m.vertices[t[2]] - m.vertices[t[0]])
+        .normalized();
   };
   if (!binary) {
     out << "solid test\n";
     for (const auto& t : m.triangles) {
       const Eigen::Vector3d n = normal(t);
-      out << " facet normal " << num(n.x()) << " " << num(n.y()) << " " << num(n.z()) << "\n  outer loop\n";
+      out << " facet normal " << num(n.x()) << " " << num(n.y()) << " " << num(n.z())
+          << "\n  outer loop\n";
       for (int k : t)
         out << "   vertex " << num(m.vertices[k].x()) << " " << num(m.vertices[k].y()) << " "
             << num(m.vertices[k].z()) << "\n";
@@ -178,8 +182,10 @@ inline void writeStl(const std::string& path, const TriangleMesh& m, bool binary
 inline void writeObj(const std::string& path, const TriangleMesh& m) {
   std::ofstream out(path);
   out << "# test mesh\n";
-  for (const auto& v : m.vertices) out << "v " << num(v.x()) << " " << num(v.y()) << " " << num(v.z()) << "\n";
-  for (const auto& t : m.triangles) out << "f " << t[0] + 1 << " " << t[1] + 1 << " " << t[2] + 1 << "\n";
+  for (const auto& v : m.vertices)
+    out << "v " << num(v.x()) << " " << num(v.y()) << " " << num(v.z()) << "\n";
+  for (const auto& t : m.triangles)
+    out << "f " << t[0] + 1 << " " << t[1] + 1 << " " << t[2] + 1 << "\n";
 }
 
 inline void writePly(const std::string& path, const TriangleMesh& m) {
@@ -187,14 +193,16 @@ inline void writePly(const std::string& path, const TriangleMesh& m) {
   out << "ply\nformat ascii 1.0\nelement vertex " << m.vertices.size()
       << "\nproperty double x\nproperty double y\nproperty double z\nelement face "
       << m.triangles.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
-  for (const auto& v : m.vertices) out << num(v.x()) << " " << num(v.y()) << " " << num(v.z()) << "\n";
+  for (const auto& v : m.vertices)
+    out << num(v.x()) << " " << num(v.y()) << " " << num(v.z()) << "\n";
   for (const auto& t : m.triangles) out << "3 " << t[0] << " " << t[1] << " " << t[2] << "\n";
 }
 
 inline void writeOff(const std::string& path, const TriangleMesh& m) {
   std::ofstream out(path);
   out << "OFF\n" << m.vertices.size() << " " << m.triangles.size() << " 0\n";
-  for (const auto& v : m.vertices) out << num(v.x()) << " " << num(v.y()) << " " << num(v.z()) << "\n";
+  for (const auto& v : m.vertices)
+    out << num(v.x()) << " " << num(v.y()) << " " << num(v.z()) << "\n";
   for (const auto& t : m.triangles) out << "3 " << t[0] << " " << t[1] << " " << t[2] << "\n";
 }
 
@@ -207,7 +215,8 @@ inline void writeMsh(const std::string& path, const TetMesh& t, const std::strin
     out << "$PhysicalNames\n1\n3 1 \"volume\"\n$EndPhysicalNames\n";
     out << "$Nodes\n" << n << "\n";
     for (std::size_t i = 0; i < n; ++i)
-      out << i + 1 << " " << num(t.nodes[i].x()) << " " << num(t.nodes[i].y()) << " " << num(t.nodes[i].z()) << "\n";
+      out << i + 1 << " " << num(t.nodes[i].x()) << " " << num(t.nodes[i].y()) << " "
+          << num(t.nodes[i].z()) << "\n";
     out << "$EndNodes\n$Elements\n" << e + 1 << "\n";
     out << "1 15 2 0 1 1\n";  // a point element, to be ignored
     for (std::size_t i = 0; i < e; ++i)
@@ -219,7 +228,8 @@ inline void writeMsh(const std::string& path, const TetMesh& t, const std::strin
     out << "$Nodes\n1 " << n << " 1 " << n << "\n3 1 0 " << n << "\n";
     for (std::size_t i = 0; i < n; ++i) out << i + 1 << "\n";
     for (std::size_t i = 0; i < n; ++i)
-      out << num(t.nodes[i].x()) << " " << num(t.nodes[i].y()) << " " << num(t.nodes[i].z()) << "\n";
+      out << num(t.nodes[i].x()) << " " << num(t.nodes[i].y()) << " " << num(t.nodes[i].z())
+          << "\n";
     out << "$EndNodes\n$Elements\n2 " << e + 1 << " 1 " << e + 1 << "\n";
     out << "0 1 15 1\n1 1\n";
     out << "3 1 4 " << e << "\n";
@@ -235,19 +245,21 @@ inline void writeTetGen(const std::string& stem, const TetMesh& t) {
   std::ofstream node(stem + ".node");
   node << "# test nodes\n" << t.nodes.size() << " 3 0 0\n";
   for (std::size_t i = 0; i < t.nodes.size(); ++i)
-    node << i + 1 << " " << num(t.nodes[i].x()) << " " << num(t.nodes[i].y()) << " " << num(t.nodes[i].z()) << "\n";
+    node << i + 1 << " " << num(t.nodes[i].x()) << " " << num(t.nodes[i].y()) << " "
+         << num(t.nodes[i].z()) << "\n";
   std::ofstream ele(stem + ".ele");
   ele << t.tets.size() << " 4 0\n";
   for (std::size_t i = 0; i < t.tets.size(); ++i)
-    ele << i + 1 << " " << t.tets[i][0] + 1 << " " << t.tets[i][1] + 1 << " " << t.tets[i][2] + 1 << " "
-        << t.tets[i][3] + 1 << "  # tet\n";
+    ele << i + 1 << " " << t.tets[i][0] + 1 << " " << t.tets[i][1] + 1 << " " << t.tets[i][2] + 1
+        << " " << t.tets[i][3] + 1 << "  # tet\n";
 }
 
 /// VTK legacy unstructured grid, format 4.2 (CELLS counts) or 5.1 (OFFSETS /
 /// CONNECTIVITY), with one extra non-tetrahedral cell (a vertex) to ignore.
 inline void writeVtk(const std::string& path, const TetMesh& t, bool v51) {
   std::ofstream out(path);
-  out << "# vtk DataFile Version " << (v51 ? "5.1" : "4.2") << "\ntest\nASCII\nDATASET UNSTRUCTURED_GRID\n";
+  out << "# vtk DataFile Version " << (v51 ? "5.1" : "4.2")
+      << "\ntest\nASCII\nDATASET UNSTRUCTURED_GRID\n";
   out << "POINTS " << t.nodes.size() << " double\n";
   for (const auto& p : t.nodes) out << num(p.x()) << " " << num(p.y()) << " " << num(p.z()) << "\n";
   const std::size_t e = t.tets.size() + 1;
@@ -259,7 +271,8 @@ inline void writeVtk(const std::string& path, const TetMesh& t, bool v51) {
     out << "0\n";
   } else {
     out << "CELLS " << e << " " << 5 * t.tets.size() + 2 << "\n";
-    for (const auto& k : t.tets) out << "4 " << k[0] << " " << k[1] << " " << k[2] << " " << k[3] << "\n";
+    for (const auto& k : t.tets)
+      out << "4 " << k[0] << " " << k[1] << " " << k[2] << " " << k[3] << "\n";
     out << "1 0\n";
   }
   out << "CELL_TYPES " << e << "\n";

@@ -62,7 +62,8 @@ TEST(DistanceField, BoxMeshNodesAreExactNearTheSurfaceAndClosedForm) {
     for (int j = 0; j < field->nodes()[1]; ++j)
       for (int i = 0; i < field->nodes()[0]; ++i) {
         const Eigen::Vector3d p = gridPoint(*field, i, j, k);
-        worst = std::max(worst, std::abs(field->node(i, j, k) - test::boxSignedDistance(p, kLo, kHi)));
+        worst =
+            std::max(worst, std::abs(field->node(i, j, k) - test::boxSignedDistance(p, kLo, kHi)));
       }
   EXPECT_LT(worst, 1e-6);
 }
@@ -194,8 +195,7 @@ TEST(DistanceField, CoarsensToStayWithinMaxNodes) {
   DistanceFieldOptions o = fieldOptions(0.01, 0.5);
   o.max_nodes = 100000;
   const auto field = DistanceField::build(box, o);
-  const std::size_t nodes =
-      std::size_t(field->nodes()[0]) * field->nodes()[1] * field->nodes()[2];
+  const std::size_t nodes = std::size_t(field->nodes()[0]) * field->nodes()[1] * field->nodes()[2];
   EXPECT_LE(nodes, o.max_nodes);
   EXPECT_GT(nodes, o.max_nodes / 2);
   EXPECT_GT(field->cell(), 0.01);
@@ -215,7 +215,7 @@ TEST(DistanceField, SavedFieldLoadsIdenticallyOnlyWithItsKey) {
   EXPECT_EQ(loaded->cell(), field->cell());
   for (const Eigen::Vector3d& p : randomPoints(*field, 100, 0.5, 6))
     EXPECT_EQ(loaded->signedDistance(p), field->signedDistance(p));
-  EXPECT_EQ(DistanceField::load(path, 43, box), nullptr);                   // another key
+  EXPECT_EQ(DistanceField::load(path, 43, box), nullptr);                     // another key
   EXPECT_EQ(DistanceField::load(dir.file("missing.sdf"), 42, box), nullptr);  // no file
   const std::string bytes = test::readText(path);
   std::ofstream(dir.file("cut.sdf"), std::ios::binary) << bytes.substr(0, bytes.size() - 4);
@@ -253,7 +253,8 @@ TEST(DistanceField, ObstacleSetSwapsFileBackedObstaclesAndCachesByContent) {
   ASSERT_EQ(second.size(), 1u);
   EXPECT_TRUE(second[0].from_cache);
   EXPECT_EQ(second[0].cache_file, first[0].cache_file);
-  for (const Eigen::Vector3d& p : randomPoints(dynamic_cast<const DistanceField&>(a[0]), 100, 0.5, 7))
+  for (const Eigen::Vector3d& p :
+       randomPoints(dynamic_cast<const DistanceField&>(a[0]), 100, 0.5, 7))
     EXPECT_EQ(b[0].signedDistance(p), a[0].signedDistance(p));
   // Other geometry or other options: another key, so another file.
   const MeshObstacle moved(test::boxMesh(kLo, kHi + Eigen::Vector3d(0.1, 0, 0)));

@@ -406,7 +406,8 @@ TEST(MalformedFiles, ObstaclesReachingPast1e9AreRefusedByTheLoader) {
   const std::string far_ply =
       dir.write("far.ply", std::string(kPlyHeader) + "0 0 0\n2e9 0 0\n0 1 0\n0 0 1\n" +
                                "3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n");
-  const std::string far_node = dir.write("far.node", "4 3 0 0\n1 0 0 0\n2 2e9 0 0\n3 0 2e9 0\n4 0 0 2e9\n");
+  const std::string far_node =
+      dir.write("far.node", "4 3 0 0\n1 0 0 0\n2 2e9 0 0\n3 0 2e9 0\n4 0 0 2e9\n");
   dir.write("far.ele", "1 4 0\n1 1 2 3 4\n");
   for (const auto& [type, path] : std::vector<std::pair<std::string, std::string>>{
            {"mesh", far_stl}, {"mesh", far_ply}, {"tetmesh", far_node}}) {
@@ -430,8 +431,8 @@ TEST(MalformedFiles, ObstaclesReachingPast1e9AreRefusedByTheLoader) {
 // scene name), and a spec whose kind and source disagree is refused with a
 // message naming the key, never loaded as something else.
 TEST(MalformedFiles, ObstacleKindAndSourceMustAgree) {
-  for (ObstacleKind k :
-       {ObstacleKind::kSphere, ObstacleKind::kMesh, ObstacleKind::kTetMesh, ObstacleKind::kOctomap}) {
+  for (ObstacleKind k : {ObstacleKind::kSphere, ObstacleKind::kMesh, ObstacleKind::kTetMesh,
+                         ObstacleKind::kOctomap}) {
     EXPECT_EQ(parseObstacleKind(kindName(k)), k);
     EXPECT_EQ(isFileKind(k), k != ObstacleKind::kSphere);
   }
@@ -441,7 +442,8 @@ TEST(MalformedFiles, ObstacleKindAndSourceMustAgree) {
   mesh_without_file.kind = ObstacleKind::kMesh;
   mesh_without_file.scene_file = "scene.json";
   mesh_without_file.key = "obstacles[0]";
-  EXPECT_EQ(loadError(mesh_without_file), "scene.json: obstacles[0].type: a mesh obstacle needs a file");
+  EXPECT_EQ(loadError(mesh_without_file),
+            "scene.json: obstacles[0].type: a mesh obstacle needs a file");
   ObstacleSpec sphere_with_file = ObstacleSpec::fromFile(ObstacleKind::kSphere, "ball.stl");
   sphere_with_file.scene_file = "scene.json";
   sphere_with_file.key = "obstacles[1]";

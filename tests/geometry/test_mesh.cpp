@@ -51,7 +51,8 @@ double windingNumber(const TriangleMesh& m, const Vec3& p) {
   for (const auto& t : m.triangles) {
     const Vec3 a = m.vertices[t[0]] - p, b = m.vertices[t[1]] - p, c = m.vertices[t[2]] - p;
     const double la = a.norm(), lb = b.norm(), lc = c.norm();
-    total += 2 * std::atan2(a.dot(b.cross(c)), la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb);
+    total += 2 * std::atan2(a.dot(b.cross(c)),
+                            la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb);
   }
   return total / (4 * M_PI);
 }
@@ -78,7 +79,9 @@ TEST(MeshObstacle, ClosedIcosphereAgreesWithTheAnalyticSphere) {
   int inside = 0;
   for (int n = 0; n < 600; ++n) {
     // Outside, near (within a few eps) and inside, including near the centre.
-    const double radius = n % 3 == 0 ? R * (1 + 2 * u(rng)) : n % 3 == 1 ? R + 6 * eps * (u(rng) - 0.5) : R * u(rng);
+    const double radius = n % 3 == 0   ? R * (1 + 2 * u(rng))
+                          : n % 3 == 1 ? R + 6 * eps * (u(rng) - 0.5)
+                                       : R * u(rng);
     const Vec3 p = c + radius * randomDirection(rng);
     const double d = mesh.signedDistance(p);
     EXPECT_NEAR(d, (p - c).norm() - R, eps + 1e-12) << "radius " << radius;
@@ -111,8 +114,8 @@ TEST(MeshObstacle, NonConvexTorusSignMatchesTheWindingNumber) {
   for (int i = 0; i < nu; ++i)
     for (int j = 0; j < nv; ++j) {
       const double a = 2 * M_PI * i / nu, b = 2 * M_PI * j / nv;
-      m.vertices.emplace_back((2 + 0.7 * std::cos(b)) * std::cos(a), (2 + 0.7 * std::cos(b)) * std::sin(a),
-                              0.7 * std::sin(b));
+      m.vertices.emplace_back((2 + 0.7 * std::cos(b)) * std::cos(a),
+                              (2 + 0.7 * std::cos(b)) * std::sin(a), 0.7 * std::sin(b));
     }
   for (int i = 0; i < nu; ++i)
     for (int j = 0; j < nv; ++j) {
@@ -144,7 +147,8 @@ TEST(MeshObstacle, NonConvexTorusSignMatchesTheWindingNumber) {
 TEST(MeshObstacle, InsideOutAndShuffledOrientationIsRepaired) {
   TriangleMesh m = icosphere(2, 1.0);
   const MeshObstacle reference(m);
-  for (std::size_t f = 0; f < m.triangles.size(); f += 3) std::swap(m.triangles[f][1], m.triangles[f][2]);
+  for (std::size_t f = 0; f < m.triangles.size(); f += 3)
+    std::swap(m.triangles[f][1], m.triangles[f][2]);
   const MeshObstacle shuffled(m);
   for (auto& t : m.triangles) std::swap(t[1], t[2]);
   const MeshObstacle inverted(m);
@@ -216,7 +220,8 @@ TEST(MeshObstacle, NearestPointAndGradientAgreeWithTheDistance) {
   std::uniform_real_distribution<double> u(0, 1);
   for (int n = 0; n < 300; ++n) {
     const bool outside = n % 2 == 0;
-    const Vec3 p = Vec3(0.2, 0.1, -0.3) + (outside ? 1.6 + 2 * u(rng) : 1.2 + 0.2 * u(rng)) * randomDirection(rng);
+    const Vec3 p = Vec3(0.2, 0.1, -0.3) +
+                   (outside ? 1.6 + 2 * u(rng) : 1.2 + 0.2 * u(rng)) * randomDirection(rng);
     const DistanceResult r = mesh.distance(p);
     ASSERT_TRUE(r.has_nearest);
     EXPECT_NEAR(r.distance, mesh.signedDistance(p), 1e-15);
@@ -299,7 +304,8 @@ TEST(MeshFile, EveryFormatAndUnitAgreesWithTheAnalyticSphere) {
   X.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.7, Vec3(1, 2, 3).normalized()).toRotationMatrix();
   X.topRightCorner<3, 1>() = Vec3(10, 12, 8);  // cm
   for (const std::string fmt : {"stl-ascii", "stl-binary", "obj", "ply", "off"}) {
-    for (const auto& [unit, scale] : std::vector<std::pair<std::string, double>>{{"mm", 0.1}, {"cm", 1.0}, {"m", 100.0}}) {
+    for (const auto& [unit, scale] :
+         std::vector<std::pair<std::string, double>>{{"mm", 0.1}, {"cm", 1.0}, {"m", 100.0}}) {
       const std::string ext = fmt.substr(0, 3);
       const std::string path = dir.file("sphere-" + fmt + "." + ext);
       // Same mesh, written in this unit: scene radius is always 1.5 cm.
@@ -323,7 +329,8 @@ TEST(MeshFile, EveryFormatAndUnitAgreesWithTheAnalyticSphere) {
       for (int n = 0; n < 60; ++n) {
         const double r = n % 3 == 0 ? 2.5 : n % 3 == 1 ? R + 0.01 : 0.6;
         const Vec3 p = Vec3(10, 12, 8) + r * randomDirection(rng);
-        EXPECT_NEAR(mesh->signedDistance(p), (p - Vec3(10, 12, 8)).norm() - R, eps) << fmt << " " << unit;
+        EXPECT_NEAR(mesh->signedDistance(p), (p - Vec3(10, 12, 8)).norm() - R, eps)
+            << fmt << " " << unit;
       }
       const Aabb box = mesh->bounds();
       EXPECT_NEAR((box.max - box.min).maxCoeff(), 2 * R, 0.2);
@@ -361,7 +368,8 @@ TEST(MeshFile, BadFilesAreInputErrorsNamingTheFile) {
   const std::string no_facets = dir.write("nofacets.stl", "solid x\nendsolid x\n");
   EXPECT_EQ(loadError(meshSpec(no_facets)).rfind(no_facets + ": ", 0), 0u);
   const std::string garbage = dir.write("garbage.obj", "this is not\na mesh\n");
-  EXPECT_EQ(loadError(meshSpec(garbage)).rfind(garbage + ": ", 0), 0u) << loadError(meshSpec(garbage));
+  EXPECT_EQ(loadError(meshSpec(garbage)).rfind(garbage + ": ", 0), 0u)
+      << loadError(meshSpec(garbage));
   // Truncated binary STL: the header promises more triangles than follow.
   const std::string full = dir.file("full.stl");
   test::writeStl(full, m, true);
@@ -413,9 +421,10 @@ TEST(MeshFile, OpenMeshWarnsOnceHowItIsSigned) {
   ::testing::internal::CaptureStderr();
   const auto obstacle = loadObstacle(meshSpec(path));
   const std::string err = ::testing::internal::GetCapturedStderr();
-  EXPECT_NE(err.find(path + ": not closed (3 open edges, 0 non-manifold, 0 misoriented); inside decided"
-                     " by the generalised winding number"),
-            std::string::npos)
+  EXPECT_NE(
+      err.find(path + ": not closed (3 open edges, 0 non-manifold, 0 misoriented); inside decided"
+                      " by the generalised winding number"),
+      std::string::npos)
       << err;
   EXPECT_EQ(err.find('\n'), err.size() - 1) << "one line";
   EXPECT_LT(obstacle->signedDistance({0, 0, 0}), -0.5);

@@ -134,10 +134,11 @@ TEST_P(OctreeBallCases, MatchesVoxelSetExactlyAndSphereWithinDiscretisation) {
     double r0, r1;
   };
   int n_inside = 0, n_outside = 0;
-  for (const Band band : {Band{r + 2 * kRes, 3 * r}, Band{r - 2 * kRes, r + 2 * kRes},
-                          Band{0.0, r - 2 * kRes}}) {
+  for (const Band band :
+       {Band{r + 2 * kRes, 3 * r}, Band{r - 2 * kRes, r + 2 * kRes}, Band{0.0, r - 2 * kRes}}) {
     for (const Eigen::Vector3d& p_M : shell(band.r0, band.r1, 50, 11)) {
-      const Eigen::Vector3d p_W = file_scale * (X.topLeftCorner<3, 3>() * p_M) + X.topRightCorner<3, 1>();
+      const Eigen::Vector3d p_W =
+          file_scale * (X.topLeftCorner<3, 3>() * p_M) + X.topRightCorner<3, 1>();
       const double reference = test::voxelSignedDistance(*grid_, p_M);
       const double d = obstacle->signedDistance(p_W);
       (reference < 0 ? n_inside : n_outside)++;
@@ -159,13 +160,12 @@ TEST_P(OctreeBallCases, MatchesVoxelSetExactlyAndSphereWithinDiscretisation) {
   EXPECT_GE(n_outside, 50);
 }
 
-INSTANTIATE_TEST_SUITE_P(FormatsUnitsTransforms, OctreeBallCases,
-                         ::testing::Values(Case{"ball.bt", "mm", "mm", 0}, Case{"ball.ot", "mm", "mm", 0},
-                                           Case{"ball.bt", "m", "mm", 0}, Case{"ball.ot", "m", "mm", 0},
-                                           Case{"ball.bt", "cm", "mm", 2.0},
-                                           Case{"ball.ot", "cm", "mm", 2.0},
-                                           Case{"ball.bt", "m", "cm", 1.0},
-                                           Case{"ball.ot", "m", "cm", 1.0}));
+INSTANTIATE_TEST_SUITE_P(
+    FormatsUnitsTransforms, OctreeBallCases,
+    ::testing::Values(Case{"ball.bt", "mm", "mm", 0}, Case{"ball.ot", "mm", "mm", 0},
+                      Case{"ball.bt", "m", "mm", 0}, Case{"ball.ot", "m", "mm", 0},
+                      Case{"ball.bt", "cm", "mm", 2.0}, Case{"ball.ot", "cm", "mm", 2.0},
+                      Case{"ball.bt", "m", "cm", 1.0}, Case{"ball.ot", "m", "cm", 1.0}));
 
 // FCL's octree against a zero-radius sphere, on the same file, as a second
 // reference: it agrees outside and answers -1 (no depth) inside.
@@ -245,7 +245,8 @@ TEST_F(OctreeBall, ThreadsGetExactlyTheSerialAnswers) {
       // Each thread walks the points from its own offset, so queries overlap in time.
       for (std::size_t k = 0; k < points.size(); ++k) {
         const std::size_t i = (k + t * points.size() / kThreads) % points.size();
-        answers[t][i] = (k % 2) ? obstacle->signedDistance(points[i]) : obstacle->distance(points[i]).distance;
+        answers[t][i] =
+            (k % 2) ? obstacle->signedDistance(points[i]) : obstacle->distance(points[i]).distance;
       }
     });
   for (std::thread& t : threads) t.join();
@@ -273,14 +274,14 @@ TEST_F(OctreeSingleVoxel, AnalyticBoxDistances) {
     double expected;
   };
   const Probe probes[] = {
-      {{0.35, -0.15, 0.9}, 0.3},                      // face
-      {{0.35, -0.15, 0.2}, 0.3},                      // opposite face
-      {{0.6, 0.2, 0.55}, std::hypot(0.2, 0.3)},       // edge
-      {{0.0, -0.5, 0.2}, std::sqrt(3 * 0.09)},        // corner
-      {{0.4, -0.15, 0.55}, 0.0},                      // on a face
-      {{0.36, -0.14, 0.58}, -0.02},                   // inside, nearest face z = 0.6
-      {{0.35, -0.15, 0.55}, -0.05},                   // centre
-      {{0.31, -0.16, 0.56}, -0.01},                   // inside, nearest face x = 0.3
+      {{0.35, -0.15, 0.9}, 0.3},                 // face
+      {{0.35, -0.15, 0.2}, 0.3},                 // opposite face
+      {{0.6, 0.2, 0.55}, std::hypot(0.2, 0.3)},  // edge
+      {{0.0, -0.5, 0.2}, std::sqrt(3 * 0.09)},   // corner
+      {{0.4, -0.15, 0.55}, 0.0},                 // on a face
+      {{0.36, -0.14, 0.58}, -0.02},              // inside, nearest face z = 0.6
+      {{0.35, -0.15, 0.55}, -0.05},              // centre
+      {{0.31, -0.16, 0.56}, -0.01},              // inside, nearest face x = 0.3
       {{1e6, 0.0, 0.0}, std::sqrt(std::pow(1e6 - 0.4, 2) + 0.01 + 0.25)},  // far outside the tree
   };
   for (const Probe& probe : probes) {
@@ -294,7 +295,7 @@ TEST_F(OctreeSingleVoxel, AnalyticBoxDistances) {
 TEST_F(OctreeSingleVoxel, GradientMatchesFiniteDifferencesUnderTransform) {
   const Eigen::Matrix4d X = rigidWithScale(3.0);
   const auto obstacle = loadObstacle(octomapSpec(dir_.file("voxel.bt"), 10.0, X));
-  const Eigen::Vector3d probes_M[] = {{0.35, -0.15, 0.9}, {0.6, 0.2, 0.55},  {0.0, -0.5, 0.2},
+  const Eigen::Vector3d probes_M[] = {{0.35, -0.15, 0.9},  {0.6, 0.2, 0.55},    {0.0, -0.5, 0.2},
                                       {0.36, -0.14, 0.58}, {0.31, -0.16, 0.56}, {0.8, -0.9, 1.3}};
   for (const Eigen::Vector3d& p_M : probes_M) {
     const Eigen::Vector3d p_W = 10.0 * (X.topLeftCorner<3, 3>() * p_M) + X.topRightCorner<3, 1>();
@@ -302,7 +303,8 @@ TEST_F(OctreeSingleVoxel, GradientMatchesFiniteDifferencesUnderTransform) {
     const double h = 1e-6;
     for (int k = 0; k < 3; ++k) {
       const Eigen::Vector3d e = Eigen::Vector3d::Unit(k) * h;
-      const double fd = (obstacle->signedDistance(p_W + e) - obstacle->signedDistance(p_W - e)) / (2 * h);
+      const double fd =
+          (obstacle->signedDistance(p_W + e) - obstacle->signedDistance(p_W - e)) / (2 * h);
       EXPECT_NEAR(r.gradient_W[k], fd, 1e-6) << p_M.transpose();
     }
   }
@@ -316,7 +318,8 @@ TEST_F(OctreeSingleVoxel, UnknownAndFreeNeighboursAreAlikeFree) {
   ASSERT_TRUE(tree.writeBinary(dir_.file("with_free.bt")));
   const auto a = loadObstacle(octomapSpec(dir_.file("voxel.bt")));
   const auto b = loadObstacle(octomapSpec(dir_.file("with_free.bt")));
-  for (const Eigen::Vector3d& p : {Eigen::Vector3d(0.39, -0.15, 0.55), Eigen::Vector3d(0.5, -0.15, 0.55)}) {
+  for (const Eigen::Vector3d& p :
+       {Eigen::Vector3d(0.39, -0.15, 0.55), Eigen::Vector3d(0.5, -0.15, 0.55)}) {
     EXPECT_NEAR(a->signedDistance(p), b->signedDistance(p), 1e-12);
   }
   EXPECT_NEAR(b->signedDistance({0.39, -0.15, 0.55}), -0.01, 1e-9);
@@ -360,9 +363,9 @@ TEST_F(OctreeBadFiles, TruncatedBt) {
 
 TEST_F(OctreeBadFiles, GarbageBtDataIsCaughtBeforeOctomapReadsIt) {
   // All bits set: every child an inner node, forever.
-  const std::string path = dir_.write(
-      "garbage.bt", "# Octomap OcTree binary file\nid OcTree\nsize 99\nres 0.1\ndata\n" +
-                        std::string(4096, '\xff'));
+  const std::string path =
+      dir_.write("garbage.bt", "# Octomap OcTree binary file\nid OcTree\nsize 99\nres 0.1\ndata\n" +
+                                   std::string(4096, '\xff'));
   const std::string e = loadError(octomapSpec(path));
   EXPECT_NE(e.find("below the finest level"), std::string::npos) << e;
 }
@@ -375,17 +378,20 @@ TEST_F(OctreeBadFiles, SizeMismatchAndBadHeaders) {
   wrong.replace(at, eol - at, "size 7");
   EXPECT_NE(loadError(octomapSpec(dir_.write("size.bt", wrong))).find("size says 7 nodes"),
             std::string::npos);
-  EXPECT_NE(loadError(octomapSpec(dir_.write("text.bt", "hello\n"))).find("line 1: not an OctoMap file"),
-            std::string::npos);
+  EXPECT_NE(
+      loadError(octomapSpec(dir_.write("text.bt", "hello\n"))).find("line 1: not an OctoMap file"),
+      std::string::npos);
   EXPECT_NE(loadError(octomapSpec(dir_.write("empty.bt", ""))).find("not an OctoMap file"),
             std::string::npos);
-  EXPECT_NE(loadError(octomapSpec(dir_.write("nodata.bt", "# Octomap OcTree binary file\nid OcTree\n")))
-                .find("before its \"data\" line"),
-            std::string::npos);
-  EXPECT_NE(loadError(octomapSpec(dir_.write(
-                          "res.bt", "# Octomap OcTree binary file\nid OcTree\nsize 1\nres -2\ndata\n")))
-                .find("res must be a positive number"),
-            std::string::npos);
+  EXPECT_NE(
+      loadError(octomapSpec(dir_.write("nodata.bt", "# Octomap OcTree binary file\nid OcTree\n")))
+          .find("before its \"data\" line"),
+      std::string::npos);
+  EXPECT_NE(
+      loadError(octomapSpec(dir_.write(
+                    "res.bt", "# Octomap OcTree binary file\nid OcTree\nsize 1\nres -2\ndata\n")))
+          .find("res must be a positive number"),
+      std::string::npos);
 }
 
 TEST_F(OctreeBadFiles, TruncatedOt) {
@@ -406,13 +412,15 @@ TEST_F(OctreeBadFiles, MapWithoutOccupiedCells) {
   octomap::OcTree tree(0.1);
   tree.updateNode(octomap::point3d(0.05f, 0.05f, 0.05f), false);
   ASSERT_TRUE(tree.writeBinary(dir_.file("free.bt")));
-  EXPECT_NE(loadError(octomapSpec(dir_.file("free.bt"))).find("no occupied cell"), std::string::npos);
+  EXPECT_NE(loadError(octomapSpec(dir_.file("free.bt"))).find("no occupied cell"),
+            std::string::npos);
 }
 
 TEST_F(OctreeBadFiles, NonUniformScaleOrShearNamesTheTransformKey) {
   Eigen::Matrix4d X = Eigen::Matrix4d::Identity();
   X(0, 0) = 2.0;
-  EXPECT_NE(loadError(octomapSpec(dir_.file("good.bt"), 1.0, X)).find("scene.json: obstacles[0].transform: "),
+  EXPECT_NE(loadError(octomapSpec(dir_.file("good.bt"), 1.0, X))
+                .find("scene.json: obstacles[0].transform: "),
             std::string::npos);
   X = Eigen::Matrix4d::Identity();
   X(0, 1) = 0.5;
@@ -454,7 +462,8 @@ TEST_F(OctreeBadFiles, UnreadablePermissions) {
     close(out[0]);
     int status = 0;
     waitpid(child, &status, 0);
-    if (WIFEXITED(status) && WEXITSTATUS(status) == 3) GTEST_SKIP() << "cannot drop root privileges";
+    if (WIFEXITED(status) && WEXITSTATUS(status) == 3)
+      GTEST_SKIP() << "cannot drop root privileges";
     ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
   }
   EXPECT_NE(e.find(path), std::string::npos) << e;

@@ -55,7 +55,9 @@ void expectSphere(const Obstacle& o, const Vec3& c, double R, double eps, const 
   std::uniform_real_distribution<double> u(0, 1);
   int inside = 0;
   for (int n = 0; n < 300; ++n) {
-    const double r = n % 3 == 0 ? R * (1 + 2 * u(rng)) : n % 3 == 1 ? R + 4 * eps * (u(rng) - 0.5) : R * u(rng);
+    const double r = n % 3 == 0   ? R * (1 + 2 * u(rng))
+                     : n % 3 == 1 ? R + 4 * eps * (u(rng) - 0.5)
+                                  : R * u(rng);
     const Vec3 p = c + r * randomDirection(rng);
     const double d = o.signedDistance(p);
     EXPECT_NEAR(d, (p - c).norm() - R, eps + 1e-9) << what << " r " << r;
@@ -67,7 +69,8 @@ void expectSphere(const Obstacle& o, const Vec3& c, double R, double eps, const 
 TEST(TetMesh, BoundaryOfOneTetrahedronIsOutwardWhateverItsOrientation) {
   TetMesh t;
   t.nodes = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
-  for (const std::array<int, 4> tet : {std::array<int, 4>{0, 1, 2, 3}, std::array<int, 4>{0, 2, 1, 3}}) {
+  for (const std::array<int, 4> tet :
+       {std::array<int, 4>{0, 1, 2, 3}, std::array<int, 4>{0, 2, 1, 3}}) {
     t.tets = {tet};
     const TriangleMesh b = tetMeshBoundary(t);
     ASSERT_EQ(b.triangles.size(), 4u);
@@ -95,7 +98,8 @@ TEST(TetMesh, InteriorFacesCancelAndACubeIsTheExactBox) {
   std::uniform_real_distribution<double> u(-0.5, 1.5);
   for (int n = 0; n < 1000; ++n) {
     const Vec3 p(u(rng), u(rng) * 0.6, u(rng) * 0.6);
-    EXPECT_NEAR(o.signedDistance(p), test::boxSignedDistance(p, Vec3::Zero(), Vec3(1, 0.5, 0.5)), 1e-12);
+    EXPECT_NEAR(o.signedDistance(p), test::boxSignedDistance(p, Vec3::Zero(), Vec3(1, 0.5, 0.5)),
+                1e-12);
   }
 }
 
@@ -106,9 +110,10 @@ TEST(TetMesh, CavityInsideTheVolumeIsOutside) {
     for (int j = 0; j < 3; ++j)
       for (int k = 0; k < 3; ++k)
         if (!(i == 1 && j == 1 && k == 1)) cells.emplace_back(i, j, k);
-  const MeshObstacle o(tetMeshBoundary(test::cubeCellsTetrahedra(cells, 1.0)), {ObstacleKind::kTetMesh, false});
+  const MeshObstacle o(tetMeshBoundary(test::cubeCellsTetrahedra(cells, 1.0)),
+                       {ObstacleKind::kTetMesh, false});
   ASSERT_TRUE(o.closed());
-  EXPECT_NEAR(o.signedDistance({1.5, 1.5, 1.5}), 0.5, 1e-12);   // centre of the cavity
+  EXPECT_NEAR(o.signedDistance({1.5, 1.5, 1.5}), 0.5, 1e-12);  // centre of the cavity
   EXPECT_NEAR(o.signedDistance({1.5, 1.5, 1.2}), 0.2, 1e-12);
   EXPECT_NEAR(o.signedDistance({1.5, 1.5, 0.7}), -0.3, 1e-12);  // in the wall
   EXPECT_NEAR(o.signedDistance({1.5, 1.5, -1.0}), 1.0, 1e-12);  // outside
@@ -128,7 +133,8 @@ TEST(TetMesh, EveryFormatAgreesWithTheAnalyticSphereAndTheSurfaceMesh) {
   const MeshObstacle surface(sphere_mm);
   const double eps = sphereError(sphere_mm, c, 12.0);
   ASSERT_LT(eps, 0.1);
-  const std::vector<std::string> files = {"s22.msh", "s41.msh", "s.node", "s.ele", "s42.vtk", "s51.vtk"};
+  const std::vector<std::string> files = {"s22.msh", "s41.msh", "s.node",
+                                          "s.ele",   "s42.vtk", "s51.vtk"};
   test::writeMsh(dir.file("s22.msh"), tets, "2.2");
   test::writeMsh(dir.file("s41.msh"), tets, "4.1");
   test::writeTetGen(dir.file("s"), tets);
@@ -146,14 +152,16 @@ TEST(TetMesh, EveryFormatAgreesWithTheAnalyticSphereAndTheSurfaceMesh) {
     expectSphere(*o, c, 12.0, eps, f);
     std::mt19937_64 rng(2);
     for (int n = 0; n < 100; ++n) {
-      const Vec3 p = c + 20 * std::uniform_real_distribution<double>(0, 1)(rng) * randomDirection(rng);
+      const Vec3 p =
+          c + 20 * std::uniform_real_distribution<double>(0, 1)(rng) * randomDirection(rng);
       EXPECT_NEAR(o->signedDistance(p), surface.signedDistance(p), 1e-9) << f;
     }
   }
 }
 
 TEST(TetMesh, GmshAndTetGenOutputsAreUnitSpheres) {
-  for (const std::string f : {"gmsh_sphere_22.msh", "gmsh_sphere_41.msh", "tetgen_sphere.node", "tetgen_sphere.ele"}) {
+  for (const std::string f :
+       {"gmsh_sphere_22.msh", "gmsh_sphere_41.msh", "tetgen_sphere.node", "tetgen_sphere.ele"}) {
     const TetMesh t = readTetMeshFile(kData + f);
     const TriangleMesh b = tetMeshBoundary(t);
     const double eps = sphereError(b, Vec3::Zero(), 1.0);
@@ -174,7 +182,9 @@ TEST(TetMesh, ThreadsGetExactlyTheSerialAnswers) {
   std::vector<double> serial;
   for (const Vec3& p : points) serial.push_back(o->signedDistance(p));
   std::vector<double> a(points.size()), b(points.size());
-  std::thread ta([&] { for (std::size_t i = 0; i < points.size(); ++i) a[i] = o->signedDistance(points[i]); });
+  std::thread ta([&] {
+    for (std::size_t i = 0; i < points.size(); ++i) a[i] = o->signedDistance(points[i]);
+  });
   std::thread tb([&] {
     for (std::size_t i = points.size(); i-- > 0;) b[i] = o->distance(points[i]).distance;
   });
@@ -239,14 +249,18 @@ TEST(TetMesh, BadFilesAreInputErrorsNamingFileAndLine) {
   dir.write("t.ele", "1 4 0\n# comment\n1 1 2 3 77\n");
   EXPECT_NE(expectError(dir.file("t.ele"), "line 3: ").find("node 77"), std::string::npos);
   // VTK: other dataset, binary, no tetrahedra, short cell.
-  expectError(dir.write("poly.vtk", "# vtk DataFile Version 3.0\nx\nASCII\nDATASET POLYDATA\n"), "line 4: ");
+  expectError(dir.write("poly.vtk", "# vtk DataFile Version 3.0\nx\nASCII\nDATASET POLYDATA\n"),
+              "line 4: ");
   expectError(dir.write("bin.vtk", "# vtk DataFile Version 3.0\nx\nBINARY\n"), "line 3: ");
-  expectError(dir.write("tri.vtk", "# vtk DataFile Version 3.0\nx\nASCII\nDATASET UNSTRUCTURED_GRID\n"
-                                   "POINTS 3 float\n0 0 0 1 0 0 0 1 0\nCELLS 1 4\n3 0 1 2\nCELL_TYPES 1\n5\n"),
+  expectError(dir.write("tri.vtk",
+                        "# vtk DataFile Version 3.0\nx\nASCII\nDATASET UNSTRUCTURED_GRID\n"
+                        "POINTS 3 float\n0 0 0 1 0 0 0 1 0\nCELLS 1 4\n3 0 1 2\nCELL_TYPES 1\n5\n"),
               "no tetrahedral cells");
-  expectError(dir.write("short.vtk", "# vtk DataFile Version 3.0\nx\nASCII\nDATASET UNSTRUCTURED_GRID\n"
-                                     "POINTS 3 float\n0 0 0 1 0 0 0 1 0\nCELLS 1 4\n3 0 1 2\nCELL_TYPES 1\n10\n"),
-              "line 8: ");
+  expectError(
+      dir.write("short.vtk",
+                "# vtk DataFile Version 3.0\nx\nASCII\nDATASET UNSTRUCTURED_GRID\n"
+                "POINTS 3 float\n0 0 0 1 0 0 0 1 0\nCELLS 1 4\n3 0 1 2\nCELL_TYPES 1\n10\n"),
+      "line 8: ");
   expectError(dir.write("x.tet", "whatever"), "unknown tetrahedral mesh format");
 }
 

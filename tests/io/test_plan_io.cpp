@@ -28,8 +28,8 @@ TEST(PlanIo, ContractKeysInOrder) {
   const auto j = nlohmann::ordered_json::parse(planToJson(samplePlan(), "a/s.json"));
   std::vector<std::string> keys;
   for (auto it = j.begin(); it != j.end(); ++it) keys.push_back(it.key());
-  const std::vector<std::string> expected{"scene", "target", "status", "tubes", "tip",
-                                          "tip_error", "cost", "min_clearance", "time_s"};
+  const std::vector<std::string> expected{"scene",     "target", "status",        "tubes", "tip",
+                                          "tip_error", "cost",   "min_clearance", "time_s"};
   ASSERT_GE(keys.size(), expected.size());
   EXPECT_EQ(std::vector<std::string>(keys.begin(), keys.begin() + 9), expected);
   EXPECT_EQ(j["scene"], "a/s.json");
@@ -111,12 +111,14 @@ TEST(PlanIo, AtomicWriteLeavesNoTemporaryAndFailsCleanly) {
 
 TEST(PlanIo, BadPlanFileNamesKey) {
   test::TempDir dir;
-  const std::string path = dir.write("p.json", R"({"status": "success", "tubes": [{"length": 1}]})");
+  const std::string path =
+      dir.write("p.json", R"({"status": "success", "tubes": [{"length": 1}]})");
   try {
     loadPlan(path);
     FAIL();
   } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("tubes[0].rotation: missing"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("tubes[0].rotation: missing"), std::string::npos)
+        << e.what();
   }
 }
 

@@ -72,7 +72,8 @@ TEST(Scene, PaperDefaultsConvertToSceneUnits) {
   EXPECT_NEAR(mm.planner.spacing, 5.0, 1e-12);
   EXPECT_NEAR(mm.planner.mu0, 10.0, 1e-9);
   EXPECT_EQ(mm.planner.restarts, 10);
-  EXPECT_EQ(mm.planner.method, planner::Method::kSqp);  // the default method; "paper" is the reference
+  EXPECT_EQ(mm.planner.method,
+            planner::Method::kSqp);  // the default method; "paper" is the reference
   j["units"] = "m";
   const Scene m = parse(j);
   EXPECT_NEAR(m.planner.tolerance, 0.003, 1e-15);

@@ -26,7 +26,8 @@ Tube curved(double r) {
 // The paper's three tubes, a mix with straight tubes, and a single straight
 // tube, at a tilted base so no axis is special.
 std::vector<CircularArcModel> models() {
-  const BasePose tilted = BasePose::fromDirection({1.0, -2.0, 0.5}, Eigen::Vector3d(0.3, -0.4, 0.87));
+  const BasePose tilted =
+      BasePose::fromDirection({1.0, -2.0, 0.5}, Eigen::Vector3d(0.3, -0.4, 0.87));
   const Eigen::Vector3d ref(1, 0, 0);
   const BasePose upright = BasePose::fromDirection({10, 10, 0}, {0, 0, 1}, &ref);
   return {CircularArcModel({curved(10), curved(5), curved(2)}, upright),
@@ -106,8 +107,8 @@ TEST(Jacobian, ContractPointMatchesCentralDifferences) {
       }
       if (near_end) continue;
       const Eigen::MatrixXd numeric = test::centralJacobian(
-          [&](const Eigen::VectorXd& x) -> Eigen::VectorXd { return model.backbone(x).pointAt(s); }, q,
-          kStep);
+          [&](const Eigen::VectorXd& x) -> Eigen::VectorXd { return model.backbone(x).pointAt(s); },
+          q, kStep);
       expectMatrixNear(BackboneJacobian(model.backbone(q)).pointAt(s), numeric, kTol);
     }
   }
@@ -124,8 +125,8 @@ TEST(Jacobian, AddGradientIsTheTransposedProduct) {
       const Eigen::Vector3d g(unit(rng), unit(rng), unit(rng));
       Eigen::VectorXd out = Eigen::VectorXd::Constant(static_cast<Eigen::Index>(model.dof()), 0.25);
       jacobian.addGradient(arc, fraction, g, out);
-      const Eigen::VectorXd expected =
-          Eigen::VectorXd::Constant(out.size(), 0.25) + jacobian.point(arc, fraction).transpose() * g;
+      const Eigen::VectorXd expected = Eigen::VectorXd::Constant(out.size(), 0.25) +
+                                       jacobian.point(arc, fraction).transpose() * g;
       expectMatrixNear(out, expected, 1e-12);
     }
   }

@@ -250,9 +250,9 @@ TEST(KinematicModelArguments, WrongConfigurationSizesAreRefusedWithTheSizes) {
       model.backbone(q);
       FAIL() << "a configuration of " << n << " values was accepted";
     } catch (const std::invalid_argument& e) {
-      EXPECT_EQ(std::string(e.what()), "CircularArcModel::backbone: a configuration of " +
-                                           std::to_string(n) +
-                                           " values, expected 6 (a length and a rotation per tube)");
+      EXPECT_EQ(std::string(e.what()),
+                "CircularArcModel::backbone: a configuration of " + std::to_string(n) +
+                    " values, expected 6 (a length and a rotation per tube)");
     }
     EXPECT_THROW(model.tip(q), std::invalid_argument);
   }

@@ -54,7 +54,9 @@ class OpaqueModel final : public kinematics::KinematicModel {
   std::size_t tubeCount() const override { return inner_.tubeCount(); }
   const Tube& tube(std::size_t i) const override { return inner_.tube(i); }
   const kinematics::BasePose& base() const override { return inner_.base(); }
-  kinematics::Backbone backbone(const Configuration& q) const override { return inner_.backbone(q); }
+  kinematics::Backbone backbone(const Configuration& q) const override {
+    return inner_.backbone(q);
+  }
 
  private:
   const CircularArcModel& inner_;
@@ -107,12 +109,14 @@ void expectGradientNear(const CostFunction& cost, const Configuration& q) {
   ASSERT_EQ(analytic.size(), numeric.size());
   const double scale = std::max(1.0, numeric.norm());
   for (Eigen::Index i = 0; i < q.size(); ++i)
-    EXPECT_NEAR(analytic[i], numeric[i], 1e-5 * scale) << "coordinate " << i << " at q = " << q.transpose();
+    EXPECT_NEAR(analytic[i], numeric[i], 1e-5 * scale)
+        << "coordinate " << i << " at q = " << q.transpose();
 }
 
 TEST(BarrierDerivative, MatchesCentralDifferences) {
   for (double d : {3.0, 0.5, 0.02, 0.005, -0.3}) {
-    const double numeric = (barrierPotential(d + 1e-7, kEps) - barrierPotential(d - 1e-7, kEps)) / 2e-7;
+    const double numeric =
+        (barrierPotential(d + 1e-7, kEps) - barrierPotential(d - 1e-7, kEps)) / 2e-7;
     EXPECT_NEAR(barrierDerivative(d, kEps), numeric, 1e-5 * std::abs(numeric)) << "d = " << d;
   }
 }
@@ -135,7 +139,8 @@ TEST(CostGradient, StraightAndCurvedTubesWithMinimumLengths) {
   std::vector<Tube> tubes = {Tube{}, curved(4), Tube{}, curved(1.5)};
   tubes[0].min_length = 1.0;
   tubes[2].min_length = 0.7;
-  const CircularArcModel model(tubes, BasePose::fromDirection({9, 9, 1}, Eigen::Vector3d(0.2, 0.1, 1.0)));
+  const CircularArcModel model(tubes,
+                               BasePose::fromDirection({9, 9, 1}, Eigen::Vector3d(0.2, 0.1, 1.0)));
   const ObstacleSet obstacles = paperLikeSpheres();
   const CostFunction cost(model, obstacles, kSpacing, kEps);
   std::mt19937_64 rng(22);
@@ -168,9 +173,9 @@ TEST(CostGradient, InsideObstacles) {
 
 TEST(CostGradient, ObstacleWithoutGradientUsesDifferences) {
   const CircularArcModel model({curved(10), curved(5), curved(2)}, upright());
-  const ObstacleSet obstacles(
-      {std::make_shared<GradientFreeBox>(Eigen::Vector3d(12.0, 9.0, 7.0), Eigen::Vector3d(1.0, 2.0, 1.5)),
-       std::make_shared<Sphere>(Eigen::Vector3d(8.0, 11.0, 9.0), 1.0)});
+  const ObstacleSet obstacles({std::make_shared<GradientFreeBox>(Eigen::Vector3d(12.0, 9.0, 7.0),
+                                                                 Eigen::Vector3d(1.0, 2.0, 1.5)),
+                               std::make_shared<Sphere>(Eigen::Vector3d(8.0, 11.0, 9.0), 1.0)});
   const CostFunction cost(model, obstacles, kSpacing, kEps);
   std::mt19937_64 rng(23);
   int checked = 0;
@@ -224,7 +229,8 @@ TEST(CostGradient, ModelWithoutJacobianFallsBackToDifferences) {
   const double va = analytic_cost.evaluate(q, &a);
   const double vn = numeric_cost.evaluate(q, &n);
   EXPECT_NEAR(va, vn, 1e-12 * va);
-  for (Eigen::Index i = 0; i < q.size(); ++i) EXPECT_NEAR(a[i], n[i], 1e-5 * std::max(1.0, a.norm()));
+  for (Eigen::Index i = 0; i < q.size(); ++i)
+    EXPECT_NEAR(a[i], n[i], 1e-5 * std::max(1.0, a.norm()));
 }
 
 TEST(CostGradient, NoObstaclesNoCost) {

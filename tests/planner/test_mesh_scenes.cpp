@@ -8,10 +8,10 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "cannula/evaluation/problem.h"
 #include "cannula/geometry/distance_field.h"
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/geometry/sphere.h"
-#include "cannula/evaluation/problem.h"
 #include "cannula/planner/validation.h"
 #include "geometry/mesh_test_util.h"
 #include "test_util.h"
@@ -58,16 +58,19 @@ void planEveryTargetValidAgainstTheSpheres(Kind kind) {
     if (kind == Kind::kStl) {
       const int base = static_cast<int>(all.vertices.size());
       all.vertices.insert(all.vertices.end(), m.vertices.begin(), m.vertices.end());
-      for (const auto& t : m.triangles) all.triangles.push_back({base + t[0], base + t[1], base + t[2]});
+      for (const auto& t : m.triangles)
+        all.triangles.push_back({base + t[0], base + t[1], base + t[2]});
     } else {
       const geometry::TetMesh t = test::coneTetrahedra(m, (c - shift) * unit_cm);
       const int base = static_cast<int>(all_tets.nodes.size());
       all_tets.nodes.insert(all_tets.nodes.end(), t.nodes.begin(), t.nodes.end());
-      for (const auto& k : t.tets) all_tets.tets.push_back({base + k[0], base + k[1], base + k[2], base + k[3]});
+      for (const auto& k : t.tets)
+        all_tets.tets.push_back({base + k[0], base + k[1], base + k[2], base + k[3]});
     }
   }
   nlohmann::json entry = {{"name", "anatomy"}};
-  entry["transform"] = {{1, 0, 0, shift.x()}, {0, 1, 0, shift.y()}, {0, 0, 1, shift.z()}, {0, 0, 0, 1}};
+  entry["transform"] = {
+      {1, 0, 0, shift.x()}, {0, 1, 0, shift.y()}, {0, 0, 1, shift.z()}, {0, 0, 0, 1}};
   if (kind == Kind::kStl) {
     test::writeStl(dir.file("anatomy.stl"), all, true);
     entry.update({{"type", "mesh"}, {"file", "anatomy.stl"}, {"units", "mm"}});
@@ -91,8 +94,10 @@ void planEveryTargetValidAgainstTheSpheres(Kind kind) {
     // Neither the paper method nor distance_fields = false uses one.
     for (const char* key : {"method", "distance_fields"}) {
       auto other = scene;
-      if (std::string(key) == "method") other["planner"]["method"] = "paper";
-      else other["planner"]["distance_fields"] = false;
+      if (std::string(key) == "method")
+        other["planner"]["method"] = "paper";
+      else
+        other["planner"]["distance_fields"] = false;
       std::ofstream(dir.file("other.json")) << other.dump();
       const auto without = loadProblem(dir.file("other.json"));
       EXPECT_TRUE(without->fields.empty()) << key;
@@ -136,7 +141,8 @@ void planEveryTargetValidAgainstTheSpheres(Kind kind) {
     o.tolerance = problem->scene.planner.tolerance;
     o.clearance = problem->scene.clearance;
     o.spacing = 0.05;
-    const ValidationReport against_meshes = validate(problem->model, problem->obstacles, plan.q, target, o);
+    const ValidationReport against_meshes =
+        validate(problem->model, problem->obstacles, plan.q, target, o);
     EXPECT_TRUE(against_meshes.valid) << against_meshes.reason;
     const ValidationReport against_spheres = validate(problem->model, original, plan.q, target, o);
     EXPECT_TRUE(against_spheres.valid) << target.transpose() << ": " << against_spheres.reason;

@@ -10,8 +10,8 @@
 #include <nlohmann/json.hpp>
 
 #include "cannula/core/error.h"
-#include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/evaluation/problem.h"
+#include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/planner/validation.h"
 #include "geometry/mesh_sign_test_util.h"
 #include "geometry/mesh_test_util.h"

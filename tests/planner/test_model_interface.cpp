@@ -11,9 +11,9 @@
 #include <random>
 #include <string>
 
+#include "cannula/evaluation/problem.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/planner/cost.h"
-#include "cannula/evaluation/problem.h"
 
 // Counting malloc, calloc and realloc of the whole test binary (operator new
 // and Eigen's heap both end in malloc): glibc's own allocator stays in charge

@@ -9,8 +9,8 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
-#include "cannula/geometry/sphere.h"
 #include "cannula/evaluation/problem.h"
+#include "cannula/geometry/sphere.h"
 #include "cannula/planner/validation.h"
 #include "octree_test_util.h"
 #include "test_util.h"
@@ -65,7 +65,8 @@ TEST(OctreeScenes, ExampleWithVoxelisedSpheresPlansEveryTargetValidAgainstTheSph
     o.tolerance = problem->scene.planner.tolerance;
     o.clearance = problem->scene.clearance;
     o.spacing = 0.05;
-    const ValidationReport against_grid = validate(problem->model, problem->obstacles, plan.q, target, o);
+    const ValidationReport against_grid =
+        validate(problem->model, problem->obstacles, plan.q, target, o);
     EXPECT_TRUE(against_grid.valid) << against_grid.reason;
     const ValidationReport against_spheres = validate(problem->model, original, plan.q, target, o);
     EXPECT_TRUE(against_spheres.valid) << target.transpose() << ": " << against_spheres.reason;

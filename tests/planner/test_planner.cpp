@@ -2,11 +2,11 @@
 
 #include <cmath>
 
+#include "cannula/evaluation/problem.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/io/scene.h"
-#include "cannula/evaluation/problem.h"
-#include "planner/step_clock.h"
 #include "cannula/planner/validation.h"
+#include "planner/step_clock.h"
 
 namespace cannula::planner {
 namespace {
@@ -143,8 +143,8 @@ TEST(Planner, TimeLimitStopsRestartsAndSaysSo) {
   EXPECT_TRUE(plan.timed_out);
   EXPECT_GE(plan.restarts, 1);
   EXPECT_LT(plan.restarts, 10);
-  EXPECT_NE(plan.reason.find("time limit of 0.02 s reached after " +
-                             std::to_string(plan.restarts) + " of 10 restarts"),
+  EXPECT_NE(plan.reason.find("time limit of 0.02 s reached after " + std::to_string(plan.restarts) +
+                             " of 10 restarts"),
             std::string::npos)
       << plan.reason;
   // time_s is measured on the same clock.

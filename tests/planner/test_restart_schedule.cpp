@@ -52,7 +52,13 @@ TEST(RestartSchedule, NoValidPlanInTheMinimumExtendsUpToTheCap) {
   EXPECT_TRUE(s.extended());
   // A first valid plan past the minimum: `patience` more, then the end.
   RestartSchedule t(3, 100, 2);
-  EXPECT_EQ(run(t, {{false, 1}, {false, 1}, {false, 1}, {false, 1}, {true, 7}, {true, 8}, {true, 9},
+  EXPECT_EQ(run(t, {{false, 1},
+                    {false, 1},
+                    {false, 1},
+                    {false, 1},
+                    {true, 7},
+                    {true, 8},
+                    {true, 9},
                     {true, 1}}),
             7);
   // With patience 0 the first valid plan past the minimum ends the run at once.

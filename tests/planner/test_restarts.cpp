@@ -184,8 +184,7 @@ TEST(Restarts, ATimeLimitIsUsedWhenNoPlanIsFound) {
   const PlanResult capped = problem->plannerWith(o).plan(Eigen::Vector3d(10.0, 10.0, 500.0));
   EXPECT_FALSE(capped.timed_out);
   EXPECT_EQ(capped.restarts, 15);
-  EXPECT_NE(capped.reason.find("no valid plan in 15 restarts"), std::string::npos)
-      << capped.reason;
+  EXPECT_NE(capped.reason.find("no valid plan in 15 restarts"), std::string::npos) << capped.reason;
 }
 
 }  // namespace

@@ -4,9 +4,9 @@
 #include <string>
 
 #include "cannula/core/error.h"
+#include "cannula/evaluation/problem.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/io/scene.h"
-#include "cannula/evaluation/problem.h"
 #include "cannula/planner/validation.h"
 
 namespace cannula::planner {
@@ -45,7 +45,8 @@ int expectedRestarts(const PlanResult& plan, int patience, int restarts) {
 
 TEST(SqpPlanner, ExampleTargetsAreValidPlans) {
   const auto problem = loadProblem(kExample);
-  const Planner planner(problem->model, problem->obstacles, problem->scene.clearance, sqpOptions(*problem));
+  const Planner planner(problem->model, problem->obstacles, problem->scene.clearance,
+                        sqpOptions(*problem));
   for (const Eigen::Vector3d& target : problem->scene.targets) {
     const PlanResult plan = planner.plan(target);
     ASSERT_TRUE(plan.success()) << plan.reason;
@@ -164,12 +165,11 @@ TEST(SqpScene, ReadsTheMethodAndItsKeys) {
 
 TEST(SqpScene, RejectsBadValues) {
   for (const char* bad : {R"({"method": "fast"})", R"({"threads": 0})", R"({"tip_fraction": 1.5})",
-                          R"({"tip_fraction": 0})", R"({"patience": -1})", R"({"sqp_evaluations": 0})",
-                          R"({"cost_settle": -1})"}) {
+                          R"({"tip_fraction": 0})", R"({"patience": -1})",
+                          R"({"sqp_evaluations": 0})", R"({"cost_settle": -1})"}) {
     EXPECT_THROW(sceneWithPlanner(bad), cannula::InputError) << bad;
   }
 }
-
 
 // The optimizer may see any stand-in for the obstacles (distance fields in
 // practice); validity is always decided on the exact ones. Here the stand-in
@@ -181,7 +181,8 @@ TEST(SqpPlanner, SuccessNeverRestsOnTheOptimizersObstacles) {
   std::vector<std::shared_ptr<const geometry::Obstacle>> far;
   for (const auto& o : problem->obstacles.obstacles()) {
     const auto& s = dynamic_cast<const geometry::Sphere&>(*o);
-    far.push_back(std::make_shared<geometry::Sphere>(s.center() + Eigen::Vector3d(100, 0, 0), s.radius()));
+    far.push_back(
+        std::make_shared<geometry::Sphere>(s.center() + Eigen::Vector3d(100, 0, 0), s.radius()));
   }
   const geometry::ObstacleSet lies(far);
   PlannerOptions o = sqpOptions(*problem);
@@ -204,7 +205,6 @@ TEST(SqpPlanner, SuccessNeverRestsOnTheOptimizersObstacles) {
   EXPECT_GT(rejected, 0);   // the lie mattered and validation caught it
   EXPECT_GT(successes, 0);  // and it does not fail everything
 }
-
 
 TEST(SqpPlanner, TimedOutSaysWhetherTheLimitStoppedTheRestarts) {
   const auto problem = loadProblem(kExample);

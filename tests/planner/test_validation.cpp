@@ -1,11 +1,10 @@
 #include <gtest/gtest.h>
 
-#include <stdexcept>
-#include <string>
-
 #include <cmath>
 #include <limits>
 #include <random>
+#include <stdexcept>
+#include <string>
 
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/geometry/sphere.h"
@@ -65,8 +64,9 @@ TEST(Validation, WrongConfigurationSizeIsAnErrorWithTheSizes) {
     validate(model, obstacles, q3, {0, 0, 1}, opts());
     FAIL() << "a configuration of 3 values was validated";
   } catch (const std::invalid_argument& e) {
-    EXPECT_EQ(std::string(e.what()),
-              "validate: a configuration of 3 values, expected 2 (a length and a rotation per tube)");
+    EXPECT_EQ(
+        std::string(e.what()),
+        "validate: a configuration of 3 values, expected 2 (a length and a rotation per tube)");
   }
   const CostFunction cost(model, obstacles, 0.5, 0.01);
   EXPECT_THROW(cost.cost(q3), std::invalid_argument);

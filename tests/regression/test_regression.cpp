@@ -8,8 +8,8 @@
 #include <filesystem>
 #include <map>
 
-#include "cannula/io/results.h"
 #include "cannula/evaluation/batch.h"
+#include "cannula/io/results.h"
 #include "test_util.h"
 
 namespace cannula {

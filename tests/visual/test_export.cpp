@@ -178,8 +178,8 @@ TEST(ExportObjects, MeshObstaclesAsLoadedAfterUnitsAndTransform) {
   spec.key = "obstacles[0]";
   spec.file()->scale = 0.1;
   spec.file()->transform << 0, -1, 0, 5,  //
-      1, 0, 0, 6,                 //
-      0, 0, 1, 7,                 //
+      1, 0, 0, 6,                         //
+      0, 0, 1, 7,                         //
       0, 0, 0, 1;
   std::shared_ptr<const geometry::Obstacle> tet;
   try {
@@ -199,7 +199,8 @@ TEST(ExportObjects, MeshObstaclesAsLoadedAfterUnitsAndTransform) {
   ASSERT_EQ(mesh.vertices.size(), 4u);
   for (const Eigen::Vector3d& p_file : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(10, 0, 0),
                                         Eigen::Vector3d(0, 10, 0), Eigen::Vector3d(0, 0, 10)}) {
-    const Eigen::Vector3d expected = (spec.file()->transform * (0.1 * p_file).homogeneous()).head<3>();
+    const Eigen::Vector3d expected =
+        (spec.file()->transform * (0.1 * p_file).homogeneous()).head<3>();
     double nearest = 1e300;
     for (const auto& p : mesh.vertices) nearest = std::min(nearest, (p - expected).norm());
     EXPECT_NEAR(nearest, 0.0, 1e-12) << expected.transpose();

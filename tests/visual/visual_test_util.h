@@ -7,8 +7,8 @@
 #include <string>
 #include <utility>
 
-#include "cannula/geometry/obstacle.h"
 #include "cannula/evaluation/problem.h"
+#include "cannula/geometry/obstacle.h"
 
 namespace cannula::visual::test {
 

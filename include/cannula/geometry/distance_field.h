@@ -48,13 +48,13 @@ inline const char* fieldMethodName(FieldMethod method) {
 
 /// What was built or loaded, for messages and benchmarks.
 struct DistanceFieldInfo {
-  std::string obstacle;        ///< the obstacle's name
-  std::array<int, 3> nodes{};  ///< grid nodes along x, y, z
-  double cell = 0.0;           ///< grid spacing used (scene units)
-  double seconds = 0.0;        ///< build or load time
-  std::size_t bytes = 0;       ///< memory of the values
-  bool from_cache = false;     ///< read from the cache instead of built
-  std::string cache_file;      ///< where it was read or written; empty: no cache
+  std::string obstacle;                          ///< the obstacle's name
+  std::array<int, 3> nodes{};                    ///< grid nodes along x, y, z
+  double cell = 0.0;                             ///< grid spacing used (scene units)
+  double seconds = 0.0;                          ///< build or load time
+  std::size_t bytes = 0;                         ///< memory of the values
+  bool from_cache = false;                       ///< read from the cache instead of built
+  std::string cache_file;                        ///< where it was read or written; empty: no cache
   FieldMethod method = FieldMethod::kTriangles;  ///< how it was made (see FieldMethod)
   std::size_t samples = 0;  ///< "sampled": exact queries of the obstacle made (else 0)
 };

@@ -33,7 +33,7 @@ struct SphereSource {
 
 /// A file-backed obstacle (mesh, tetmesh, octomap).
 struct FileSource {
-  std::string path;          ///< resolved against the scene's folder
+  std::string path;             ///< resolved against the scene's folder
   std::string path_as_written;  ///< the `file` value as the scene has it
   /// Scene units per file unit (file `units` over scene `units`).
   double scale = 1.0;

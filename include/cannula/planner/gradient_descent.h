@@ -22,8 +22,8 @@ struct Bounds {
 };
 
 struct GradientDescentOptions {
-  double initial_step = 1e-4;        ///< first trial movement distance along -g/|g|
-  double armijo_sigma = 1e-4;        ///< sufficient-decrease constant
+  double initial_step = 1e-4;  ///< first trial movement distance along -g/|g|
+  double armijo_sigma = 1e-4;  ///< sufficient-decrease constant
   int max_iterations = 500;
   double function_tolerance = 1e-10;  ///< relative improvement that ends a solve
   /// Central-difference step per coordinate (one-sided at a bound).
@@ -45,9 +45,9 @@ struct GradientDescentSummary {
 
 /// Minimises f over the box from x (projected first), in place. `stop`, when
 /// given, is asked after every iteration whether to end the solve early.
-GradientDescentSummary gradientDescent(const std::function<double(const Eigen::VectorXd&)>& f,
-                                       const Bounds& bounds, Eigen::VectorXd& x,
-                                       const GradientDescentOptions& options,
-                                       const std::function<bool(const Eigen::VectorXd&)>& stop = {});
+GradientDescentSummary gradientDescent(
+    const std::function<double(const Eigen::VectorXd&)>& f, const Bounds& bounds,
+    Eigen::VectorXd& x, const GradientDescentOptions& options,
+    const std::function<bool(const Eigen::VectorXd&)>& stop = {});
 
 }  // namespace cannula::planner

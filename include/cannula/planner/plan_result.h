@@ -52,10 +52,10 @@ struct PlanResult {
   // Diagnostics.
   /// The method that planned it (none for a plan read without one).
   std::optional<Method> method;
-  int restarts = 0;        ///< restarts run
+  int restarts = 0;          ///< restarts run
   int checked_restarts = 0;  ///< restarts whose validity was checked (see RestartOutcome)
   int valid_restarts = 0;    ///< checked restarts that ended in a valid plan
-  long evaluations = 0;    ///< objective evaluations, all restarts
+  long evaluations = 0;      ///< objective evaluations, all restarts
   /// The time limit stopped the restarts (the plan may still be a success:
   /// a valid plan found in time counts).
   bool timed_out = false;
