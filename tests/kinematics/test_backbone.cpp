@@ -4,12 +4,11 @@
 #include <cmath>
 #include <random>
 
+#include "cannula/core/math.h"
 #include "cannula/kinematics/kinematic_model.h"
 
 namespace cannula::kinematics {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 Tube curved(double r, double max_length = 1e9) {
   Tube t;

@@ -7,21 +7,18 @@
 #include "cannula/kinematics/jacobian.h"
 #include "cannula/kinematics/kinematic_model.h"
 #include "finite_difference.h"
+#include "kinematics_test_util.h"
 
 namespace cannula::kinematics {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using test::curved;
+using test::randomConfiguration;
+
 // Central differences: truncation ~ h^2 |P'''|, rounding ~ 1e-16 |P| / h;
 // with h = 1e-5 and lengths up to ~20 both stay far below this.
 constexpr double kStep = 1e-5;
 constexpr double kTol = 1e-6;
-
-Tube curved(double r) {
-  Tube t;
-  t.curvature = 1.0 / r;
-  return t;
-}
 
 // The paper's three tubes, a mix with straight tubes, and a single straight
 // tube, at a tilted base so no axis is special.
@@ -34,16 +31,6 @@ std::vector<CircularArcModel> models() {
           CircularArcModel({curved(10), curved(5), curved(2)}, tilted),
           CircularArcModel({Tube{}, curved(4), Tube{}, curved(1.5)}, tilted),
           CircularArcModel({Tube{}}, tilted)};
-}
-
-Configuration randomConfiguration(const KinematicModel& model, std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> length(0.05, 12.0), angle(0.0, 2.0 * kPi);
-  Configuration q(static_cast<Eigen::Index>(model.dof()));
-  for (std::size_t i = 0; i < model.tubeCount(); ++i) {
-    q[2 * i] = length(rng);
-    q[2 * i + 1] = angle(rng);
-  }
-  return q;
 }
 
 void expectMatrixNear(const Eigen::MatrixXd& analytic, const Eigen::MatrixXd& numeric, double tol) {

@@ -13,19 +13,17 @@
 #include "cannula/kinematics/jacobian.h"
 #include "cannula/kinematics/kinematic_model.h"
 #include "finite_difference.h"
+#include "kinematics_test_util.h"
 
 namespace cannula::kinematics {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using test::curved;
+using test::OpaqueModel;
+using test::randomConfiguration;
+
 constexpr double kStep = 1e-5;
 constexpr double kTol = 1e-6;
-
-Tube curved(double r) {
-  Tube t;
-  t.curvature = 1.0 / r;
-  return t;
-}
 
 std::vector<CircularArcModel> models() {
   const BasePose tilted =
@@ -36,30 +34,6 @@ std::vector<CircularArcModel> models() {
           CircularArcModel({Tube{}, curved(4), Tube{}, curved(1.5)}, tilted),
           CircularArcModel({Tube{}}, tilted)};
 }
-
-Configuration randomConfiguration(const KinematicModel& model, std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> length(0.05, 12.0), angle(0.0, 2.0 * kPi);
-  Configuration q(static_cast<Eigen::Index>(model.dof()));
-  for (std::size_t i = 0; i < model.tubeCount(); ++i) {
-    q[2 * i] = length(rng);
-    q[2 * i + 1] = angle(rng);
-  }
-  return q;
-}
-
-// Forwards the required members to a CircularArcModel and nothing else: a
-// model without any optional capability.
-class OpaqueModel final : public KinematicModel {
- public:
-  explicit OpaqueModel(const CircularArcModel& inner) : inner_(inner) {}
-  std::size_t tubeCount() const override { return inner_.tubeCount(); }
-  const Tube& tube(std::size_t i) const override { return inner_.tube(i); }
-  const BasePose& base() const override { return inner_.base(); }
-  Backbone backbone(const Configuration& q) const override { return inner_.backbone(q); }
-
- private:
-  const CircularArcModel& inner_;
-};
 
 void expectMatrixNear(const Eigen::MatrixXd& analytic, const Eigen::MatrixXd& numeric, double tol) {
   ASSERT_EQ(analytic.rows(), numeric.rows());

@@ -7,9 +7,14 @@
 #include "cannula/geometry/sphere.h"
 #include "cannula/planner/cost.h"
 #include "finite_difference.h"
+#include "kinematics_test_util.h"
 
 namespace cannula::planner {
 namespace {
+
+using test::curved;
+using test::OpaqueModel;
+using test::randomConfiguration;
 
 using geometry::ObstacleSet;
 using geometry::Sphere;
@@ -18,16 +23,9 @@ using kinematics::CircularArcModel;
 using kinematics::Configuration;
 using kinematics::Tube;
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kSpacing = 0.5;
 constexpr double kEps = 0.01;
 constexpr double kStep = 1e-6;
-
-Tube curved(double r) {
-  Tube t;
-  t.curvature = 1.0 / r;
-  return t;
-}
 
 // A box's signed distance (exact outside and inside), without a gradient:
 // exercises the central-difference fallback for obstacles that give none.
@@ -44,22 +42,6 @@ class GradientFreeBox final : public geometry::Obstacle {
 
  private:
   Eigen::Vector3d center_, half_;
-};
-
-// Delegates to a CircularArcModel but is not one: the cost must fall back to
-// differencing the whole cost.
-class OpaqueModel final : public kinematics::KinematicModel {
- public:
-  explicit OpaqueModel(const CircularArcModel& inner) : inner_(inner) {}
-  std::size_t tubeCount() const override { return inner_.tubeCount(); }
-  const Tube& tube(std::size_t i) const override { return inner_.tube(i); }
-  const kinematics::BasePose& base() const override { return inner_.base(); }
-  kinematics::Backbone backbone(const Configuration& q) const override {
-    return inner_.backbone(q);
-  }
-
- private:
-  const CircularArcModel& inner_;
 };
 
 ObstacleSet paperLikeSpheres() {
@@ -85,17 +67,6 @@ bool nearCountChange(const Configuration& q, std::size_t tubes) {
     if (std::abs(r - std::round(r)) * kSpacing < 1e2 * kStep) return true;
   }
   return false;
-}
-
-Configuration randomConfiguration(std::size_t tubes, std::mt19937_64& rng, double min_length,
-                                  double max_length) {
-  std::uniform_real_distribution<double> length(min_length, max_length), angle(0.0, 2.0 * kPi);
-  Configuration q(static_cast<Eigen::Index>(2 * tubes));
-  for (std::size_t i = 0; i < tubes; ++i) {
-    q[2 * i] = length(rng);
-    q[2 * i + 1] = angle(rng);
-  }
-  return q;
 }
 
 // Each entry within a relative 1e-5 of the gradient's size (central

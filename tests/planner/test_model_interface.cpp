@@ -14,6 +14,7 @@
 #include "cannula/evaluation/problem.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/planner/cost.h"
+#include "kinematics_test_util.h"
 
 // Counting malloc, calloc and realloc of the whole test binary (operator new
 // and Eigen's heap both end in malloc): glibc's own allocator stays in charge
@@ -46,6 +47,10 @@ void* realloc(void* pointer, std::size_t size) noexcept {
 namespace cannula::planner {
 namespace {
 
+using test::curved;
+using test::OpaqueModel;
+using test::randomConfiguration;
+
 using evaluation::loadProblem;
 using evaluation::Problem;
 
@@ -57,16 +62,9 @@ using kinematics::Configuration;
 using kinematics::KinematicModel;
 using kinematics::Tube;
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kSpacing = 0.5;
 constexpr double kEps = 0.01;
 const std::string kExample = std::string(CANNULA_ASSETS_DIR) + "/example/example.json";
-
-Tube curved(double r) {
-  Tube t;
-  t.curvature = 1.0 / r;
-  return t;
-}
 
 BasePose upright() {
   const Eigen::Vector3d ref(1, 0, 0);
@@ -81,31 +79,6 @@ ObstacleSet paperLikeSpheres() {
                       std::make_shared<Sphere>(Eigen::Vector3d(7.0, 6.5, 14.5), 2.0),
                       std::make_shared<Sphere>(Eigen::Vector3d(14.0, 12.5, 4.0), 1.5)});
 }
-
-Configuration randomConfiguration(std::size_t tubes, std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> length(0.05, 12.0), angle(0.0, 2.0 * kPi);
-  Configuration q(static_cast<Eigen::Index>(2 * tubes));
-  for (std::size_t i = 0; i < tubes; ++i) {
-    q[2 * i] = length(rng);
-    q[2 * i + 1] = angle(rng);
-  }
-  return q;
-}
-
-// Only the required members, forwarded: no capability.
-class OpaqueModel final : public KinematicModel {
- public:
-  explicit OpaqueModel(const CircularArcModel& inner) : inner_(inner) {}
-  std::size_t tubeCount() const override { return inner_.tubeCount(); }
-  const Tube& tube(std::size_t i) const override { return inner_.tube(i); }
-  const BasePose& base() const override { return inner_.base(); }
-  kinematics::Backbone backbone(const Configuration& q) const override {
-    return inner_.backbone(q);
-  }
-
- private:
-  const CircularArcModel& inner_;
-};
 
 // Every member forwarded, capabilities included, but not a CircularArcModel:
 // the planner must treat it exactly as the model it wraps.
