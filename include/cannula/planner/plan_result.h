@@ -26,7 +26,8 @@ struct RestartOutcome {
   double cost = 0.0;
   double tip_error = 0.0;
   /// For a checked restart: to validation_tolerance (paper method), or the
-  /// smallest value the validity check met (others; an upper bound).
+  /// smallest value the validity check met (others; an upper bound, +inf
+  /// when every distance it asked was cut short above its bound).
   double min_clearance = 0.0;
 };
 
