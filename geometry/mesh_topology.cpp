@@ -325,8 +325,13 @@ int rootOf(const Parents& parent, int v) {
 Parents unionNearby(const std::vector<int>& open, const std::vector<Vec3>& V, double tolerance,
                     const Vec3& lo) {
   struct CellHash {
+    // In unsigned arithmetic, where wrapping is defined: cell indices reach
+    // 1e13 and more (a box diagonal over 1e-9 of it), and their products with
+    // the primes overflow a signed 64-bit integer.
     std::size_t operator()(const std::array<std::int64_t, 3>& c) const {
-      return static_cast<std::size_t>((c[0] * 73856093) ^ (c[1] * 19349663) ^ (c[2] * 83492791));
+      const auto u = [](std::int64_t x) { return static_cast<std::uint64_t>(x); };
+      return static_cast<std::size_t>((u(c[0]) * 73856093u) ^ (u(c[1]) * 19349663u) ^
+                                      (u(c[2]) * 83492791u));
     }
   };
   auto cellOf = [&](const Vec3& v) {
