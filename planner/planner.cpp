@@ -164,7 +164,7 @@ void judgeFinished(const Search& search, std::vector<Slot>& slots,
 // until the schedule's end; returns the slots, of which [0, schedule.end())
 // count. Each worker runs one restart at a time, so at most threads - 1
 // restarts past the decided end are wasted (and discarded).
-std::vector<Slot> runRestarts(const Search& search, detail::RestartSchedule& schedule, int cap) {
+std::vector<Slot> runRestarts(const Search& search, detail::RestartSchedule& schedule) {
   std::vector<Slot> slots(static_cast<std::size_t>(schedule.end()));
   std::mutex mutex;
   int next = 0;  // next restart to hand out
@@ -191,7 +191,7 @@ std::vector<Slot> runRestarts(const Search& search, detail::RestartSchedule& sch
       }
     }
   };
-  const int threads = std::max(1, std::min(search.options.threads, cap));
+  const int threads = std::max(1, std::min(search.options.threads, schedule.cap()));
   std::vector<std::thread> pool;
   for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
   worker();
@@ -278,10 +278,9 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
 
   // Restarts [0, restarts) always count; the paper method, the reference,
   // never stops early (patience 0) and validates every restart in full.
-  const int minimum = std::max(options_.restarts, 1);
-  const int cap = std::max(options_.restartCap(), minimum);
-  detail::RestartSchedule schedule(minimum, cap, paper ? 0 : options_.patience);
-  std::vector<Slot> slots = runRestarts(search, schedule, cap);
+  detail::RestartSchedule schedule(options_.restarts, options_.restartCap(),
+                                   paper ? 0 : options_.patience);
+  std::vector<Slot> slots = runRestarts(search, schedule);
   Selection selection = selectPlan(search, slots, schedule.end(), result);
 
   Attempt* chosen = selection.chosen();
@@ -306,7 +305,8 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
     result.status = PlanStatus::kSuccess;
   } else {
     result.status = PlanStatus::kFailed;
-    result.reason = failureReason(options_, result.restarts, minimum, selection.timed_out, chosen);
+    result.reason =
+        failureReason(options_, result.restarts, schedule.minimum(), selection.timed_out, chosen);
   }
   result.time_s = now() - started;
   return result;

@@ -16,7 +16,13 @@ namespace cannula::planner::detail {
 /// Not thread safe: the planner calls it under its lock.
 class RestartSchedule {
  public:
+  /// Clamps its arguments to a sensible run: at least one restart, a cap
+  /// of at least the minimum, no negative patience.
   RestartSchedule(int minimum, int cap, int patience);
+
+  /// The restarts that always count, and the most that may run in all.
+  int minimum() const { return minimum_; }
+  int cap() const { return cap_; }
 
   /// Restarts that count are [0, end()); end() only shrinks, except once
   /// when the run is extended past the minimum.
