@@ -87,12 +87,17 @@ add_library(cannula_planner
   planner/sqp_solver.cpp
   planner/validation.cpp
   planner/restart_schedule.cpp
+  planner/tip_table.cpp
   planner/planner.cpp)
 add_library(cannula::planner ALIAS cannula_planner)
 target_link_libraries(cannula_planner PUBLIC cannula_geometry cannula_kinematics PRIVATE Threads::Threads)
 # SLSQP for the "sqp" method (planner/sqp_solver.cpp).
 find_package(NLopt REQUIRED)
 target_link_libraries(cannula_planner PRIVATE NLopt::nlopt)
+# The global stage's k-d tree of sampled tips (planner/tip_table.cpp);
+# header-only, so installed consumers do not need it.
+find_package(nanoflann REQUIRED)
+target_link_libraries(cannula_planner PRIVATE $<BUILD_INTERFACE:nanoflann::nanoflann>)
 target_compile_options(cannula_planner PRIVATE ${CANNULA_WARNINGS})
 
 # --- io: scene, plan and result files (CONTRACT) -----------------------------

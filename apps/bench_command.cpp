@@ -26,6 +26,7 @@ struct BenchArgs {
   double paper_time_limit = 60.0;
   double time_limit = -1.0;
   bool scaling = false;
+  bool no_exhaustive = false;
   evaluation::ScalingOptions scaling_options;
   std::string scaling_dir;
   std::string json;
@@ -88,6 +89,12 @@ int runBenchCommand(const BenchArgs& args) {
     evaluation::BenchMethod d = def;
     d.max_targets = def_targets;
     m.push_back(d);
+    if (method == planner::Method::kSqp && !args.no_exhaustive) {
+      // The quality reference: the same targets, every restart, no global stage.
+      evaluation::BenchMethod x = d;
+      x.exhaustive = true;
+      m.push_back(x);
+    }
     if (method != planner::Method::kPaper) {
       evaluation::BenchMethod p = paper;
       p.max_targets = paper_targets;
@@ -192,6 +199,9 @@ void addBenchCommand(CLI::App& app, Run& run) {
   cmd->add_flag("--scaling", args->scaling,
                 "Also the scaling table (default method): 6/60/600 spheres, 20k/200k/1M "
                 "triangles, 3/5 tubes");
+  cmd->add_flag("--no-exhaustive", args->no_exhaustive,
+                "Skip the quality reference (sqp-exhaustive: every restart, no early stop, no "
+                "global stage) on the protocol and anatomy scenes");
   cmd->add_option("--scaling-environments", args->scaling_options.environments,
                   "Environments per scaling row (default 2)")
       ->check(CLI::Range(1, 26));

@@ -87,6 +87,51 @@ Planner::Planner(const kinematics::KinematicModel& model, const geometry::Obstac
       options_(std::move(options)) {
   if (cost_obstacles.size() != obstacles.size())
     throw std::invalid_argument("Planner: cost_obstacles must stand one for one for obstacles");
+  if (usesGlobalStage(options_)) {
+    const TipTableOptions table = tipTableOptions(options_);
+    if (options_.tip_table != nullptr &&
+        options_.tip_table->key() == TipTable::keyFor(model_, table))
+      tip_table_ = options_.tip_table;
+    else
+      tip_table_ = std::make_shared<const TipTable>(
+          TipTable::build(model_, table, std::max(1, options_.threads)));
+  }
+  options_.tip_table.reset();  // held in tip_table_
+}
+
+bool usesGlobalStage(const PlannerOptions& options) {
+  return options.method == Method::kSqp && options.global_samples > 0 && options.global_starts > 0;
+}
+
+TipTableOptions tipTableOptions(const PlannerOptions& options) {
+  TipTableOptions t;
+  t.samples = options.global_samples;
+  t.straight_length = options.straight_initial_length;
+  return t;
+}
+
+std::vector<Eigen::VectorXd> Planner::globalStarts(const Eigen::Vector3d& target_W) const {
+  std::vector<Eigen::VectorXd> starts;
+  if (tip_table_ == nullptr || !target_W.allFinite()) return starts;
+  const kinematics::BasePose& base = model_.base();
+  const Eigen::Vector3d target_B = base.R_WB.transpose() * (target_W - base.p_WB);
+  std::vector<std::size_t> near;
+  tip_table_->nearest(
+      target_B,
+      static_cast<std::size_t>(std::max(options_.global_candidates, options_.global_starts)), near);
+  // The optimizer's cost of each candidate (the stand-ins where given).
+  const CostFunction cost(model_, cost_obstacles_, options_.spacing, options_.barrier_distance);
+  CostFunction::Workspace workspace = cost.makeWorkspace();
+  std::vector<std::pair<double, std::size_t>> ranked;
+  ranked.reserve(near.size());
+  for (const std::size_t i : near) {
+    const double c = cost.cost(tip_table_->configuration(i), workspace);
+    ranked.emplace_back(std::isfinite(c) ? c : std::numeric_limits<double>::infinity(), i);
+  }
+  std::sort(ranked.begin(), ranked.end());
+  const std::size_t n = std::min(ranked.size(), static_cast<std::size_t>(options_.global_starts));
+  for (std::size_t k = 0; k < n; ++k) starts.push_back(tip_table_->configuration(ranked[k].second));
+  return starts;
 }
 
 namespace {
@@ -121,14 +166,22 @@ struct Search {
   ValidationOptions full;     // reports clearance to validation_tolerance
   ValidationOptions certify;  // decides validity only
   bool paper;
+  // Restarts [0, seeds.size()) start from these (the global stage), restart
+  // r past them from initialConfiguration's stream r.
+  std::vector<Eigen::VectorXd> seeds;
 };
+
+Eigen::VectorXd startOf(const Search& search, int r) {
+  if (r < static_cast<int>(search.seeds.size())) return search.seeds[static_cast<std::size_t>(r)];
+  return initialConfiguration(search.model, search.options, r);
+}
 
 // Restart r from its own initial configuration: solved, costed, and (the
 // paper method, the reference) validated in full.
 Slot runRestart(const Search& search, int r) {
   Slot slot;
-  detail::SolveOutcome solved = (search.paper ? &detail::paperSolve : &detail::sqpSolve)(
-      search.context, initialConfiguration(search.model, search.options, r));
+  detail::SolveOutcome solved =
+      (search.paper ? &detail::paperSolve : &detail::sqpSolve)(search.context, startOf(search, r));
   slot.evaluations = solved.evaluations;
   slot.timed_out = solved.timed_out || search.context.pastDeadline();
   slot.attempt.q = std::move(solved.q);
@@ -269,7 +322,8 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   const Bounds bounds = detail::configurationBounds(model_);
   detail::SolveContext context{model_, cost, bounds, target_W, options_, now, std::nullopt};
   if (options_.hasTimeLimit()) context.deadline = started + options_.time_limit;
-  Search search{model_, obstacles_, target_W, options_, cost, context, {}, {}, paper};
+  Search search{model_, obstacles_, target_W, options_, cost, context, {}, {}, paper, {}};
+  if (!paper) search.seeds = globalStarts(target_W);
   search.full.tolerance = options_.tolerance;
   search.full.clearance = clearance_;
   search.full.accuracy = options_.validation_tolerance;
@@ -278,6 +332,7 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
 
   // Restarts [0, restarts) always count; the paper method, the reference,
   // never stops early (patience 0) and validates every restart in full.
+  // The global stage's restarts are the first of `restarts` (and of the cap).
   detail::RestartSchedule schedule(options_.restarts, options_.restartCap(),
                                    paper ? 0 : options_.patience);
   std::vector<Slot> slots = runRestarts(search, schedule);

@@ -90,6 +90,41 @@ BenchRatios benchRatios(const BenchStats& numerator, const BenchStats& denominat
           ratio(numerator.median_cost, denominator.median_cost)};
 }
 
+std::string BenchMethod::label() const {
+  return std::string(planner::methodName(method)) + (exhaustive ? "-exhaustive" : "");
+}
+
+BenchQuality benchQuality(const BenchMethodRun& run, const BenchMethodRun& reference,
+                          double bound) {
+  BenchQuality q;
+  q.bound = bound;
+  std::map<std::pair<std::size_t, std::size_t>, const BenchTarget*> mine;
+  for (const BenchTarget& t : run.targets) mine[{t.scene, t.target}] = &t;
+  std::vector<double> ratios;
+  q.worst_ratio = kNaN;
+  for (const BenchTarget& r : reference.targets) {
+    if (!r.success) continue;
+    const auto it = mine.find({r.scene, r.target});
+    if (it == mine.end() || !it->second->success) {
+      ++q.run_missed;
+      continue;
+    }
+    const double x =
+        r.cost > 0.0 ? it->second->cost / r.cost : (it->second->cost > 0.0 ? kNaN : 1.0);
+    ++q.paired;
+    if (!std::isfinite(x)) continue;
+    ratios.push_back(x);
+    if (x > bound) ++q.above;
+    if (!(x <= q.worst_ratio)) {
+      q.worst_ratio = x;
+      q.worst_scene = r.scene;
+      q.worst_target = r.target;
+    }
+  }
+  q.median_ratio = median(ratios);
+  return q;
+}
+
 BenchStats pairedStats(const BenchMethodRun& run, const BenchMethodRun& reference) {
   std::set<std::pair<std::size_t, std::size_t>> keys;
   for (const BenchTarget& t : reference.targets) keys.insert({t.scene, t.target});
@@ -133,6 +168,11 @@ BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
                                                : io::parseScene(scenes[i].text, scenes[i].path);
       scene.planner.method = m.method;
       scene.planner.threads = 1;
+      if (m.exhaustive) {
+        scene.planner.patience = 0;
+        scene.planner.max_restarts = scene.planner.restarts;
+        scene.planner.global_starts = 0;
+      }
       if (m.time_limit) scene.planner.time_limit = *m.time_limit;
       const std::vector<Eigen::Vector3d> targets = io::batchTargets(scene);
       const auto problem = std::make_unique<Problem>(std::move(scene), problem_options);
@@ -161,7 +201,7 @@ BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
       if (log) {
         char line[256];
         std::snprintf(line, sizeof line, "%s: %s, %s: setup %.3f s, %zu/%zu valid in %.3f s",
-                      name.c_str(), group.scene_names[i].c_str(), planner::methodName(m.method),
+                      name.c_str(), group.scene_names[i].c_str(), m.label().c_str(),
                       run.setup_s.back(), ok, n, seconds(scene_started));
         log(line);
       }
@@ -313,9 +353,15 @@ std::string pad(const std::string& s, std::size_t width, bool left = false) {
   return left ? s + std::string(width - s.size(), ' ') : std::string(width - s.size(), ' ') + s;
 }
 
+const BenchMethodRun* findExhaustive(const BenchGroup& g) {
+  for (const BenchMethodRun& m : g.methods)
+    if (m.spec.exhaustive) return &m;
+  return nullptr;
+}
+
 const BenchMethodRun* findMethod(const BenchGroup& g, planner::Method method) {
   for (const BenchMethodRun& m : g.methods)
-    if (m.spec.method == method) return &m;
+    if (m.spec.method == method && !m.spec.exhaustive) return &m;
   return nullptr;
 }
 
@@ -386,8 +432,8 @@ std::string benchText(const std::vector<BenchGroup>& groups, planner::Method def
     out << "\n== " << g.name << ": " << g.scene_names.size()
         << (g.scene_names.size() == 1 ? " scene, " : " scenes, ") << all << " targets ==\n";
     for (const BenchMethodRun& m : g.methods) {
-      out << "setup " << planner::methodName(m.spec.method) << ": " << fmt(sum(m.setup_s), "%.3f")
-          << " s total, " << fmt(maxOf(m.setup_s), "%.3f") << " s max per scene, peak memory +"
+      out << "setup " << m.spec.label() << ": " << fmt(sum(m.setup_s), "%.3f") << " s total, "
+          << fmt(maxOf(m.setup_s), "%.3f") << " s max per scene, peak memory +"
           << fmt(maxOf(m.setup_peak_mib), "%.1f") << " MiB max";
       out << fieldText(m);
       const std::string lim = limitText(m.spec);
@@ -395,8 +441,7 @@ std::string benchText(const std::vector<BenchGroup>& groups, planner::Method def
       out << "\n";
     }
     out << header;
-    for (const BenchMethodRun& m : g.methods)
-      out << statsRow(planner::methodName(m.spec.method), m.stats);
+    for (const BenchMethodRun& m : g.methods) out << statsRow(m.spec.label(), m.stats);
     const BenchMethodRun* d = findMethod(g, default_method_id);
     const BenchMethodRun* r = findMethod(g, reference_method_id);
     if (d != nullptr && r != nullptr && d != r) {
@@ -416,6 +461,18 @@ std::string benchText(const std::vector<BenchGroup>& groups, planner::Method def
       out << "ratio " << label << " / " << reference_method << ": median time "
           << fmt(q.median_time) << ", mean time " << fmt(q.mean_time) << ", median cost "
           << fmt(q.median_cost) << "\n";
+    }
+    const BenchMethodRun* x = findExhaustive(g);
+    if (d != nullptr && x != nullptr) {
+      const BenchQuality q = benchQuality(*d, *x);
+      out << "quality " << d->spec.label() << " / " << x->spec.label()
+          << " (per target, both valid on " << q.paired << "): median cost ratio "
+          << fmt(q.median_ratio) << ", worst " << fmt(q.worst_ratio);
+      if (std::isfinite(q.worst_ratio))
+        out << " (" << g.scene_names[q.worst_scene] << " target " << q.worst_target << ")";
+      out << ", " << q.above << " above " << fmt(q.bound, "%g") << "; " << q.run_missed
+          << " valid for " << x->spec.label() << " only; median time "
+          << fmt(1e3 * d->stats.median_s) << " ms vs " << fmt(1e3 * x->stats.median_s) << " ms\n";
     }
   }
   for (const BenchGroup& g : groups) {
@@ -494,7 +551,7 @@ std::string benchJson(const std::vector<BenchGroup>& groups, planner::Method def
     J methods = J::array();
     for (const BenchMethodRun& m : g.methods) {
       J mj;
-      mj["method"] = planner::methodName(m.spec.method);
+      mj["method"] = m.spec.label();
       mj["max_targets_per_scene"] = m.spec.max_targets;
       mj["time_limit_s"] = m.spec.time_limit ? number(*m.spec.time_limit) : J(nullptr);
       J setup = J::array();
@@ -538,6 +595,20 @@ std::string benchJson(const std::vector<BenchGroup>& groups, planner::Method def
       j["ratio"] = {{"numerator", default_method},       {"denominator", reference_method},
                     {"numerator_stats", statsJson(num)}, {"median_time", number(q.median_time)},
                     {"mean_time", number(q.mean_time)},  {"median_cost", number(q.median_cost)}};
+    }
+    const BenchMethodRun* x = findExhaustive(g);
+    if (d != nullptr && x != nullptr) {
+      const BenchQuality q = benchQuality(*d, *x);
+      j["quality"] = {{"numerator", d->spec.label()},
+                      {"reference", x->spec.label()},
+                      {"paired", q.paired},
+                      {"reference_only_valid", q.run_missed},
+                      {"median_ratio", number(q.median_ratio)},
+                      {"worst_ratio", number(q.worst_ratio)},
+                      {"worst_scene", q.worst_scene},
+                      {"worst_target", q.worst_target},
+                      {"bound", q.bound},
+                      {"above_bound", q.above}};
     }
     list.push_back(j);
   }

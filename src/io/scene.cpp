@@ -219,6 +219,9 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
                  "cost_settle",
                  "sqp_evaluations",
                  "patience",
+                 "global_samples",
+                 "global_candidates",
+                 "global_starts",
                  "threads",
                  "distance_fields",
                  "field_cell",
@@ -277,6 +280,9 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
     o.cost_settle = r.nonNegative(*v, key("cost_settle"));
   count("sqp_evaluations", o.sqp_evaluations, 1);
   count("patience", o.patience, 0);
+  count("global_samples", o.global_samples, 0);
+  count("global_candidates", o.global_candidates, 1);
+  count("global_starts", o.global_starts, 0);
   count("threads", o.threads, 1);
   if (const Json* v = r.find(j, "distance_fields"))
     o.distance_fields = r.boolean(*v, key("distance_fields"));

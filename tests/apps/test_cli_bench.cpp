@@ -4,6 +4,7 @@
 // No test depends on a time value.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -56,10 +57,11 @@ TEST_F(CliBench, TableIsConsistentAndMatchesTheJson) {
   std::vector<std::string> ratio;
   for (const std::string& l : lines(run_->out)) {
     const std::vector<std::string> w = words(l);
-    if (w.size() == 8 && (w[0] == "sqp" || w[0] == "paper")) rows[w[0]] = w;
+    if (w.size() == 8 && (w[0] == "sqp" || w[0] == "paper" || w[0] == "sqp-exhaustive"))
+      rows[w[0]] = w;
     if (l.rfind("ratio sqp / paper:", 0) == 0) ratio = w;
   }
-  ASSERT_EQ(rows.size(), 2u) << run_->out;
+  ASSERT_EQ(rows.size(), 3u) << run_->out;
   ASSERT_EQ(ratio.size(), 13u)
       << run_->out;  // ratio sqp / paper: median time X, mean time Y, median cost Z
   for (const auto& [method, w] : rows) {
@@ -86,7 +88,7 @@ TEST_F(CliBench, TableIsConsistentAndMatchesTheJson) {
   ASSERT_EQ(j["groups"].size(), 1u);
   const auto& g = j["groups"][0];
   EXPECT_EQ(g["kind"], "protocol");
-  ASSERT_EQ(g["methods"].size(), 2u);
+  ASSERT_EQ(g["methods"].size(), 3u);
   for (const auto& m : g["methods"]) {
     const std::vector<std::string>& w = rows[m["method"].get<std::string>()];
     const auto& s = m["stats"];
@@ -109,6 +111,38 @@ TEST_F(CliBench, TableIsConsistentAndMatchesTheJson) {
   }
   EXPECT_NEAR(g["ratio"]["median_time"].get<double>(), value(ratio[6]), kPrinted * value(ratio[6]));
   EXPECT_NEAR(g["ratio"]["mean_time"].get<double>(), value(ratio[9]), kPrinted * value(ratio[9]));
+}
+
+// The quality line and JSON: per-target cost ratios sqp / sqp-exhaustive,
+// recomputed here from the JSON's per-target costs.
+TEST_F(CliBench, QualityRatiosAgreeWithThePerTargetCosts) {
+  ASSERT_EQ(run_->code, 0) << run_->err;
+  std::string line;
+  for (const std::string& l : lines(run_->out))
+    if (l.rfind("quality sqp / sqp-exhaustive", 0) == 0) line = l;
+  ASSERT_FALSE(line.empty()) << run_->out;
+  const nlohmann::json j = nlohmann::json::parse(cannula::test::readText(json_path_));
+  const auto& g = j["groups"][0];
+  std::map<std::string, const nlohmann::json*> by;
+  for (const auto& m : g["methods"]) by[m["method"].get<std::string>()] = &m;
+  ASSERT_EQ(by.count("sqp-exhaustive"), 1u);
+  std::vector<double> ratios;
+  const auto& mine = (*by["sqp"])["targets"];
+  const auto& ref = (*by["sqp-exhaustive"])["targets"];
+  ASSERT_EQ(mine.size(), ref.size());
+  for (std::size_t i = 0; i < ref.size(); ++i)
+    if (mine[i]["success"].get<bool>() && ref[i]["success"].get<bool>())
+      ratios.push_back(mine[i]["cost"].get<double>() / ref[i]["cost"].get<double>());
+  ASSERT_FALSE(ratios.empty());
+  const auto& q = g["quality"];
+  EXPECT_EQ(q["paired"].get<std::size_t>(), ratios.size());
+  EXPECT_DOUBLE_EQ(q["worst_ratio"].get<double>(), *std::max_element(ratios.begin(), ratios.end()));
+  std::sort(ratios.begin(), ratios.end());
+  const double median = ratios.size() % 2 == 1
+                            ? ratios[ratios.size() / 2]
+                            : 0.5 * (ratios[ratios.size() / 2 - 1] + ratios[ratios.size() / 2]);
+  EXPECT_NEAR(q["median_ratio"].get<double>(), median, 1e-12);
+  EXPECT_NE(line.find("both valid on " + std::to_string(ratios.size())), std::string::npos) << line;
 }
 
 TEST_F(CliBench, ProgressGoesToStderr) {

@@ -47,7 +47,8 @@ TEST(Restarts, GoOnPastTheMinimumUntilAValidPlan) {
   const auto problem = loadProblem(kExample);
   PlannerOptions only = problem->scene.planner;
   only.restarts = 1;
-  only.max_restarts = 1;  // exactly one restart: the old behaviour
+  only.max_restarts = 1;   // exactly one restart: the old behaviour
+  only.global_starts = 0;  // random restarts only (the global stage: test_tip_table.cpp)
   PlannerOptions more = only;
   more.max_restarts = 40;
   const Planner a = problem->plannerWith(only), b = problem->plannerWith(more);

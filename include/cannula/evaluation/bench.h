@@ -43,6 +43,13 @@ struct BenchMethod {
   std::size_t max_targets = 0;
   /// Per-target wall-clock limit replacing the scene's planner.time_limit (s; 0: none).
   std::optional<double> time_limit;
+  /// The quality reference ("sqp" only): every one of the scene's
+  /// planner.restarts random restarts runs (patience 0, max_restarts =
+  /// restarts), without the global stage: NLopt's SLSQP run exhaustively.
+  bool exhaustive = false;
+
+  /// "sqp", "paper", or "sqp-exhaustive".
+  std::string label() const;
 };
 
 /// One plan() call.
@@ -126,6 +133,21 @@ BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
                          const std::vector<BenchScene>& scenes,
                          const std::vector<BenchMethod>& methods, const BenchLog& log = {},
                          const ProblemOptions& problem = {});
+
+/// Per-target cost ratios of `run` to `reference` over the targets both
+/// planned validly: how much better or worse `run`'s plans are.
+struct BenchQuality {
+  std::size_t paired = 0;  ///< targets both planned validly
+  /// Targets `reference` planned validly and `run` did not (or did not run).
+  std::size_t run_missed = 0;
+  double median_ratio = 0.0;  ///< median of run cost / reference cost (NaN: none paired)
+  double worst_ratio = 0.0;   ///< the largest ratio (NaN: none paired)
+  std::size_t worst_scene = 0, worst_target = 0;  ///< where the largest ratio is
+  std::size_t above = 0;                          ///< targets whose ratio exceeds `bound`
+  double bound = 1.05;
+};
+BenchQuality benchQuality(const BenchMethodRun& run, const BenchMethodRun& reference,
+                          double bound = 1.05);
 
 /// Stats of `run` restricted to the (scene, target) pairs `reference` ran:
 /// the fair basis for ratios when the reference ran fewer targets.

@@ -7,11 +7,14 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
 
 namespace cannula::planner {
+
+class TipTable;
 
 /// The local method every restart runs (a scene's planner.method).
 enum class Method {
@@ -129,6 +132,24 @@ struct PlannerOptions {
   /// relative 1e-6 ("sqp" only; the paper method always runs every
   /// restart). 0: never stop early.
   int patience = 3;
+
+  // --- Global stage ("sqp" only) ---
+  /// A target's first `global_starts` restarts (of `restarts`, and of the
+  /// cap) start from sampled configurations of the robot (a TipTable of
+  /// `global_samples` configurations, built once per robot): of the
+  /// `global_candidates` samples whose tips lie nearest the target, the ones
+  /// of lowest cost c(q), lowest first. The random restarts follow (restart
+  /// k >= global_starts draws initialConfiguration's stream k, as without
+  /// the stage). The paper method, the reference, has none.
+  /// global_samples or global_starts 0: no global stage.
+  int global_samples = 16384;
+  int global_candidates = 64;
+  int global_starts = 4;
+  /// The table to seed from, when the caller has one for this robot (read
+  /// from a cache, shared by many planners); empty, or one of another
+  /// robot or sampling (TipTable::key() differs): the planner builds its
+  /// own at construction.
+  std::shared_ptr<const TipTable> tip_table;
 
   // --- Distance fields ("sqp" only) ---
   /// The optimizer's cost sees each mesh, tetmesh and octomap obstacle

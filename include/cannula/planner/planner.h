@@ -4,11 +4,14 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <memory>
+#include <vector>
 
 #include "cannula/geometry/obstacle_set.h"
 #include "cannula/kinematics/kinematic_model.h"
 #include "cannula/planner/options.h"
 #include "cannula/planner/plan_result.h"
+#include "cannula/planner/tip_table.h"
 
 namespace cannula::planner {
 
@@ -35,6 +38,15 @@ class Planner {
   PlanResult plan(const Eigen::Vector3d& target_W) const;
 
   const PlannerOptions& options() const { return options_; }
+  /// The global stage's table (options().global_samples sampled
+  /// configurations of the model), or null when the method has no global
+  /// stage.
+  const std::shared_ptr<const TipTable>& tipTable() const { return tip_table_; }
+
+  /// The configurations the global stage starts `target_W`'s first
+  /// restarts from, in restart order (see PlannerOptions::global_starts);
+  /// empty without a global stage.
+  std::vector<Eigen::VectorXd> globalStarts(const Eigen::Vector3d& target_W) const;
 
  private:
   const kinematics::KinematicModel& model_;
@@ -42,7 +54,15 @@ class Planner {
   const geometry::ObstacleSet& cost_obstacles_;
   double clearance_;
   PlannerOptions options_;
+  std::shared_ptr<const TipTable> tip_table_;
 };
+
+/// Whether `options` run a global stage: the "sqp" method with
+/// global_samples and global_starts above 0.
+bool usesGlobalStage(const PlannerOptions& options);
+
+/// The table options the planner builds its TipTable with.
+TipTableOptions tipTableOptions(const PlannerOptions& options);
 
 /// The restart's initial configuration: l_i uniform in [0, r_i] clamped to
 /// the tube's bounds (straight tubes: [0, min(max_length,

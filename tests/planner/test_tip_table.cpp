@@ -1,0 +1,239 @@
+// The global stage: the table of sampled tips (planner::TipTable) against
+// brute force and the model, and the planner's seeded restarts.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "cannula/evaluation/problem.h"
+#include "cannula/planner/cost.h"
+#include "cannula/planner/planner.h"
+#include "cannula/planner/tip_table.h"
+#include "kinematics_test_util.h"
+
+namespace cannula::planner {
+namespace {
+
+kinematics::CircularArcModel paperRobot(const kinematics::BasePose& base = {}) {
+  std::vector<kinematics::Tube> tubes = {test::curved(10.0), test::curved(5.0), test::curved(2.0)};
+  for (auto& t : tubes) t.max_length = 20.0;
+  tubes[1].min_length = 0.5;
+  return kinematics::CircularArcModel(tubes, base);
+}
+
+kinematics::BasePose tiltedBase() {
+  return kinematics::BasePose::fromDirection(Eigen::Vector3d(3.0, -2.0, 7.0),
+                                             Eigen::Vector3d(0.3, 1.0, 0.2));
+}
+
+TipTableOptions smallTable(int samples = 2000) {
+  TipTableOptions o;
+  o.samples = samples;
+  return o;
+}
+
+TEST(TipTable, HoldsEachSampleWithItsTipInTheBaseFrameWithinTheTubesRanges) {
+  const kinematics::BasePose base = tiltedBase();
+  const kinematics::CircularArcModel model = paperRobot(base);
+  const TipTable table = TipTable::build(model, smallTable());
+  ASSERT_EQ(table.size(), 2000u);
+  ASSERT_EQ(table.dof(), 6u);
+  for (std::size_t i = 0; i < table.size(); i += 7) {
+    const kinematics::Configuration q = table.configuration(i);
+    const Eigen::Vector3d tip_W = model.tip(q);
+    const Eigen::Vector3d expected_B = base.R_WB.transpose() * (tip_W - base.p_WB);
+    EXPECT_LT((table.tip_B(i) - expected_B).norm(), 1e-12) << i;
+    for (std::size_t t = 0; t < 3; ++t) {
+      const kinematics::Tube& tube = model.tube(t);
+      EXPECT_GE(kinematics::length(q, t), tube.min_length);
+      EXPECT_LE(kinematics::length(q, t), std::min(tube.max_length, 2.0 / tube.curvature));
+      EXPECT_GE(kinematics::rotation(q, t), 0.0);
+      EXPECT_LT(kinematics::rotation(q, t), kTwoPi);
+    }
+  }
+  EXPECT_THROW(table.configuration(table.size()), std::out_of_range);
+}
+
+TEST(TipTable, NearestMatchesBruteForce) {
+  const kinematics::CircularArcModel model = paperRobot();
+  const TipTable table = TipTable::build(model, smallTable());
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-12.0, 12.0);
+  std::vector<std::size_t> got;
+  for (int trial = 0; trial < 50; ++trial) {
+    const Eigen::Vector3d p(u(rng), u(rng), std::abs(u(rng)));
+    const std::size_t k = 1 + static_cast<std::size_t>(trial % 40);
+    table.nearest(p, k, got);
+    std::vector<std::pair<double, std::size_t>> all;
+    for (std::size_t i = 0; i < table.size(); ++i)
+      all.emplace_back((table.tip_B(i) - p).squaredNorm(), i);
+    std::sort(all.begin(), all.end());
+    ASSERT_EQ(got.size(), k);
+    for (std::size_t j = 0; j < k; ++j)
+      EXPECT_DOUBLE_EQ((table.tip_B(got[j]) - p).squaredNorm(), all[j].first) << trial << " " << j;
+  }
+  table.nearest(Eigen::Vector3d::Zero(), table.size() + 10, got);
+  EXPECT_EQ(got.size(), table.size());
+}
+
+TEST(TipTable, DoesNotDependOnTheThreadCountAndRoundTripsThroughItsBytes) {
+  const kinematics::CircularArcModel model = paperRobot();
+  const TipTable one = TipTable::build(model, smallTable(5000), 1);
+  const TipTable two = TipTable::build(model, smallTable(5000), 2);
+  const std::string bytes = one.serialize();
+  EXPECT_EQ(bytes, two.serialize());
+  const std::optional<TipTable> back = TipTable::deserialize(bytes, one.key());
+  ASSERT_TRUE(back.has_value());
+  EXPECT_EQ(back->serialize(), bytes);
+  EXPECT_EQ(back->size(), one.size());
+}
+
+TEST(TipTable, RefusesStaleCorruptOrTruncatedBytes) {
+  const kinematics::CircularArcModel model = paperRobot();
+  const TipTable table = TipTable::build(model, smallTable(300));
+  const std::string bytes = table.serialize();
+  EXPECT_FALSE(TipTable::deserialize(bytes, table.key() + 1).has_value());
+  EXPECT_FALSE(TipTable::deserialize(bytes.substr(0, bytes.size() - 9), table.key()).has_value());
+  EXPECT_FALSE(TipTable::deserialize("", table.key()).has_value());
+  std::string flipped = bytes;
+  flipped[bytes.size() / 2] = static_cast<char>(flipped[bytes.size() / 2] ^ 0x10);
+  EXPECT_FALSE(TipTable::deserialize(flipped, table.key()).has_value());
+  std::string magic = bytes;
+  magic[0] = 'X';
+  EXPECT_FALSE(TipTable::deserialize(magic, table.key()).has_value());
+}
+
+TEST(TipTable, KeyFollowsTheRobotNotItsBase) {
+  const TipTableOptions o = smallTable(100);
+  const std::uint64_t here = TipTable::keyFor(paperRobot(), o);
+  EXPECT_EQ(here, TipTable::keyFor(paperRobot(tiltedBase()), o));
+  std::vector<kinematics::Tube> tubes = {test::curved(10.0), test::curved(5.0), test::curved(2.5)};
+  for (auto& t : tubes) t.max_length = 20.0;
+  tubes[1].min_length = 0.5;
+  EXPECT_NE(here, TipTable::keyFor(kinematics::CircularArcModel(tubes, {}), o));
+  TipTableOptions more = o;
+  more.samples = 101;
+  EXPECT_NE(here, TipTable::keyFor(paperRobot(), more));
+  // A model that moves differently with the same tubes: another key.
+  class Mirrored final : public kinematics::KinematicModel {
+   public:
+    explicit Mirrored(const kinematics::CircularArcModel& m) : m_(m) {}
+    std::size_t tubeCount() const override { return m_.tubeCount(); }
+    const kinematics::Tube& tube(std::size_t i) const override { return m_.tube(i); }
+    const kinematics::BasePose& base() const override { return m_.base(); }
+    kinematics::Backbone backbone(const kinematics::Configuration& q) const override {
+      kinematics::Configuration r = q;
+      for (std::size_t t = 0; t < tubeCount(); ++t) kinematics::rotation(r, t) += 0.1;
+      return m_.backbone(r);
+    }
+
+   private:
+    const kinematics::CircularArcModel& m_;
+  };
+  const kinematics::CircularArcModel robot = paperRobot();
+  EXPECT_NE(here, TipTable::keyFor(Mirrored(robot), o));
+}
+
+const std::string kExample = std::string(CANNULA_ASSETS_DIR) + "/example/example.json";
+
+TEST(GlobalStage, StartsFromTheNearestSampledTipsLowestCostFirst) {
+  const auto problem = evaluation::loadProblem(kExample);
+  PlannerOptions o = problem->scene.planner;
+  o.method = Method::kSqp;
+  o.global_samples = 4000;
+  o.global_candidates = 32;
+  o.global_starts = 5;
+  const Planner planner = problem->plannerWith(o);
+  ASSERT_NE(planner.tipTable(), nullptr);
+  const TipTable& table = *planner.tipTable();
+  const Eigen::Vector3d target(10.0, 11.0, 12.0);
+  const std::vector<Eigen::VectorXd> starts = planner.globalStarts(target);
+  ASSERT_EQ(starts.size(), 5u);
+  // Every start is one of the 32 nearest samples, in increasing cost.
+  const kinematics::BasePose& base = problem->model.base();
+  std::vector<std::size_t> near;
+  table.nearest(base.R_WB.transpose() * (target - base.p_WB), 32, near);
+  const CostFunction cost(problem->model, problem->cost_obstacles, o.spacing, o.barrier_distance);
+  double previous = -1.0;
+  for (const Eigen::VectorXd& q : starts) {
+    const bool among = std::any_of(near.begin(), near.end(), [&](std::size_t i) {
+      return (table.configuration(i) - q).norm() == 0.0;
+    });
+    EXPECT_TRUE(among);
+    const double c = cost.cost(q);
+    EXPECT_GE(c, previous);
+    previous = c;
+  }
+  // No cheaper candidate was left out.
+  std::vector<double> costs;
+  for (std::size_t i : near) costs.push_back(cost.cost(table.configuration(i)));
+  std::sort(costs.begin(), costs.end());
+  EXPECT_DOUBLE_EQ(cost.cost(starts.front()), costs.front());
+  EXPECT_DOUBLE_EQ(cost.cost(starts.back()), costs[4]);
+
+  PlannerOptions off = o;
+  off.global_starts = 0;
+  EXPECT_EQ(problem->plannerWith(off).tipTable(), nullptr);
+  EXPECT_TRUE(problem->plannerWith(off).globalStarts(target).empty());
+  PlannerOptions paper = o;
+  paper.method = Method::kPaper;
+  EXPECT_EQ(problem->plannerWith(paper).tipTable(), nullptr);
+}
+
+TEST(GlobalStage, PlansDoNotDependOnTheThreadCountAndUseAGivenTableOfTheSameRobot) {
+  const auto problem = evaluation::loadProblem(kExample);
+  PlannerOptions o = problem->scene.planner;
+  o.method = Method::kSqp;
+  o.global_samples = 3000;
+  PlannerOptions two = o;
+  two.threads = 2;
+  const Planner a = problem->plannerWith(o), b = problem->plannerWith(two);
+  // The table of another robot is not used; one of this robot is shared.
+  PlannerOptions given = o;
+  given.tip_table = a.tipTable();
+  EXPECT_EQ(problem->plannerWith(given).tipTable(), a.tipTable());
+  PlannerOptions other = o;
+  other.tip_table =
+      std::make_shared<const TipTable>(TipTable::build(paperRobot(), smallTable(3000)));
+  const Planner c = problem->plannerWith(other);
+  EXPECT_NE(c.tipTable(), other.tip_table);
+  EXPECT_EQ(c.tipTable()->serialize(), a.tipTable()->serialize());
+  for (const Eigen::Vector3d& target :
+       {Eigen::Vector3d(10.0, 11.0, 12.0), Eigen::Vector3d(8.0, 12.0, 9.0)}) {
+    const PlanResult pa = a.plan(target), pb = b.plan(target);
+    EXPECT_EQ(pa.status, pb.status);
+    EXPECT_EQ(pa.restarts, pb.restarts);
+    EXPECT_EQ((pa.q - pb.q).norm(), 0.0);
+    EXPECT_EQ(pa.cost, pb.cost);
+  }
+}
+
+// What the stage is for: with a single restart, one started from the
+// table plans more of the example's targets validly than a random one.
+TEST(GlobalStage, ASeededRestartPlansMoreTargetsThanARandomOne) {
+  const auto problem = evaluation::loadProblem(kExample);
+  PlannerOptions random = problem->scene.planner;
+  random.method = Method::kSqp;
+  random.restarts = 1;
+  random.max_restarts = 1;
+  random.global_starts = 0;
+  PlannerOptions seeded = random;
+  seeded.global_starts = 1;
+  const Planner a = problem->plannerWith(random), b = problem->plannerWith(seeded);
+  std::mt19937_64 rng(42);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int random_ok = 0, seeded_ok = 0;
+  for (int k = 0; k < 30; ++k) {
+    const Eigen::Vector3d t(10.0 + 6.0 * u(rng), 10.0 + 6.0 * u(rng), 9.0 + 6.0 * u(rng));
+    random_ok += a.plan(t).success() ? 1 : 0;
+    seeded_ok += b.plan(t).success() ? 1 : 0;
+  }
+  EXPECT_GT(seeded_ok, random_ok);
+}
+
+}  // namespace
+}  // namespace cannula::planner
