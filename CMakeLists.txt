@@ -122,7 +122,8 @@ add_library(cannula_evaluation
   src/evaluation/bench.cpp
   src/evaluation/report.cpp
   src/evaluation/statistics.cpp
-  src/evaluation/paper_protocol.cpp)
+  src/evaluation/paper_protocol.cpp
+  src/evaluation/witness.cpp)
 add_library(cannula::evaluation ALIAS cannula_evaluation)
 target_link_libraries(cannula_evaluation PUBLIC cannula_io
   PRIVATE nlohmann_json::nlohmann_json Threads::Threads)

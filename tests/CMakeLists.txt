@@ -104,6 +104,10 @@ target_include_directories(test_batch PRIVATE ${PROJECT_SOURCE_DIR}/src)
 cannula_add_test(test_bench
   SOURCES evaluation/test_bench.cpp
   LIBS cannula_evaluation nlohmann_json::nlohmann_json)
+# The reachability witness (evaluation/witness.h).
+cannula_add_test(test_witness
+  SOURCES evaluation/test_witness.cpp
+  LIBS cannula_evaluation)
 cannula_add_test(test_cli_bench
   SOURCES apps/test_cli_bench.cpp
   LIBS cannula_io nlohmann_json::nlohmann_json)
