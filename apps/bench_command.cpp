@@ -30,6 +30,8 @@ struct BenchArgs {
   std::string scaling_dir;
   std::string json;
   bool quiet = false;
+  bool witness = false;
+  evaluation::WitnessOptions witness_options;
 };
 
 // A fresh folder under the system temp dir, removed when the object dies
@@ -102,12 +104,17 @@ int runBenchCommand(const BenchArgs& args) {
     evaluation::BenchGroup g = evaluation::runBenchGroup(
         "paper protocol, seed " + std::to_string(args.protocol.seed), "protocol", scenes,
         methods(0, args.paper_targets), log, planningProblemOptions());
+    if (args.witness)
+      evaluation::runBenchWitness(g, scenes, args.witness_options, log, planningProblemOptions());
     groups.push_back(std::move(g));
   }
   for (const std::string& a : args.anatomy) {
     evaluation::BenchGroup g = evaluation::runBenchGroup(
         "anatomy " + std::filesystem::path(a).stem().string(), "anatomy", {{a, ""}},
         methods(args.anatomy_targets, args.anatomy_paper_targets), log, planningProblemOptions());
+    if (args.witness)
+      evaluation::runBenchWitness(g, {{a, ""}}, args.witness_options, log,
+                                  planningProblemOptions());
     groups.push_back(std::move(g));
   }
   if (args.scaling) {
@@ -201,10 +208,28 @@ void addBenchCommand(CLI::App& app, Run& run) {
   cmd->add_option("--scaling-dir", args->scaling_dir,
                   "Write (and keep) the scaling scenes and meshes here (default: a temporary "
                   "folder, removed)");
+  cmd->add_flag("--witness", args->witness,
+                "Also search every target the default method plans (protocol and anatomy) for "
+                "any valid plan, independently of the planner, and print the witness table");
+  cmd->add_option("--witness-time-limit", args->witness_options.time_limit,
+                  "Seconds per target for the witness search (default 120; 0: none)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--witness-samples", args->witness_options.samples,
+                  "Configurations the witness samples per scene (default 2^20 up to 3 tubes, 4x "
+                  "per extra tube)")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{1} << 28));
+  cmd->add_option("--witness-candidates", args->witness_options.candidates,
+                  "Nearest sampled configurations the witness refines per target at most "
+                  "(default 2000)")
+      ->check(CLI::Range(std::size_t{1}, std::size_t{100000000}));
+  cmd->add_option("--witness-threads", args->witness_options.threads,
+                  "Threads of the witness search (default: every hardware thread)")
+      ->check(CLI::Range(1, 1024));
   cmd->add_option("--json", args->json, "Also write every number as JSON to FILE (atomically)");
   cmd->add_flag("-q,--quiet", args->quiet, "No progress lines on standard error");
   cmd->callback([args, &run] {
     args->scaling_options.seed = args->protocol.seed;
+    args->witness_options.seed = args->protocol.seed;
     run = [args] { return runBenchCommand(*args); };
   });
 }

@@ -172,6 +172,46 @@ BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
   return group;
 }
 
+void runBenchWitness(BenchGroup& group, const std::vector<BenchScene>& scenes,
+                     const WitnessOptions& options, const BenchLog& log,
+                     const ProblemOptions& problem_options) {
+  BenchWitness& w = group.witness;
+  w = BenchWitness{};
+  w.ran = true;
+  w.options = options;
+  const std::size_t max_targets =
+      group.methods.empty() ? 0 : group.methods.front().spec.max_targets;
+  for (std::size_t i = 0; i < scenes.size(); ++i) {
+    const auto setup_started = Clock::now();
+    io::Scene scene = scenes[i].text.empty() ? io::loadScene(scenes[i].path)
+                                             : io::parseScene(scenes[i].text, scenes[i].path);
+    scene.planner.method = planner::Method::kSqp;
+    std::vector<Eigen::Vector3d> targets = io::batchTargets(scene);
+    if (max_targets > 0 && targets.size() > max_targets) targets.resize(max_targets);
+    const auto problem = std::make_unique<Problem>(std::move(scene), problem_options);
+    const Witness witness(*problem, options);
+    w.setup_s.push_back(seconds(setup_started));
+    w.samples = witness.samples();
+    const auto started = Clock::now();
+    const std::vector<WitnessResult> results = witness.findAll(targets);
+    w.scene_s.push_back(seconds(started));
+    std::size_t reachable = 0;
+    for (std::size_t k = 0; k < results.size(); ++k) {
+      const WitnessResult& r = results[k];
+      reachable += r.reachable() ? 1 : 0;
+      w.targets.push_back({i, k, r.verdict, r.candidates, r.refined, r.time_s, r.summary});
+    }
+    if (log) {
+      char line[256];
+      std::snprintf(line, sizeof line, "%s: %s, witness: setup %.3f s, %zu/%zu reachable in %.3f s",
+                    group.name.c_str(),
+                    i < group.scene_names.size() ? group.scene_names[i].c_str() : "?",
+                    w.setup_s.back(), reachable, results.size(), w.scene_s.back());
+      log(line);
+    }
+  }
+}
+
 // --- Scenes ------------------------------------------------------------------
 
 std::vector<BenchScene> paperProtocolScenes(const evaluation::PaperProtocolOptions& options) {
@@ -364,6 +404,75 @@ std::string limitText(const BenchMethod& m) {
   return t;
 }
 
+// The witness table of every group that ran it (empty when none did).
+std::string witnessText(const std::vector<BenchGroup>& groups, planner::Method default_method) {
+  std::ostringstream out;
+  bool header = false;
+  std::vector<std::string> missed, weak;
+  for (const BenchGroup& g : groups) {
+    if (!g.witness.ran) continue;
+    const BenchWitness& w = g.witness;
+    if (!header) {
+      header = true;
+      out << "\n== witness: any valid plan, searched independently of the planner (" << w.samples
+          << " sampled configurations per scene, up to " << w.options.candidates
+          << " candidates and " << fmt(w.options.time_limit, "%g") << " s per target, seed "
+          << w.options.seed << ") ==\n";
+      out << pad("group / scene", 34, true) << pad("targets", 8) << pad("reach", 7)
+          << pad("unreach", 8) << pad("budget", 7)
+          << pad(std::string(planner::methodName(default_method)) + "_ok", 8) << pad("missed", 7)
+          << pad("setup_s", 9) << pad("search_s", 10) << "\n";
+    }
+    const BenchMethodRun* d = findMethod(g, default_method);
+    std::map<std::pair<std::size_t, std::size_t>, const BenchTarget*> planned;
+    if (d != nullptr)
+      for (const BenchTarget& t : d->targets) planned[{t.scene, t.target}] = &t;
+    for (std::size_t i = 0; i < g.scene_names.size(); ++i) {
+      std::size_t n = 0, reach = 0, unreach = 0, budget = 0, ok = 0, miss = 0;
+      for (const BenchWitnessTarget& t : w.targets) {
+        if (t.scene != i) continue;
+        ++n;
+        const auto it = planned.find({t.scene, t.target});
+        const BenchTarget* p = it == planned.end() ? nullptr : it->second;
+        const std::string where =
+            g.name + " / " + g.scene_names[i] + " target " + std::to_string(t.target);
+        if (t.verdict == WitnessVerdict::kReachable) {
+          ++reach;
+          if (p != nullptr && p->success) {
+            ++ok;
+          } else {
+            ++miss;
+            missed.push_back(where + ": " + (p == nullptr ? "not planned" : p->reason));
+          }
+        } else {
+          (t.verdict == WitnessVerdict::kBudget ? budget : unreach) += 1;
+          if (p != nullptr && p->success) weak.push_back(where + ": " + t.summary);
+        }
+      }
+      out << pad(g.name + " / " + g.scene_names[i], 34, true) << pad(std::to_string(n), 8)
+          << pad(std::to_string(reach), 7) << pad(std::to_string(unreach), 8)
+          << pad(std::to_string(budget), 7) << pad(std::to_string(ok), 8)
+          << pad(std::to_string(miss), 7)
+          << pad(fmt(i < w.setup_s.size() ? w.setup_s[i] : kNaN, "%.2f"), 9)
+          << pad(fmt(i < w.scene_s.size() ? w.scene_s[i] : kNaN, "%.2f"), 10) << "\n";
+    }
+  }
+  if (!header) return "";
+  out << "(reach: a plan validate() calls valid was found; unreach: unreachable as far as known; "
+         "budget: the time ran out first; "
+      << planner::methodName(default_method)
+      << "_ok: of the reachable, those the default method solved; times: witness only, apart "
+         "from the planner's)\n";
+  out << "default method missed " << missed.size() << " witness-reachable target"
+      << (missed.size() == 1 ? "" : "s") << (missed.empty() ? "\n" : ":\n");
+  for (const std::string& m : missed) out << "  " << m << "\n";
+  if (!weak.empty()) {
+    out << "solved by the default method but not by the witness (the witness is too weak there):\n";
+    for (const std::string& m : weak) out << "  " << m << "\n";
+  }
+  return out.str();
+}
+
 }  // namespace
 
 std::string benchText(const std::vector<BenchGroup>& groups, planner::Method default_method_id,
@@ -441,6 +550,7 @@ std::string benchText(const std::vector<BenchGroup>& groups, planner::Method def
   if (scaling_header)
     out << "(setup_s, setup_MiB: the slowest scene's setup time and its largest growth of peak "
            "resident memory; triangles: of the first scene)\n";
+  out << witnessText(groups, default_method_id);
   return out.str();
 }
 
@@ -461,6 +571,55 @@ nlohmann::ordered_json statsJson(const BenchStats& s) {
           {"min_ms", number(1e3 * s.min_s)},
           {"max_ms", number(1e3 * s.max_s)},
           {"median_cost", number(s.median_cost)}};
+}
+
+nlohmann::ordered_json witnessJson(const BenchGroup& g, planner::Method default_method) {
+  using J = nlohmann::ordered_json;
+  const BenchWitness& w = g.witness;
+  const BenchMethodRun* d = findMethod(g, default_method);
+  std::map<std::pair<std::size_t, std::size_t>, const BenchTarget*> planned;
+  if (d != nullptr)
+    for (const BenchTarget& t : d->targets) planned[{t.scene, t.target}] = &t;
+  J j;
+  j["samples"] = w.samples;
+  j["candidates"] = w.options.candidates;
+  j["time_limit_s"] = w.options.time_limit;
+  j["seed"] = w.options.seed;
+  J setup = J::array(), search = J::array();
+  for (double s : w.setup_s) setup.push_back(s);
+  for (double s : w.scene_s) search.push_back(s);
+  j["setup_s"] = setup;
+  j["search_s"] = search;
+  std::size_t reach = 0, ok = 0;
+  J targets = J::array(), missed = J::array(), weak = J::array();
+  for (const BenchWitnessTarget& t : w.targets) {
+    const auto it = planned.find({t.scene, t.target});
+    const BenchTarget* p = it == planned.end() ? nullptr : it->second;
+    const bool solved = p != nullptr && p->success;
+    const bool reachable = t.verdict == WitnessVerdict::kReachable;
+    reach += reachable ? 1 : 0;
+    ok += reachable && solved ? 1 : 0;
+    targets.push_back({{"scene", t.scene},
+                       {"target", t.target},
+                       {"verdict", witnessVerdictName(t.verdict)},
+                       {"candidates", t.candidates},
+                       {"refined", t.refined},
+                       {"time_s", t.time_s},
+                       {"summary", t.summary},
+                       {"default_success", p == nullptr ? J(nullptr) : J(solved)}});
+    if (reachable && !solved)
+      missed.push_back({{"scene", t.scene},
+                        {"target", t.target},
+                        {"reason", p == nullptr ? std::string("not planned") : p->reason}});
+    if (!reachable && solved) weak.push_back({{"scene", t.scene}, {"target", t.target}});
+  }
+  j["targets_searched"] = w.targets.size();
+  j["reachable"] = reach;
+  j["default_successes_on_reachable"] = ok;
+  j["default_missed"] = missed;
+  j["witness_missed"] = weak;
+  j["targets"] = targets;
+  return j;
 }
 
 }  // namespace
@@ -539,6 +698,7 @@ std::string benchJson(const std::vector<BenchGroup>& groups, planner::Method def
                     {"numerator_stats", statsJson(num)}, {"median_time", number(q.median_time)},
                     {"mean_time", number(q.mean_time)},  {"median_cost", number(q.median_cost)}};
     }
+    if (g.witness.ran) j["witness"] = witnessJson(g, default_method_id);
     list.push_back(j);
   }
   root["groups"] = list;

@@ -25,6 +25,7 @@
 #include "cannula/evaluation/paper_protocol.h"
 #include "cannula/evaluation/problem.h"
 #include "cannula/evaluation/statistics.h"
+#include "cannula/evaluation/witness.h"
 #include "cannula/geometry/distance_field.h"
 
 namespace cannula::evaluation {
@@ -97,6 +98,26 @@ struct BenchRatios {
 };
 BenchRatios benchRatios(const BenchStats& numerator, const BenchStats& denominator);
 
+/// One target's witness search (cannula bench --witness).
+struct BenchWitnessTarget {
+  std::size_t scene = 0;   ///< index into the group's scenes
+  std::size_t target = 0;  ///< index into that scene's targets
+  WitnessVerdict verdict = WitnessVerdict::kNoSampleNear;
+  std::size_t candidates = 0, refined = 0;
+  double time_s = 0.0;  ///< wall time of the search (the target's share of a parallel run)
+  std::string summary;  ///< WitnessResult::summary
+};
+
+/// The witness run of a group: the targets its default method planned.
+struct BenchWitness {
+  bool ran = false;
+  WitnessOptions options;
+  std::size_t samples = 0;      ///< configurations sampled per scene
+  std::vector<double> setup_s;  ///< per scene: Problem and sampling
+  std::vector<double> scene_s;  ///< per scene: wall time of the targets' searches
+  std::vector<BenchWitnessTarget> targets;
+};
+
 /// A group of scenes benched with the same methods.
 struct BenchGroup {
   std::string name;  ///< "paper protocol", a scene name, "spheres 60", ...
@@ -111,6 +132,7 @@ struct BenchGroup {
   long triangles = 0;                      ///< of the first scene (generated meshes only)
   std::size_t tubes = 0;                   ///< of the first scene
   std::vector<BenchMethodRun> methods;
+  BenchWitness witness;  ///< filled by runBenchWitness
 };
 
 /// Progress lines (one per scene and method), for standard error.
@@ -126,6 +148,14 @@ BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
                          const std::vector<BenchScene>& scenes,
                          const std::vector<BenchMethod>& methods, const BenchLog& log = {},
                          const ProblemOptions& problem = {});
+
+/// The reachability witness (witness.h) on every target the group's first
+/// method (the default) planned, scene by scene, each Problem built with
+/// method "sqp" (its distance fields feed the witness's cost; validation is
+/// exact). Fills group.witness. Throws cannula::InputError on a bad scene.
+void runBenchWitness(BenchGroup& group, const std::vector<BenchScene>& scenes,
+                     const WitnessOptions& options, const BenchLog& log = {},
+                     const ProblemOptions& problem = {});
 
 /// Stats of `run` restricted to the (scene, target) pairs `reference` ran:
 /// the fair basis for ratios when the reference ran fewer targets.
