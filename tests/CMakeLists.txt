@@ -107,7 +107,7 @@ cannula_add_test(test_bench
 # The reachability witness (evaluation/witness.h).
 cannula_add_test(test_witness
   SOURCES evaluation/test_witness.cpp
-  LIBS cannula_evaluation)
+  LIBS cannula_evaluation nlohmann_json::nlohmann_json)
 cannula_add_test(test_cli_bench
   SOURCES apps/test_cli_bench.cpp
   LIBS cannula_io nlohmann_json::nlohmann_json)

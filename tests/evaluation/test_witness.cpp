@@ -6,8 +6,10 @@
 
 #include <cmath>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 
+#include "cannula/evaluation/bench.h"
 #include "cannula/evaluation/problem.h"
 #include "cannula/evaluation/witness.h"
 #include "cannula/io/scene.h"
@@ -113,6 +115,40 @@ TEST(Witness, DeterministicForASeedAndForThreadCounts) {
     }
   }
   EXPECT_GE(reachable, 3);
+}
+
+TEST(BenchWitness, TableCountsReachableTargetsAndListsTheDefaultMethodsMisses) {
+  std::string text = ringScene(0.3);
+  text.replace(text.find(R"("target": [0, 0, 10])"), 20, R"("targets": [[0, 0, 10], [0, 0, 30]])");
+  const std::vector<evaluation::BenchScene> scenes = {{"ring.json", text}};
+  evaluation::BenchGroup g =
+      evaluation::runBenchGroup("ring", "anatomy", scenes, {{planner::Method::kSqp, 0, {}}});
+  evaluation::runBenchWitness(g, scenes, small());
+  ASSERT_TRUE(g.witness.ran);
+  ASSERT_EQ(g.witness.targets.size(), 2u);
+  EXPECT_EQ(g.witness.targets[0].verdict, evaluation::WitnessVerdict::kReachable);
+  EXPECT_EQ(g.witness.targets[1].verdict, evaluation::WitnessVerdict::kNoSampleNear);
+  ASSERT_EQ(g.methods.size(), 1u);
+  ASSERT_EQ(g.methods[0].targets.size(), 2u);
+  // Pretend the planner missed the reachable target and solved the other:
+  // the first is a miss with its reason, the second shows a weak witness.
+  g.methods[0].targets[0].success = false;
+  g.methods[0].targets[0].reason = "restarts ran out";
+  g.methods[0].targets[1].success = true;
+  const std::string table = evaluation::benchText({g}, planner::Method::kSqp);
+  EXPECT_NE(table.find("default method missed 1 witness-reachable target:"), std::string::npos)
+      << table;
+  EXPECT_NE(table.find("ring / ring target 0: restarts ran out"), std::string::npos) << table;
+  EXPECT_NE(table.find("not by the witness"), std::string::npos) << table;
+  const nlohmann::json j = nlohmann::json::parse(evaluation::benchJson({g}, planner::Method::kSqp));
+  const nlohmann::json& w = j["groups"][0]["witness"];
+  EXPECT_EQ(w["reachable"], 1);
+  EXPECT_EQ(w["default_successes_on_reachable"], 0);
+  ASSERT_EQ(w["default_missed"].size(), 1u);
+  EXPECT_EQ(w["default_missed"][0]["reason"], "restarts ran out");
+  ASSERT_EQ(w["witness_missed"].size(), 1u);
+  EXPECT_EQ(w["witness_missed"][0]["target"], 1);
+  EXPECT_EQ(w["targets"][1]["verdict"], "no sample near");
 }
 
 TEST(ScrambledHalton, InTheUnitCubeSeededAndEvenlySpread) {
