@@ -409,6 +409,10 @@ std::string witnessText(const std::vector<BenchGroup>& groups, planner::Method d
   std::ostringstream out;
   bool header = false;
   std::vector<std::string> missed, weak;
+  std::size_t width = 14;
+  for (const BenchGroup& g : groups)
+    for (const std::string& n : g.scene_names)
+      if (g.witness.ran) width = std::max(width, g.name.size() + n.size() + 4);
   for (const BenchGroup& g : groups) {
     if (!g.witness.ran) continue;
     const BenchWitness& w = g.witness;
@@ -418,7 +422,7 @@ std::string witnessText(const std::vector<BenchGroup>& groups, planner::Method d
           << " sampled configurations per scene, up to " << w.options.candidates
           << " candidates and " << fmt(w.options.time_limit, "%g") << " s per target, seed "
           << w.options.seed << ") ==\n";
-      out << pad("group / scene", 34, true) << pad("targets", 8) << pad("reach", 7)
+      out << pad("group / scene", width, true) << pad("targets", 8) << pad("reach", 7)
           << pad("unreach", 8) << pad("budget", 7)
           << pad(std::string(planner::methodName(default_method)) + "_ok", 8) << pad("missed", 7)
           << pad("setup_s", 9) << pad("search_s", 10) << "\n";
@@ -449,7 +453,7 @@ std::string witnessText(const std::vector<BenchGroup>& groups, planner::Method d
           if (p != nullptr && p->success) weak.push_back(where + ": " + t.summary);
         }
       }
-      out << pad(g.name + " / " + g.scene_names[i], 34, true) << pad(std::to_string(n), 8)
+      out << pad(g.name + " / " + g.scene_names[i], width, true) << pad(std::to_string(n), 8)
           << pad(std::to_string(reach), 7) << pad(std::to_string(unreach), 8)
           << pad(std::to_string(budget), 7) << pad(std::to_string(ok), 8)
           << pad(std::to_string(miss), 7)
