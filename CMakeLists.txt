@@ -32,6 +32,7 @@ add_library(cannula_core
   src/core/error.cpp
   src/core/units.cpp
   src/core/files.cpp
+  src/core/disk_cache.cpp
   src/core/xml.cpp)
 add_library(cannula::core ALIAS cannula_core)
 target_include_directories(cannula_core PUBLIC

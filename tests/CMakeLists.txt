@@ -16,11 +16,15 @@ function(cannula_add_test name)
     CANNULA_ASSETS_DIR="${PROJECT_SOURCE_DIR}/assets"
     CANNULA_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
     CANNULA_EXECUTABLE="$<TARGET_FILE:cannula>")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  # Tests never touch the user's cache: the command line's default cache
+  # folder is in the build tree. (One variable only: gtest_discover_tests
+  # keeps just the first of a list.)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+    PROPERTIES ENVIRONMENT "XDG_CACHE_HOME=${CMAKE_CURRENT_BINARY_DIR}/xdg-cache")
 endfunction()
 
 cannula_add_test(test_core
-  SOURCES core/test_xml.cpp
+  SOURCES core/test_xml.cpp core/test_disk_cache.cpp
   LIBS cannula_core EXPAT::EXPAT)
 cannula_add_test(test_kinematics
   SOURCES kinematics/test_backbone.cpp kinematics/test_jacobian.cpp
