@@ -24,6 +24,7 @@ struct BatchArgs {
   long long seed = -1;
   bool resume = false;
   bool quiet = false;
+  bool no_field_cache = false;
 };
 
 std::string duration(double s) {
@@ -85,8 +86,9 @@ int runBatchCommand(const BatchArgs& args) {
 
   const std::vector<evaluation::BatchScene> scenes =
       args.manifest.empty()
-          ? evaluation::loadBatchScenes(args.scenes, planningProblemOptions())
-          : evaluation::loadManifestScenes(args.manifest, planningProblemOptions());
+          ? evaluation::loadBatchScenes(args.scenes, planningProblemOptions(args.no_field_cache))
+          : evaluation::loadManifestScenes(args.manifest,
+                                           planningProblemOptions(args.no_field_cache));
   ProgressPrinter printer(::isatty(STDERR_FILENO) != 0);
   evaluation::BatchProgressFn progress;
   if (!args.quiet) progress = [&printer](const evaluation::BatchProgress& p) { printer(p); };
@@ -140,6 +142,7 @@ void addBatchCommand(CLI::App& app, Run& run) {
                 "Keep rows already in OUT and OUT.partial and plan only the missing targets "
                 "(also merges concatenated shard outputs)");
   cmd->add_flag("-q,--quiet", args->quiet, "No progress or summary on standard error");
+  addNoFieldCacheFlag(cmd, args->no_field_cache);
   cmd->callback([args, &run] { run = [args] { return runBatchCommand(*args); }; });
 }
 

@@ -30,6 +30,7 @@ struct BenchArgs {
   std::string scaling_dir;
   std::string json;
   bool quiet = false;
+  bool no_field_cache = false;
 };
 
 // A fresh folder under the system temp dir, removed when the object dies
@@ -101,17 +102,20 @@ int runBenchCommand(const BenchArgs& args) {
     const auto scenes = evaluation::paperProtocolScenes(args.protocol);
     evaluation::BenchGroup g = evaluation::runBenchGroup(
         "paper protocol, seed " + std::to_string(args.protocol.seed), "protocol", scenes,
-        methods(0, args.paper_targets), log, planningProblemOptions());
+        methods(0, args.paper_targets), log, planningProblemOptions(args.no_field_cache));
     groups.push_back(std::move(g));
   }
   for (const std::string& a : args.anatomy) {
     evaluation::BenchGroup g = evaluation::runBenchGroup(
         "anatomy " + std::filesystem::path(a).stem().string(), "anatomy", {{a, ""}},
-        methods(args.anatomy_targets, args.anatomy_paper_targets), log, planningProblemOptions());
+        methods(args.anatomy_targets, args.anatomy_paper_targets), log,
+        planningProblemOptions(args.no_field_cache));
     groups.push_back(std::move(g));
   }
   if (args.scaling) {
     ScratchDir dir(args.scaling_dir);
+    // The rows measure building the fields: never read from (or fill) the cache.
+    evaluation::ProblemOptions scaling_options = planningProblemOptions(true);
     const std::vector<std::pair<std::string, long>> rows = {
         {"spheres", 6},        {"spheres", 60},        {"spheres", 600}, {"triangles", 20000},
         {"triangles", 200000}, {"triangles", 1000000}, {"tubes", 3},     {"tubes", 5}};
@@ -119,9 +123,8 @@ int runBenchCommand(const BenchArgs& args) {
       long triangles = 0;
       const auto scenes =
           evaluation::scalingScenes(dimension, value, args.scaling_options, dir.path(), &triangles);
-      evaluation::BenchGroup g =
-          evaluation::runBenchGroup(dimension + " " + std::to_string(value), "scaling", scenes,
-                                    {def}, log, planningProblemOptions());
+      evaluation::BenchGroup g = evaluation::runBenchGroup(
+          dimension + " " + std::to_string(value), "scaling", scenes, {def}, log, scaling_options);
       g.dimension = dimension;
       g.value = value;
       g.triangles = triangles;
@@ -203,6 +206,7 @@ void addBenchCommand(CLI::App& app, Run& run) {
                   "folder, removed)");
   cmd->add_option("--json", args->json, "Also write every number as JSON to FILE (atomically)");
   cmd->add_flag("-q,--quiet", args->quiet, "No progress lines on standard error");
+  addNoFieldCacheFlag(cmd, args->no_field_cache);
   cmd->callback([args, &run] {
     args->scaling_options.seed = args->protocol.seed;
     run = [args] { return runBenchCommand(*args); };

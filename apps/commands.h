@@ -28,9 +28,16 @@ void checkSvgOutput(const std::string& path, const std::string& option);
 Eigen::Vector3d parseVector3(const std::string& text, const std::string& option);
 
 /// How the command line builds Problems for planning: distance fields on,
-/// their cache from CANNULA_FIELD_CACHE when the scene names none (main.cpp).
-/// Export and render build theirs with distance_fields off.
-evaluation::ProblemOptions planningProblemOptions();
+/// and, unless `no_field_cache` (--no-field-cache) or CANNULA_FIELD_CACHE=off,
+/// their cache (with the preprocessed meshes) in CANNULA_FIELD_CACHE, else
+/// $XDG_CACHE_HOME/cannula, else ~/.cache/cannula, when the scene names no
+/// folder; bounded by CANNULA_CACHE_SIZE (default 2 GiB). Throws
+/// InputError for a bad CANNULA_CACHE_SIZE. Export and render build theirs
+/// with distance_fields off (and so no cache).
+evaluation::ProblemOptions planningProblemOptions(bool no_field_cache = false);
+
+/// Adds --no-field-cache to `cmd`, setting `flag` (plan_command.cpp).
+void addNoFieldCacheFlag(CLI::App* cmd, bool& flag);
 
 /// Exit codes (CONTRACT section 5).
 constexpr int kExitOk = 0;

@@ -2,8 +2,10 @@
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
+#include <optional>
 #include <sstream>
 
+#include "cannula/core/disk_cache.h"
 #include "cannula/core/error.h"
 #include "cannula/core/math.h"
 #include "cannula/evaluation/problem.h"
@@ -24,6 +26,7 @@ struct PlanArgs {
   double time_limit = -1.0;
   int max_restarts = -1;
   bool quiet = false;
+  bool no_field_cache = false;
 };
 
 std::string fixed(double v, int digits) {
@@ -68,7 +71,7 @@ int runPlan(const PlanArgs& args) {
   std::optional<Eigen::Vector3d> given;
   if (!args.target.empty()) given = parseVector3(args.target, "--target");
   if (!args.figure.empty()) checkSvgOutput(args.figure, "--figure");
-  problem = evaluation::loadProblem(args.scene, planningProblemOptions());
+  problem = evaluation::loadProblem(args.scene, planningProblemOptions(args.no_field_cache));
   if (given) {
     target = *given;
   } else if (problem->scene.target) {
@@ -106,10 +109,36 @@ int runPlan(const PlanArgs& args) {
 
 }  // namespace
 
-evaluation::ProblemOptions planningProblemOptions() {
+evaluation::ProblemOptions planningProblemOptions(bool no_field_cache) {
   evaluation::ProblemOptions options;
-  if (const char* cache = std::getenv("CANNULA_FIELD_CACHE")) options.default_field_cache = cache;
+  const auto env = [](const char* name) {
+    const char* v = std::getenv(name);
+    return std::string(v != nullptr ? v : "");
+  };
+  const std::string folder = env("CANNULA_FIELD_CACHE");
+  if (folder == "off") {
+    options.field_cache = false;
+  } else {
+    options.default_field_cache =
+        folder.empty() ? defaultCacheFolder(env("XDG_CACHE_HOME"), env("HOME")) : folder;
+  }
+  if (no_field_cache) options.field_cache = false;
+  if (const std::string size = env("CANNULA_CACHE_SIZE"); !size.empty()) {
+    const std::optional<std::uint64_t> bytes = parseByteSize(size);
+    if (!bytes)
+      throwInputError(
+          "", "CANNULA_CACHE_SIZE",
+          "expected a positive size such as 2G, 512M or 1073741824, got \"" + size + "\"");
+    options.field_cache_max_bytes = *bytes;
+  }
   return options;
+}
+
+void addNoFieldCacheFlag(CLI::App* cmd, bool& flag) {
+  cmd->add_flag("--no-field-cache", flag,
+                "Neither read nor write the cache of distance fields and preprocessed meshes "
+                "(default: on, in $CANNULA_FIELD_CACHE, else $XDG_CACHE_HOME/cannula, else "
+                "~/.cache/cannula; CANNULA_FIELD_CACHE=off turns it off too)");
 }
 
 Eigen::Vector3d parseVector3(const std::string& text, const std::string& option) {
@@ -162,6 +191,7 @@ void addPlanCommand(CLI::App& app, Run& run) {
                   "planner.max_restarts (0: 100, or until the time limit when one is set)")
       ->check(CLI::Range(0, 1000000));
   cmd->add_flag("-q,--quiet", args->quiet, "No human summary on standard error");
+  addNoFieldCacheFlag(cmd, args->no_field_cache);
   cmd->callback([args, &run] { run = [args] { return runPlan(*args); }; });
 }
 

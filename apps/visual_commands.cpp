@@ -16,7 +16,12 @@ namespace cannula::app {
 namespace {
 
 // Export and render never plan: no distance fields are built for them.
-const evaluation::ProblemOptions kNoFields{false, ""};
+const evaluation::ProblemOptions kNoFields = [] {
+  evaluation::ProblemOptions o;
+  o.distance_fields = false;
+  o.field_cache = false;
+  return o;
+}();
 
 struct ExportArgs {
   std::string plan, scene, output;

@@ -9,10 +9,12 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
 
+#include "cannula/core/disk_cache.h"
 #include "cannula/core/error.h"
 #include "cannula/core/files.h"
 #include "cannula/geometry/mesh_obstacle.h"
@@ -482,7 +484,7 @@ std::shared_ptr<const DistanceField> DistanceField::build(const Obstacle& source
   return field;
 }
 
-void DistanceField::save(const std::string& path, std::uint64_t key) const {
+std::string DistanceField::encode(std::uint64_t key) const {
   std::string out(kHeader + values_.size() * sizeof(float), '\0');
   char* w = out.data();
   auto put = [&](const void* p, std::size_t size) {
@@ -498,7 +500,11 @@ void DistanceField::save(const std::string& path, std::uint64_t key) const {
   put(origin_.data(), 3 * sizeof(double));
   put(&cell_, sizeof cell_);
   put(values_.data(), values_.size() * sizeof(float));
-  writeFileAtomically(path, out);
+  return out;
+}
+
+void DistanceField::save(const std::string& path, std::uint64_t key) const {
+  writeFileAtomically(path, encode(key));
 }
 
 std::shared_ptr<const DistanceField> DistanceField::load(const std::string& path, std::uint64_t key,
@@ -513,6 +519,12 @@ std::shared_ptr<const DistanceField> DistanceField::load(const std::string& path
   } catch (const InputError&) {
     return nullptr;
   }
+  return decode(data, key, source);
+}
+
+std::shared_ptr<const DistanceField> DistanceField::decode(const std::string& data,
+                                                           std::uint64_t key,
+                                                           const Obstacle& source) {
   if (data.size() < kHeader || std::memcmp(data.data(), kMagic, sizeof kMagic) != 0) return nullptr;
   const char* r = data.data() + sizeof kMagic;
   auto get = [&](void* p, std::size_t size) {
@@ -637,8 +649,44 @@ std::uint64_t distanceFieldKey(const Obstacle& obstacle, const ObstacleSpec& spe
   return h;
 }
 
+namespace {
+
+// The cached field of `obstacle`, or nullptr (a miss, or an entry that does
+// not check out, which is removed). Fills `entry` on a hit.
+std::shared_ptr<const DistanceField> readCachedField(const DiskCache& cache,
+                                                     const std::string& key_hex, std::uint64_t key,
+                                                     const Obstacle& obstacle,
+                                                     DistanceFieldInfo& entry) {
+  const auto started = std::chrono::steady_clock::now();
+  const std::optional<std::string> bytes = cache.read(key_hex, kFieldCacheKind);
+  if (!bytes) return nullptr;
+  std::shared_ptr<const DistanceField> field = DistanceField::decode(*bytes, key, obstacle);
+  if (field == nullptr) {
+    cache.remove(key_hex, kFieldCacheKind);
+    return nullptr;
+  }
+  entry.obstacle = obstacle.name();
+  entry.nodes = field->nodes();
+  entry.cell = field->cell();
+  entry.bytes = static_cast<std::size_t>(field->nodes()[0]) * field->nodes()[1] *
+                field->nodes()[2] * sizeof(float);
+  entry.from_cache = true;
+  entry.method = FieldMethod::kCache;
+  entry.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  return field;
+}
+
+}  // namespace
+
 ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<ObstacleSpec>& specs,
                                const DistanceFieldOptions& options, const std::string& cache_dir,
+                               std::vector<DistanceFieldInfo>* info) {
+  const DiskCache cache(cache_dir);
+  return withDistanceFields(exact, specs, options, cache, info);
+}
+
+ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<ObstacleSpec>& specs,
+                               const DistanceFieldOptions& options, const DiskCache& cache,
                                std::vector<DistanceFieldInfo>* info) {
   std::vector<std::shared_ptr<const Obstacle>> out;
   out.reserve(exact.size());
@@ -650,32 +698,15 @@ ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<Obsta
     }
     DistanceFieldInfo entry;
     std::shared_ptr<const DistanceField> field;
-    if (!cache_dir.empty()) {
-      const auto started = std::chrono::steady_clock::now();
+    if (cache.enabled()) {
       const std::uint64_t key = distanceFieldKey(*obstacle, specs[j], options);
-      entry.cache_file = (std::filesystem::path(cache_dir) / (hex(key) + ".sdf")).string();
-      field = DistanceField::load(entry.cache_file, key, *obstacle);
-      if (field != nullptr) {
-        entry.obstacle = obstacle->name();
-        entry.nodes = field->nodes();
-        entry.cell = field->cell();
-        entry.bytes = static_cast<std::size_t>(field->nodes()[0]) * field->nodes()[1] *
-                      field->nodes()[2] * sizeof(float);
-        entry.from_cache = true;
-        entry.method = FieldMethod::kCache;
-        entry.seconds =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-      } else {
-        const std::string file = entry.cache_file;
+      const std::string key_hex = hex(key);
+      field = readCachedField(cache, key_hex, key, *obstacle, entry);
+      if (field == nullptr) {
         field = DistanceField::build(*obstacle, options, &entry);
-        entry.cache_file = file;
-        std::error_code ec;
-        std::filesystem::create_directories(cache_dir, ec);
-        if (ec)
-          throwInputError(cache_dir, "",
-                          "cannot create the distance field cache folder: " + ec.message());
-        field->save(entry.cache_file, key);
+        cache.write(key_hex, kFieldCacheKind, field->encode(key));
       }
+      entry.cache_file = cache.path(key_hex, kFieldCacheKind);
     } else {
       field = DistanceField::build(*obstacle, options, &entry);
     }

@@ -16,7 +16,7 @@ namespace cannula::geometry {
 
 namespace {
 
-std::shared_ptr<Obstacle> makeObstacle(const ObstacleSpec& spec) {
+std::shared_ptr<Obstacle> makeObstacle(const ObstacleSpec& spec, const DiskCache* cache) {
   if (const SphereSource* sphere = spec.sphereSource()) {
     if (spec.kind != ObstacleKind::kSphere)
       throwInputError(spec.scene_file, spec.key + ".type",
@@ -25,7 +25,7 @@ std::shared_ptr<Obstacle> makeObstacle(const ObstacleSpec& spec) {
   }
   switch (spec.kind) {
     case ObstacleKind::kMesh:
-      return loadMeshObstacle(spec);
+      return loadMeshObstacle(spec, cache);
     case ObstacleKind::kTetMesh:
       return loadTetMeshObstacle(spec);
     case ObstacleKind::kOctomap:
@@ -75,10 +75,10 @@ void checkReach(const ObstacleSpec& spec, const Obstacle& obstacle) {
 // Whatever goes wrong while loading is caused by the input: InputErrors pass
 // as they are, anything else becomes one naming the file (exit 2, never an
 // "internal error").
-std::shared_ptr<const Obstacle> loadObstacle(const ObstacleSpec& spec) {
+std::shared_ptr<const Obstacle> loadObstacle(const ObstacleSpec& spec, const DiskCache* cache) {
   std::shared_ptr<Obstacle> obstacle;
   try {
-    obstacle = makeObstacle(spec);
+    obstacle = makeObstacle(spec, cache);
   } catch (const InputError&) {
     throw;
   } catch (const std::bad_alloc&) {
@@ -93,10 +93,10 @@ std::shared_ptr<const Obstacle> loadObstacle(const ObstacleSpec& spec) {
   return obstacle;
 }
 
-ObstacleSet loadObstacles(const std::vector<ObstacleSpec>& specs) {
+ObstacleSet loadObstacles(const std::vector<ObstacleSpec>& specs, const DiskCache* cache) {
   std::vector<std::shared_ptr<const Obstacle>> obstacles;
   obstacles.reserve(specs.size());
-  for (const ObstacleSpec& spec : specs) obstacles.push_back(loadObstacle(spec));
+  for (const ObstacleSpec& spec : specs) obstacles.push_back(loadObstacle(spec, cache));
   return ObstacleSet(std::move(obstacles));
 }
 

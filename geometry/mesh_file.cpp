@@ -139,17 +139,44 @@ void transformMesh(TriangleMesh& mesh, double scale, const Eigen::Matrix4d& X_SF
   for (Eigen::Vector3d& v : mesh.vertices) v = R * (scale * v) + t;
 }
 
-std::shared_ptr<MeshObstacle> loadMeshObstacle(const ObstacleSpec& spec) {
+namespace {
+
+// The cache key of a mesh obstacle: its file's bytes and everything the
+// constructor is given, under the entry format's tag (in serialize()).
+std::string meshCacheKey(const std::string& bytes, const FileSource& file) {
+  std::uint64_t h = hashBytes(bytes.data(), bytes.size(), 0x6d657368u);
+  h = hashBytes(&file.scale, sizeof file.scale, h);
+  h = hashBytes(file.transform.data(), 16 * sizeof(double), h);
+  const std::uint8_t flags[2] = {static_cast<std::uint8_t>(file.surface), 1 /* orient outward */};
+  h = hashBytes(flags, sizeof flags, h);
+  return hexKey(h);
+}
+
+}  // namespace
+
+std::shared_ptr<MeshObstacle> loadMeshObstacle(const ObstacleSpec& spec, const DiskCache* cache) {
   detail::checkSpecFile(spec);
   const FileSource& file = detail::fileOf(spec);
-  TriangleMesh mesh = readMeshFile(file.path);
-  transformMesh(mesh, file.scale, file.transform);
   std::shared_ptr<MeshObstacle> obstacle;
-  try {
-    obstacle = std::make_shared<MeshObstacle>(
-        mesh, MeshObstacleOptions{ObstacleKind::kMesh, true, file.surface});
-  } catch (const std::invalid_argument& e) {
-    throwInputError(file.path, "", std::string("degenerate mesh: ") + e.what());
+  std::string key;
+  if (cache != nullptr && cache->enabled()) {
+    detail::checkReadable(file.path);
+    key = meshCacheKey(detail::readRegularFile(file.path), file);
+    if (const auto bytes = cache->map(key, kMeshCacheKind)) {
+      obstacle = MeshObstacle::deserialize(bytes->data(), bytes->size());
+      if (obstacle == nullptr) cache->remove(key, kMeshCacheKind);  // stale or corrupt
+    }
+  }
+  if (obstacle == nullptr) {
+    TriangleMesh mesh = readMeshFile(file.path);
+    transformMesh(mesh, file.scale, file.transform);
+    try {
+      obstacle = std::make_shared<MeshObstacle>(
+          mesh, MeshObstacleOptions{ObstacleKind::kMesh, true, file.surface});
+    } catch (const std::invalid_argument& e) {
+      throwInputError(file.path, "", std::string("degenerate mesh: ") + e.what());
+    }
+    if (!key.empty()) cache->write(key, kMeshCacheKind, obstacle->serialize());
   }
   if (obstacle->sign() == MeshSign::kWindingNumber)
     std::cerr << "cannula: warning: " << file.path << ": " << obstacle->describe() << "\n";

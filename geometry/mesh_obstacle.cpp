@@ -4,11 +4,14 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <numeric>
 #include <optional>
 #include <stdexcept>
 
+#include "cache_bytes.h"
+#include "cannula/core/disk_cache.h"
 #include "mesh_topology.h"
 #include "triangle_bvh.h"
 #include "triangle_distance.h"
@@ -305,7 +308,97 @@ MeshObstacle::MeshObstacle(const TriangleMesh& mesh_W, MeshObstacleOptions optio
   impl_ = std::move(impl);
 }
 
+MeshObstacle::MeshObstacle(std::unique_ptr<const Impl> impl) : impl_(std::move(impl)) {}
+
 MeshObstacle::~MeshObstacle() = default;
+
+namespace {
+// Bump when Impl, TriangleBvh or how the constructor computes them changes.
+constexpr char kMeshMagic[8] = {'C', 'N', 'L', 'M', 'E', 'S', 'H', '1'};
+constexpr std::size_t kMeshHeader = sizeof kMeshMagic + sizeof(std::uint64_t);
+}  // namespace
+
+std::string MeshObstacle::serialize() const {
+  const Impl& m = *impl_;
+  detail::ByteWriter w;
+  w.bytes().assign(kMeshHeader, '\0');
+  w.pod(static_cast<std::int32_t>(m.kind));
+  w.vec(m.vertices);
+  w.vec(m.triangles);
+  w.pod(static_cast<std::uint64_t>(m.mesh_vertices));
+  w.pod(static_cast<std::uint64_t>(m.mesh_triangles));
+  w.vec(m.face_normal);
+  w.vec(m.edge_pn);
+  w.vec(m.vertex_pn);
+  w.vec(m.sliver_face);
+  w.vec(m.sliver_edge);
+  w.vec(m.sliver_vertex);
+  w.pod(static_cast<std::uint8_t>(m.closed));
+  w.pod(static_cast<std::int32_t>(m.sign));
+  w.pod(m.topology);
+  w.pod(m.box);
+  w.pod(m.diagonal);
+  m.bvh.write(w);
+  w.pod(static_cast<std::uint8_t>(m.winding_agrees));
+  std::string& out = w.bytes();
+  const std::uint64_t sum = hashBytes(out.data() + kMeshHeader, out.size() - kMeshHeader);
+  std::memcpy(out.data(), kMeshMagic, sizeof kMeshMagic);
+  std::memcpy(out.data() + sizeof kMeshMagic, &sum, sizeof sum);
+  return out;
+}
+
+std::shared_ptr<MeshObstacle> MeshObstacle::deserialize(const std::string& bytes) {
+  return deserialize(bytes.data(), bytes.size());
+}
+
+std::shared_ptr<MeshObstacle> MeshObstacle::deserialize(const char* data, std::size_t size) {
+  if (size < kMeshHeader || std::memcmp(data, kMeshMagic, sizeof kMeshMagic) != 0) return nullptr;
+  std::uint64_t sum = 0;
+  std::memcpy(&sum, data + sizeof kMeshMagic, sizeof sum);
+  if (sum != hashBytes(data + kMeshHeader, size - kMeshHeader)) return nullptr;
+  detail::ByteReader r(data + kMeshHeader, size - kMeshHeader);
+  auto m = std::make_unique<Impl>();
+  std::int32_t kind = 0, sign = 0;
+  std::uint64_t mesh_vertices = 0, mesh_triangles = 0;
+  std::uint8_t closed = 0, winding_agrees = 0;
+  r.pod(kind);
+  r.vec(m->vertices);
+  r.vec(m->triangles);
+  r.pod(mesh_vertices);
+  r.pod(mesh_triangles);
+  r.vec(m->face_normal);
+  r.vec(m->edge_pn);
+  r.vec(m->vertex_pn);
+  r.vec(m->sliver_face);
+  r.vec(m->sliver_edge);
+  r.vec(m->sliver_vertex);
+  r.pod(closed);
+  r.pod(sign);
+  r.pod(m->topology);
+  r.pod(m->box);
+  r.pod(m->diagonal);
+  if (!r.ok() || !m->bvh.read(r, m->triangles.size())) return nullptr;
+  r.pod(winding_agrees);
+  if (!r.atEnd()) return nullptr;
+  const std::size_t nv = m->vertices.size(), nt = m->triangles.size();
+  if (nt == 0 || nv == 0 || mesh_vertices > nv || mesh_triangles > nt ||
+      m->face_normal.size() != nt || m->edge_pn.size() != nt || m->sliver_face.size() != nt ||
+      m->sliver_edge.size() != nt || m->vertex_pn.size() != nv || m->sliver_vertex.size() != nv ||
+      (kind != static_cast<std::int32_t>(ObstacleKind::kMesh) &&
+       kind != static_cast<std::int32_t>(ObstacleKind::kTetMesh)) ||
+      sign < 0 || sign > static_cast<std::int32_t>(MeshSign::kUnsigned))
+    return nullptr;
+  for (const Tri& t : m->triangles)
+    for (int v : t)
+      if (v < 0 || static_cast<std::size_t>(v) >= nv) return nullptr;
+  m->kind = static_cast<ObstacleKind>(kind);
+  m->sign = static_cast<MeshSign>(sign);
+  m->mesh_vertices = static_cast<std::size_t>(mesh_vertices);
+  m->mesh_triangles = static_cast<std::size_t>(mesh_triangles);
+  m->closed = closed != 0;
+  m->winding_agrees = winding_agrees != 0;
+  return std::shared_ptr<MeshObstacle>(new MeshObstacle(std::move(m)));
+}
 
 double MeshObstacle::signedDistance(const Eigen::Vector3d& p_W) const {
   return impl_->nearest(p_W).distance;

@@ -178,6 +178,47 @@ std::int32_t TriangleBvh::buildNear(int node) {
   return index;
 }
 
+void TriangleBvh::write(ByteWriter& out) const {
+  out.vec(near_);
+  out.pod(root_lo_);
+  out.pod(root_hi_);
+  out.vec(nodes_);
+  out.vec(expansion_);
+  out.vec(corners_);
+  out.vec(id_);
+}
+
+bool TriangleBvh::read(ByteReader& in, std::size_t triangles) {
+  if (!in.vec(near_) || !in.pod(root_lo_) || !in.pod(root_hi_) || !in.vec(nodes_) ||
+      !in.vec(expansion_) || !in.vec(corners_) || !in.vec(id_))
+    return false;
+  const auto n = static_cast<long long>(triangles);
+  if (corners_.size() != triangles || id_.size() != triangles ||
+      expansion_.size() != nodes_.size() || (triangles > 0) != !nodes_.empty())
+    return false;
+  for (int id : id_)
+    if (id < 0 || id >= n) return false;
+  const auto nodes = static_cast<long long>(nodes_.size());
+  for (long long i = 0; i < nodes; ++i) {
+    const Node& node = nodes_[static_cast<std::size_t>(i)];
+    if (node.count > 0) {
+      if (node.first < 0 || node.count > n || node.first > n - node.count) return false;
+    } else if (node.count < 0 || i + 1 >= nodes || node.first <= i + 1 || node.first >= nodes) {
+      return false;
+    }
+  }
+  const auto near = static_cast<long long>(near_.size());
+  if ((nodes > 0 && nodes_[0].count == 0) != (near > 0)) return false;
+  for (long long i = 0; i < near; ++i)
+    for (int k = 0; k < 2; ++k) {
+      const NearNode& node = near_[static_cast<std::size_t>(i)];
+      const long long c = node.child[k];
+      if (c >= 0 ? (c <= i || c >= near) : (~c > n - node.count[k] || node.count[k] == 0))
+        return false;
+    }
+  return true;
+}
+
 TriangleBvh::Nearest TriangleBvh::nearest(const Vec3& p, double max_distance2) const {
   Nearest best;
   if (nodes_.empty()) return best;

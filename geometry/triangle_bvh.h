@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "cache_bytes.h"
 #include "triangle_distance.h"
 
 namespace cannula::geometry::detail {
@@ -50,6 +51,15 @@ class TriangleBvh {
   double windingNumber(const Eigen::Vector3d& p, double beta) const;
 
   bool empty() const { return nodes_.empty(); }
+
+  /// Appends the tree to `out` (the disk cache's mesh entries), so that
+  /// read() rebuilds one answering every query bit for bit alike.
+  void write(ByteWriter& out) const;
+  /// Reads what write() wrote for a tree over `triangles` triangles; false
+  /// (and the tree unusable) when the bytes are short or not a well-formed
+  /// tree: every index in range, children after their parent, so no query
+  /// reads out of bounds or loops.
+  bool read(ByteReader& in, std::size_t triangles);
 
  private:
   struct Node {

@@ -1,11 +1,14 @@
 #include "cannula/core/disk_cache.h"
 
 #include <fcntl.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cctype>
+#include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -135,18 +138,56 @@ std::string DiskCache::path(const std::string& key, const std::string& kind) con
 std::optional<std::string> DiskCache::read(const std::string& key, const std::string& kind) const {
   if (!enabled()) return std::nullopt;
   const std::string file = path(key, kind);
-  // Only a regular file: a FIFO in the folder would block the read.
+  // Only a regular file (a FIFO in the folder would block the read), read
+  // in one go at its size: entries are hundreds of MB.
+  const int fd = ::open(file.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) return std::nullopt;
   struct stat st {};
-  if (::stat(file.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return std::nullopt;
-  std::optional<std::string> bytes;
-  try {
-    bytes = readFile(file);
-  } catch (const InputError&) {
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+    ::close(fd);
     return std::nullopt;
   }
+  std::optional<std::string> bytes;
+  try {
+    bytes.emplace(static_cast<std::size_t>(st.st_size), '\0');
+  } catch (const std::exception&) {
+    ::close(fd);
+    return std::nullopt;
+  }
+  std::size_t done = 0;
+  while (done < bytes->size()) {
+    const ssize_t n = ::read(fd, &(*bytes)[done], bytes->size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) break;
+    done += static_cast<std::size_t>(n);
+  }
+  ::close(fd);
+  if (done != bytes->size()) return std::nullopt;  // changed while read: a miss
   // Recently used; a read-only folder just keeps its order.
   ::utimensat(AT_FDCWD, file.c_str(), nullptr, 0);
   return bytes;
+}
+
+MappedEntry::~MappedEntry() {
+  if (data_ != nullptr) ::munmap(const_cast<char*>(data_), size_);
+}
+
+std::optional<MappedEntry> DiskCache::map(const std::string& key, const std::string& kind) const {
+  if (!enabled()) return std::nullopt;
+  const std::string file = path(key, kind);
+  const int fd = ::open(file.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+  if (fd < 0) return std::nullopt;
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode) || st.st_size <= 0) {
+    ::close(fd);
+    return std::nullopt;
+  }
+  const auto size = static_cast<std::size_t>(st.st_size);
+  void* p = ::mmap(nullptr, size, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+  ::close(fd);
+  if (p == MAP_FAILED) return std::nullopt;
+  ::utimensat(AT_FDCWD, file.c_str(), nullptr, 0);
+  return MappedEntry(static_cast<const char*>(p), size);
 }
 
 std::string DiskCache::write(const std::string& key, const std::string& kind,

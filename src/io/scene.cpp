@@ -284,7 +284,12 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
   positiveLen("field_margin", o.field_margin);
   if (const Json* v = r.find(j, "field_max_nodes"))
     o.field_max_nodes = static_cast<int>(r.integer(*v, key("field_max_nodes"), 8, 1 << 28));
-  if (const Json* v = r.find(j, "field_cache")) {
+  if (const Json* v = r.find(j, "field_cache"); v != nullptr && v->is_boolean()) {
+    o.use_field_cache = v->get<bool>();  // true: the default folder; false: no cache
+  } else if (v != nullptr) {
+    if (!v->is_string())
+      r.fail(key("field_cache"),
+             std::string("expected a folder (string) or false, got ") + v->type_name());
     o.field_cache = r.string(*v, key("field_cache"));
     if (o.field_cache.empty()) r.fail(key("field_cache"), "expected a folder, got an empty string");
     o.field_cache =

@@ -3,8 +3,10 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 
 #include "test_util.h"
@@ -203,3 +205,63 @@ TEST(Cli, PlanAndBatchAgreeOnAMeshSceneWithADistanceField) {
 }
 
 }  // namespace
+
+// The field cache is on by default in the user's cache folder
+// ($XDG_CACHE_HOME/cannula, else ~/.cache/cannula), holds the field and the
+// preprocessed mesh, and --no-field-cache or CANNULA_FIELD_CACHE=off turn it
+// off; a bad CANNULA_CACHE_SIZE is bad input.
+TEST(Cli, FieldCacheOnByDefaultInTheUsersCacheFolder) {
+  cannula::test::TempDir dir;
+  auto scene = nlohmann::json::parse(cannula::test::readText(kExample));
+  // A small tetrahedron far from the robot (mm in a cm scene).
+  dir.write("tet.stl",
+            "solid t\n"
+            "facet normal 0 0 0\nouter loop\nvertex 900 900 900\nvertex 910 900 900\n"
+            "vertex 900 910 900\nendloop\nendfacet\n"
+            "facet normal 0 0 0\nouter loop\nvertex 900 900 900\nvertex 900 900 910\n"
+            "vertex 910 900 900\nendloop\nendfacet\n"
+            "facet normal 0 0 0\nouter loop\nvertex 900 900 900\nvertex 900 910 900\n"
+            "vertex 900 900 910\nendloop\nendfacet\n"
+            "facet normal 0 0 0\nouter loop\nvertex 910 900 900\nvertex 900 900 910\n"
+            "vertex 900 910 900\nendloop\nendfacet\nendsolid t\n");
+  scene["obstacles"].push_back({{"type", "mesh"}, {"file", "tet.stl"}, {"units", "mm"}});
+  const std::string path = dir.write("s.json", scene.dump());
+  const std::string plan = " plan " + path + " -o " + dir.file("plan.json");
+  const auto entries = [](const std::string& folder) {
+    std::vector<std::string> kinds;
+    std::error_code ec;
+    for (const auto& e : std::filesystem::directory_iterator(folder, ec))
+      kinds.push_back(e.path().extension().string());
+    std::sort(kinds.begin(), kinds.end());
+    return kinds;
+  };
+  const std::string env = "env -u CANNULA_FIELD_CACHE -u CANNULA_CACHE_SIZE ";
+  const std::string xdg = "XDG_CACHE_HOME=" + dir.file("xdg") + " ";
+  auto r = runCannula("--version >/dev/null; " + env + xdg + CANNULA_EXECUTABLE + plan);
+  ASSERT_LE(r.code, 3) << r.err;
+  EXPECT_NE(r.err.find("built in"), std::string::npos) << r.err;
+  EXPECT_EQ(entries(dir.file("xdg/cannula")), (std::vector<std::string>{".mesh", ".sdf"}));
+  r = runCannula("--version >/dev/null; " + env + xdg + CANNULA_EXECUTABLE + plan);
+  EXPECT_NE(r.err.find("read from the cache"), std::string::npos) << r.err;
+
+  // Without XDG_CACHE_HOME: ~/.cache/cannula.
+  r = runCannula("--version >/dev/null; " + env + "-u XDG_CACHE_HOME HOME=" + dir.file("home") +
+                 " " + CANNULA_EXECUTABLE + plan);
+  EXPECT_EQ(entries(dir.file("home/.cache/cannula")).size(), 2u) << r.err;
+
+  // Off by the flag or the variable: nothing read or written.
+  const std::string xdg2 = "XDG_CACHE_HOME=" + dir.file("xdg2") + " ";
+  r = runCannula("--version >/dev/null; " + env + xdg2 + CANNULA_EXECUTABLE + plan +
+                 " --no-field-cache");
+  EXPECT_NE(r.err.find("built in"), std::string::npos) << r.err;
+  r = runCannula("--version >/dev/null; " + env + xdg2 + "CANNULA_FIELD_CACHE=off " +
+                 CANNULA_EXECUTABLE + plan);
+  EXPECT_NE(r.err.find("built in"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("xdg2")));
+
+  r = runCannula("--version >/dev/null; " + env + xdg2 + "CANNULA_CACHE_SIZE=lots " +
+                 CANNULA_EXECUTABLE + plan);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("CANNULA_CACHE_SIZE"), std::string::npos) << r.err;
+  EXPECT_EQ(cannula::test::splitLines(r.err).size(), 1u) << r.err;
+}

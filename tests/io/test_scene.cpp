@@ -208,6 +208,13 @@ TEST(Scene, DistanceFieldKeys) {
   EXPECT_EQ(mm.planner.field_cache, "/data/cache");  // relative to the scene's folder
   j["planner"]["field_cache"] = "/abs/cache";
   EXPECT_EQ(parse(j).planner.field_cache, "/abs/cache");
+  EXPECT_TRUE(parse(j).planner.use_field_cache);
+  j["planner"]["field_cache"] = false;  // no cache at all
+  EXPECT_FALSE(parse(j).planner.use_field_cache);
+  EXPECT_TRUE(parse(j).planner.field_cache.empty());
+  j["planner"]["field_cache"] = true;  // the default folder
+  EXPECT_TRUE(parse(j).planner.use_field_cache);
+  EXPECT_TRUE(parse(j).planner.field_cache.empty());
 }
 
 TEST(SceneErrors, BadDistanceFieldKeys) {
@@ -220,6 +227,8 @@ TEST(SceneErrors, BadDistanceFieldKeys) {
   j = validScene();
   j["planner"]["field_cache"] = "";
   expectError(j, "planner.field_cache", "empty");
+  j["planner"]["field_cache"] = 3;
+  expectError(j, "planner.field_cache", "or false");
   j = validScene();
   j["planner"]["field_max_nodes"] = 1 << 30;  // 4 GiB of floats: bad input, not bad_alloc
   expectError(j, "planner.field_max_nodes", "");

@@ -4,6 +4,7 @@
 // and every plan is also valid against the original spheres.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -121,6 +122,27 @@ void planEveryTargetValidAgainstTheSpheres(Kind kind) {
     const auto second = loadProblem(dir.file("meshes.json"), cached);
     ASSERT_EQ(second->fields.size(), 1u);
     EXPECT_TRUE(second->fields[0].from_cache);
+    // The preprocessed mesh is cached beside its field.
+    EXPECT_TRUE(std::any_of(std::filesystem::directory_iterator(cached.default_field_cache),
+                            std::filesystem::directory_iterator(),
+                            [](const auto& e) { return e.path().extension() == ".mesh"; }));
+    // Turned off by the options (--no-field-cache) or the scene (false):
+    // nothing read, nothing written.
+    evaluation::ProblemOptions off = cached;
+    off.default_field_cache = dir.file("off-cache");
+    off.field_cache = false;
+    const auto unused = loadProblem(dir.file("meshes.json"), off);
+    ASSERT_EQ(unused->fields.size(), 1u);
+    EXPECT_FALSE(unused->fields[0].from_cache);
+    EXPECT_TRUE(unused->fields[0].cache_file.empty());
+    auto no_cache = scene;
+    no_cache["planner"]["field_cache"] = false;
+    std::ofstream(dir.file("no-cache.json")) << no_cache.dump();
+    off.field_cache = true;
+    const auto scene_off = loadProblem(dir.file("no-cache.json"), off);
+    ASSERT_EQ(scene_off->fields.size(), 1u);
+    EXPECT_FALSE(scene_off->fields[0].from_cache);
+    EXPECT_FALSE(std::filesystem::exists(off.default_field_cache));
   }
   const auto& mesh = dynamic_cast<const geometry::MeshObstacle&>(problem->obstacles[0]);
   EXPECT_TRUE(mesh.closed());

@@ -32,6 +32,29 @@ std::uint64_t hashBytes(const void* data, std::size_t size, std::uint64_t seed =
 /// `v` as 16 lowercase hex digits (a cache key).
 std::string hexKey(std::uint64_t v);
 
+/// A cache entry's bytes mapped read-only into memory (no copy, so a large
+/// entry costs only the pages read); unmapped when destroyed. The cache
+/// replaces entries by rename and removes them by unlink, so a mapping stays
+/// valid while held.
+class MappedEntry {
+ public:
+  MappedEntry(const char* data, std::size_t size) : data_(data), size_(size) {}
+  MappedEntry(MappedEntry&& other) noexcept : data_(other.data_), size_(other.size_) {
+    other.data_ = nullptr;
+    other.size_ = 0;
+  }
+  MappedEntry(const MappedEntry&) = delete;
+  MappedEntry& operator=(const MappedEntry&) = delete;
+  MappedEntry& operator=(MappedEntry&&) = delete;
+  ~MappedEntry();
+  const char* data() const { return data_; }
+  std::size_t size() const { return size_; }
+
+ private:
+  const char* data_;
+  std::size_t size_;
+};
+
 /// A folder of entries FOLDER/<key>.<kind>: `key` is 16 to 64 lowercase hex
 /// digits (a content hash, see hashBytes/hexKey), `kind` 1 to 16 lowercase
 /// letters or digits saying what the entry holds ("sdf", "mesh", ...). The
@@ -70,6 +93,10 @@ class DiskCache {
   /// or the entry is missing, not a regular file or unreadable. Never throws
   /// for the cache's state.
   std::optional<std::string> read(const std::string& key, const std::string& kind) const;
+
+  /// As read(), without copying: the entry mapped into memory (an empty
+  /// entry is a miss).
+  std::optional<MappedEntry> map(const std::string& key, const std::string& kind) const;
 
   /// Writes the entry atomically (creating the folder), then evicts as the
   /// class comment says. Returns the entry's path ("" when disabled).

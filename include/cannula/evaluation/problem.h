@@ -3,10 +3,12 @@
 /// clearance and planner options.
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
 
+#include "cannula/core/disk_cache.h"
 #include "cannula/geometry/distance_field.h"
 #include "cannula/geometry/obstacle_set.h"
 #include "cannula/io/scene.h"
@@ -24,18 +26,30 @@ struct ProblemOptions {
   /// uses when the scene asks for them. Off for work that never plans
   /// (export, render): cost_obstacles are then the exact obstacles.
   bool distance_fields = true;
-  /// The field cache folder used when the scene's planner.field_cache is
-  /// empty; empty for none. The library reads no environment variable: the
-  /// command line passes CANNULA_FIELD_CACHE here.
+  /// The cache folder (distance fields and preprocessed meshes) used when
+  /// the scene's planner.field_cache is empty; empty for none. The library
+  /// reads no environment variable: the command line passes its default
+  /// here (CANNULA_FIELD_CACHE, else the user's cache folder).
   std::string default_field_cache;
+  /// false: no cache whatever the scene says (`--no-field-cache`).
+  bool field_cache = true;
+  /// Size bound of the cache folder, least recently used entries evicted
+  /// beyond it (0: none).
+  std::uint64_t field_cache_max_bytes = kDefaultCacheMaxBytes;
 };
+
+/// The cache a Problem of `scene` uses under `options`: disabled when the
+/// options or the scene turn it off (or the method builds no fields), else
+/// the scene's planner.field_cache folder, else options.default_field_cache.
+DiskCache problemCache(const io::Scene& scene, const ProblemOptions& options);
 
 /// Owns what a Planner refers to. Not copyable or movable (the planner holds
 /// references into it); hand it around by unique_ptr.
 struct Problem {
   io::Scene scene;
   kinematics::CircularArcModel model;
-  /// The scene's obstacles, exact: validation and reported costs use these.
+  /// The scene's obstacles, exact: validation and reported costs use these
+  /// (meshes possibly read from the cache, bit for bit the same).
   geometry::ObstacleSet obstacles;
   /// One entry per distance field built or read from the cache (declared
   /// before cost_obstacles, which fills it).

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "cannula/core/disk_cache.h"
 #include "cannula/geometry/obstacle.h"
 #include "cannula/geometry/obstacle_set.h"
 #include "cannula/geometry/obstacle_spec.h"
@@ -119,6 +120,11 @@ class DistanceField final : public Obstacle {
   /// entry is rebuilt, never trusted). bounds(), kind() and name come from `source`.
   static std::shared_ptr<const DistanceField> load(const std::string& path, std::uint64_t key,
                                                    const Obstacle& source);
+  /// What save() writes, as bytes (a disk cache entry).
+  std::string encode(std::uint64_t key) const;
+  /// What load() reads, from bytes: nullptr unless they are encode(key)'s.
+  static std::shared_ptr<const DistanceField> decode(const std::string& bytes, std::uint64_t key,
+                                                     const Obstacle& source);
 
   double signedDistance(const Eigen::Vector3d& p_W) const override;
   /// The value and its gradient (of the interpolant, not unit length in
@@ -159,12 +165,21 @@ class DistanceField final : public Obstacle {
 std::uint64_t distanceFieldKey(const Obstacle& obstacle, const ObstacleSpec& spec,
                                const DistanceFieldOptions& options);
 
+/// The disk cache kind of distance fields: entries CACHE/<key>.sdf.
+inline constexpr const char* kFieldCacheKind = "sdf";
+
 /// The optimizer's obstacles: `exact` with every mesh, tetmesh and octomap
 /// obstacle replaced by its DistanceField (spheres are kept: they are exact
-/// and cheap). `specs` are the scene's, in the same order. With a non-empty
-/// `cache_dir` each field is read from CACHE_DIR/<key>.sdf when present and
-/// valid, else built and written there (the folder is created). `info`
-/// receives one entry per field.
+/// and cheap). `specs` are the scene's, in the same order. With an enabled
+/// `cache` each field is read from its entry <distanceFieldKey>.sdf when
+/// present and valid, else built and written there (an entry that does not
+/// check out is removed and rebuilt; the write may evict the least recently
+/// used entries, see DiskCache). `info` receives one entry per field.
+/// Throws cannula::InputError when the cache folder cannot be written.
+ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<ObstacleSpec>& specs,
+                               const DistanceFieldOptions& options, const DiskCache& cache,
+                               std::vector<DistanceFieldInfo>* info = nullptr);
+/// As above with DiskCache(cache_dir) (its default size bound); "" for none.
 ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<ObstacleSpec>& specs,
                                const DistanceFieldOptions& options, const std::string& cache_dir,
                                std::vector<DistanceFieldInfo>* info = nullptr);

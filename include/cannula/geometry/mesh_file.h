@@ -6,6 +6,7 @@
 #include <memory>
 #include <string>
 
+#include "cannula/core/disk_cache.h"
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/geometry/obstacle_spec.h"
 #include "cannula/geometry/triangle_mesh.h"
@@ -26,10 +27,18 @@ TriangleMesh readMeshFile(const std::string& path);
 /// the obstacle's `transform` (scene units).
 void transformMesh(TriangleMesh& mesh, double scale, const Eigen::Matrix4d& X_SF);
 
+/// The disk cache kind of preprocessed meshes (MeshObstacle::serialize()).
+inline constexpr const char* kMeshCacheKind = "mesh";
+
 /// The `mesh` obstacle of a scene (CONTRACT section 3): reads spec.file,
 /// applies spec.file_scale then spec.transform, builds the MeshObstacle.
 /// A mesh that is not closed is a surface with unsigned distance, and a
-/// warning saying so goes to stderr once per load. Throws cannula::InputError.
-std::shared_ptr<MeshObstacle> loadMeshObstacle(const ObstacleSpec& spec);
+/// warning saying so goes to stderr once per load. With an enabled `cache`
+/// the built obstacle is kept there under a hash of the file's bytes, scale,
+/// transform and options, and read back instead of rebuilt (bit for bit the
+/// same answers; an entry that does not check out is removed and rebuilt).
+/// Throws cannula::InputError.
+std::shared_ptr<MeshObstacle> loadMeshObstacle(const ObstacleSpec& spec,
+                                               const DiskCache* cache = nullptr);
 
 }  // namespace cannula::geometry

@@ -169,8 +169,21 @@ class MeshObstacle final : public Obstacle {
   /// Vertices after welding, cap centroids not counted.
   std::size_t vertexCount() const;
 
+  /// Everything the constructor computed (clean-up, signs, search tree) as
+  /// bytes for the disk cache: this machine's byte order, a format tag and
+  /// a checksum.
+  std::string serialize() const;
+  /// The obstacle serialize() wrote, answering every query bit for bit as
+  /// the original; nullptr when `bytes` are not that (another format
+  /// version, truncated, corrupt, or not well formed: a bad cache entry is
+  /// rebuilt, never trusted). Its name is not kept.
+  static std::shared_ptr<MeshObstacle> deserialize(const std::string& bytes);
+  /// The same from `size` bytes at `data`.
+  static std::shared_ptr<MeshObstacle> deserialize(const char* data, std::size_t size);
+
  private:
   struct Impl;
+  explicit MeshObstacle(std::unique_ptr<const Impl> impl);
   std::unique_ptr<const Impl> impl_;
 };
 

@@ -141,11 +141,15 @@ struct PlannerOptions {
   double field_margin = 1.0;
   /// Most nodes per field (the spacing grows to fit): 4 bytes each.
   int field_max_nodes = 1 << 25;
-  /// Folder caching built fields by content (CACHE/<key>.sdf); empty: the
-  /// default of whoever builds the fields (the command line's
-  /// CANNULA_FIELD_CACHE environment variable), else no cache.
-  /// A scene's value is relative to the scene's folder.
+  /// Folder caching built fields and preprocessed meshes by content
+  /// (CACHE/<key>.sdf, CACHE/<key>.mesh; core/disk_cache.h); empty: the
+  /// default of whoever builds the fields (the command line's: see
+  /// README "Field cache"), else no cache. A scene's value is relative to
+  /// the scene's folder.
   std::string field_cache;
+  /// false (a scene's `"field_cache": false`): no cache at all, whatever
+  /// the default.
+  bool use_field_cache = true;
 
   // --- Parallelism ---
   /// Threads running restarts of one target at once (1: sequential). The

@@ -1,0 +1,60 @@
+// Private to the geometry layer: plain binary records for the disk cache
+// (this machine's byte order; an entry is only ever read where it was
+// written, and its reader checks a format tag and checksum first).
+#pragma once
+
+#include <cstdint>
+#include <cstring>
+#include <string>
+#include <vector>
+
+namespace cannula::geometry::detail {
+
+class ByteWriter {
+ public:
+  template <class T>
+  void pod(const T& v) {
+    out_.append(reinterpret_cast<const char*>(&v), sizeof v);
+  }
+  template <class T>
+  void vec(const std::vector<T>& v) {
+    pod(static_cast<std::uint64_t>(v.size()));
+    out_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
+  }
+  std::string& bytes() { return out_; }
+
+ private:
+  std::string out_;
+};
+
+// Every read checks the bytes left: a short or malformed record makes ok()
+// false, never reads past the end.
+class ByteReader {
+ public:
+  ByteReader(const char* data, std::size_t size) : p_(data), end_(data + size) {}
+  template <class T>
+  bool pod(T& v) {
+    if (!ok_ || static_cast<std::size_t>(end_ - p_) < sizeof v) return ok_ = false;
+    std::memcpy(static_cast<void*>(&v), p_, sizeof v);
+    p_ += sizeof v;
+    return true;
+  }
+  template <class T>
+  bool vec(std::vector<T>& v) {
+    std::uint64_t n = 0;
+    if (!pod(n) || n > static_cast<std::uint64_t>(end_ - p_) / sizeof(T)) return ok_ = false;
+    v.resize(static_cast<std::size_t>(n));
+    std::memcpy(static_cast<void*>(v.data()), p_, v.size() * sizeof(T));
+    p_ += v.size() * sizeof(T);
+    return true;
+  }
+  bool ok() const { return ok_; }
+  bool atEnd() const { return ok_ && p_ == end_; }
+
+ private:
+  const char* p_;
+  const char* end_;
+  bool ok_ = true;
+};
+
+}  // namespace cannula::geometry::detail
