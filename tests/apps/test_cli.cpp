@@ -237,30 +237,31 @@ TEST(Cli, FieldCacheOnByDefaultInTheUsersCacheFolder) {
   };
   const std::string env = "env -u CANNULA_FIELD_CACHE -u CANNULA_CACHE_SIZE ";
   const std::string xdg = "XDG_CACHE_HOME=" + dir.file("xdg") + " ";
-  auto r = runCannula("--version >/dev/null; " + env + xdg + CANNULA_EXECUTABLE + plan);
+  auto r =
+      cannula::test::runCannula("--version >/dev/null; " + env + xdg + CANNULA_EXECUTABLE + plan);
   ASSERT_LE(r.code, 3) << r.err;
   EXPECT_NE(r.err.find("built in"), std::string::npos) << r.err;
   EXPECT_EQ(entries(dir.file("xdg/cannula")), (std::vector<std::string>{".mesh", ".sdf"}));
-  r = runCannula("--version >/dev/null; " + env + xdg + CANNULA_EXECUTABLE + plan);
+  r = cannula::test::runCannula("--version >/dev/null; " + env + xdg + CANNULA_EXECUTABLE + plan);
   EXPECT_NE(r.err.find("read from the cache"), std::string::npos) << r.err;
 
   // Without XDG_CACHE_HOME: ~/.cache/cannula.
-  r = runCannula("--version >/dev/null; " + env + "-u XDG_CACHE_HOME HOME=" + dir.file("home") +
-                 " " + CANNULA_EXECUTABLE + plan);
+  r = cannula::test::runCannula("--version >/dev/null; " + env + "-u XDG_CACHE_HOME HOME=" +
+                                dir.file("home") + " " + CANNULA_EXECUTABLE + plan);
   EXPECT_EQ(entries(dir.file("home/.cache/cannula")).size(), 2u) << r.err;
 
   // Off by the flag or the variable: nothing read or written.
   const std::string xdg2 = "XDG_CACHE_HOME=" + dir.file("xdg2") + " ";
-  r = runCannula("--version >/dev/null; " + env + xdg2 + CANNULA_EXECUTABLE + plan +
-                 " --no-field-cache");
+  r = cannula::test::runCannula("--version >/dev/null; " + env + xdg2 + CANNULA_EXECUTABLE + plan +
+                                " --no-field-cache");
   EXPECT_NE(r.err.find("built in"), std::string::npos) << r.err;
-  r = runCannula("--version >/dev/null; " + env + xdg2 + "CANNULA_FIELD_CACHE=off " +
-                 CANNULA_EXECUTABLE + plan);
+  r = cannula::test::runCannula("--version >/dev/null; " + env + xdg2 + "CANNULA_FIELD_CACHE=off " +
+                                CANNULA_EXECUTABLE + plan);
   EXPECT_NE(r.err.find("built in"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir.file("xdg2")));
 
-  r = runCannula("--version >/dev/null; " + env + xdg2 + "CANNULA_CACHE_SIZE=lots " +
-                 CANNULA_EXECUTABLE + plan);
+  r = cannula::test::runCannula("--version >/dev/null; " + env + xdg2 + "CANNULA_CACHE_SIZE=lots " +
+                                CANNULA_EXECUTABLE + plan);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("CANNULA_CACHE_SIZE"), std::string::npos) << r.err;
   EXPECT_EQ(cannula::test::splitLines(r.err).size(), 1u) << r.err;

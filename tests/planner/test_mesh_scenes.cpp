@@ -122,10 +122,15 @@ void planEveryTargetValidAgainstTheSpheres(Kind kind) {
     const auto second = loadProblem(dir.file("meshes.json"), cached);
     ASSERT_EQ(second->fields.size(), 1u);
     EXPECT_TRUE(second->fields[0].from_cache);
-    // The preprocessed mesh is cached beside its field.
-    EXPECT_TRUE(std::any_of(std::filesystem::directory_iterator(cached.default_field_cache),
+    // A `mesh` obstacle's preprocessed mesh is cached beside its field
+    // (tetrahedral meshes are not cached).
+    const auto meshes = std::count_if(
+        second->scene.obstacles.begin(), second->scene.obstacles.end(),
+        [](const geometry::ObstacleSpec& o) { return o.kind == geometry::ObstacleKind::kMesh; });
+    EXPECT_EQ(std::count_if(std::filesystem::directory_iterator(cached.default_field_cache),
                             std::filesystem::directory_iterator(),
-                            [](const auto& e) { return e.path().extension() == ".mesh"; }));
+                            [](const auto& e) { return e.path().extension() == ".mesh"; }),
+              meshes);
     // Turned off by the options (--no-field-cache) or the scene (false):
     // nothing read, nothing written.
     evaluation::ProblemOptions off = cached;
