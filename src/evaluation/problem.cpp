@@ -1,34 +1,93 @@
 #include "cannula/evaluation/problem.h"
 
+#include <algorithm>
+#include <memory>
+#include <optional>
+
 #include "cannula/geometry/loader.h"
+#include "cannula/planner/tip_table.h"
 
 namespace cannula::evaluation {
 
 namespace {
 
+bool buildsFields(const io::Scene& scene, const ProblemOptions& options) {
+  const PlannerOptions& o = scene.planner;
+  return o.method != planner::Method::kPaper && o.distance_fields && options.distance_fields;
+}
+
+geometry::ObstacleSet exactObstacles(const io::Scene& scene, const ProblemOptions& options) {
+  const DiskCache cache = problemCache(scene, options);
+  return geometry::loadObstacles(scene.obstacles, &cache);
+}
+
 geometry::ObstacleSet costObstacles(const io::Scene& scene, const ProblemOptions& options,
                                     const geometry::ObstacleSet& exact,
                                     std::vector<geometry::DistanceFieldInfo>* fields) {
   const PlannerOptions& o = scene.planner;
-  if (o.method == planner::Method::kPaper || !o.distance_fields || !options.distance_fields)
-    return exact;
+  if (!buildsFields(scene, options)) return exact;
   geometry::DistanceFieldOptions field;
   field.cell = o.field_cell;
   field.margin = o.field_margin;
   field.max_nodes = static_cast<std::size_t>(o.field_max_nodes);
-  const std::string& cache = o.field_cache.empty() ? options.default_field_cache : o.field_cache;
-  return geometry::withDistanceFields(exact, scene.obstacles, field, cache, fields);
+  return geometry::withDistanceFields(exact, scene.obstacles, field, problemCache(scene, options),
+                                      fields);
+}
+
+// The scene's planner options with the global stage's table of this robot:
+// read from the cache (kind "tips") when there, else built and stored (so
+// every later scene of the robot starts from it).
+PlannerOptions withTipTable(const io::Scene& scene, const kinematics::KinematicModel& model,
+                            const DiskCache& cache) {
+  PlannerOptions o = scene.planner;
+  if (!planner::usesGlobalStage(o) || o.tip_table != nullptr) return o;
+  const planner::TipTableOptions table = planner::tipTableOptions(o);
+  const std::uint64_t key = planner::TipTable::keyFor(model, table);
+  const std::string name = hexKey(key);
+  if (const std::optional<std::string> bytes = cache.read(name, "tips")) {
+    if (std::optional<planner::TipTable> t = planner::TipTable::deserialize(*bytes, key)) {
+      o.tip_table = std::make_shared<const planner::TipTable>(std::move(*t));
+      return o;
+    }
+    cache.remove(name, "tips");  // stale or corrupt: rebuilt below
+  }
+  auto built = std::make_shared<const planner::TipTable>(
+      planner::TipTable::build(model, table, std::max(1, o.threads)));
+  if (cache.enabled()) cache.write(name, "tips", built->serialize());
+  o.tip_table = std::move(built);
+  return o;
 }
 
 }  // namespace
 
+// Only planning work caches: export and render (no fields) load meshes
+// once and would only fill the cache.
+DiskCache problemCache(const io::Scene& scene, const ProblemOptions& options) {
+  const PlannerOptions& o = scene.planner;
+  if (!options.field_cache || !o.use_field_cache || !buildsFields(scene, options))
+    return DiskCache();
+  return DiskCache(o.field_cache.empty() ? options.default_field_cache : o.field_cache,
+                   options.field_cache_max_bytes);
+}
+
+// The global stage's tables share the cache folder (and its switches) with
+// the fields, whether or not the scene has file-backed obstacles.
+DiskCache tableCache(const io::Scene& scene, const ProblemOptions& options) {
+  const PlannerOptions& o = scene.planner;
+  if (!options.field_cache || !o.use_field_cache || !planner::usesGlobalStage(o))
+    return DiskCache();
+  return DiskCache(o.field_cache.empty() ? options.default_field_cache : o.field_cache,
+                   options.field_cache_max_bytes);
+}
+
 Problem::Problem(io::Scene s, const ProblemOptions& options)
     : scene(std::move(s)),
       model(scene.tubes, scene.base),
-      obstacles(geometry::loadObstacles(scene.obstacles)),
+      obstacles(exactObstacles(scene, options)),
       fields(),
       cost_obstacles(costObstacles(scene, options, obstacles, &fields)),
-      planner(model, obstacles, cost_obstacles, scene.clearance, scene.planner) {}
+      planner(model, obstacles, cost_obstacles, scene.clearance,
+              withTipTable(scene, model, tableCache(scene, options))) {}
 
 std::unique_ptr<Problem> loadProblem(const std::string& path, const ProblemOptions& options) {
   return std::make_unique<Problem>(io::loadScene(path), options);

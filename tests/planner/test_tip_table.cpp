@@ -9,11 +9,14 @@
 #include <string>
 #include <vector>
 
+#include "cannula/core/disk_cache.h"
 #include "cannula/evaluation/problem.h"
+#include "cannula/io/scene.h"
 #include "cannula/planner/cost.h"
 #include "cannula/planner/planner.h"
 #include "cannula/planner/tip_table.h"
 #include "kinematics_test_util.h"
+#include "test_util.h"
 
 namespace cannula::planner {
 namespace {
@@ -210,6 +213,41 @@ TEST(GlobalStage, PlansDoNotDependOnTheThreadCountAndUseAGivenTableOfTheSameRobo
     EXPECT_EQ((pa.q - pb.q).norm(), 0.0);
     EXPECT_EQ(pa.cost, pb.cost);
   }
+}
+
+// evaluation::Problem reads the table from the cache folder when there,
+// else builds and stores it; a corrupt entry is rebuilt, never trusted.
+TEST(GlobalStage, TheTableIsCachedByContentAndACorruptEntryIsRebuilt) {
+  test::TempDir dir;
+  io::Scene scene = io::loadScene(kExample);
+  scene.planner.method = Method::kSqp;
+  scene.planner.global_samples = 3000;
+  scene.planner.field_cache = dir.path().string();
+  const auto first = std::make_unique<evaluation::Problem>(scene);
+  const std::shared_ptr<const TipTable> table = first->planner.tipTable();
+  ASSERT_NE(table, nullptr);
+  const DiskCache cache(dir.path().string());
+  const std::string key = hexKey(table->key());
+  const std::optional<std::string> stored = cache.read(key, "tips");
+  ASSERT_TRUE(stored.has_value());
+  EXPECT_EQ(*stored, table->serialize());
+  // Read back: the same table.
+  const auto second = std::make_unique<evaluation::Problem>(scene);
+  EXPECT_EQ(second->planner.tipTable()->serialize(), table->serialize());
+  // Corrupt: rebuilt and stored again, equal to the first.
+  std::string bad = *stored;
+  bad[bad.size() / 2] = static_cast<char>(bad[bad.size() / 2] ^ 0x01);
+  cache.write(key, "tips", bad);
+  const auto third = std::make_unique<evaluation::Problem>(scene);
+  EXPECT_EQ(third->planner.tipTable()->serialize(), table->serialize());
+  EXPECT_EQ(cache.read(key, "tips").value_or(""), table->serialize());
+  // The cache turned off: nothing written.
+  test::TempDir other;
+  scene.planner.field_cache = other.path().string();
+  scene.planner.use_field_cache = false;
+  const auto off = std::make_unique<evaluation::Problem>(scene);
+  EXPECT_NE(off->planner.tipTable(), nullptr);
+  EXPECT_FALSE(DiskCache(other.path().string()).read(key, "tips").has_value());
 }
 
 // What the stage is for: with a single restart, one started from the
