@@ -82,6 +82,7 @@ target_compile_options(cannula_geometry PRIVATE ${CANNULA_WARNINGS})
 # --- planner -----------------------------------------------------------------
 add_library(cannula_planner
   planner/cost.cpp
+  planner/far_field.cpp
   planner/gradient_descent.cpp
   planner/paper_solver.cpp
   planner/sqp_solver.cpp

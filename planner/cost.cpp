@@ -7,6 +7,8 @@
 #include <stdexcept>
 #include <utility>
 
+#include "far_field.h"
+
 namespace cannula::planner {
 
 double barrierPotential(double d, double eps) {
@@ -27,6 +29,14 @@ CostFunction::CostFunction(const kinematics::KinematicModel& model,
       obstacles_(obstacles),
       spacing_(spacing),
       barrier_distance_(barrier_distance) {}
+
+CostFunction::CostFunction(const kinematics::KinematicModel& model,
+                           const geometry::ObstacleSet& obstacles, double spacing,
+                           double barrier_distance, const FarFieldApproximation& far_field)
+    : CostFunction(model, obstacles, spacing, barrier_distance) {
+  if (far_field.opening > 0.0 && obstacles.size() >= far_field.min_obstacles)
+    far_field_ = std::make_shared<const detail::FarField>(obstacles, far_field.opening);
+}
 
 CostFunction::Workspace::Workspace(Workspace&&) noexcept = default;
 CostFunction::Workspace& CostFunction::Workspace::operator=(Workspace&&) noexcept = default;
@@ -69,8 +79,12 @@ double CostFunction::costOfPoints(const std::vector<kinematics::BackbonePoint>& 
   for (const auto& point : points) {
     total_weight += point.weight;
     double at_point = 0.0;
-    for (std::size_t j = 0; j < obstacles_.size(); ++j)
-      at_point += barrierPotential(obstacles_[j].signedDistance(point.p_W), barrier_distance_);
+    if (far_field_ != nullptr) {
+      at_point = far_field_->potential(point.p_W, barrier_distance_);
+    } else {
+      for (std::size_t j = 0; j < obstacles_.size(); ++j)
+        at_point += barrierPotential(obstacles_[j].signedDistance(point.p_W), barrier_distance_);
+    }
     sum += point.weight * at_point;
   }
   return sum / total_weight;
@@ -78,31 +92,17 @@ double CostFunction::costOfPoints(const std::vector<kinematics::BackbonePoint>& 
 
 namespace {
 
-// Sum over obstacles of barrierPotential(d(p)) and its gradient in p.
-struct PointPotential {
-  double value = 0.0;
-  Eigen::Vector3d gradient = Eigen::Vector3d::Zero();
-};
+using detail::PointPotential;
 
-PointPotential pointPotential(const geometry::ObstacleSet& obstacles, const Eigen::Vector3d& p,
+// Sum over obstacles of barrierPotential(d(p)) and its gradient in p: exact,
+// or through the far field when there is one.
+PointPotential pointPotential(const detail::FarField* far_field,
+                              const geometry::ObstacleSet& obstacles, const Eigen::Vector3d& p,
                               double eps, double fd_step) {
+  if (far_field != nullptr) return far_field->potentialAndGradient(p, eps, fd_step);
   PointPotential out;
-  for (std::size_t j = 0; j < obstacles.size(); ++j) {
-    const geometry::Obstacle& obstacle = obstacles[j];
-    const geometry::DistanceResult r = obstacle.distance(p);
-    out.value += barrierPotential(r.distance, eps);
-    Eigen::Vector3d grad = r.gradient_W;
-    if (grad.squaredNorm() == 0.0) {
-      // No gradient from the obstacle: central differences of the distance.
-      for (int a = 0; a < 3; ++a) {
-        Eigen::Vector3d hi = p, lo = p;
-        hi[a] += fd_step;
-        lo[a] -= fd_step;
-        grad[a] = (obstacle.signedDistance(hi) - obstacle.signedDistance(lo)) / (2.0 * fd_step);
-      }
-    }
-    out.gradient += barrierDerivative(r.distance, eps) * grad;
-  }
+  for (std::size_t j = 0; j < obstacles.size(); ++j)
+    detail::addExactPotential(obstacles[j], p, eps, fd_step, out);
   return out;
 }
 
@@ -150,8 +150,9 @@ double CostFunction::evaluate(const kinematics::Configuration& q, Eigen::VectorX
   // arc (BackboneJacobian sums a force and moment), and the weights' through
   // d l_i / d q.
   double S = 0.0, W = 0.0;
-  PointPotential shared = pointPotential(
-      obstacles_, arcs.empty() ? backbone.tip() : arcs.front().p_WS, barrier_distance_, fd_step);
+  PointPotential shared =
+      pointPotential(far_field_.get(), obstacles_, arcs.empty() ? backbone.tip() : arcs.front().p_WS,
+                     barrier_distance_, fd_step);
   for (std::size_t i = 0; i < arcs.size(); ++i) {
     const kinematics::Arc& arc = arcs[i];
     const double l = arc.length > 0.0 ? arc.length : 0.0;
@@ -175,7 +176,8 @@ double CostFunction::evaluate(const kinematics::Configuration& q, Eigen::VectorX
         tangent = arc.R_WS * Eigen::Vector3d(sa, 0.0, ca);
       }
       const PointPotential here =
-          j == 0 ? shared : pointPotential(obstacles_, p, barrier_distance_, fd_step);
+          j == 0 ? shared
+                 : pointPotential(far_field_.get(), obstacles_, p, barrier_distance_, fd_step);
       const double w = share * h;
       S += w * here.value;
       W += w;

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstddef>
 #include <memory>
 #include <vector>
 
@@ -21,6 +22,37 @@ double barrierPotential(double d, double eps);
 
 /// d barrierPotential / dd: -2/d^3 for d >= eps, -2/eps^3 below.
 double barrierDerivative(double d, double eps);
+
+namespace detail {
+class FarField;
+}
+
+/// The optimiser's far-field approximation of the cost, Barnes-Hut style
+/// (off by default: the cost is then exact). A bounding-volume hierarchy
+/// over the obstacles' bounds() is built once per CostFunction; at each
+/// sample point p a node whose box B has a diagonal of at most `opening`
+/// times dist(p, B) (and dist(p, B) > the barrier distance) is not opened:
+/// its N obstacles count as N barrierPotential(s), where s = |p - C| - R
+/// (C the mean of the obstacles' box centres, R the mean of radii fitted so
+/// that d_j(p) ~ |p - c_j| - R_j far away, exact for spheres) clamped to
+/// [dist(p, B), maxdist(p, B)]. The other nodes are opened down to leaves of
+/// at most 4 obstacles, queried exactly.
+///
+/// The bound: every obstacle in B has its distance in [dist(p, B),
+/// maxdist(p, B)] too, and maxdist <= dist + diagonal <= (1 + opening)
+/// dist, so each far node's term is within a factor (1 + opening)^2 of its
+/// exact value, and with them the approximate cost c~ of the exact c:
+/// c / (1 + opening)^2 <= c~ <= (1 + opening)^2 c. That is the worst case;
+/// the stand-in's first-order error vanishes (C and R are means), so the
+/// typical error is second order in the opening, and none for nodes that
+/// are never far. The gradient is the exact gradient of c~ (which jumps by
+/// at most that bound where a node's criterion flips).
+struct FarFieldApproximation {
+  /// Barnes-Hut opening criterion (box diagonal over distance); 0: exact.
+  double opening = 0.0;
+  /// With fewer obstacles the cost stays exact (nothing is built).
+  std::size_t min_obstacles = 64;
+};
 
 /// Evaluates c(q). Immutable and thread safe; holds references to the model
 /// and obstacles, which must outlive it.
@@ -53,6 +85,10 @@ class CostFunction {
   /// `barrier_distance`: eps of barrierPotential (scene units).
   CostFunction(const kinematics::KinematicModel& model, const geometry::ObstacleSet& obstacles,
                double spacing, double barrier_distance);
+  /// The same, approximated as `far_field` says (see FarFieldApproximation):
+  /// then cost() and evaluate() answer c~, not c.
+  CostFunction(const kinematics::KinematicModel& model, const geometry::ObstacleSet& obstacles,
+               double spacing, double barrier_distance, const FarFieldApproximation& far_field);
 
   /// Sum over obstacles of the mean of barrierPotential(d) over the backbone
   /// points, each weighted by the share of arc length it stands for (the
@@ -97,6 +133,9 @@ class CostFunction {
   const kinematics::KinematicModel& model() const { return model_; }
   const geometry::ObstacleSet& obstacles() const { return obstacles_; }
   double spacing() const { return spacing_; }
+  /// Whether cost() and evaluate() answer the far-field approximation c~
+  /// (a FarFieldApproximation was given, on, with enough obstacles).
+  bool approximates() const { return far_field_ != nullptr; }
 
  private:
   /// Throws std::invalid_argument unless `workspace` was made by this cost's
@@ -110,6 +149,7 @@ class CostFunction {
   const geometry::ObstacleSet& obstacles_;
   double spacing_;
   double barrier_distance_;
+  std::shared_ptr<const detail::FarField> far_field_;  // null: exact
 };
 
 }  // namespace cannula::planner

@@ -164,6 +164,17 @@ struct PlannerOptions {
   /// where larger); validity itself is certified exactly, not to this accuracy.
   double validation_tolerance = 1e-3;
 
+  // --- Far-field approximation of the cost ("sqp" only) ---
+  /// The optimizer's cost counts each cluster of obstacles far from a sample
+  /// point as one stand-in (a Barnes-Hut approximation, bounded: see
+  /// FarFieldApproximation in cannula/planner/cost.h); validation and the
+  /// reported cost stay exact, and so does the paper method (the reference).
+  /// Opening criterion (a cluster's box diagonal over its distance; no
+  /// unit); 0: off, the cost exact.
+  double far_field_opening = 0.5;
+  /// Scenes with fewer obstacles keep the exact cost.
+  int far_field_min_obstacles = 64;
+
   /// The paper's defaults converted to a scene whose unit is `unit_in_cm` cm.
   static PlannerOptions forUnits(double unit_in_cm);
 
