@@ -35,7 +35,7 @@ CostFunction::CostFunction(const kinematics::KinematicModel& model,
                            double barrier_distance, const FarFieldApproximation& far_field)
     : CostFunction(model, obstacles, spacing, barrier_distance) {
   if (far_field.opening > 0.0 && obstacles.size() >= far_field.min_obstacles)
-    far_field_ = std::make_shared<const detail::FarField>(obstacles, far_field.opening);
+    far_field_ = std::make_shared<const detail::FarField>(obstacles, far_field.opening, barrier_distance);
 }
 
 CostFunction::Workspace::Workspace(Workspace&&) noexcept = default;
@@ -80,7 +80,7 @@ double CostFunction::costOfPoints(const std::vector<kinematics::BackbonePoint>& 
     total_weight += point.weight;
     double at_point = 0.0;
     if (far_field_ != nullptr) {
-      at_point = far_field_->potential(point.p_W, barrier_distance_);
+      at_point = far_field_->potential(point.p_W);
     } else {
       for (std::size_t j = 0; j < obstacles_.size(); ++j)
         at_point += barrierPotential(obstacles_[j].signedDistance(point.p_W), barrier_distance_);
@@ -99,7 +99,7 @@ using detail::PointPotential;
 PointPotential pointPotential(const detail::FarField* far_field,
                               const geometry::ObstacleSet& obstacles, const Eigen::Vector3d& p,
                               double eps, double fd_step) {
-  if (far_field != nullptr) return far_field->potentialAndGradient(p, eps, fd_step);
+  if (far_field != nullptr) return far_field->potentialAndGradient(p, fd_step);
   PointPotential out;
   for (std::size_t j = 0; j < obstacles.size(); ++j)
     detail::addExactPotential(obstacles[j], p, eps, fd_step, out);

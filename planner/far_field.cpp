@@ -29,49 +29,71 @@ void addExactPotential(const geometry::Obstacle& obstacle, const Eigen::Vector3d
 namespace {
 
 constexpr std::uint32_t kLeafSize = 4;
+constexpr double kMisfitWeight = 4.0;
+
+// (A box with NaN bounds makes its nodes' boxes NaN: they are never far, so
+// its obstacle is always queried exactly.)
+struct Fit {
+  double radius = 0.0;
+  double misfit = 0.0;  // largest |rho_probe - rho| over the probes
+};
 
 // Fitted far-field radius of an obstacle: d(p) ~ |p - c| - rho far from its
-// box's centre c, from six probes ten diagonals away along the axes (exact
-// for a sphere); kept in [0, diagonal / 2], and diagonal / 4 when a probe
-// answers no finite number. (A box with NaN bounds has a NaN diagonal: its
-// nodes are never far, so its obstacle is always queried exactly.)
-double fittedRadius(const geometry::Obstacle& obstacle, const Eigen::Vector3d& c, double diagonal) {
-  if (!(diagonal > 0.0) || !std::isfinite(diagonal)) return 0.0;
+// box's centre c, the mean over 14 probes ten diagonals away (along the axes
+// and the diagonals; exact for a sphere), kept in [0, diagonal / 2]; the
+// misfit is how far the probes disagree (0 for a sphere). A probe that
+// answers no finite number gives diagonal / 4 and a misfit of diagonal / 2.
+Fit fittedRadius(const geometry::Obstacle& obstacle, const Eigen::Vector3d& c, double diagonal) {
+  if (!(diagonal > 0.0) || !std::isfinite(diagonal)) return {};
   const double reach = 10.0 * diagonal;
-  double sum = 0.0;
+  std::array<double, 14> rho;
+  std::size_t k = 0;
   for (int a = 0; a < 3; ++a)
     for (double sign : {-1.0, 1.0}) {
       Eigen::Vector3d probe = c;
       probe[a] += sign * reach;
-      sum += reach - obstacle.signedDistance(probe);
+      rho[k++] = reach - obstacle.signedDistance(probe);
     }
-  const double rho = sum / 6.0;
-  if (!std::isfinite(rho)) return 0.25 * diagonal;
-  return std::clamp(rho, 0.0, 0.5 * diagonal);
+  for (int corner = 0; corner < 8; ++corner) {
+    const Eigen::Vector3d direction((corner & 1) ? 1.0 : -1.0, (corner & 2) ? 1.0 : -1.0,
+                                    (corner & 4) ? 1.0 : -1.0);
+    rho[k++] = reach - obstacle.signedDistance(c + (reach / std::sqrt(3.0)) * direction);
+  }
+  Fit fit;
+  for (double v : rho) fit.radius += v / 14.0;
+  if (!std::isfinite(fit.radius)) return {0.25 * diagonal, 0.5 * diagonal};
+  for (double v : rho) fit.misfit = std::max(fit.misfit, std::abs(v - fit.radius));
+  fit.radius = std::clamp(fit.radius, 0.0, 0.5 * diagonal);
+  return fit;
 }
 
 }  // namespace
 
-FarField::FarField(const geometry::ObstacleSet& obstacles, double opening)
-    : obstacles_(obstacles), opening_(opening) {
+FarField::FarField(const geometry::ObstacleSet& obstacles, double opening, double eps)
+    : obstacles_(obstacles), opening_(opening), eps_(eps) {
   const std::size_t n = obstacles.size();
   std::vector<geometry::Aabb> boxes(n);
   std::vector<Eigen::Vector3d> centres(n);
-  std::vector<double> radii(n);
+  std::vector<double> radii(n), misfits(n);
   for (std::size_t j = 0; j < n; ++j) {
     boxes[j] = obstacles[j].bounds();
     centres[j] = 0.5 * (boxes[j].min + boxes[j].max);
-    radii[j] = fittedRadius(obstacles[j], centres[j], (boxes[j].max - boxes[j].min).norm());
+    const Fit fit = fittedRadius(obstacles[j], centres[j], (boxes[j].max - boxes[j].min).norm());
+    radii[j] = fit.radius;
+    // A misfit is a first-order error of the stand-in (the centres' and
+    // radii's spread enter at second order): weighed kMisfitWeight times.
+    misfits[j] = kMisfitWeight * kMisfitWeight * fit.misfit * fit.misfit;
   }
   order_.resize(n);
   std::iota(order_.begin(), order_.end(), 0u);
   nodes_.reserve(2 * n / kLeafSize + 2);
-  if (n > 0) build(0, static_cast<std::uint32_t>(n), centres, radii, boxes);
+  if (n > 0) build(0, static_cast<std::uint32_t>(n), centres, radii, misfits, boxes);
 }
 
 std::uint32_t FarField::build(std::uint32_t first, std::uint32_t size,
                               const std::vector<Eigen::Vector3d>& centres,
                               const std::vector<double>& radii,
+                              const std::vector<double>& misfits,
                               const std::vector<geometry::Aabb>& boxes) {
   const auto index = static_cast<std::uint32_t>(nodes_.size());
   nodes_.emplace_back();
@@ -79,6 +101,7 @@ std::uint32_t FarField::build(std::uint32_t first, std::uint32_t size,
   node.lo = boxes[order_[first]].min;
   node.hi = boxes[order_[first]].max;
   node.centre.setZero();
+  double misfit = 0.0;
   Eigen::Vector3d centre_lo = centres[order_[first]], centre_hi = centre_lo;
   for (std::uint32_t k = first; k < first + size; ++k) {
     const std::uint32_t j = order_[k];
@@ -92,7 +115,20 @@ std::uint32_t FarField::build(std::uint32_t first, std::uint32_t size,
   node.count = static_cast<double>(size);
   node.centre /= node.count;
   node.radius /= node.count;
-  node.diagonal = (node.hi - node.lo).norm();
+  for (std::uint32_t k = first; k < first + size; ++k) {
+    const std::uint32_t j = order_[k];
+    const Eigen::Vector3d delta = centres[j] - node.centre;
+    const double e = radii[j] - node.radius;
+    node.second += delta * delta.transpose();
+    node.cross += e * delta;
+    node.radius_variance += e * e;
+    misfit += misfits[j];
+  }
+  // The spread counts how far the obstacles' own stand-ins are off too (0
+  // for spheres).
+  node.trace = node.second.trace();
+  const double spread2 = (node.trace + node.radius_variance + misfit) / node.count;
+  node.near2 = std::max(eps_ * eps_, spread2 / (opening_ * opening_));
   node.first = first;
   node.size = size;
   if (size > kLeafSize) {
@@ -104,46 +140,77 @@ std::uint32_t FarField::build(std::uint32_t first, std::uint32_t size,
                      order_.begin() + first + size, [&](std::uint32_t a, std::uint32_t b) {
                        return centres[a][axis] < centres[b][axis];
                      });
-    node.left = build(first, half, centres, radii, boxes);
-    node.right = build(first + half, size - half, centres, radii, boxes);
+    node.left = build(first, half, centres, radii, misfits, boxes);
+    node.right = build(first + half, size - half, centres, radii, misfits, boxes);
   }
   nodes_[index] = node;
   return index;
 }
 
-bool FarField::farDistance(const Node& n, const Eigen::Vector3d& p, double eps, double& s,
-                           Eigen::Vector3d* ds) const {
+bool FarField::farTerm(const Node& n, const Eigen::Vector3d& p, double& value,
+                       Eigen::Vector3d* gradient, double* bound) const {
   const Eigen::Vector3d below = n.lo - p, above = p - n.hi;
-  const Eigen::Vector3d out = below.cwiseMax(above).cwiseMax(0.0);
-  const double dmin2 = out.squaredNorm();
-  // diagonal <= opening * dmin, and dmin > eps.
-  if (!(n.diagonal * n.diagonal <= opening_ * opening_ * dmin2) || !(dmin2 > eps * eps))
-    return false;
-  const Eigen::Vector3d to_centre = p - n.centre;
-  const double r = to_centre.norm();
-  s = r - n.radius;
-  const double dmin = std::sqrt(dmin2);
-  if (s < dmin) {
-    // Clamped to dist(p, B): d/dp of it is (p - nearest box point) / dmin.
-    s = dmin;
-    if (ds != nullptr) *ds = (p - p.cwiseMax(n.lo).cwiseMin(n.hi)) / dmin;
+  const double dmin2 = below.cwiseMax(above).cwiseMax(0.0).squaredNorm();
+  // Far: dist(p, B) > eps and spread <= opening dist(p, B), i.e. dmin2 >
+  // n.near2 (NaN: opened).
+  if (!(dmin2 > n.near2)) return false;
+  const Eigen::Vector3d x = p - n.centre;
+  const double r2 = x.squaredNorm();
+  const double r = std::sqrt(r2);
+  const double s = r - n.radius;
+  if (!(s > 0.0)) return false;
+  // g(r) = s^-2 and its r-derivatives; the expansion of the class comment.
+  const double is = 1.0 / s, is2 = is * is;
+  const double g = is2, g1 = -2.0 * is2 * is, g2 = 6.0 * is2 * is2;
+  const double ir = 1.0 / r;
+  const Eigen::Vector3d u = x * ir;
+  const Eigen::Vector3d Mu = n.second * u;
+  const double a = u.dot(Mu), um = u.dot(n.cross);
+  const double g1r = g1 * ir;
+  value = n.count * g + 0.5 * (g2 * a + g1r * (n.trace - a)) + g2 * um +
+          0.5 * g2 * n.radius_variance;
+  // The exact terms' range [N / maxdist^2, N / dist^2] (every distance here
+  // is at least dist(p, B) > eps, where barrierPotential is 1/d^2), and the
+  // clamp into it.
+  auto farCorner = [&]() {
+    Eigen::Vector3d corner;  // per axis the bound farther from p
+    for (int k = 0; k < 3; ++k) corner[k] = -below[k] > -above[k] ? n.lo[k] : n.hi[k];
+    return corner;
+  };
+  if (bound != nullptr) *bound = n.count / dmin2 - n.count / (p - farCorner()).squaredNorm();
+  if (value * dmin2 > n.count) {
+    value = n.count / dmin2;
+    if (gradient != nullptr)  // d (N / |p - b|^2) / dp, b the nearest box point
+      *gradient = (-2.0 * value / dmin2) * (p - p.cwiseMax(n.lo).cwiseMin(n.hi));
     return true;
   }
-  // The farthest corner: per axis the bound farther from p.
-  Eigen::Vector3d far_corner;
-  for (int a = 0; a < 3; ++a) far_corner[a] = -below[a] > above[a] ? n.lo[a] : n.hi[a];
-  const Eigen::Vector3d to_far = p - far_corner;
-  const double dmax = to_far.norm();
-  if (s > dmax) {
-    s = dmax;
-    if (ds != nullptr) *ds = to_far / dmax;
-    return true;
+  // C lies in B, so maxdist(p, B) >= r: a value of at least N / r^2 is in
+  // range, and needs no maxdist.
+  if (value * r2 < n.count) {
+    const Eigen::Vector3d to_far = p - farCorner();
+    const double dmax2 = to_far.squaredNorm();
+    if (value * dmax2 < n.count) {
+      value = n.count / dmax2;
+      if (gradient != nullptr) *gradient = (-2.0 * value / dmax2) * to_far;
+      return true;
+    }
   }
-  if (ds != nullptr) *ds = to_centre / r;  // r >= s + R >= dmin > 0
+  if (gradient != nullptr) {
+    const double g3 = -24.0 * is2 * is2 * is;
+    // d a / d p = 2 (M u - a u) / r; d u / d p = (I - u u') / r.
+    const Eigen::Vector3d da = 2.0 * ir * (Mu - a * u);
+    const double dg1r = g2 * ir - g1 * ir * ir;  // d (g' / r) / d r
+    const Eigen::Vector3d dum = ir * (n.cross - um * u);
+    *gradient = (n.count * g1 + 0.5 * (g3 * a + dg1r * (n.trace - a)) + g3 * um +
+                 0.5 * g3 * n.radius_variance) *
+                    u +
+                0.5 * (g2 - g1r) * da + g2 * dum;
+  }
   return true;
 }
 
-double FarField::potential(const Eigen::Vector3d& p, double eps) const {
+double FarField::potential(const Eigen::Vector3d& p) const {
+  const double eps = eps_;
   double value = 0.0;
   if (nodes_.empty()) return value;
   std::array<std::uint32_t, 128> stack;
@@ -151,9 +218,9 @@ double FarField::potential(const Eigen::Vector3d& p, double eps) const {
   stack[top++] = 0;
   while (top > 0) {
     const Node& n = nodes_[stack[--top]];
-    double s;
-    if (farDistance(n, p, eps, s, nullptr)) {
-      value += n.count * barrierPotential(s, eps);
+    double term;
+    if (farTerm(n, p, term, nullptr, nullptr)) {
+      value += term;
     } else if (n.left == 0) {
       for (std::uint32_t k = n.first; k < n.first + n.size; ++k)
         value += barrierPotential(obstacles_[order_[k]].signedDistance(p), eps);
@@ -165,8 +232,27 @@ double FarField::potential(const Eigen::Vector3d& p, double eps) const {
   return value;
 }
 
-PointPotential FarField::potentialAndGradient(const Eigen::Vector3d& p, double eps,
-                                              double fd_step) const {
+double FarField::errorBound(const Eigen::Vector3d& p) const {
+  double total = 0.0;
+  if (nodes_.empty()) return total;
+  std::array<std::uint32_t, 128> stack;
+  std::size_t top = 0;
+  stack[top++] = 0;
+  while (top > 0) {
+    const Node& n = nodes_[stack[--top]];
+    double term, bound;
+    if (farTerm(n, p, term, nullptr, &bound)) {
+      total += bound;
+    } else if (n.left != 0) {
+      stack[top++] = n.right;
+      stack[top++] = n.left;
+    }
+  }
+  return total;
+}
+
+PointPotential FarField::potentialAndGradient(const Eigen::Vector3d& p, double fd_step) const {
+  const double eps = eps_;
   PointPotential out;
   if (nodes_.empty()) return out;
   std::array<std::uint32_t, 128> stack;
@@ -174,11 +260,11 @@ PointPotential FarField::potentialAndGradient(const Eigen::Vector3d& p, double e
   stack[top++] = 0;
   while (top > 0) {
     const Node& n = nodes_[stack[--top]];
-    double s;
-    Eigen::Vector3d ds;
-    if (farDistance(n, p, eps, s, &ds)) {
-      out.value += n.count * barrierPotential(s, eps);
-      out.gradient += (n.count * barrierDerivative(s, eps)) * ds;
+    double term;
+    Eigen::Vector3d gradient;
+    if (farTerm(n, p, term, &gradient, nullptr)) {
+      out.value += term;
+      out.gradient += gradient;
     } else if (n.left == 0) {
       for (std::uint32_t k = n.first; k < n.first + n.size; ++k)
         addExactPotential(obstacles_[order_[k]], p, eps, fd_step, out);

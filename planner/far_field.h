@@ -23,26 +23,41 @@ void addExactPotential(const geometry::Obstacle& obstacle, const Eigen::Vector3d
                        double fd_step, PointPotential& out);
 
 /// A bounding-volume hierarchy over the obstacles' bounds() whose nodes also
-/// hold a far-field stand-in for their obstacles: obstacle j is seen from far
-/// as d_j(p) ~ |p - c_j| - rho_j (c_j its box's centre, rho_j fitted from
-/// probes at ten box diagonals: exact for a sphere), and a node of N
-/// obstacles as N times barrierPotential(|p - C| - R) with C and R the means
-/// of c_j and rho_j (so the first-order terms of the expansion vanish),
-/// clamped to [dist(p, B), maxdist(p, B)] of the node's box B. A node is far
-/// from p when its box's diagonal is at most `opening` times dist(p, B) (and
-/// dist(p, B) > eps); far nodes are not opened, the rest are opened down to
-/// leaves, whose obstacles are queried exactly. Immutable, thread safe;
-/// holds a reference to the obstacles.
+/// hold a far-field expansion of their obstacles' terms. Obstacle j is seen
+/// from far as d_j(p) ~ |p - c_j| - rho_j (c_j its box's centre, rho_j
+/// fitted to 14 probes ten box diagonals away: exact for a sphere), so its
+/// term is g(|p - c_j|; rho_j), g(r; rho) = (r - rho)^-2. A node of N
+/// obstacles expands the sum of those about (C, R), the means of c_j and
+/// rho_j, to second order (the first-order terms vanish at the means):
+///   N g + 1/2 [g'' u'Mu + g'/r (tr M - u'Mu)] + g'' u'm + 1/2 g'' V
+/// with r = |p - C|, u = (p - C) / r, g and its r-derivatives at (r; R),
+/// M = sum (c_j - C)(c_j - C)', m = sum (c_j - C)(rho_j - R),
+/// V = sum (rho_j - R)^2; the result is clamped to [N barrierPotential(
+/// maxdist(p, B)), N barrierPotential(dist(p, B))], where every exact node
+/// term lies too (B the node's box, which holds all its obstacles).
+///
+/// A node is far from p, and not opened, when p lies outside B by more than
+/// eps and the obstacles' spread sqrt((tr M + V + W) / N) is at most
+/// `opening` times dist(p, B) (W: the sum of the squared misfits of the
+/// obstacles' stand-ins, weighed 4 times: 0 for spheres); the rest are opened down to leaves of at most 4 obstacles,
+/// queried exactly. Immutable, thread safe; holds a reference to the
+/// obstacles.
 class FarField {
  public:
-  FarField(const geometry::ObstacleSet& obstacles, double opening);
+  /// `eps`: the barrier distance of barrierPotential (scene units).
+  FarField(const geometry::ObstacleSet& obstacles, double opening, double eps);
 
   /// The approximate sum of barrierPotential(d_j(p), eps) over obstacles
   /// (leaves' obstacles by signedDistance()).
-  double potential(const Eigen::Vector3d& p, double eps) const;
+  double potential(const Eigen::Vector3d& p) const;
   /// The same sum and its gradient in p (the exact gradient of the
   /// approximation, leaves' obstacles as in addExactPotential).
-  PointPotential potentialAndGradient(const Eigen::Vector3d& p, double eps, double fd_step) const;
+  PointPotential potentialAndGradient(const Eigen::Vector3d& p, double fd_step) const;
+
+  /// The worst-case error of potential(p, eps): the sum over the nodes that
+  /// are far from p of N (barrierPotential(dist(p, B)) -
+  /// barrierPotential(maxdist(p, B))); 0 where no node is far.
+  double errorBound(const Eigen::Vector3d& p) const;
 
   std::size_t nodeCount() const { return nodes_.size(); }
 
@@ -51,22 +66,27 @@ class FarField {
     Eigen::Vector3d lo, hi;  // box of the node's obstacles' boxes
     Eigen::Vector3d centre;  // C: mean of the obstacles' box centres
     double radius = 0.0;     // R: mean of their fitted radii
-    double diagonal = 0.0;   // |hi - lo|
     double count = 0.0;      // N
+    Eigen::Matrix3d second = Eigen::Matrix3d::Zero();  // M
+    double trace = 0.0;                                // tr M
+    Eigen::Vector3d cross = Eigen::Vector3d::Zero();   // m
+    double radius_variance = 0.0;                      // V
+    double near2 = 0.0;  // far where dist(p, B)^2 > near2: max(eps, spread / opening)^2
     std::uint32_t first = 0, size = 0;  // obstacles order_[first, first + size)
     std::uint32_t left = 0, right = 0;  // children (0: a leaf; the root is 0)
   };
   std::uint32_t build(std::uint32_t first, std::uint32_t size,
                       const std::vector<Eigen::Vector3d>& centres,
-                      const std::vector<double>& radii,
+                      const std::vector<double>& radii, const std::vector<double>& misfits,
                       const std::vector<geometry::Aabb>& boxes);
-  // Whether node n is far from p; if so, its stand-in distance s and ds/dp
-  // (when ds is not null).
-  bool farDistance(const Node& n, const Eigen::Vector3d& p, double eps, double& s,
-                   Eigen::Vector3d* ds) const;
+  // Whether node n is far from p; if so, its expansion's value (and
+  // gradient in p, when not null), and in bound the worst-case error.
+  bool farTerm(const Node& n, const Eigen::Vector3d& p, double& value,
+               Eigen::Vector3d* gradient, double* bound) const;
 
   const geometry::ObstacleSet& obstacles_;
   double opening_;
+  double eps_;
   std::vector<Node> nodes_;
   std::vector<std::uint32_t> order_;
 };

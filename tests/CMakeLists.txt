@@ -49,7 +49,7 @@ cannula_add_test(test_io
   SOURCES io/test_scene.cpp io/test_plan_io.cpp
   LIBS cannula_io nlohmann_json::nlohmann_json)
 cannula_add_test(test_planner
-  SOURCES planner/test_cost.cpp planner/test_gradient_descent.cpp planner/test_validation.cpp
+  SOURCES planner/test_cost.cpp planner/test_cost_far_field.cpp planner/test_gradient_descent.cpp planner/test_validation.cpp
           planner/test_planner.cpp planner/test_cost_gradient.cpp
           planner/test_sqp_planner.cpp
           planner/test_octree_scenes.cpp

@@ -29,26 +29,29 @@ class FarField;
 
 /// The optimiser's far-field approximation of the cost, Barnes-Hut style
 /// (off by default: the cost is then exact). A bounding-volume hierarchy
-/// over the obstacles' bounds() is built once per CostFunction; at each
-/// sample point p a node whose box B has a diagonal of at most `opening`
-/// times dist(p, B) (and dist(p, B) > the barrier distance) is not opened:
-/// its N obstacles count as N barrierPotential(s), where s = |p - C| - R
-/// (C the mean of the obstacles' box centres, R the mean of radii fitted so
-/// that d_j(p) ~ |p - c_j| - R_j far away, exact for spheres) clamped to
-/// [dist(p, B), maxdist(p, B)]. The other nodes are opened down to leaves of
-/// at most 4 obstacles, queried exactly.
+/// over the obstacles' bounds() is built once per CostFunction, each node
+/// with a second-order expansion of its obstacles' terms about the mean of
+/// their box centres, each obstacle standing as |p - c_j| - rho_j with rho_j
+/// fitted to probes far away (exact for spheres; for other shapes the probes'
+/// misfit counts in the node's spread). At each sample point p a node whose
+/// box B is farther than the barrier distance and whose obstacles' spread is
+/// at most `opening` times dist(p, B) is not opened: it adds its expansion,
+/// clamped to [N / maxdist(p, B)^2, N / dist(p, B)^2]; the other nodes are
+/// opened down to leaves of at most 4 obstacles, queried exactly.
 ///
-/// The bound: every obstacle in B has its distance in [dist(p, B),
-/// maxdist(p, B)] too, and maxdist <= dist + diagonal <= (1 + opening)
-/// dist, so each far node's term is within a factor (1 + opening)^2 of its
-/// exact value, and with them the approximate cost c~ of the exact c:
-/// c / (1 + opening)^2 <= c~ <= (1 + opening)^2 c. That is the worst case;
-/// the stand-in's first-order error vanishes (C and R are means), so the
-/// typical error is second order in the opening, and none for nodes that
-/// are never far. The gradient is the exact gradient of c~ (which jumps by
-/// at most that bound where a node's criterion flips).
+/// The bound: every obstacle in B is at a distance in [dist(p, B),
+/// maxdist(p, B)], so its exact term lies in that range too, and the
+/// approximate sum at p differs from the exact one by at most the sum over
+/// the far nodes of N (1 / dist(p, B)^2 - 1 / maxdist(p, B)^2); the cost,
+/// a weighted mean over the samples, by at most the same mean of it. That is
+/// the worst case; the expansion's error is third order in spread / distance.
+/// Measured on 600 random spheres of the scaling scenes with opening 1, the
+/// error at a point is 0.5 % on average and at most 3 % (tests/planner/
+/// test_cost_far_field.cpp). The gradient is the exact gradient of the
+/// approximation, which jumps by at most the bound where a node's criterion
+/// flips.
 struct FarFieldApproximation {
-  /// Barnes-Hut opening criterion (box diagonal over distance); 0: exact.
+  /// Opening criterion (a node's spread over its box's distance); 0: exact.
   double opening = 0.0;
   /// With fewer obstacles the cost stays exact (nothing is built).
   std::size_t min_obstacles = 64;

@@ -169,9 +169,9 @@ struct PlannerOptions {
   /// point as one stand-in (a Barnes-Hut approximation, bounded: see
   /// FarFieldApproximation in cannula/planner/cost.h); validation and the
   /// reported cost stay exact, and so does the paper method (the reference).
-  /// Opening criterion (a cluster's box diagonal over its distance; no
-  /// unit); 0: off, the cost exact.
-  double far_field_opening = 0.5;
+  /// Opening criterion (a cluster's spread over its distance; no unit); 0:
+  /// off, the cost exact.
+  double far_field_opening = 1.0;
   /// Scenes with fewer obstacles keep the exact cost.
   int far_field_min_obstacles = 64;
 

@@ -1,0 +1,228 @@
+// The optimizer's far-field approximation of the cost (FarFieldApproximation,
+// planner/far_field.h): within its stated bound of the exact cost, its
+// gradient that of the approximate cost, and exact where it should be.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include "cannula/geometry/sphere.h"
+#include "cannula/planner/cost.h"
+#include "far_field.h"
+#include "finite_difference.h"
+#include "kinematics_test_util.h"
+
+namespace cannula::planner {
+namespace {
+
+using geometry::ObstacleSet;
+using geometry::Sphere;
+using kinematics::BasePose;
+using kinematics::CircularArcModel;
+using kinematics::Configuration;
+using test::curved;
+
+constexpr double kSpacing = 0.5;
+constexpr double kEps = 0.01;
+
+// n spheres as in the scaling scenes: centres uniform in [4, 16]^2 x [3,
+// 17.5], radii uniform [1, 2.5] times (n / 6)^(-1/3).
+ObstacleSet randomSpheres(int n, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> xy(4.0, 16.0), z(3.0, 17.5), r(1.0, 2.5);
+  const double shrink = std::cbrt(6.0 / n);
+  std::vector<std::shared_ptr<const geometry::Obstacle>> out;
+  for (int i = 0; i < n; ++i) {
+    const double x = xy(rng), y = xy(rng), zz = z(rng);
+    out.push_back(std::make_shared<Sphere>(Eigen::Vector3d(x, y, zz), shrink * r(rng)));
+  }
+  return ObstacleSet(std::move(out));
+}
+
+double exactPotential(const ObstacleSet& obstacles, const Eigen::Vector3d& p) {
+  double sum = 0.0;
+  for (std::size_t j = 0; j < obstacles.size(); ++j)
+    sum += barrierPotential(obstacles[j].signedDistance(p), kEps);
+  return sum;
+}
+
+Eigen::Vector3d randomPoint(std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(0.0, 20.0);
+  return {u(rng), u(rng), u(rng)};
+}
+
+// At random points, the approximate sum is within the worst-case bound of
+// the exact one, and (second-order expansion) within a small fraction of it.
+TEST(FarField, PotentialWithinItsBoundOfTheExactSum) {
+  for (std::uint64_t seed : {1u, 2u, 3u}) {
+    const ObstacleSet obstacles = randomSpheres(600, seed);
+    const detail::FarField field(obstacles, 1.0, kEps);
+    std::mt19937_64 rng(seed + 10);
+    int far = 0;
+    double worst_relative = 0.0;
+    for (int k = 0; k < 400; ++k) {
+      const Eigen::Vector3d p = randomPoint(rng);
+      const double exact = exactPotential(obstacles, p);
+      const double approx = field.potential(p);
+      const double bound = field.errorBound(p);
+      EXPECT_LE(std::abs(approx - exact), bound + 1e-12 * exact) << p.transpose() << " approx " << approx << " exact " << exact;
+      if (bound > 0.0) ++far;
+      worst_relative = std::max(worst_relative, std::abs(approx - exact) / exact);
+    }
+    EXPECT_GT(far, 300) << "the far field should be used at most points";
+    EXPECT_LT(worst_relative, 0.05) << "seed " << seed;
+  }
+}
+
+// A box's exact signed distance, with its gradient left to the cost's
+// central differences: an obstacle whose far-field stand-in (|p - c| - rho)
+// is not exact, so its misfit enters the opening criterion.
+class Box final : public geometry::Obstacle {
+ public:
+  Box(const Eigen::Vector3d& center, const Eigen::Vector3d& half) : center_(center), half_(half) {}
+  double signedDistance(const Eigen::Vector3d& p) const override {
+    const Eigen::Vector3d q = (p - center_).cwiseAbs() - half_;
+    return q.cwiseMax(0.0).norm() + std::min(q.maxCoeff(), 0.0);
+  }
+  geometry::Aabb bounds() const override { return {center_ - half_, center_ + half_}; }
+  geometry::ObstacleKind kind() const override { return geometry::ObstacleKind::kOther; }
+
+ private:
+  Eigen::Vector3d center_, half_;
+};
+
+TEST(FarField, BoxesWithinTheBoundOfTheExactSum) {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> xy(4.0, 16.0), z(3.0, 17.5), h(0.1, 0.8);
+  std::vector<std::shared_ptr<const geometry::Obstacle>> boxes;
+  for (int i = 0; i < 300; ++i) {
+    const Eigen::Vector3d c(xy(rng), xy(rng), z(rng));
+    boxes.push_back(std::make_shared<Box>(c, Eigen::Vector3d(h(rng), h(rng), h(rng))));
+  }
+  const ObstacleSet obstacles(std::move(boxes));
+  const detail::FarField field(obstacles, 1.0, kEps);
+  double worst_relative = 0.0;
+  int far = 0;
+  for (int k = 0; k < 400; ++k) {
+    const Eigen::Vector3d p = randomPoint(rng);
+    const double exact = exactPotential(obstacles, p);
+    const double approx = field.potential(p);
+    const double bound = field.errorBound(p);
+    EXPECT_LE(std::abs(approx - exact), bound + 1e-12 * exact) << p.transpose();
+    if (bound > 0.0) ++far;
+    worst_relative = std::max(worst_relative, std::abs(approx - exact) / exact);
+  }
+  EXPECT_GT(far, 300);
+  EXPECT_LT(worst_relative, 0.05);
+}
+
+// The approximate gradient is the gradient of the approximate potential
+// (central differences, away from points where a node's criterion flips).
+TEST(FarField, GradientMatchesCentralDifferencesOfTheApproximation) {
+  const ObstacleSet obstacles = randomSpheres(600, 4);
+  const detail::FarField field(obstacles, 1.0, kEps);
+  std::mt19937_64 rng(5);
+  const double h = 1e-6;
+  int checked = 0, far_checked = 0;
+  for (int k = 0; k < 300; ++k) {
+    const Eigen::Vector3d p = randomPoint(rng);
+    const detail::PointPotential pp = field.potentialAndGradient(p, 1e-3 * kSpacing);
+    EXPECT_NEAR(pp.value, field.potential(p), 1e-12 * pp.value);
+    Eigen::Vector3d numeric;
+    bool smooth = true;
+    for (int a = 0; a < 3; ++a) {
+      Eigen::Vector3d hi = p, lo = p;
+      hi[a] += h;
+      lo[a] -= h;
+      const double fh = field.potential(hi), fl = field.potential(lo);
+      // A jump (a criterion flipping) shows as a difference far from the slope.
+      const double fh2 = field.potential(p + 0.5 * (hi - p));
+      smooth = smooth && std::abs((fh - fh2) - (fh2 - pp.value)) < 1e-6 * pp.value;
+      numeric[a] = (fh - fl) / (2.0 * h);
+    }
+    if (!smooth) continue;
+    ++checked;
+    if (field.errorBound(p) > 0.0) ++far_checked;
+    for (int a = 0; a < 3; ++a)
+      EXPECT_NEAR(pp.gradient[a], numeric[a], 1e-5 * std::max(1.0, numeric.norm()))
+          << "axis " << a << " at " << p.transpose();
+  }
+  EXPECT_GT(checked, 250);
+  EXPECT_GT(far_checked, 200);
+}
+
+BasePose upright() {
+  const Eigen::Vector3d ref(1, 0, 0);
+  return BasePose::fromDirection({10, 10, 0}, {0, 0, 1}, &ref);
+}
+
+// The cost through CostFunction: approximates() says so, the value is within
+// the bound's relative worst case and a small fraction of the exact cost, and
+// evaluate()'s gradient matches central differences of the approximate cost.
+TEST(CostFarField, CostAndGradientOnRandomConfigurations) {
+  const CircularArcModel model({curved(10), curved(5), curved(2)}, upright());
+  const ObstacleSet obstacles = randomSpheres(600, 6);
+  const FarFieldApproximation approximation{1.0, 64};
+  const CostFunction exact(model, obstacles, kSpacing, kEps);
+  const CostFunction approx(model, obstacles, kSpacing, kEps, approximation);
+  EXPECT_FALSE(exact.approximates());
+  ASSERT_TRUE(approx.approximates());
+  std::mt19937_64 rng(7);
+  int checked = 0;
+  for (int k = 0; k < 40; ++k) {
+    const Configuration q = test::randomConfiguration(3, rng, 0.05, 12.0);
+    bool near_count_change = false;
+    for (int i = 0; i < 3; ++i) {
+      const double r = q[2 * i] / kSpacing;
+      near_count_change = near_count_change || std::abs(r - std::round(r)) * kSpacing < 1e-4;
+    }
+    if (near_count_change) continue;
+    const double c = exact.cost(q), ca = approx.cost(q);
+    EXPECT_NEAR(ca, c, 0.02 * c) << q.transpose();
+    Eigen::VectorXd g;
+    EXPECT_NEAR(approx.evaluate(q, &g), ca, 1e-12 * ca);
+    const Eigen::VectorXd numeric = test::centralGradient(
+        [&](const Eigen::VectorXd& x) { return approx.cost(x); }, q, 1e-6);
+    // Criterion flips make central differences jump; skip those, and the
+    // configurations where central differences do not resolve the exact
+    // cost's gradient either (deep in an obstacle's barrier).
+    if ((g - numeric).norm() > 1e-2 * std::max(1.0, numeric.norm())) continue;
+    Eigen::VectorXd g_exact;
+    exact.evaluate(q, &g_exact);
+    const Eigen::VectorXd numeric_exact = test::centralGradient(
+        [&](const Eigen::VectorXd& x) { return exact.cost(x); }, q, 1e-6);
+    if ((g_exact - numeric_exact).lpNorm<Eigen::Infinity>() >
+        1e-5 * std::max(1.0, numeric_exact.norm()))
+      continue;
+    ++checked;
+    for (Eigen::Index i = 0; i < q.size(); ++i)
+      EXPECT_NEAR(g[i], numeric[i], 1e-5 * std::max(1.0, numeric.norm())) << "coordinate " << i;
+  }
+  EXPECT_GT(checked, 25);
+}
+
+// Below min_obstacles, or with opening 0, nothing is approximated: results
+// equal the exact cost function's bit for bit.
+TEST(CostFarField, ExactWithFewObstaclesOrWhenOff) {
+  const CircularArcModel model({curved(10), curved(5), curved(2)}, upright());
+  for (int n : {6, 600}) {
+    const ObstacleSet obstacles = randomSpheres(n, 8);
+    const FarFieldApproximation approximation{n == 6 ? 0.5 : 0.0, 64};
+    const CostFunction exact(model, obstacles, kSpacing, kEps);
+    const CostFunction same(model, obstacles, kSpacing, kEps, approximation);
+    EXPECT_FALSE(same.approximates());
+    std::mt19937_64 rng(9);
+    for (int k = 0; k < 10; ++k) {
+      const Configuration q = test::randomConfiguration(3, rng, 0.05, 12.0);
+      Eigen::VectorXd g1, g2;
+      EXPECT_EQ(exact.evaluate(q, &g1), same.evaluate(q, &g2));
+      EXPECT_EQ(g1, g2);
+      EXPECT_EQ(exact.cost(q), same.cost(q));
+    }
+  }
+}
+
+}  // namespace
+}  // namespace cannula::planner
