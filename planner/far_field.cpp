@@ -87,6 +87,7 @@ FarField::FarField(const geometry::ObstacleSet& obstacles, double opening, doubl
   order_.resize(n);
   std::iota(order_.begin(), order_.end(), 0u);
   nodes_.reserve(2 * n / kLeafSize + 2);
+  expansions_.reserve(nodes_.capacity());
   if (n > 0) build(0, static_cast<std::uint32_t>(n), centres, radii, misfits, boxes);
 }
 
@@ -97,37 +98,39 @@ std::uint32_t FarField::build(std::uint32_t first, std::uint32_t size,
                               const std::vector<geometry::Aabb>& boxes) {
   const auto index = static_cast<std::uint32_t>(nodes_.size());
   nodes_.emplace_back();
+  expansions_.emplace_back();
   Node node;
+  Expansion ex;
   node.lo = boxes[order_[first]].min;
   node.hi = boxes[order_[first]].max;
-  node.centre.setZero();
+  ex.centre.setZero();
   double misfit = 0.0;
   Eigen::Vector3d centre_lo = centres[order_[first]], centre_hi = centre_lo;
   for (std::uint32_t k = first; k < first + size; ++k) {
     const std::uint32_t j = order_[k];
     node.lo = node.lo.cwiseMin(boxes[j].min);
     node.hi = node.hi.cwiseMax(boxes[j].max);
-    node.centre += centres[j];
-    node.radius += radii[j];
+    ex.centre += centres[j];
+    ex.radius += radii[j];
     centre_lo = centre_lo.cwiseMin(centres[j]);
     centre_hi = centre_hi.cwiseMax(centres[j]);
   }
-  node.count = static_cast<double>(size);
-  node.centre /= node.count;
-  node.radius /= node.count;
+  ex.count = static_cast<double>(size);
+  ex.centre /= ex.count;
+  ex.radius /= ex.count;
   for (std::uint32_t k = first; k < first + size; ++k) {
     const std::uint32_t j = order_[k];
-    const Eigen::Vector3d delta = centres[j] - node.centre;
-    const double e = radii[j] - node.radius;
-    node.second += delta * delta.transpose();
-    node.cross += e * delta;
-    node.radius_variance += e * e;
+    const Eigen::Vector3d delta = centres[j] - ex.centre;
+    const double e = radii[j] - ex.radius;
+    ex.second += delta * delta.transpose();
+    ex.cross += e * delta;
+    ex.radius_variance += e * e;
     misfit += misfits[j];
   }
   // The spread counts how far the obstacles' own stand-ins are off too (0
   // for spheres).
-  node.trace = node.second.trace();
-  const double spread2 = (node.trace + node.radius_variance + misfit) / node.count;
+  ex.trace = ex.second.trace();
+  const double spread2 = (ex.trace + ex.radius_variance + misfit) / ex.count;
   node.near2 = std::max(eps_ * eps_, spread2 / (opening_ * opening_));
   node.first = first;
   node.size = size;
@@ -144,31 +147,34 @@ std::uint32_t FarField::build(std::uint32_t first, std::uint32_t size,
     node.right = build(first + half, size - half, centres, radii, misfits, boxes);
   }
   nodes_[index] = node;
+  expansions_[index] = ex;
   return index;
 }
 
-bool FarField::farTerm(const Node& n, const Eigen::Vector3d& p, double& value,
+bool FarField::farTerm(std::uint32_t index, const Eigen::Vector3d& p, double& value,
                        Eigen::Vector3d* gradient, double* bound) const {
+  const Node& n = nodes_[index];
   const Eigen::Vector3d below = n.lo - p, above = p - n.hi;
   const double dmin2 = below.cwiseMax(above).cwiseMax(0.0).squaredNorm();
   // Far: dist(p, B) > eps and spread <= opening dist(p, B), i.e. dmin2 >
   // n.near2 (NaN: opened).
   if (!(dmin2 > n.near2)) return false;
-  const Eigen::Vector3d x = p - n.centre;
+  const Expansion& e = expansions_[index];
+  const Eigen::Vector3d x = p - e.centre;
   const double r2 = x.squaredNorm();
   const double r = std::sqrt(r2);
-  const double s = r - n.radius;
+  const double s = r - e.radius;
   if (!(s > 0.0)) return false;
   // g(r) = s^-2 and its r-derivatives; the expansion of the class comment.
   const double is = 1.0 / s, is2 = is * is;
   const double g = is2, g1 = -2.0 * is2 * is, g2 = 6.0 * is2 * is2;
   const double ir = 1.0 / r;
   const Eigen::Vector3d u = x * ir;
-  const Eigen::Vector3d Mu = n.second * u;
-  const double a = u.dot(Mu), um = u.dot(n.cross);
+  const Eigen::Vector3d Mu = e.second * u;
+  const double a = u.dot(Mu), um = u.dot(e.cross);
   const double g1r = g1 * ir;
-  value = n.count * g + 0.5 * (g2 * a + g1r * (n.trace - a)) + g2 * um +
-          0.5 * g2 * n.radius_variance;
+  value = e.count * g + 0.5 * (g2 * a + g1r * (e.trace - a)) + g2 * um +
+          0.5 * g2 * e.radius_variance;
   // The exact terms' range [N / maxdist^2, N / dist^2] (every distance here
   // is at least dist(p, B) > eps, where barrierPotential is 1/d^2), and the
   // clamp into it.
@@ -177,20 +183,20 @@ bool FarField::farTerm(const Node& n, const Eigen::Vector3d& p, double& value,
     for (int k = 0; k < 3; ++k) corner[k] = -below[k] > -above[k] ? n.lo[k] : n.hi[k];
     return corner;
   };
-  if (bound != nullptr) *bound = n.count / dmin2 - n.count / (p - farCorner()).squaredNorm();
-  if (value * dmin2 > n.count) {
-    value = n.count / dmin2;
+  if (bound != nullptr) *bound = e.count / dmin2 - e.count / (p - farCorner()).squaredNorm();
+  if (value * dmin2 > e.count) {
+    value = e.count / dmin2;
     if (gradient != nullptr)  // d (N / |p - b|^2) / dp, b the nearest box point
       *gradient = (-2.0 * value / dmin2) * (p - p.cwiseMax(n.lo).cwiseMin(n.hi));
     return true;
   }
   // C lies in B, so maxdist(p, B) >= r: a value of at least N / r^2 is in
   // range, and needs no maxdist.
-  if (value * r2 < n.count) {
+  if (value * r2 < e.count) {
     const Eigen::Vector3d to_far = p - farCorner();
     const double dmax2 = to_far.squaredNorm();
-    if (value * dmax2 < n.count) {
-      value = n.count / dmax2;
+    if (value * dmax2 < e.count) {
+      value = e.count / dmax2;
       if (gradient != nullptr) *gradient = (-2.0 * value / dmax2) * to_far;
       return true;
     }
@@ -200,9 +206,9 @@ bool FarField::farTerm(const Node& n, const Eigen::Vector3d& p, double& value,
     // d a / d p = 2 (M u - a u) / r; d u / d p = (I - u u') / r.
     const Eigen::Vector3d da = 2.0 * ir * (Mu - a * u);
     const double dg1r = g2 * ir - g1 * ir * ir;  // d (g' / r) / d r
-    const Eigen::Vector3d dum = ir * (n.cross - um * u);
-    *gradient = (n.count * g1 + 0.5 * (g3 * a + dg1r * (n.trace - a)) + g3 * um +
-                 0.5 * g3 * n.radius_variance) *
+    const Eigen::Vector3d dum = ir * (e.cross - um * u);
+    *gradient = (e.count * g1 + 0.5 * (g3 * a + dg1r * (e.trace - a)) + g3 * um +
+                 0.5 * g3 * e.radius_variance) *
                     u +
                 0.5 * (g2 - g1r) * da + g2 * dum;
   }
@@ -217,9 +223,10 @@ double FarField::potential(const Eigen::Vector3d& p) const {
   std::size_t top = 0;
   stack[top++] = 0;
   while (top > 0) {
-    const Node& n = nodes_[stack[--top]];
+    const std::uint32_t index = stack[--top];
+    const Node& n = nodes_[index];
     double term;
-    if (farTerm(n, p, term, nullptr, nullptr)) {
+    if (farTerm(index, p, term, nullptr, nullptr)) {
       value += term;
     } else if (n.left == 0) {
       for (std::uint32_t k = n.first; k < n.first + n.size; ++k)
@@ -239,9 +246,10 @@ double FarField::errorBound(const Eigen::Vector3d& p) const {
   std::size_t top = 0;
   stack[top++] = 0;
   while (top > 0) {
-    const Node& n = nodes_[stack[--top]];
+    const std::uint32_t index = stack[--top];
+    const Node& n = nodes_[index];
     double term, bound;
-    if (farTerm(n, p, term, nullptr, &bound)) {
+    if (farTerm(index, p, term, nullptr, &bound)) {
       total += bound;
     } else if (n.left != 0) {
       stack[top++] = n.right;
@@ -259,10 +267,11 @@ PointPotential FarField::potentialAndGradient(const Eigen::Vector3d& p, double f
   std::size_t top = 0;
   stack[top++] = 0;
   while (top > 0) {
-    const Node& n = nodes_[stack[--top]];
+    const std::uint32_t index = stack[--top];
+    const Node& n = nodes_[index];
     double term;
     Eigen::Vector3d gradient;
-    if (farTerm(n, p, term, &gradient, nullptr)) {
+    if (farTerm(index, p, term, &gradient, nullptr)) {
       out.value += term;
       out.gradient += gradient;
     } else if (n.left == 0) {

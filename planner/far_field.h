@@ -62,8 +62,15 @@ class FarField {
   std::size_t nodeCount() const { return nodes_.size(); }
 
  private:
+  // What the traversal reads at every node (kept small), and the expansion
+  // read at far nodes only (expansions_[i] is node i's).
   struct Node {
     Eigen::Vector3d lo, hi;  // box of the node's obstacles' boxes
+    double near2 = 0.0;  // far where dist(p, B)^2 > near2: max(eps, spread / opening)^2
+    std::uint32_t first = 0, size = 0;  // obstacles order_[first, first + size)
+    std::uint32_t left = 0, right = 0;  // children (0: a leaf; the root is 0)
+  };
+  struct Expansion {
     Eigen::Vector3d centre;  // C: mean of the obstacles' box centres
     double radius = 0.0;     // R: mean of their fitted radii
     double count = 0.0;      // N
@@ -71,9 +78,6 @@ class FarField {
     double trace = 0.0;                                // tr M
     Eigen::Vector3d cross = Eigen::Vector3d::Zero();   // m
     double radius_variance = 0.0;                      // V
-    double near2 = 0.0;  // far where dist(p, B)^2 > near2: max(eps, spread / opening)^2
-    std::uint32_t first = 0, size = 0;  // obstacles order_[first, first + size)
-    std::uint32_t left = 0, right = 0;  // children (0: a leaf; the root is 0)
   };
   std::uint32_t build(std::uint32_t first, std::uint32_t size,
                       const std::vector<Eigen::Vector3d>& centres,
@@ -81,13 +85,14 @@ class FarField {
                       const std::vector<geometry::Aabb>& boxes);
   // Whether node n is far from p; if so, its expansion's value (and
   // gradient in p, when not null), and in bound the worst-case error.
-  bool farTerm(const Node& n, const Eigen::Vector3d& p, double& value,
+  bool farTerm(std::uint32_t index, const Eigen::Vector3d& p, double& value,
                Eigen::Vector3d* gradient, double* bound) const;
 
   const geometry::ObstacleSet& obstacles_;
   double opening_;
   double eps_;
   std::vector<Node> nodes_;
+  std::vector<Expansion> expansions_;
   std::vector<std::uint32_t> order_;
 };
 
