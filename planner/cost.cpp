@@ -35,7 +35,8 @@ CostFunction::CostFunction(const kinematics::KinematicModel& model,
                            double barrier_distance, const FarFieldApproximation& far_field)
     : CostFunction(model, obstacles, spacing, barrier_distance) {
   if (far_field.opening > 0.0 && obstacles.size() >= far_field.min_obstacles)
-    far_field_ = std::make_shared<const detail::FarField>(obstacles, far_field.opening, barrier_distance);
+    far_field_ =
+        std::make_shared<const detail::FarField>(obstacles, far_field.opening, barrier_distance);
 }
 
 CostFunction::Workspace::Workspace(Workspace&&) noexcept = default;
@@ -151,8 +152,8 @@ double CostFunction::evaluate(const kinematics::Configuration& q, Eigen::VectorX
   // d l_i / d q.
   double S = 0.0, W = 0.0;
   PointPotential shared =
-      pointPotential(far_field_.get(), obstacles_, arcs.empty() ? backbone.tip() : arcs.front().p_WS,
-                     barrier_distance_, fd_step);
+      pointPotential(far_field_.get(), obstacles_,
+                     arcs.empty() ? backbone.tip() : arcs.front().p_WS, barrier_distance_, fd_step);
   for (std::size_t i = 0; i < arcs.size(); ++i) {
     const kinematics::Arc& arc = arcs[i];
     const double l = arc.length > 0.0 ? arc.length : 0.0;

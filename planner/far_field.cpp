@@ -93,8 +93,7 @@ FarField::FarField(const geometry::ObstacleSet& obstacles, double opening, doubl
 
 std::uint32_t FarField::build(std::uint32_t first, std::uint32_t size,
                               const std::vector<Eigen::Vector3d>& centres,
-                              const std::vector<double>& radii,
-                              const std::vector<double>& misfits,
+                              const std::vector<double>& radii, const std::vector<double>& misfits,
                               const std::vector<geometry::Aabb>& boxes) {
   const auto index = static_cast<std::uint32_t>(nodes_.size());
   nodes_.emplace_back();
@@ -139,10 +138,9 @@ std::uint32_t FarField::build(std::uint32_t first, std::uint32_t size,
     int axis = 0;
     (centre_hi - centre_lo).maxCoeff(&axis);
     const std::uint32_t half = size / 2;
-    std::nth_element(order_.begin() + first, order_.begin() + first + half,
-                     order_.begin() + first + size, [&](std::uint32_t a, std::uint32_t b) {
-                       return centres[a][axis] < centres[b][axis];
-                     });
+    std::nth_element(
+        order_.begin() + first, order_.begin() + first + half, order_.begin() + first + size,
+        [&](std::uint32_t a, std::uint32_t b) { return centres[a][axis] < centres[b][axis]; });
     node.left = build(first, half, centres, radii, misfits, boxes);
     node.right = build(first + half, size - half, centres, radii, misfits, boxes);
   }
@@ -173,8 +171,8 @@ bool FarField::farTerm(std::uint32_t index, const Eigen::Vector3d& p, double& va
   const Eigen::Vector3d Mu = e.second * u;
   const double a = u.dot(Mu), um = u.dot(e.cross);
   const double g1r = g1 * ir;
-  value = e.count * g + 0.5 * (g2 * a + g1r * (e.trace - a)) + g2 * um +
-          0.5 * g2 * e.radius_variance;
+  value =
+      e.count * g + 0.5 * (g2 * a + g1r * (e.trace - a)) + g2 * um + 0.5 * g2 * e.radius_variance;
   // The exact terms' range [N / maxdist^2, N / dist^2] (every distance here
   // is at least dist(p, B) > eps, where barrierPotential is 1/d^2), and the
   // clamp into it.

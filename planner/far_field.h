@@ -39,9 +39,8 @@ void addExactPotential(const geometry::Obstacle& obstacle, const Eigen::Vector3d
 /// A node is far from p, and not opened, when p lies outside B by more than
 /// eps and the obstacles' spread sqrt((tr M + V + W) / N) is at most
 /// `opening` times dist(p, B) (W: the sum of the squared misfits of the
-/// obstacles' stand-ins, weighed 4 times: 0 for spheres); the rest are opened down to leaves of at most 4 obstacles,
-/// queried exactly. Immutable, thread safe; holds a reference to the
-/// obstacles.
+/// obstacles' stand-ins, weighed 4 times: 0 for spheres); the rest are opened down to leaves of at
+/// most 4 obstacles, queried exactly. Immutable, thread safe; holds a reference to the obstacles.
 class FarField {
  public:
   /// `eps`: the barrier distance of barrierPotential (scene units).
@@ -66,23 +65,22 @@ class FarField {
   // read at far nodes only (expansions_[i] is node i's).
   struct Node {
     Eigen::Vector3d lo, hi;  // box of the node's obstacles' boxes
-    double near2 = 0.0;  // far where dist(p, B)^2 > near2: max(eps, spread / opening)^2
+    double near2 = 0.0;      // far where dist(p, B)^2 > near2: max(eps, spread / opening)^2
     std::uint32_t first = 0, size = 0;  // obstacles order_[first, first + size)
     std::uint32_t left = 0, right = 0;  // children (0: a leaf; the root is 0)
   };
   struct Expansion {
-    Eigen::Vector3d centre;  // C: mean of the obstacles' box centres
-    double radius = 0.0;     // R: mean of their fitted radii
-    double count = 0.0;      // N
+    Eigen::Vector3d centre;                            // C: mean of the obstacles' box centres
+    double radius = 0.0;                               // R: mean of their fitted radii
+    double count = 0.0;                                // N
     Eigen::Matrix3d second = Eigen::Matrix3d::Zero();  // M
     double trace = 0.0;                                // tr M
     Eigen::Vector3d cross = Eigen::Vector3d::Zero();   // m
     double radius_variance = 0.0;                      // V
   };
   std::uint32_t build(std::uint32_t first, std::uint32_t size,
-                      const std::vector<Eigen::Vector3d>& centres,
-                      const std::vector<double>& radii, const std::vector<double>& misfits,
-                      const std::vector<geometry::Aabb>& boxes);
+                      const std::vector<Eigen::Vector3d>& centres, const std::vector<double>& radii,
+                      const std::vector<double>& misfits, const std::vector<geometry::Aabb>& boxes);
   // Whether node n is far from p; if so, its expansion's value (and
   // gradient in p, when not null), and in bound the worst-case error.
   bool farTerm(std::uint32_t index, const Eigen::Vector3d& p, double& value,

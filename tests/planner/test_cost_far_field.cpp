@@ -67,7 +67,8 @@ TEST(FarField, PotentialWithinItsBoundOfTheExactSum) {
       const double exact = exactPotential(obstacles, p);
       const double approx = field.potential(p);
       const double bound = field.errorBound(p);
-      EXPECT_LE(std::abs(approx - exact), bound + 1e-12 * exact) << p.transpose() << " approx " << approx << " exact " << exact;
+      EXPECT_LE(std::abs(approx - exact), bound + 1e-12 * exact)
+          << p.transpose() << " approx " << approx << " exact " << exact;
       if (bound > 0.0) ++far;
       worst_relative = std::max(worst_relative, std::abs(approx - exact) / exact);
     }
@@ -183,16 +184,16 @@ TEST(CostFarField, CostAndGradientOnRandomConfigurations) {
     EXPECT_NEAR(ca, c, 0.02 * c) << q.transpose();
     Eigen::VectorXd g;
     EXPECT_NEAR(approx.evaluate(q, &g), ca, 1e-12 * ca);
-    const Eigen::VectorXd numeric = test::centralGradient(
-        [&](const Eigen::VectorXd& x) { return approx.cost(x); }, q, 1e-6);
+    const Eigen::VectorXd numeric =
+        test::centralGradient([&](const Eigen::VectorXd& x) { return approx.cost(x); }, q, 1e-6);
     // Criterion flips make central differences jump; skip those, and the
     // configurations where central differences do not resolve the exact
     // cost's gradient either (deep in an obstacle's barrier).
     if ((g - numeric).norm() > 1e-2 * std::max(1.0, numeric.norm())) continue;
     Eigen::VectorXd g_exact;
     exact.evaluate(q, &g_exact);
-    const Eigen::VectorXd numeric_exact = test::centralGradient(
-        [&](const Eigen::VectorXd& x) { return exact.cost(x); }, q, 1e-6);
+    const Eigen::VectorXd numeric_exact =
+        test::centralGradient([&](const Eigen::VectorXd& x) { return exact.cost(x); }, q, 1e-6);
     if ((g_exact - numeric_exact).lpNorm<Eigen::Infinity>() >
         1e-5 * std::max(1.0, numeric_exact.norm()))
       continue;
