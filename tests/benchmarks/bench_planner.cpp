@@ -17,7 +17,9 @@
 #include "cannula/evaluation/problem.h"
 #include "cannula/evaluation/statistics.h"
 #include "cannula/geometry/mesh_obstacle.h"
+#include "cannula/geometry/sphere.h"
 #include "cannula/io/scene.h"
+#include "cannula/kinematics/kinematic_model.h"
 #include "cannula/planner/cost.h"
 #include "cannula/planner/validation.h"
 
@@ -105,6 +107,47 @@ void BM_Cost(benchmark::State& state) { costBenchmark(state, false); }
 void BM_CostWithGradient(benchmark::State& state) { costBenchmark(state, true); }
 BENCHMARK(BM_Cost);
 BENCHMARK(BM_CostWithGradient);
+
+// One cost evaluation with its gradient among n random spheres at the
+// scaling scenes' density (centres in [4, 16]^2 x [3, 17.5], radii [1, 2.5]
+// times (n / 6)^(-1/3)), the paper's three tubes at random configurations:
+// exact, and with the sqp method's far field (PlannerOptions defaults).
+void manySpheresCost(benchmark::State& state, bool far_field) {
+  const int n = static_cast<int>(state.range(0));
+  std::mt19937_64 rng(1);
+  std::uniform_real_distribution<double> xy(4.0, 16.0), z(3.0, 17.5), r(1.0, 2.5);
+  std::vector<std::shared_ptr<const geometry::Obstacle>> spheres;
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d c(xy(rng), xy(rng), z(rng));
+    spheres.push_back(std::make_shared<geometry::Sphere>(c, std::cbrt(6.0 / n) * r(rng)));
+  }
+  const geometry::ObstacleSet obstacles(std::move(spheres));
+  std::vector<kinematics::Tube> tubes(3);
+  const double radii[] = {10.0, 5.0, 2.0};
+  for (int i = 0; i < 3; ++i) tubes[i].curvature = 1.0 / radii[i];
+  const Eigen::Vector3d ref(1, 0, 0);
+  const kinematics::CircularArcModel model(
+      tubes, kinematics::BasePose::fromDirection({10, 10, 0}, {0, 0, 1}, &ref));
+  const planner::PlannerOptions o;
+  const planner::FarFieldApproximation approximation{
+      far_field ? o.far_field_opening : 0.0, static_cast<std::size_t>(o.far_field_min_obstacles)};
+  const planner::CostFunction cost(model, obstacles, o.spacing, o.barrier_distance, approximation);
+  std::vector<Eigen::VectorXd> qs;
+  std::uniform_real_distribution<double> length(0.5, 8.0), angle(0.0, 6.28);
+  for (int k = 0; k < 64; ++k) {
+    Eigen::VectorXd q(6);
+    q << length(rng), angle(rng), length(rng), angle(rng), length(rng), angle(rng);
+    qs.push_back(q);
+  }
+  planner::CostFunction::Workspace workspace = cost.makeWorkspace();
+  Eigen::VectorXd g;
+  std::size_t k = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(cost.evaluate(qs[k++ % qs.size()], &g, workspace));
+}
+void BM_CostManySpheresExact(benchmark::State& state) { manySpheresCost(state, false); }
+void BM_CostManySpheresFarField(benchmark::State& state) { manySpheresCost(state, true); }
+BENCHMARK(BM_CostManySpheresExact)->Arg(60)->Arg(600)->Arg(6000);
+BENCHMARK(BM_CostManySpheresFarField)->Arg(60)->Arg(600)->Arg(6000);
 
 // validate() of 64 random three-tube plans beside a 200k-triangle sphere
 // mesh (radius 8 about (9.5, 0, 14); most plans pass near it, some cut it), in
