@@ -265,7 +265,14 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   // The optimizer's cost: exact for the paper method (the reference), else on
   // the stand-ins (distance fields) when given. The reported cost is exact.
   const geometry::ObstacleSet& optimized = paper ? obstacles_ : cost_obstacles_;
-  const CostFunction cost(model_, optimized, options_.spacing, options_.barrier_distance);
+  // The sqp method's cost may approximate far obstacles (PlannerOptions far_field_*).
+  const FarFieldApproximation far_field =
+      paper ? FarFieldApproximation{}
+            : FarFieldApproximation{
+                  options_.far_field_opening,
+                  static_cast<std::size_t>(std::max(options_.far_field_min_obstacles, 0))};
+  const CostFunction cost(model_, optimized, options_.spacing, options_.barrier_distance,
+                          far_field);
   const Bounds bounds = detail::configurationBounds(model_);
   detail::SolveContext context{model_, cost, bounds, target_W, options_, now, std::nullopt};
   if (options_.hasTimeLimit()) context.deadline = started + options_.time_limit;
@@ -289,7 +296,8 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
       // The lazy checks only decided validity: report the chosen plan's
       // clearance to accuracy (the verdict is the same), and its exact cost.
       chosen->report = validate(model_, obstacles_, chosen->q, target_W, search.full);
-      if (optimized.obstacles() != obstacles_.obstacles())  // stand-ins were used
+      // Stand-ins or the far-field approximation were used.
+      if (optimized.obstacles() != obstacles_.obstacles() || cost.approximates())
         chosen->cost = CostFunction(model_, obstacles_, options_.spacing, options_.barrier_distance)
                            .cost(chosen->q);
     }
