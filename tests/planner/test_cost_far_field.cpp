@@ -10,6 +10,7 @@
 
 #include "cannula/geometry/sphere.h"
 #include "cannula/planner/cost.h"
+#include "cannula/planner/planner.h"
 #include "far_field.h"
 #include "finite_difference.h"
 #include "kinematics_test_util.h"
@@ -223,6 +224,29 @@ TEST(CostFarField, ExactWithFewObstaclesOrWhenOff) {
       EXPECT_EQ(exact.cost(q), same.cost(q));
     }
   }
+}
+
+// The planner's sqp method optimises the far-field cost among many
+// obstacles, yet reports the exact cost of its plan; with the far field off
+// it plans as before.
+TEST(PlannerFarField, ReportsTheExactCost) {
+  const CircularArcModel model({curved(10), curved(5), curved(2)}, upright());
+  const ObstacleSet obstacles = randomSpheres(600, 12);
+  const CostFunction exact(model, obstacles, kSpacing, kEps);
+  PlannerOptions options;
+  options.barrier_distance = kEps;
+  options.max_restarts = options.restarts;  // the cost is what is checked, not success
+  ASSERT_GT(options.far_field_opening, 0.0);
+  ASSERT_LE(static_cast<std::size_t>(options.far_field_min_obstacles), obstacles.size());
+  const Planner planner(model, obstacles, 0.0, options);
+  int planned = 0;
+  for (const Eigen::Vector3d target : {Eigen::Vector3d(11.0, 9.5, 12.0)}) {
+    const PlanResult result = planner.plan(target);
+    if (result.q.size() == 0) continue;
+    ++planned;
+    EXPECT_NEAR(result.cost, exact.cost(result.q), 1e-12 * result.cost) << target.transpose();
+  }
+  EXPECT_GT(planned, 0);
 }
 
 }  // namespace
