@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstddef>
 #include <memory>
 #include <vector>
 
@@ -21,6 +22,40 @@ double barrierPotential(double d, double eps);
 
 /// d barrierPotential / dd: -2/d^3 for d >= eps, -2/eps^3 below.
 double barrierDerivative(double d, double eps);
+
+namespace detail {
+class FarField;
+}
+
+/// The optimiser's far-field approximation of the cost, Barnes-Hut style
+/// (off by default: the cost is then exact). A bounding-volume hierarchy
+/// over the obstacles' bounds() is built once per CostFunction, each node
+/// with a second-order expansion of its obstacles' terms about the mean of
+/// their box centres, each obstacle standing as |p - c_j| - rho_j with rho_j
+/// fitted to probes far away (exact for spheres; for other shapes the probes'
+/// misfit counts in the node's spread). At each sample point p a node whose
+/// box B is farther than the barrier distance and whose obstacles' spread is
+/// at most `opening` times dist(p, B) is not opened: it adds its expansion,
+/// clamped to [N / maxdist(p, B)^2, N / dist(p, B)^2]; the other nodes are
+/// opened down to leaves of at most 4 obstacles, queried exactly.
+///
+/// The bound: every obstacle in B is at a distance in [dist(p, B),
+/// maxdist(p, B)], so its exact term lies in that range too, and the
+/// approximate sum at p differs from the exact one by at most the sum over
+/// the far nodes of N (1 / dist(p, B)^2 - 1 / maxdist(p, B)^2); the cost,
+/// a weighted mean over the samples, by at most the same mean of it. That is
+/// the worst case; the expansion's error is third order in spread / distance.
+/// Measured on 600 random spheres of the scaling scenes with opening 1, the
+/// error at a point is 0.5 % on average and at most 3 % (tests/planner/
+/// test_cost_far_field.cpp). The gradient is the exact gradient of the
+/// approximation, which jumps by at most the bound where a node's criterion
+/// flips.
+struct FarFieldApproximation {
+  /// Opening criterion (a node's spread over its box's distance); 0: exact.
+  double opening = 0.0;
+  /// With fewer obstacles the cost stays exact (nothing is built).
+  std::size_t min_obstacles = 64;
+};
 
 /// Evaluates c(q). Immutable and thread safe; holds references to the model
 /// and obstacles, which must outlive it.
@@ -53,6 +88,10 @@ class CostFunction {
   /// `barrier_distance`: eps of barrierPotential (scene units).
   CostFunction(const kinematics::KinematicModel& model, const geometry::ObstacleSet& obstacles,
                double spacing, double barrier_distance);
+  /// The same, approximated as `far_field` says (see FarFieldApproximation):
+  /// then cost() and evaluate() answer c~, not c.
+  CostFunction(const kinematics::KinematicModel& model, const geometry::ObstacleSet& obstacles,
+               double spacing, double barrier_distance, const FarFieldApproximation& far_field);
 
   /// Sum over obstacles of the mean of barrierPotential(d) over the backbone
   /// points, each weighted by the share of arc length it stands for (the
@@ -97,6 +136,9 @@ class CostFunction {
   const kinematics::KinematicModel& model() const { return model_; }
   const geometry::ObstacleSet& obstacles() const { return obstacles_; }
   double spacing() const { return spacing_; }
+  /// Whether cost() and evaluate() answer the far-field approximation c~
+  /// (a FarFieldApproximation was given, on, with enough obstacles).
+  bool approximates() const { return far_field_ != nullptr; }
 
  private:
   /// Throws std::invalid_argument unless `workspace` was made by this cost's
@@ -110,6 +152,7 @@ class CostFunction {
   const geometry::ObstacleSet& obstacles_;
   double spacing_;
   double barrier_distance_;
+  std::shared_ptr<const detail::FarField> far_field_;  // null: exact
 };
 
 }  // namespace cannula::planner
