@@ -110,7 +110,22 @@ TipTableOptions tipTableOptions(const PlannerOptions& options) {
   return t;
 }
 
+FarFieldApproximation Planner::farField() const {
+  if (options_.method == Method::kPaper) return FarFieldApproximation{};
+  return FarFieldApproximation{
+      options_.far_field_opening,
+      static_cast<std::size_t>(std::max(options_.far_field_min_obstacles, 0))};
+}
+
 std::vector<Eigen::VectorXd> Planner::globalStarts(const Eigen::Vector3d& target_W) const {
+  if (tip_table_ == nullptr) return {};
+  const CostFunction cost(model_, cost_obstacles_, options_.spacing, options_.barrier_distance,
+                          farField());
+  return globalStarts(target_W, cost);
+}
+
+std::vector<Eigen::VectorXd> Planner::globalStarts(const Eigen::Vector3d& target_W,
+                                                   const CostFunction& cost) const {
   std::vector<Eigen::VectorXd> starts;
   if (tip_table_ == nullptr || !target_W.allFinite()) return starts;
   const kinematics::BasePose& base = model_.base();
@@ -119,8 +134,7 @@ std::vector<Eigen::VectorXd> Planner::globalStarts(const Eigen::Vector3d& target
   tip_table_->nearest(
       target_B,
       static_cast<std::size_t>(std::max(options_.global_candidates, options_.global_starts)), near);
-  // The optimizer's cost of each candidate (the stand-ins where given).
-  const CostFunction cost(model_, cost_obstacles_, options_.spacing, options_.barrier_distance);
+  // The optimizer's cost of each candidate.
   CostFunction::Workspace workspace = cost.makeWorkspace();
   std::vector<std::pair<double, std::size_t>> ranked;
   ranked.reserve(near.size());
@@ -319,18 +333,13 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   // the stand-ins (distance fields) when given. The reported cost is exact.
   const geometry::ObstacleSet& optimized = paper ? obstacles_ : cost_obstacles_;
   // The sqp method's cost may approximate far obstacles (PlannerOptions far_field_*).
-  const FarFieldApproximation far_field =
-      paper ? FarFieldApproximation{}
-            : FarFieldApproximation{
-                  options_.far_field_opening,
-                  static_cast<std::size_t>(std::max(options_.far_field_min_obstacles, 0))};
   const CostFunction cost(model_, optimized, options_.spacing, options_.barrier_distance,
-                          far_field);
+                          farField());
   const Bounds bounds = detail::configurationBounds(model_);
   detail::SolveContext context{model_, cost, bounds, target_W, options_, now, std::nullopt};
   if (options_.hasTimeLimit()) context.deadline = started + options_.time_limit;
   Search search{model_, obstacles_, target_W, options_, cost, context, {}, {}, paper, {}};
-  if (!paper) search.seeds = globalStarts(target_W);
+  if (!paper && tip_table_ != nullptr) search.seeds = globalStarts(target_W, cost);
   search.full.tolerance = options_.tolerance;
   search.full.clearance = clearance_;
   search.full.accuracy = options_.validation_tolerance;

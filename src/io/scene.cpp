@@ -222,6 +222,8 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
                  "global_samples",
                  "global_candidates",
                  "global_starts",
+                 "far_field_opening",
+                 "far_field_min_obstacles",
                  "threads",
                  "distance_fields",
                  "field_cell",
@@ -283,6 +285,9 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
   count("global_samples", o.global_samples, 0);
   count("global_candidates", o.global_candidates, 1);
   count("global_starts", o.global_starts, 0);
+  if (const Json* v = r.find(j, "far_field_opening"))
+    o.far_field_opening = r.nonNegative(*v, key("far_field_opening"));
+  count("far_field_min_obstacles", o.far_field_min_obstacles, 0);
   count("threads", o.threads, 1);
   if (const Json* v = r.find(j, "distance_fields"))
     o.distance_fields = r.boolean(*v, key("distance_fields"));

@@ -9,6 +9,7 @@
 
 #include "cannula/geometry/obstacle_set.h"
 #include "cannula/kinematics/kinematic_model.h"
+#include "cannula/planner/cost.h"
 #include "cannula/planner/options.h"
 #include "cannula/planner/plan_result.h"
 #include "cannula/planner/tip_table.h"
@@ -49,6 +50,12 @@ class Planner {
   std::vector<Eigen::VectorXd> globalStarts(const Eigen::Vector3d& target_W) const;
 
  private:
+  // The far-field approximation the optimizer's cost uses (none for "paper").
+  FarFieldApproximation farField() const;
+  // globalStarts ranking the candidates by `cost` (the optimizer's).
+  std::vector<Eigen::VectorXd> globalStarts(const Eigen::Vector3d& target_W,
+                                            const CostFunction& cost) const;
+
   const kinematics::KinematicModel& model_;
   const geometry::ObstacleSet& obstacles_;
   const geometry::ObstacleSet& cost_obstacles_;
