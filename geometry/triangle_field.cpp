@@ -2,6 +2,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <deque>
 #include <limits>
@@ -61,9 +62,12 @@ void seedSlab(const TriangleMesh& tm, const Grid& g, double band, int k_begin, i
 }
 
 // Triangles around each vertex: those of vertex v are ring[start[v] ..
-// start[v + 1]).
+// start[v + 1]); across[3 f + e]: the first other triangle on triangle f's
+// edge e (from corner e to corner e + 1), -1 for none.
 struct VertexRings {
   std::vector<std::uint32_t> start, ring;
+  std::vector<std::int32_t> across;
+  std::vector<std::array<Vec3, 3>> corners;  // per triangle, for locality
 };
 
 VertexRings vertexRings(const TriangleMesh& tm) {
@@ -77,38 +81,128 @@ VertexRings vertexRings(const TriangleMesh& tm) {
   for (std::size_t f = 0; f < tm.triangles.size(); ++f)
     for (int v : tm.triangles[f])
       r.ring[fill[static_cast<std::size_t>(v)]++] = static_cast<std::uint32_t>(f);
+  r.corners.resize(tm.triangles.size());
+  for (std::size_t f = 0; f < tm.triangles.size(); ++f)
+    for (int k = 0; k < 3; ++k) r.corners[f][static_cast<std::size_t>(k)] = corner(tm, f, k);
+  r.across.assign(3 * tm.triangles.size(), -1);
+  for (std::size_t f = 0; f < tm.triangles.size(); ++f)
+    for (std::size_t e = 0; e < 3; ++e) {
+      const auto a = static_cast<std::size_t>(tm.triangles[f][e]);
+      const int b = tm.triangles[f][(e + 1) % 3];
+      for (std::uint32_t k = r.start[a]; k < r.start[a + 1]; ++k) {
+        const auto& w = tm.triangles[r.ring[k]];
+        if (r.ring[k] != f && (w[0] == b || w[1] == b || w[2] == b)) {
+          r.across[3 * f + e] = static_cast<std::int32_t>(r.ring[k]);
+          break;
+        }
+      }
+    }
   return r;
 }
 
-double triangleDistance(const TriangleMesh& tm, const Vec3& p, std::size_t f) {
-  return (p - closestOnTriangle(p, corner(tm, f, 0), corner(tm, f, 1), corner(tm, f, 2)).point)
-      .norm();
+TrianglePoint closest(const VertexRings& r, const Vec3& p, std::size_t f) {
+  const std::array<Vec3, 3>& c = r.corners[f];
+  return closestOnTriangle(p, c[0], c[1], c[2]);
 }
 
-// From a node's triangle, step to a triangle sharing a vertex with it while
-// that is nearer: a local minimum on the surface. Neighbours' triangles
-// alone drift as the front moves out (the nearest triangle of a far node is
-// often nobody else's), which this corrects.
-void descend(const TriangleMesh& tm, const VertexRings& rings, const Grid& g, std::size_t idx,
-             TriangleField& field) {
-  const Vec3 p = g.point(idx);
-  auto f = static_cast<std::size_t>(field.nearest[idx]);
-  double best = triangleDistance(tm, p, f);
+// From a node's triangle, walk to nearer triangles across its edges (and,
+// when its nearest point is a corner, around that corner) until none is
+// nearer: a local minimum on the surface (what the walk misses, the
+// correction passes of propagate find from the neighbours). Neighbours' triangles alone drift
+// as the front moves out (the nearest triangle of a far node is often nobody
+// else's), which this corrects.
+void descend(const TriangleMesh& tm, const VertexRings& rings, const Vec3& p, std::size_t f,
+             TrianglePoint at, std::int32_t* tri, float* dist) {
+  double best = (p - at.point).squaredNorm();
   for (int step = 0; step < 1000; ++step) {
     std::size_t next = f;
-    for (int v : tm.triangles[f])
-      for (std::uint32_t r = rings.start[static_cast<std::size_t>(v)];
-           r < rings.start[static_cast<std::size_t>(v) + 1]; ++r) {
-        if (rings.ring[r] == f) continue;
-        const double d = triangleDistance(tm, p, rings.ring[r]);
-        if (d < best) best = d, next = rings.ring[r];
-      }
+    TrianglePoint next_at = at;
+    auto consider = [&](std::uint32_t t) {
+      if (t == f || t == next) return;
+      const TrianglePoint q = closest(rings, p, t);
+      const double d2 = (p - q.point).squaredNorm();
+      if (d2 < best) best = d2, next = t, next_at = q;
+    };
+    for (int e = 0; e < 3; ++e) {
+      const std::int32_t t = rings.across[3 * f + static_cast<std::size_t>(e)];
+      if (t >= 0) consider(static_cast<std::uint32_t>(t));
+    }
+    auto aroundCorner = [&](int k) {
+      const auto a = static_cast<std::size_t>(tm.triangles[f][static_cast<std::size_t>(k % 3)]);
+      for (std::uint32_t r = rings.start[a]; r < rings.start[a + 1]; ++r) consider(rings.ring[r]);
+    };
+    if (at.feature == Feature::kVertex) aroundCorner(at.index);
     if (next == f) break;
     f = next;
+    at = next_at;
   }
-  if (static_cast<float>(best) < field.dist[idx]) {
-    field.dist[idx] = static_cast<float>(best);
-    field.nearest[idx] = static_cast<std::int32_t>(f);
+  const auto d = static_cast<float>(std::sqrt(best));
+  if (d < *dist) {
+    *dist = d;
+    *tri = static_cast<std::int32_t>(f);
+  }
+}
+
+// Layer `layer` of propagate: nodes order[begin, end), each from its
+// neighbours in earlier layers only, so the nodes of a layer are independent.
+void propagateNodes(const TriangleMesh& tm, const VertexRings& rings, const Grid& g,
+                    const std::vector<std::uint32_t>& layer_of,
+                    const std::vector<std::uint32_t>& order, std::size_t begin, std::size_t end,
+                    std::uint32_t layer, TriangleField& field) {
+  for (std::size_t o = begin; o < end; ++o) {
+    const std::size_t idx = order[o];
+    const Vec3 p = g.point(idx);
+    double best = std::numeric_limits<double>::infinity();
+    std::int32_t tri = -1;
+    TrianglePoint at;
+    forEachNeighbour(g, idx, [&](std::size_t m) {
+      if (layer_of[m] >= layer) return;  // being written by this layer, or later
+      const std::int32_t t = field.nearest[m];
+      if (t < 0 || t == tri) return;
+      const TrianglePoint q = closest(rings, p, static_cast<std::size_t>(t));
+      const double d2 = (p - q.point).squaredNorm();
+      if (d2 < best) best = d2, tri = t, at = q;
+    });
+    if (tri < 0) continue;  // no neighbour's triangle gave a finite distance
+    descend(tm, rings, p, static_cast<std::size_t>(tri), at, &field.nearest[idx],
+            &field.dist[idx]);
+  }
+}
+
+// A correction pass of propagate over the nodes active[begin, end): each
+// tries every neighbour's triangle, as the state was when the pass began,
+// and walks from any nearer one; improvements go to `out` (applied after
+// the pass, so the result does not depend on the threads).
+struct Update {
+  std::uint32_t idx;
+  std::int32_t tri;
+  float dist;
+};
+
+void correctNodes(const TriangleMesh& tm, const VertexRings& rings, const Grid& g,
+                  const std::vector<std::uint32_t>& active, std::size_t begin, std::size_t end,
+                  const TriangleField& field, std::vector<Update>& out) {
+  for (std::size_t a = begin; a < end; ++a) {
+    const std::size_t idx = active[a];
+    const Vec3 p = g.point(idx);
+    const std::int32_t own = field.nearest[idx];
+    float best = field.dist[idx];
+    std::int32_t tri = -1;
+    TrianglePoint at;
+    forEachNeighbour(g, idx, [&](std::size_t m) {
+      const std::int32_t t = field.nearest[m];
+      if (t < 0 || t == own || t == tri) return;
+      // own's walk ended having tried the triangles across its edges.
+      const std::int32_t* across = &rings.across[3 * static_cast<std::size_t>(own)];
+      if (t == across[0] || t == across[1] || t == across[2]) return;
+      const TrianglePoint q = closest(rings, p, static_cast<std::size_t>(t));
+      const auto d = static_cast<float>((p - q.point).norm());
+      if (d < best) best = d, tri = t, at = q;
+    });
+    if (tri < 0) continue;
+    Update u{static_cast<std::uint32_t>(idx), own, field.dist[idx]};
+    descend(tm, rings, p, static_cast<std::size_t>(tri), at, &u.tri, &u.dist);
+    if (u.dist < field.dist[idx]) out.push_back(u);
   }
 }
 
@@ -153,37 +247,87 @@ std::vector<std::uint8_t> markExact(const std::vector<float>& dist, double band)
 }
 
 void propagate(const TriangleMesh& tm, const Grid& g, const std::vector<std::uint8_t>& exact,
-               TriangleField& field) {
+               TriangleField& field, unsigned workers) {
   const VertexRings rings = vertexRings(tm);
-  std::deque<std::uint32_t> queue;
-  std::vector<std::uint8_t> queued(exact.size(), 0);
+  // Layers: breadth-first steps from the exact nodes (layer 0). order holds
+  // the nodes layer by layer, layer L being order[starts[L], starts[L + 1]).
+  constexpr std::uint32_t kUnreached = std::numeric_limits<std::uint32_t>::max();
+  std::vector<std::uint32_t> layer_of(exact.size(), kUnreached);
+  std::vector<std::uint32_t> order;
+  order.reserve(exact.size());
   for (std::size_t idx = 0; idx < exact.size(); ++idx)
     if (exact[idx]) {
-      queue.push_back(static_cast<std::uint32_t>(idx));
-      queued[idx] = 1;
+      layer_of[idx] = 0;
+      order.push_back(static_cast<std::uint32_t>(idx));
     }
-  while (!queue.empty()) {
-    const std::size_t idx = queue.front();
-    queue.pop_front();
-    queued[idx] = 0;
-    if (!exact[idx]) descend(tm, rings, g, idx, field);
-    const auto f = static_cast<std::size_t>(field.nearest[idx]);
-    const Vec3 &a = corner(tm, f, 0), &b = corner(tm, f, 1), &c = corner(tm, f, 2);
-    forEachNeighbour(g, idx, [&](std::size_t m) {
-      if (exact[m] || field.nearest[m] == static_cast<std::int32_t>(f)) return;
-      const Vec3 p = g.point(m);
-      // Compared as stored, so every update strictly lowers a float: the
-      // propagation ends.
-      const auto d = static_cast<float>((p - closestOnTriangle(p, a, b, c).point).norm());
-      if (d < field.dist[m]) {
-        field.dist[m] = d;
-        field.nearest[m] = static_cast<std::int32_t>(f);
-        if (!queued[m]) {
-          queued[m] = 1;
-          queue.push_back(static_cast<std::uint32_t>(m));
-        }
+  std::vector<std::size_t> starts{0, order.size()};
+  for (std::size_t head = 0; head < order.size();) {
+    const std::size_t end = order.size();
+    for (; head < end; ++head) {
+      const std::size_t idx = order[head];
+      forEachNeighbour(g, idx, [&](std::size_t m) {
+        if (layer_of[m] != kUnreached) return;
+        layer_of[m] = layer_of[idx] + 1;
+        order.push_back(static_cast<std::uint32_t>(m));
+      });
+    }
+    if (order.size() > end) starts.push_back(order.size());
+  }
+  // Each layer reads only earlier layers and writes only its own nodes: the
+  // result does not depend on how its nodes are shared among the threads.
+  constexpr std::size_t kMinShare = 2048;
+  for (std::size_t L = 1; L + 1 < starts.size(); ++L) {
+    const std::size_t begin = starts[L], end = starts[L + 1], size = end - begin;
+    const auto layer = static_cast<std::uint32_t>(L);
+    const std::size_t n =
+        std::max<std::size_t>(1, std::min<std::size_t>(workers, size / kMinShare));
+    if (n == 1) {
+      propagateNodes(tm, rings, g, layer_of, order, begin, end, layer, field);
+      continue;
+    }
+    std::vector<std::thread> pool;
+    for (std::size_t w = 1; w < n; ++w)
+      pool.emplace_back([&, w] {
+        propagateNodes(tm, rings, g, layer_of, order, begin + size * w / n,
+                       begin + size * (w + 1) / n, layer, field);
+      });
+    propagateNodes(tm, rings, g, layer_of, order, begin, begin + size / n, layer, field);
+    for (std::thread& t : pool) t.join();
+  }
+  // The layers pass triangles outward only; where the nearest triangle
+  // comes from the side (around a hole's rim, across a medial axis) the
+  // nodes are corrected in passes, each over the neighbours of the nodes the
+  // last one improved, until none improves (every update strictly lowers a
+  // float: the passes end).
+  std::vector<std::uint32_t> active;
+  for (std::size_t idx = 0; idx < exact.size(); ++idx)
+    if (!exact[idx] && field.nearest[idx] >= 0) active.push_back(static_cast<std::uint32_t>(idx));
+  std::vector<std::uint8_t> marked(exact.size(), 0);
+  while (!active.empty()) {
+    const std::size_t size = active.size();
+    const std::size_t n =
+        std::max<std::size_t>(1, std::min<std::size_t>(workers, size / kMinShare));
+    std::vector<std::vector<Update>> updates(n);
+    std::vector<std::thread> pool;
+    for (std::size_t w = 1; w < n; ++w)
+      pool.emplace_back([&, w] {
+        correctNodes(tm, rings, g, active, size * w / n, size * (w + 1) / n, field, updates[w]);
+      });
+    correctNodes(tm, rings, g, active, 0, size / n, field, updates[0]);
+    for (std::thread& t : pool) t.join();
+    active.clear();
+    for (const std::vector<Update>& list : updates)
+      for (const Update& u : list) {
+        field.dist[u.idx] = u.dist;
+        field.nearest[u.idx] = u.tri;
+        forEachNeighbour(g, u.idx, [&](std::size_t m) {
+          if (exact[m] || marked[m]) return;
+          marked[m] = 1;
+          active.push_back(static_cast<std::uint32_t>(m));
+        });
       }
-    });
+    std::sort(active.begin(), active.end());
+    for (std::uint32_t idx : active) marked[idx] = 0;
   }
 }
 
@@ -240,7 +384,7 @@ std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g) {
   const double band = 1.5 * g.cell;
   TriangleField field = seedBand(tm, g, band, workerCount());
   const std::vector<std::uint8_t> exact = markExact(field.dist, band);
-  propagate(tm, g, exact, field);
+  propagate(tm, g, exact, field, workerCount());
   fillUnreached(mesh, g, field);
   // A surface: unsigned, like the mesh's own distance.
   if (mesh.sign() != MeshSign::kUnsigned) assignSigns(mesh, g, exact, field);

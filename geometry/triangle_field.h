@@ -47,13 +47,18 @@ TriangleField seedBand(const TriangleMesh& tm, const Grid& g, double band, unsig
 /// The nodes whose distance is at most `band` (exact after seedBand).
 std::vector<std::uint8_t> markExact(const std::vector<float>& dist, double band);
 
-/// 2. The rest: breadth first from the exact nodes, each node tries its
-/// neighbours' triangles and descends from its triangle to nearer ones
-/// sharing a vertex, until nothing improves. Exact nodes are not changed;
-/// every other value is the distance to its nearest[] triangle (an upper
-/// bound on the true distance), or infinity when never reached.
+/// 2. The rest, in layers of breadth-first steps from the exact nodes: each
+/// node of a layer tries the triangles of its neighbours in earlier layers,
+/// then walks from the nearest of them to nearer triangles across its edges
+/// (and around its corner when the nearest point is one), until none is
+/// nearer; then passes correct the nodes from every neighbour's triangle
+/// (the nodes the last pass improved and their neighbours), until none
+/// improves. Exact nodes are not changed; every other value is the distance
+/// to its nearest[] triangle (an upper bound on the true distance), or
+/// infinity when never reached. `workers` threads share each layer and
+/// pass; the result does not depend on their number.
 void propagate(const TriangleMesh& tm, const Grid& g, const std::vector<std::uint8_t>& exact,
-               TriangleField& field);
+               TriangleField& field, unsigned workers = 1);
 
 /// A node left without a finite value asks the mesh (|signedDistance|),
 /// nearest -1.
