@@ -2,6 +2,8 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <atomic>
+#include <exception>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -95,8 +97,8 @@ double clampedIndex(double u, int n, int* i) {
 // "sampled": see the class comment.
 class SampledBuild {
  public:
-  SampledBuild(const Obstacle& source, const Grid& g, std::size_t max_samples)
-      : source_(source), g_(g), max_samples_(max_samples) {
+  SampledBuild(const Obstacle& source, const Grid& g, std::size_t max_samples, unsigned workers)
+      : source_(source), g_(g), max_samples_(max_samples), workers_(workers) {
     for (int a = 0; a < 3; ++a) blocks_[a] = (g.n[a] - 1 + kBlock - 1) / kBlock;
   }
 
@@ -234,7 +236,7 @@ class SampledBuild {
   template <class Job>
   void parallel(int layers, Job&& job) {
     const int workers = static_cast<int>(
-        std::min<unsigned>(workerCount(), static_cast<unsigned>(std::max(layers, 1))));
+        std::min<unsigned>(workers_, static_cast<unsigned>(std::max(layers, 1))));
     std::vector<std::size_t> taken(static_cast<std::size_t>(workers), 0);
     std::vector<std::thread> pool;
     for (int w = 0; w < workers; ++w)
@@ -400,6 +402,7 @@ class SampledBuild {
   const Obstacle& source_;
   const Grid& g_;
   const std::size_t max_samples_;
+  const unsigned workers_;
   std::array<int, 3> blocks_{};
   std::vector<double> lattice_;  // block corners, exact
   std::vector<double> centres_;  // block centres where sampled
@@ -442,14 +445,14 @@ std::shared_ptr<const DistanceField> DistanceField::build(const Obstacle& source
   const auto* mesh = dynamic_cast<const MeshObstacle*>(&source);
   std::size_t samples = 0;
   if (mesh != nullptr) {
-    field->values_ = detail::buildFromTriangles(*mesh, g);
+    field->values_ = detail::buildFromTriangles(*mesh, g, workerCount(options.threads));
   } else {
     // A coarser grid refined fully is far more accurate than a fine one the
     // budget cuts short, so the cell grows until the refinement is expected
     // to fit; each try costs only its corners and block centres. The shares
     // keep the budget even when the expectation is exceeded.
     for (int attempt = 0;; ++attempt) {
-      SampledBuild sampled(source, g, options.max_samples);
+      SampledBuild sampled(source, g, options.max_samples, workerCount(options.threads));
       sampled.judge();
       if (sampled.fits() || attempt == 16) {
         field->values_ = sampled.finish();
@@ -640,15 +643,29 @@ std::uint64_t distanceFieldKey(const Obstacle& obstacle, const ObstacleSpec& spe
 ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<ObstacleSpec>& specs,
                                const DistanceFieldOptions& options, const std::string& cache_dir,
                                std::vector<DistanceFieldInfo>* info) {
-  std::vector<std::shared_ptr<const Obstacle>> out;
-  out.reserve(exact.size());
+  std::vector<std::shared_ptr<const Obstacle>> out(exact.obstacles().begin(),
+                                                    exact.obstacles().end());
+  std::vector<std::size_t> todo;  // the obstacles that get a field, in scene order
   for (std::size_t j = 0; j < exact.size(); ++j) {
     const std::shared_ptr<const Obstacle>& obstacle = exact.obstacles()[j];
-    if (!isFileKind(obstacle->kind()) || j >= specs.size() || specs[j].file() == nullptr) {
-      out.push_back(obstacle);
-      continue;
-    }
-    DistanceFieldInfo entry;
+    if (isFileKind(obstacle->kind()) && j < specs.size() && specs[j].file() != nullptr)
+      todo.push_back(j);
+  }
+  // Several fields are built at once, the threads shared among them; each
+  // field and its cache file are the same whatever the sharing. The first
+  // failure in scene order is the one thrown.
+  const unsigned threads = workerCount(options.threads);
+  const auto concurrent =
+      static_cast<unsigned>(std::max<std::size_t>(1, std::min<std::size_t>(threads, todo.size())));
+  DistanceFieldOptions each = options;
+  each.threads = std::max(1u, threads / concurrent);
+  std::vector<DistanceFieldInfo> entries(todo.size());
+  std::vector<std::exception_ptr> failures(todo.size());
+  auto one = [&](std::size_t t) {
+    const std::size_t j = todo[t];
+    const std::shared_ptr<const Obstacle>& obstacle = exact.obstacles()[j];
+    const DistanceFieldOptions& options = each;  // this build's share of the threads
+    DistanceFieldInfo& entry = entries[t];
     std::shared_ptr<const DistanceField> field;
     if (!cache_dir.empty()) {
       const auto started = std::chrono::steady_clock::now();
@@ -679,9 +696,25 @@ ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<Obsta
     } else {
       field = DistanceField::build(*obstacle, options, &entry);
     }
-    out.push_back(field);
-    if (info != nullptr) info->push_back(entry);
-  }
+    out[j] = field;
+  };
+  std::atomic<std::size_t> next{0};
+  auto work = [&] {
+    for (std::size_t t = next++; t < todo.size(); t = next++) {
+      try {
+        one(t);
+      } catch (...) {
+        failures[t] = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (unsigned w = 1; w < concurrent; ++w) pool.emplace_back(work);
+  work();
+  for (std::thread& t : pool) t.join();
+  for (const std::exception_ptr& failure : failures)
+    if (failure) std::rethrow_exception(failure);
+  if (info != nullptr) info->insert(info->end(), entries.begin(), entries.end());
   return ObstacleSet(std::move(out));
 }
 

@@ -36,7 +36,9 @@ struct Grid {
   }
 };
 
-inline unsigned workerCount() {
+/// `requested` threads, or for 0 the machine's (at most 8).
+inline unsigned workerCount(unsigned requested = 0) {
+  if (requested > 0) return requested;
   return std::max(1u, std::min(8u, std::thread::hardware_concurrency()));
 }
 

@@ -342,7 +342,7 @@ void fillUnreached(const MeshObstacle& mesh, const Grid& g, TriangleField& field
 }
 
 void assignSigns(const MeshObstacle& mesh, const Grid& g, const std::vector<std::uint8_t>& exact,
-                 TriangleField& field) {
+                 TriangleField& field, unsigned workers_wanted) {
   // The mesh's own sign at the node, from its nearest triangle: the
   // pseudonormal, or the winding number of the triangles and caps (which
   // the boundary mesh includes). A node outside the band is more than 1.5
@@ -355,7 +355,7 @@ void assignSigns(const MeshObstacle& mesh, const Grid& g, const std::vector<std:
     if (exact[idx] || field.nearest[idx] < 0) seeds.push_back(static_cast<std::uint32_t>(idx));
   if (mesh.sign() == MeshSign::kWindingNumber) {
     const std::size_t workers =
-        std::min<std::size_t>(workerCount(), std::max<std::size_t>(seeds.size(), 1));
+        std::min<std::size_t>(workers_wanted, std::max<std::size_t>(seeds.size(), 1));
     std::vector<std::thread> pool;
     for (std::size_t w = 0; w < workers; ++w)
       pool.emplace_back([&, w] {
@@ -379,15 +379,15 @@ void assignSigns(const MeshObstacle& mesh, const Grid& g, const std::vector<std:
   }
 }
 
-std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g) {
+std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g, unsigned workers) {
   const TriangleMesh tm = *mesh.boundaryMesh();
   const double band = 1.5 * g.cell;
-  TriangleField field = seedBand(tm, g, band, workerCount());
+  TriangleField field = seedBand(tm, g, band, workers);
   const std::vector<std::uint8_t> exact = markExact(field.dist, band);
-  propagate(tm, g, exact, field, workerCount());
+  propagate(tm, g, exact, field, workers);
   fillUnreached(mesh, g, field);
   // A surface: unsigned, like the mesh's own distance.
-  if (mesh.sign() != MeshSign::kUnsigned) assignSigns(mesh, g, exact, field);
+  if (mesh.sign() != MeshSign::kUnsigned) assignSigns(mesh, g, exact, field, workers);
   return std::move(field.dist);
 }
 

@@ -69,9 +69,11 @@ void fillUnreached(const MeshObstacle& mesh, const Grid& g, TriangleField& field
 /// triangle), then carried breadth first to every other node from a
 /// neighbour.
 void assignSigns(const MeshObstacle& mesh, const Grid& g, const std::vector<std::uint8_t>& exact,
-                 TriangleField& field);
+                 TriangleField& field, unsigned workers = workerCount());
 
-/// All of it: the field's values, x fastest.
-std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g);
+/// All of it: the field's values, x fastest, on `workers` threads (the
+/// values do not depend on their number).
+std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g,
+                                      unsigned workers = workerCount());
 
 }  // namespace cannula::geometry::detail

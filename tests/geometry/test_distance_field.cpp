@@ -11,6 +11,7 @@
 #include "cannula/geometry/distance_field.h"
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/geometry/sphere.h"
+#include "cannula/geometry/sphere_mesh.h"
 #include "finite_difference.h"
 #include "geometry/mesh_test_util.h"
 #include "test_util.h"
@@ -262,6 +263,87 @@ TEST(DistanceField, ObstacleSetSwapsFileBackedObstaclesAndCachesByContent) {
             distanceFieldKey(*box, specs[0], fieldOptions(0.1, 0.3)));
   EXPECT_NE(distanceFieldKey(*box, specs[0], fieldOptions(0.05, 0.3)),
             distanceFieldKey(*box, specs[0], fieldOptions(0.1, 0.3)));
+}
+
+TEST(DistanceField, LatitudeLongitudeSphereNodesAreExactAndSignedOnRandomNodes) {
+  // sphereMesh: slivers at the poles, long thin triangles near them; the
+  // grid's cell (0.05) about 3 triangles wide. Random nodes, in and out of
+  // the band, against the mesh's own exact signed distance.
+  const Eigen::Vector3d centre(0.2, -0.1, 0.05);
+  const MeshObstacle sphere(sphereMesh(centre, 1.0, 60));
+  ASSERT_TRUE(sphere.closed());
+  DistanceFieldOptions o = fieldOptions(0.05, 0.4);
+  const auto field = DistanceField::build(sphere, o);
+  std::mt19937_64 rng(11);
+  std::uniform_int_distribution<int> ui(0, field->nodes()[0] - 1), uj(0, field->nodes()[1] - 1),
+      uk(0, field->nodes()[2] - 1);
+  double worst = 0.0;
+  int inside = 0;
+  for (int n = 0; n < 3000; ++n) {
+    const int i = ui(rng), j = uj(rng), k = uk(rng);
+    const Eigen::Vector3d p = gridPoint(*field, i, j, k);
+    const double exact = sphere.signedDistance(p);
+    const double value = field->node(i, j, k);
+    ASSERT_EQ(value < 0, exact < 0) << p.transpose();
+    inside += exact < 0;
+    EXPECT_GE(std::abs(value), std::abs(exact) - 1e-6) << p.transpose();  // an upper bound
+    worst = std::max(worst, std::abs(value - exact));
+  }
+  EXPECT_GT(inside, 500);
+  EXPECT_LT(worst, 0.05 * field->cell());
+  // Several threads give the same values, bit for bit.
+  o.threads = 1;
+  const auto one = DistanceField::build(sphere, o);
+  o.threads = 3;
+  const auto three = DistanceField::build(sphere, o);
+  ASSERT_EQ(one->nodes(), three->nodes());
+  bool same = true;
+  for (int k = 0; k < one->nodes()[2]; ++k)
+    for (int j = 0; j < one->nodes()[1]; ++j)
+      for (int i = 0; i < one->nodes()[0]; ++i)
+        same = same && one->node(i, j, k) == three->node(i, j, k);
+  EXPECT_TRUE(same);
+}
+
+TEST(DistanceField, SeveralObstaclesBuildAtOnceWithTheSameFieldsInSceneOrder) {
+  std::vector<std::shared_ptr<const Obstacle>> obstacles;
+  std::vector<ObstacleSpec> specs;
+  for (int n = 0; n < 5; ++n) {
+    auto mesh = std::make_shared<MeshObstacle>(
+        sphereMesh(Eigen::Vector3d(3.0 * n, 0, 0), 0.5 + 0.1 * n, 12 + 2 * n));
+    mesh->setName("mesh" + std::to_string(n));
+    obstacles.push_back(mesh);
+    specs.push_back(ObstacleSpec::fromFile(ObstacleKind::kMesh, ""));
+    if (n == 2) {  // a sphere between them keeps its place
+      obstacles.push_back(std::make_shared<Sphere>(Eigen::Vector3d(0, 5, 0), 0.5));
+      specs.push_back(ObstacleSpec::sphere(Eigen::Vector3d(0, 5, 0), 0.5));
+    }
+  }
+  const ObstacleSet exact(obstacles);
+  DistanceFieldOptions o = fieldOptions(0.1, 0.3);
+  o.threads = 1;
+  std::vector<DistanceFieldInfo> serial_info, parallel_info;
+  const ObstacleSet serial = withDistanceFields(exact, specs, o, "", &serial_info);
+  o.threads = 3;
+  const ObstacleSet parallel = withDistanceFields(exact, specs, o, "", &parallel_info);
+  ASSERT_EQ(serial_info.size(), 5u);
+  ASSERT_EQ(parallel_info.size(), 5u);
+  ASSERT_EQ(parallel.size(), exact.size());
+  EXPECT_EQ(parallel.obstacles()[3], exact.obstacles()[3]);  // the sphere itself
+  for (std::size_t j = 0; j < exact.size(); ++j) {
+    if (j == 3) continue;
+    const std::size_t e = j < 3 ? j : j - 1;
+    EXPECT_EQ(parallel_info[e].obstacle, exact[j].name());
+    EXPECT_EQ(parallel[j].name(), exact[j].name());
+    const auto& a = dynamic_cast<const DistanceField&>(serial[j]);
+    const auto& b = dynamic_cast<const DistanceField&>(parallel[j]);
+    ASSERT_EQ(a.nodes(), b.nodes());
+    for (const Eigen::Vector3d& p : randomPoints(a, 200, 0.2, 20 + j))
+      EXPECT_EQ(b.signedDistance(p), a.signedDistance(p));
+    // and each is its own mesh's: within a cell's interpolation of its exact distance
+    for (const Eigen::Vector3d& p : randomPoints(a, 200, 0.0, 40 + j))
+      EXPECT_NEAR(b.signedDistance(p), exact[j].signedDistance(p), 0.5 * a.cell());
+  }
 }
 
 TEST(MeshObstacle, DistanceToItsNearestTriangleIsTheSignedDistance) {

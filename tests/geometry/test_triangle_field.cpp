@@ -208,3 +208,79 @@ TEST(TriangleField, TheStepsMakeDistanceFieldBuildsValues) {
 
 }  // namespace
 }  // namespace cannula::geometry
+
+namespace cannula::geometry {
+namespace {
+
+// 64^3 nodes 0.05 apart about kCentre: layers and passes large enough to be
+// shared among threads (each share is at least 2048 nodes).
+Grid sharedGrid() {
+  Grid g;
+  g.origin = kCentre - Vec3::Constant(1.6);
+  g.cell = 0.05;
+  g.n = {64, 64, 64};
+  return g;
+}
+
+TEST(TriangleField, PropagationDoesNotDependOnTheThreads) {
+  // An open sphere: around the hole's rim the nearest triangle comes from
+  // the side, so the correction passes have work to do.
+  const TriangleMesh m = test::holedSphere(3, 1.0, kCentre, 0.5);
+  const Grid g = sharedGrid();
+  const double band = 1.5 * g.cell;
+  const detail::TriangleField seeded = detail::seedBand(m, g, band, 2);
+  const std::vector<std::uint8_t> exact = detail::markExact(seeded.dist, band);
+  detail::TriangleField one = seeded;
+  detail::propagate(m, g, exact, one, 1);
+  for (unsigned workers : {2u, 3u, 8u}) {
+    detail::TriangleField many = seeded;
+    detail::propagate(m, g, exact, many, workers);
+    EXPECT_EQ(std::memcmp(one.dist.data(), many.dist.data(), one.dist.size() * sizeof(float)), 0)
+        << workers;
+    EXPECT_EQ(one.nearest, many.nearest) << workers;
+  }
+}
+
+TEST(TriangleField, PropagatedNodesOfAnOpenSphereAreItsExactDistance) {
+  // Every node against brute force over all triangles: an upper bound
+  // everywhere (the distance to the triangle it names), and close to the
+  // exact distance around the rim too (where the walk alone, without the
+  // correction passes, errs by half a cell).
+  const TriangleMesh m = test::holedSphere(3, 1.0, kCentre, 0.5);
+  Grid g = sharedGrid();
+  g.cell = 0.1;
+  g.n = {33, 33, 33};
+  const double band = 1.5 * g.cell;
+  detail::TriangleField field = detail::seedBand(m, g, band, 2);
+  const std::vector<std::uint8_t> exact = detail::markExact(field.dist, band);
+  detail::propagate(m, g, exact, field, 2);
+  double worst = 0.0;
+  for (std::size_t idx = 0; idx < g.count(); ++idx) {
+    const Vec3 p = g.point(idx);
+    const double truth = std::sqrt(bruteDistance2(m, p));
+    ASSERT_GE(field.nearest[idx], 0) << idx;
+    EXPECT_EQ(field.dist[idx], distanceTo(m, p, field.nearest[idx])) << idx;
+    EXPECT_GE(field.dist[idx], static_cast<float>(truth)) << idx;
+    worst = std::max(worst, double(field.dist[idx]) - truth);
+  }
+  EXPECT_LE(worst, 0.05 * g.cell);
+}
+
+TEST(TriangleField, WholeBuildDoesNotDependOnTheThreads) {
+  for (const bool surface : {false, true}) {
+    MeshObstacleOptions o;
+    o.surface = surface;
+    const MeshObstacle mesh(test::holedSphere(3, 1.0, kCentre, 0.5), o);
+    const Grid g = sharedGrid();
+    const std::vector<float> one = detail::buildFromTriangles(mesh, g, 1);
+    for (unsigned workers : {2u, 5u}) {
+      const std::vector<float> many = detail::buildFromTriangles(mesh, g, workers);
+      ASSERT_EQ(one.size(), many.size());
+      EXPECT_EQ(std::memcmp(one.data(), many.data(), one.size() * sizeof(float)), 0)
+          << workers << (surface ? " surface" : " holed");
+    }
+  }
+}
+
+}  // namespace
+}  // namespace cannula::geometry

@@ -32,6 +32,10 @@ struct DistanceFieldOptions {
   /// large, dense voxel map would otherwise ask one for every node near its
   /// surface). See DistanceField for how it is shared.
   std::size_t max_samples = std::size_t{1} << 20;
+  /// Threads a build uses (withDistanceFields: shared among the obstacles
+  /// it builds at once); 0: the machine's, at most 8. The field does not
+  /// depend on it (nor does the cache key).
+  unsigned threads = 0;
 };
 
 /// How a distance field was made: from the mesh's triangles (exact at the
