@@ -3,10 +3,10 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <atomic>
-#include <exception>
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <exception>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -235,8 +235,8 @@ class SampledBuild {
 
   template <class Job>
   void parallel(int layers, Job&& job) {
-    const int workers = static_cast<int>(
-        std::min<unsigned>(workers_, static_cast<unsigned>(std::max(layers, 1))));
+    const int workers =
+        static_cast<int>(std::min<unsigned>(workers_, static_cast<unsigned>(std::max(layers, 1))));
     std::vector<std::size_t> taken(static_cast<std::size_t>(workers), 0);
     std::vector<std::thread> pool;
     for (int w = 0; w < workers; ++w)
@@ -644,7 +644,7 @@ ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<Obsta
                                const DistanceFieldOptions& options, const std::string& cache_dir,
                                std::vector<DistanceFieldInfo>* info) {
   std::vector<std::shared_ptr<const Obstacle>> out(exact.obstacles().begin(),
-                                                    exact.obstacles().end());
+                                                   exact.obstacles().end());
   std::vector<std::size_t> todo;  // the obstacles that get a field, in scene order
   for (std::size_t j = 0; j < exact.size(); ++j) {
     const std::shared_ptr<const Obstacle>& obstacle = exact.obstacles()[j];

@@ -164,8 +164,7 @@ void propagateNodes(const TriangleMesh& tm, const VertexRings& rings, const Grid
       if (d2 < best) best = d2, tri = t, at = q;
     });
     if (tri < 0) continue;  // no neighbour's triangle gave a finite distance
-    descend(tm, rings, p, static_cast<std::size_t>(tri), at, &field.nearest[idx],
-            &field.dist[idx]);
+    descend(tm, rings, p, static_cast<std::size_t>(tri), at, &field.nearest[idx], &field.dist[idx]);
   }
 }
 
