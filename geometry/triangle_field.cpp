@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <deque>
 #include <limits>
@@ -143,12 +144,12 @@ void descend(const TriangleMesh& tm, const VertexRings& rings, const Vec3& p, st
   }
 }
 
-// Layer `layer` of propagate: nodes order[begin, end), each from its
-// neighbours in earlier layers only, so the nodes of a layer are independent.
+// Layer `layer` of a slab of propagate (nodes lo..hi-1): nodes order[begin,
+// end), each from its neighbours in the slab's earlier layers.
 void propagateNodes(const TriangleMesh& tm, const VertexRings& rings, const Grid& g,
                     const std::vector<std::uint32_t>& layer_of,
                     const std::vector<std::uint32_t>& order, std::size_t begin, std::size_t end,
-                    std::uint32_t layer, TriangleField& field) {
+                    std::uint32_t layer, std::size_t lo, std::size_t hi, TriangleField& field) {
   for (std::size_t o = begin; o < end; ++o) {
     const std::size_t idx = order[o];
     const Vec3 p = g.point(idx);
@@ -156,7 +157,7 @@ void propagateNodes(const TriangleMesh& tm, const VertexRings& rings, const Grid
     std::int32_t tri = -1;
     TrianglePoint at;
     forEachNeighbour(g, idx, [&](std::size_t m) {
-      if (layer_of[m] >= layer) return;  // being written by this layer, or later
+      if (m < lo || m >= hi || layer_of[m] >= layer) return;  // another slab's, or not yet
       const std::int32_t t = field.nearest[m];
       if (t < 0 || t == tri) return;
       const TrianglePoint q = closest(rings, p, static_cast<std::size_t>(t));
@@ -191,9 +192,10 @@ void correctNodes(const TriangleMesh& tm, const VertexRings& rings, const Grid& 
     forEachNeighbour(g, idx, [&](std::size_t m) {
       const std::int32_t t = field.nearest[m];
       if (t < 0 || t == own || t == tri) return;
-      // own's walk ended having tried the triangles across its edges.
-      const std::int32_t* across = &rings.across[3 * static_cast<std::size_t>(own)];
-      if (t == across[0] || t == across[1] || t == across[2]) return;
+      if (own >= 0) {  // own's walk ended having tried the triangles across its edges
+        const std::int32_t* across = &rings.across[3 * static_cast<std::size_t>(own)];
+        if (t == across[0] || t == across[1] || t == across[2]) return;
+      }
       const TrianglePoint q = closest(rings, p, static_cast<std::size_t>(t));
       const auto d = static_cast<float>((p - q.point).norm());
       if (d < best) best = d, tri = t, at = q;
@@ -245,62 +247,68 @@ std::vector<std::uint8_t> markExact(const std::vector<float>& dist, double band)
   return exact;
 }
 
+// Slabs of propagate's first pass.
+constexpr int kSlabs = 8;
+
 void propagate(const TriangleMesh& tm, const Grid& g, const std::vector<std::uint8_t>& exact,
                TriangleField& field, unsigned workers) {
   const VertexRings rings = vertexRings(tm);
-  // Layers: breadth-first steps from the exact nodes (layer 0). order holds
-  // the nodes layer by layer, layer L being order[starts[L], starts[L + 1]).
+  // The grid in a fixed number of slabs of z (fixed, not one per thread, so
+  // that the result does not depend on the threads), each on its own: layers
+  // of breadth-first steps from the slab's exact nodes (layer 0), each node
+  // pulling from its neighbours in the slab's earlier layers.
   constexpr std::uint32_t kUnreached = std::numeric_limits<std::uint32_t>::max();
   std::vector<std::uint32_t> layer_of(exact.size(), kUnreached);
-  std::vector<std::uint32_t> order;
-  order.reserve(exact.size());
-  for (std::size_t idx = 0; idx < exact.size(); ++idx)
-    if (exact[idx]) {
-      layer_of[idx] = 0;
-      order.push_back(static_cast<std::uint32_t>(idx));
+  const std::size_t nxy = static_cast<std::size_t>(g.n[0]) * static_cast<std::size_t>(g.n[1]);
+  const int slabs = std::min(kSlabs, g.n[2]);
+  auto slab = [&](int s) {
+    const std::size_t lo = nxy * static_cast<std::size_t>(g.n[2] * s / slabs),
+                      hi = nxy * static_cast<std::size_t>(g.n[2] * (s + 1) / slabs);
+    // order: the slab's nodes layer by layer, layer L being order[starts[L], starts[L + 1]).
+    std::vector<std::uint32_t> order;
+    for (std::size_t idx = lo; idx < hi; ++idx)
+      if (exact[idx]) {
+        layer_of[idx] = 0;
+        order.push_back(static_cast<std::uint32_t>(idx));
+      }
+    std::vector<std::size_t> starts{0, order.size()};
+    for (std::size_t head = 0; head < order.size();) {
+      const std::size_t end = order.size();
+      for (; head < end; ++head) {
+        const std::size_t idx = order[head];
+        forEachNeighbour(g, idx, [&](std::size_t m) {
+          if (m < lo || m >= hi || layer_of[m] != kUnreached) return;
+          layer_of[m] = layer_of[idx] + 1;
+          order.push_back(static_cast<std::uint32_t>(m));
+        });
+      }
+      if (order.size() > end) starts.push_back(order.size());
     }
-  std::vector<std::size_t> starts{0, order.size()};
-  for (std::size_t head = 0; head < order.size();) {
-    const std::size_t end = order.size();
-    for (; head < end; ++head) {
-      const std::size_t idx = order[head];
-      forEachNeighbour(g, idx, [&](std::size_t m) {
-        if (layer_of[m] != kUnreached) return;
-        layer_of[m] = layer_of[idx] + 1;
-        order.push_back(static_cast<std::uint32_t>(m));
-      });
-    }
-    if (order.size() > end) starts.push_back(order.size());
-  }
-  // Each layer reads only earlier layers and writes only its own nodes: the
-  // result does not depend on how its nodes are shared among the threads.
-  constexpr std::size_t kMinShare = 2048;
-  for (std::size_t L = 1; L + 1 < starts.size(); ++L) {
-    const std::size_t begin = starts[L], end = starts[L + 1], size = end - begin;
-    const auto layer = static_cast<std::uint32_t>(L);
-    const std::size_t n =
-        std::max<std::size_t>(1, std::min<std::size_t>(workers, size / kMinShare));
-    if (n == 1) {
-      propagateNodes(tm, rings, g, layer_of, order, begin, end, layer, field);
-      continue;
-    }
+    for (std::size_t L = 1; L + 1 < starts.size(); ++L)
+      propagateNodes(tm, rings, g, layer_of, order, starts[L], starts[L + 1],
+                     static_cast<std::uint32_t>(L), lo, hi, field);
+  };
+  {
+    std::atomic<int> next{0};
+    auto work = [&] {
+      for (int s = next++; s < slabs; s = next++) slab(s);
+    };
     std::vector<std::thread> pool;
-    for (std::size_t w = 1; w < n; ++w)
-      pool.emplace_back([&, w] {
-        propagateNodes(tm, rings, g, layer_of, order, begin + size * w / n,
-                       begin + size * (w + 1) / n, layer, field);
-      });
-    propagateNodes(tm, rings, g, layer_of, order, begin, begin + size / n, layer, field);
+    for (unsigned w = 1; w < std::min<unsigned>(workers, static_cast<unsigned>(slabs)); ++w)
+      pool.emplace_back(work);
+    work();
     for (std::thread& t : pool) t.join();
   }
+  constexpr std::size_t kMinShare = 2048;
   // The layers pass triangles outward only; where the nearest triangle
-  // comes from the side (around a hole's rim, across a medial axis) the
+  // comes from the side (around a hole's rim, across a medial axis, from
+  // another slab) the
   // nodes are corrected in passes, each over the neighbours of the nodes the
   // last one improved, until none improves (every update strictly lowers a
   // float: the passes end).
   std::vector<std::uint32_t> active;
   for (std::size_t idx = 0; idx < exact.size(); ++idx)
-    if (!exact[idx] && field.nearest[idx] >= 0) active.push_back(static_cast<std::uint32_t>(idx));
+    if (!exact[idx]) active.push_back(static_cast<std::uint32_t>(idx));
   std::vector<std::uint8_t> marked(exact.size(), 0);
   while (!active.empty()) {
     const std::size_t size = active.size();
