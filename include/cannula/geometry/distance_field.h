@@ -75,13 +75,16 @@ struct DistanceFieldInfo {
 ///   triangle, signed by that triangle's pseudonormal (MeshObstacle's own
 ///   rule); farther nodes take the nearest of their neighbours' triangles,
 ///   propagated outward breadth first (closest-point propagation, as in
-///   Batty's level-set builder), each then improved by stepping to nearer
-///   triangles sharing a vertex until none is nearer. They hold the exact
+///   Batty's level-set builder; in a fixed number of z slabs, one thread
+///   each), each then improved by walking to nearer triangles across edges
+///   (and around a corner nearest to it), then corrected in passes from
+///   every neighbour's triangle until none is nearer. They hold the exact
 ///   distance to some triangle: an upper bound, exact unless the search
 ///   stops in a local minimum (far inside, near a medial axis); their sign
 ///   is carried from the surface band, which is exact because two adjacent
 ///   nodes farther apart in distance than one cell cannot lie on opposite
-///   sides of the surface.
+///   sides of the surface. The values do not depend on the number of
+///   threads.
 /// - "sampled" (any other obstacle, e.g. OctoMap grids): the exact
 ///   signedDistance at the corners of blocks of 8^3 cells; a block (or half,
 ///   quarter, ... of one) is interpolated from its corners when no surface
