@@ -96,7 +96,8 @@ Planner::Planner(const kinematics::KinematicModel& model, const geometry::Obstac
       tip_table_ = std::make_shared<const TipTable>(
           TipTable::build(model_, table, std::max(1, options_.threads)));
   }
-  options_.tip_table.reset();  // held in tip_table_
+  // options() carries the table in use, so plannerWith(options()) shares it.
+  options_.tip_table = tip_table_;
 }
 
 bool usesGlobalStage(const PlannerOptions& options) {

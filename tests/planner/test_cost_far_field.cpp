@@ -240,7 +240,7 @@ TEST(PlannerFarField, ReportsTheExactCost) {
   ASSERT_LE(static_cast<std::size_t>(options.far_field_min_obstacles), obstacles.size());
   const Planner planner(model, obstacles, 0.0, options);
   int planned = 0;
-  for (const Eigen::Vector3d target : {Eigen::Vector3d(11.0, 9.5, 12.0)}) {
+  for (const Eigen::Vector3d& target : {Eigen::Vector3d(11.0, 9.5, 12.0)}) {
     const PlanResult result = planner.plan(target);
     if (result.q.size() == 0) continue;
     ++planned;

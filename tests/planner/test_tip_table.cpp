@@ -199,6 +199,11 @@ TEST(GlobalStage, PlansDoNotDependOnTheThreadCountAndUseAGivenTableOfTheSameRobo
   PlannerOptions given = o;
   given.tip_table = a.tipTable();
   EXPECT_EQ(problem->plannerWith(given).tipTable(), a.tipTable());
+  // A planner made from another's options shares its table (batch and
+  // plan make theirs so).
+  EXPECT_EQ(problem->plannerWith(a.options()).tipTable(), a.tipTable());
+  EXPECT_EQ(problem->plannerWith(problem->planner.options()).tipTable(),
+            problem->planner.tipTable());
   PlannerOptions other = o;
   other.tip_table =
       std::make_shared<const TipTable>(TipTable::build(paperRobot(), smallTable(3000)));

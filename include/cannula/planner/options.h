@@ -148,7 +148,8 @@ struct PlannerOptions {
   /// The table to seed from, when the caller has one for this robot (read
   /// from a cache, shared by many planners); empty, or one of another
   /// robot or sampling (TipTable::key() differs): the planner builds its
-  /// own at construction.
+  /// own at construction. Planner::options() holds the table the planner
+  /// uses (null without a global stage), so a planner made from them shares it.
   std::shared_ptr<const TipTable> tip_table;
 
   // --- Distance fields ("sqp" only) ---
