@@ -19,7 +19,8 @@ class ByteWriter {
   template <class T>
   void vec(const std::vector<T>& v) {
     pod(static_cast<std::uint64_t>(v.size()));
-    out_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
+    // An empty vector's data() may be null, which append and memcpy must not get.
+    if (!v.empty()) out_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
   }
   std::string& bytes() { return out_; }
 
@@ -44,7 +45,7 @@ class ByteReader {
     std::uint64_t n = 0;
     if (!pod(n) || n > static_cast<std::uint64_t>(end_ - p_) / sizeof(T)) return ok_ = false;
     v.resize(static_cast<std::size_t>(n));
-    std::memcpy(static_cast<void*>(v.data()), p_, v.size() * sizeof(T));
+    if (!v.empty()) std::memcpy(static_cast<void*>(v.data()), p_, v.size() * sizeof(T));
     p_ += v.size() * sizeof(T);
     return true;
   }

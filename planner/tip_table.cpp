@@ -159,8 +159,10 @@ std::string TipTable::serialize() const {
   put(&impl_->key, 8);
   put(&n, 8);
   put(&dof, 8);
-  put(impl_->q.data(), impl_->q.size() * sizeof(double));
-  put(impl_->tips.data(), impl_->tips.size() * sizeof(double));
+  if (n > 0) {  // an empty vector's data() may be null
+    put(impl_->q.data(), impl_->q.size() * sizeof(double));
+    put(impl_->tips.data(), impl_->tips.size() * sizeof(double));
+  }
   const std::uint64_t check = fnv(kFnvBasis, out.data(), out.size());
   put(&check, 8);
   return out;
@@ -186,9 +188,11 @@ std::optional<TipTable> TipTable::deserialize(const std::string& bytes,
   impl->dof = static_cast<std::size_t>(dof);
   impl->q.resize(static_cast<std::size_t>(n * dof));
   impl->tips.resize(static_cast<std::size_t>(n * 3));
-  std::memcpy(impl->q.data(), bytes.data() + kHeader, impl->q.size() * sizeof(double));
-  std::memcpy(impl->tips.data(), bytes.data() + kHeader + impl->q.size() * sizeof(double),
-              impl->tips.size() * sizeof(double));
+  if (n > 0) {  // an empty vector's data() may be null
+    std::memcpy(impl->q.data(), bytes.data() + kHeader, impl->q.size() * sizeof(double));
+    std::memcpy(impl->tips.data(), bytes.data() + kHeader + impl->q.size() * sizeof(double),
+                impl->tips.size() * sizeof(double));
+  }
   const auto finite = [](double v) { return std::isfinite(v); };
   if (!std::all_of(impl->q.begin(), impl->q.end(), finite) ||
       !std::all_of(impl->tips.begin(), impl->tips.end(), finite))
