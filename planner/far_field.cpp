@@ -213,73 +213,69 @@ bool FarField::farTerm(std::uint32_t index, const Eigen::Vector3d& p, double& va
   return true;
 }
 
-double FarField::potential(const Eigen::Vector3d& p) const {
-  const double eps = eps_;
-  double value = 0.0;
-  if (nodes_.empty()) return value;
-  std::array<std::uint32_t, 128> stack;
+template <class Far, class Leaf>
+void FarField::walk(Far&& far, Leaf&& leaf) const {
+  if (nodes_.empty()) return;
+  std::array<std::uint32_t, 128> stack;  // median splits: depth about log2(obstacles)
   std::size_t top = 0;
   stack[top++] = 0;
   while (top > 0) {
     const std::uint32_t index = stack[--top];
+    if (far(index)) continue;
     const Node& n = nodes_[index];
-    double term;
-    if (farTerm(index, p, term, nullptr, nullptr)) {
-      value += term;
-    } else if (n.left == 0) {
-      for (std::uint32_t k = n.first; k < n.first + n.size; ++k)
-        value += barrierPotential(obstacles_[order_[k]].signedDistance(p), eps);
+    if (n.left == 0) {
+      leaf(n);
     } else {
       stack[top++] = n.right;
       stack[top++] = n.left;
     }
   }
+}
+
+double FarField::potential(const Eigen::Vector3d& p) const {
+  double value = 0.0;
+  walk(
+      [&](std::uint32_t index) {
+        double term;
+        if (!farTerm(index, p, term, nullptr, nullptr)) return false;
+        value += term;
+        return true;
+      },
+      [&](const Node& n) {
+        for (std::uint32_t k = n.first; k < n.first + n.size; ++k)
+          value += barrierPotential(obstacles_[order_[k]].signedDistance(p), eps_);
+      });
   return value;
 }
 
 double FarField::errorBound(const Eigen::Vector3d& p) const {
   double total = 0.0;
-  if (nodes_.empty()) return total;
-  std::array<std::uint32_t, 128> stack;
-  std::size_t top = 0;
-  stack[top++] = 0;
-  while (top > 0) {
-    const std::uint32_t index = stack[--top];
-    const Node& n = nodes_[index];
-    double term, bound;
-    if (farTerm(index, p, term, nullptr, &bound)) {
-      total += bound;
-    } else if (n.left != 0) {
-      stack[top++] = n.right;
-      stack[top++] = n.left;
-    }
-  }
+  walk(
+      [&](std::uint32_t index) {
+        double term, bound;
+        if (!farTerm(index, p, term, nullptr, &bound)) return false;
+        total += bound;
+        return true;
+      },
+      [](const Node&) {});
   return total;
 }
 
 PointPotential FarField::potentialAndGradient(const Eigen::Vector3d& p, double fd_step) const {
-  const double eps = eps_;
   PointPotential out;
-  if (nodes_.empty()) return out;
-  std::array<std::uint32_t, 128> stack;
-  std::size_t top = 0;
-  stack[top++] = 0;
-  while (top > 0) {
-    const std::uint32_t index = stack[--top];
-    const Node& n = nodes_[index];
-    double term;
-    Eigen::Vector3d gradient;
-    if (farTerm(index, p, term, &gradient, nullptr)) {
-      out.value += term;
-      out.gradient += gradient;
-    } else if (n.left == 0) {
-      for (std::uint32_t k = n.first; k < n.first + n.size; ++k)
-        addExactPotential(obstacles_[order_[k]], p, eps, fd_step, out);
-    } else {
-      stack[top++] = n.right;
-      stack[top++] = n.left;
-    }
-  }
+  walk(
+      [&](std::uint32_t index) {
+        double term;
+        Eigen::Vector3d gradient;
+        if (!farTerm(index, p, term, &gradient, nullptr)) return false;
+        out.value += term;
+        out.gradient += gradient;
+        return true;
+      },
+      [&](const Node& n) {
+        for (std::uint32_t k = n.first; k < n.first + n.size; ++k)
+          addExactPotential(obstacles_[order_[k]], p, eps_, fd_step, out);
+      });
   return out;
 }
 

@@ -85,6 +85,10 @@ class FarField {
   // gradient in p, when not null), and in bound the worst-case error.
   bool farTerm(std::uint32_t index, const Eigen::Vector3d& p, double& value,
                Eigen::Vector3d* gradient, double* bound) const;
+  // The traversal every query shares: far(index) takes a node whole (true:
+  // its children are skipped); leaves that are not far go to leaf(node).
+  template <class Far, class Leaf>
+  void walk(Far&& far, Leaf&& leaf) const;
 
   const geometry::ObstacleSet& obstacles_;
   double opening_;

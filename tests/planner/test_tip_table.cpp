@@ -21,8 +21,10 @@
 namespace cannula::planner {
 namespace {
 
-kinematics::CircularArcModel paperRobot(const kinematics::BasePose& base = {}) {
-  std::vector<kinematics::Tube> tubes = {test::curved(10.0), test::curved(5.0), test::curved(2.0)};
+kinematics::CircularArcModel paperRobot(const kinematics::BasePose& base = {},
+                                        double inner_radius = 2.0) {
+  std::vector<kinematics::Tube> tubes = {test::curved(10.0), test::curved(5.0),
+                                         test::curved(inner_radius)};
   for (auto& t : tubes) t.max_length = 20.0;
   tubes[1].min_length = 0.5;
   return kinematics::CircularArcModel(tubes, base);
@@ -114,10 +116,7 @@ TEST(TipTable, KeyFollowsTheRobotNotItsBase) {
   const TipTableOptions o = smallTable(100);
   const std::uint64_t here = TipTable::keyFor(paperRobot(), o);
   EXPECT_EQ(here, TipTable::keyFor(paperRobot(tiltedBase()), o));
-  std::vector<kinematics::Tube> tubes = {test::curved(10.0), test::curved(5.0), test::curved(2.5)};
-  for (auto& t : tubes) t.max_length = 20.0;
-  tubes[1].min_length = 0.5;
-  EXPECT_NE(here, TipTable::keyFor(kinematics::CircularArcModel(tubes, {}), o));
+  EXPECT_NE(here, TipTable::keyFor(paperRobot({}, 2.5), o));
   TipTableOptions more = o;
   more.samples = 101;
   EXPECT_NE(here, TipTable::keyFor(paperRobot(), more));
