@@ -14,7 +14,9 @@ namespace cannula::planner {
 
 namespace {
 
-constexpr char kMagic[8] = {'C', 'N', 'T', 'I', 'P', 'T', 'B', '1'};
+// Version 2: lengths over the whole of [min_length, max_length] (version 1
+// stopped at 2 r); a version-1 entry has another key and is rebuilt.
+constexpr char kMagic[8] = {'C', 'N', 'T', 'I', 'P', 'T', 'B', '2'};
 
 std::uint64_t fnv(std::uint64_t h, const void* data, std::size_t size) {
   const auto* p = static_cast<const unsigned char*>(data);
@@ -43,9 +45,16 @@ double uniform(std::uint64_t seed, std::uint64_t sample, std::uint64_t coordinat
 }
 
 double lengthHigh(const kinematics::Tube& tube, const TipTableOptions& options) {
-  const double range =
-      tube.curvature > 0.0 ? 2.0 * tube.radiusOfCurvature() : 2.0 * options.straight_length;
-  return std::max(tube.min_length, std::min(tube.max_length, range));
+  // The whole range, but no more than two full turns of a curved tube (more
+  // only coils further) and, without a max_length, one turn, or twice the
+  // straight initial range for a straight tube.
+  const double turn = kTwoPi * tube.radiusOfCurvature();
+  double high = tube.max_length;
+  if (tube.curvature > 0.0)
+    high = std::min(high, std::isfinite(high) ? 2.0 * turn : turn);
+  else if (!std::isfinite(high))
+    high = 2.0 * options.straight_length;
+  return std::max(tube.min_length, high);
 }
 
 kinematics::Configuration sampleConfiguration(const kinematics::KinematicModel& model,

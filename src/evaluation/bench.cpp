@@ -100,7 +100,7 @@ BenchQuality benchQuality(const BenchMethodRun& run, const BenchMethodRun& refer
   q.bound = bound;
   std::map<std::pair<std::size_t, std::size_t>, const BenchTarget*> mine;
   for (const BenchTarget& t : run.targets) mine[{t.scene, t.target}] = &t;
-  std::vector<double> ratios;
+  std::vector<double> ratios, run_costs, reference_costs;
   q.worst_ratio = kNaN;
   for (const BenchTarget& r : reference.targets) {
     if (!r.success) continue;
@@ -112,6 +112,8 @@ BenchQuality benchQuality(const BenchMethodRun& run, const BenchMethodRun& refer
     const double x =
         r.cost > 0.0 ? it->second->cost / r.cost : (it->second->cost > 0.0 ? kNaN : 1.0);
     ++q.paired;
+    run_costs.push_back(it->second->cost);
+    reference_costs.push_back(r.cost);
     if (!std::isfinite(x)) continue;
     ratios.push_back(x);
     if (x > bound) ++q.above;
@@ -122,6 +124,8 @@ BenchQuality benchQuality(const BenchMethodRun& run, const BenchMethodRun& refer
     }
   }
   q.median_ratio = median(ratios);
+  const double reference_median = median(reference_costs);
+  q.median_cost_ratio = reference_median > 0.0 ? median(run_costs) / reference_median : kNaN;
   return q;
 }
 
@@ -583,9 +587,10 @@ std::string benchText(const std::vector<BenchGroup>& groups, planner::Method def
           << fmt(q.median_ratio) << ", worst " << fmt(q.worst_ratio);
       if (std::isfinite(q.worst_ratio))
         out << " (" << g.scene_names[q.worst_scene] << " target " << q.worst_target << ")";
-      out << ", " << q.above << " above " << fmt(q.bound, "%g") << "; " << q.run_missed
-          << " valid for " << x->spec.label() << " only; median time "
-          << fmt(1e3 * d->stats.median_s) << " ms vs " << fmt(1e3 * x->stats.median_s) << " ms\n";
+      out << ", " << q.above << " above " << fmt(q.bound, "%g") << "; ratio of median costs "
+          << fmt(q.median_cost_ratio) << "; " << q.run_missed << " valid for " << x->spec.label()
+          << " only; median time " << fmt(1e3 * d->stats.median_s) << " ms vs "
+          << fmt(1e3 * x->stats.median_s) << " ms\n";
     }
   }
   for (const BenchGroup& g : groups) {
@@ -767,6 +772,7 @@ std::string benchJson(const std::vector<BenchGroup>& groups, planner::Method def
                       {"paired", q.paired},
                       {"reference_only_valid", q.run_missed},
                       {"median_ratio", number(q.median_ratio)},
+                      {"median_cost_ratio", number(q.median_cost_ratio)},
                       {"worst_ratio", number(q.worst_ratio)},
                       {"worst_scene", q.worst_scene},
                       {"worst_target", q.worst_target},

@@ -126,22 +126,26 @@ TEST_F(CliBench, QualityRatiosAgreeWithThePerTargetCosts) {
   std::map<std::string, const nlohmann::json*> by;
   for (const auto& m : g["methods"]) by[m["method"].get<std::string>()] = &m;
   ASSERT_EQ(by.count("sqp-exhaustive"), 1u);
-  std::vector<double> ratios;
+  std::vector<double> ratios, mine_costs, ref_costs;
   const auto& mine = (*by["sqp"])["targets"];
   const auto& ref = (*by["sqp-exhaustive"])["targets"];
   ASSERT_EQ(mine.size(), ref.size());
   for (std::size_t i = 0; i < ref.size(); ++i)
-    if (mine[i]["success"].get<bool>() && ref[i]["success"].get<bool>())
+    if (mine[i]["success"].get<bool>() && ref[i]["success"].get<bool>()) {
       ratios.push_back(mine[i]["cost"].get<double>() / ref[i]["cost"].get<double>());
+      mine_costs.push_back(mine[i]["cost"].get<double>());
+      ref_costs.push_back(ref[i]["cost"].get<double>());
+    }
   ASSERT_FALSE(ratios.empty());
   const auto& q = g["quality"];
   EXPECT_EQ(q["paired"].get<std::size_t>(), ratios.size());
   EXPECT_DOUBLE_EQ(q["worst_ratio"].get<double>(), *std::max_element(ratios.begin(), ratios.end()));
-  std::sort(ratios.begin(), ratios.end());
-  const double median = ratios.size() % 2 == 1
-                            ? ratios[ratios.size() / 2]
-                            : 0.5 * (ratios[ratios.size() / 2 - 1] + ratios[ratios.size() / 2]);
-  EXPECT_NEAR(q["median_ratio"].get<double>(), median, 1e-12);
+  const auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v.size() % 2 == 1 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+  };
+  EXPECT_NEAR(q["median_ratio"].get<double>(), median(ratios), 1e-12);
+  EXPECT_NEAR(q["median_cost_ratio"].get<double>(), median(mine_costs) / median(ref_costs), 1e-12);
   EXPECT_NE(line.find("both valid on " + std::to_string(ratios.size())), std::string::npos) << line;
 }
 

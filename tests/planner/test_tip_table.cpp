@@ -47,20 +47,47 @@ TEST(TipTable, HoldsEachSampleWithItsTipInTheBaseFrameWithinTheTubesRanges) {
   const TipTable table = TipTable::build(model, smallTable());
   ASSERT_EQ(table.size(), 2000u);
   ASSERT_EQ(table.dof(), 6u);
-  for (std::size_t i = 0; i < table.size(); i += 7) {
+  // Each tube's lengths fill [min_length, max_length], but stop at two
+  // turns of the inner tube (4 pi 2 = 25.1 > 20: not reached; 20 is).
+  std::vector<double> longest(3, 0.0), shortest(3, 1e9);
+  for (std::size_t i = 0; i < table.size(); ++i) {
     const kinematics::Configuration q = table.configuration(i);
-    const Eigen::Vector3d tip_W = model.tip(q);
-    const Eigen::Vector3d expected_B = base.R_WB.transpose() * (tip_W - base.p_WB);
-    EXPECT_LT((table.tip_B(i) - expected_B).norm(), 1e-12) << i;
+    if (i % 7 == 0) {
+      const Eigen::Vector3d tip_W = model.tip(q);
+      const Eigen::Vector3d expected_B = base.R_WB.transpose() * (tip_W - base.p_WB);
+      EXPECT_LT((table.tip_B(i) - expected_B).norm(), 1e-12) << i;
+    }
     for (std::size_t t = 0; t < 3; ++t) {
       const kinematics::Tube& tube = model.tube(t);
       EXPECT_GE(kinematics::length(q, t), tube.min_length);
-      EXPECT_LE(kinematics::length(q, t), std::min(tube.max_length, 2.0 / tube.curvature));
+      EXPECT_LE(kinematics::length(q, t), tube.max_length);
       EXPECT_GE(kinematics::rotation(q, t), 0.0);
       EXPECT_LT(kinematics::rotation(q, t), kTwoPi);
+      longest[t] = std::max(longest[t], kinematics::length(q, t));
+      shortest[t] = std::min(shortest[t], kinematics::length(q, t));
     }
   }
+  for (std::size_t t = 0; t < 3; ++t) {
+    EXPECT_GT(longest[t], 19.9) << t;
+    EXPECT_LT(shortest[t], model.tube(t).min_length + 0.1) << t;
+  }
   EXPECT_THROW(table.configuration(table.size()), std::out_of_range);
+}
+
+TEST(TipTable, SamplesAtMostTwoTurnsOfACurvedTubeAndOneWithoutAMaxLength) {
+  std::vector<kinematics::Tube> tubes = {test::curved(10.0), test::curved(1.0)};
+  tubes[0].max_length = 1000.0;  // bounded: two turns, 4 pi 10
+  // tubes[1] unbounded: one turn, 2 pi 1
+  const kinematics::CircularArcModel model(tubes, kinematics::BasePose{});
+  const TipTable table = TipTable::build(model, smallTable());
+  double longest[2] = {0.0, 0.0};
+  for (std::size_t i = 0; i < table.size(); ++i)
+    for (std::size_t t = 0; t < 2; ++t)
+      longest[t] = std::max(longest[t], kinematics::length(table.configuration(i), t));
+  EXPECT_LE(longest[0], 2.0 * kTwoPi * 10.0);
+  EXPECT_GT(longest[0], 0.99 * 2.0 * kTwoPi * 10.0);
+  EXPECT_LE(longest[1], kTwoPi);
+  EXPECT_GT(longest[1], 0.99 * kTwoPi);
 }
 
 TEST(TipTable, NearestMatchesBruteForce) {

@@ -163,7 +163,10 @@ struct BenchQuality {
   /// Targets `reference` planned validly and `run` did not (or did not run).
   std::size_t run_missed = 0;
   double median_ratio = 0.0;  ///< median of run cost / reference cost (NaN: none paired)
-  double worst_ratio = 0.0;   ///< the largest ratio (NaN: none paired)
+  /// Median cost of `run` over median cost of `reference`, both over the
+  /// paired targets (NaN: none paired).
+  double median_cost_ratio = 0.0;
+  double worst_ratio = 0.0;                       ///< the largest ratio (NaN: none paired)
   std::size_t worst_scene = 0, worst_target = 0;  ///< where the largest ratio is
   std::size_t above = 0;                          ///< targets whose ratio exceeds `bound`
   double bound = 1.05;

@@ -40,8 +40,10 @@ struct TipTableOptions {
 class TipTable {
  public:
   /// Samples options.samples configurations of `model`: tube i's length
-  /// uniform in [min_length, min(max_length, 2 r_i)] (r_i its radius of
-  /// curvature; 2 straight_length for a straight tube), its rotation uniform
+  /// uniform in [min_length, max_length], but at most two full turns
+  /// 4 pi r_i of a curved tube (r_i its radius of curvature); without a
+  /// max_length up to one turn 2 pi r_i, or 2 straight_length for a straight
+  /// tube. Its rotation uniform
   /// in [0, 2 pi); sample k draws from its own stream (seed, k), so the table
   /// does not depend on `threads`, which only share the tip evaluations.
   static TipTable build(const kinematics::KinematicModel& model, const TipTableOptions& options,
