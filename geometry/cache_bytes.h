@@ -8,6 +8,10 @@
 #include <string>
 #include <vector>
 
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
 namespace cannula::geometry::detail {
 
 class ByteWriter {
@@ -32,6 +36,24 @@ class ByteWriter {
 // false, never reads past the end.
 class ByteReader {
  public:
+  // Asks the kernel to back a large, not yet touched buffer with huge pages
+  // (transparent huge pages in "madvise" mode, Debian's default): a 200 MB
+  // mesh entry is then read with a few hundred page faults instead of
+  // fifty thousand. A hint only; nothing changes where it is not honoured.
+  static void adviseHugePages(const void* data, std::size_t bytes) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+    constexpr std::uintptr_t kHuge = std::uintptr_t{2} << 20;
+    if (data == nullptr || bytes < 2 * kHuge) return;
+    const auto begin = reinterpret_cast<std::uintptr_t>(data);
+    const std::uintptr_t first = (begin + kHuge - 1) & ~(kHuge - 1);
+    const std::uintptr_t last = (begin + bytes) & ~(kHuge - 1);
+    if (last > first) ::madvise(reinterpret_cast<void*>(first), last - first, MADV_HUGEPAGE);
+#else
+    (void)data;
+    (void)bytes;
+#endif
+  }
+
   ByteReader(const char* data, std::size_t size) : p_(data), end_(data + size) {}
   template <class T>
   bool pod(T& v) {
@@ -44,6 +66,9 @@ class ByteReader {
   bool vec(std::vector<T>& v) {
     std::uint64_t n = 0;
     if (!pod(n) || n > static_cast<std::uint64_t>(end_ - p_) / sizeof(T)) return ok_ = false;
+    v.clear();
+    v.reserve(static_cast<std::size_t>(n));
+    adviseHugePages(v.data(), v.capacity() * sizeof(T));
     v.resize(static_cast<std::size_t>(n));
     if (!v.empty()) std::memcpy(static_cast<void*>(v.data()), p_, v.size() * sizeof(T));
     p_ += v.size() * sizeof(T);

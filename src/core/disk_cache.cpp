@@ -105,18 +105,34 @@ std::optional<std::uint64_t> parseByteSize(const std::string& text) {
 }
 
 std::uint64_t hashBytes(const void* data, std::size_t size, std::uint64_t seed) {
+  // Four independent lanes over 32-byte blocks (each lane's multiply chain
+  // waits only on itself, so the loop runs about four times faster than one
+  // chain), then the remaining words on lane 0 and the last bytes.
+  constexpr std::uint64_t kMul = 0x9e3779b97f4a7c15ull, kMul2 = 0xff51afd7ed558ccdull;
   const auto* p = static_cast<const unsigned char*>(data);
-  std::uint64_t h = mix(seed ^ 0x9e3779b97f4a7c15ull) ^ size;
+  const std::uint64_t start = mix(seed ^ kMul) ^ size;
+  std::uint64_t lane[4] = {start, start ^ 0x243f6a8885a308d3ull, start ^ 0x13198a2e03707344ull,
+                           start ^ 0xa4093822299f31d0ull};
+  const auto step = [](std::uint64_t h, std::uint64_t w) {
+    h = (h ^ (w * kMul)) * kMul2;
+    return h ^ (h >> 32);
+  };
   std::size_t i = 0;
+  for (; i + 32 <= size; i += 32) {
+    std::uint64_t w[4];
+    std::memcpy(w, p + i, 32);
+    for (int k = 0; k < 4; ++k) lane[k] = step(lane[k], w[k]);
+  }
   for (; i + 8 <= size; i += 8) {
     std::uint64_t w;
     std::memcpy(&w, p + i, 8);
-    h = (h ^ (w * 0x9e3779b97f4a7c15ull)) * 0xff51afd7ed558ccdull;
-    h ^= h >> 32;
+    lane[0] = step(lane[0], w);
   }
   std::uint64_t tail = 0;
   for (std::size_t k = 0; i + k < size; ++k) tail |= std::uint64_t{p[i + k]} << (8 * k);
-  return mix(h ^ tail);
+  std::uint64_t h = mix(lane[0] ^ tail);
+  for (int k = 1; k < 4; ++k) h = mix(h ^ lane[k]);
+  return h;
 }
 
 std::string hexKey(std::uint64_t v) {

@@ -189,6 +189,19 @@ TEST(HashBytes, DependsOnEveryByteSeedAndLength) {
   EXPECT_NE(hashBytes(a.data(), a.size()), hashBytes(b.data(), b.size()));
   EXPECT_NE(hashBytes(a.data(), a.size()), hashBytes(a.data(), a.size(), 1));
   EXPECT_NE(hashBytes(a.data(), 99), hashBytes(a.data(), 100));
+  // Every position (each of the four 8-byte lanes of a 32-byte block, the
+  // words past the last block, the last bytes), and two swapped words.
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    std::string c = a;
+    c[i] = 'c';
+    EXPECT_NE(hashBytes(c.data(), c.size()), hashBytes(a.data(), a.size())) << i;
+  }
+  std::string d = a, e = a;
+  d[0] = 'x';
+  d[8] = 'y';
+  e[0] = 'y';
+  e[8] = 'x';
+  EXPECT_NE(hashBytes(d.data(), d.size()), hashBytes(e.data(), e.size()));
   const std::string zeros(9, '\0');
   EXPECT_NE(hashBytes(zeros.data(), 8), hashBytes(zeros.data(), 9));
   EXPECT_EQ(hexKey(0x1f), "000000000000001f");
