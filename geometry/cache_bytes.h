@@ -14,21 +14,37 @@
 
 namespace cannula::geometry::detail {
 
+// A writer that only counts (counting() true) tells how many bytes the same
+// calls would write, so a large record can be sized once instead of grown
+// by copies: run the writes through a counting writer, then reserve().
 class ByteWriter {
  public:
+  explicit ByteWriter(bool counting = false) : counting_(counting) {}
   template <class T>
   void pod(const T& v) {
-    out_.append(reinterpret_cast<const char*>(&v), sizeof v);
+    put(reinterpret_cast<const char*>(&v), sizeof v);
   }
   template <class T>
   void vec(const std::vector<T>& v) {
     pod(static_cast<std::uint64_t>(v.size()));
     // An empty vector's data() may be null, which append and memcpy must not get.
-    if (!v.empty()) out_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
+    if (!v.empty()) put(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
   }
+  bool counting() const { return counting_; }
+  /// Bytes written (or counted) so far.
+  std::size_t size() const { return counting_ ? counted_ : out_.size(); }
+  void reserve(std::size_t bytes) { out_.reserve(bytes); }
   std::string& bytes() { return out_; }
 
  private:
+  void put(const char* data, std::size_t size) {
+    if (counting_)
+      counted_ += size;
+    else
+      out_.append(data, size);
+  }
+  bool counting_;
+  std::size_t counted_ = 0;
   std::string out_;
 };
 

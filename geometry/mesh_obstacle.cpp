@@ -319,32 +319,40 @@ constexpr std::size_t kMeshHeader = sizeof kMeshMagic + sizeof(std::uint64_t);
 }  // namespace
 
 std::string MeshObstacle::serialize() const {
+  // Sized once (a million-triangle mesh is a 200 MB record; grown by
+  // appends it would be copied several times over).
   const Impl& m = *impl_;
+  const auto writeMesh = [&m](detail::ByteWriter& w) {
+    w.pod(static_cast<std::int32_t>(m.kind));
+    w.vec(m.vertices);
+    w.vec(m.triangles);
+    w.pod(static_cast<std::uint64_t>(m.mesh_vertices));
+    w.pod(static_cast<std::uint64_t>(m.mesh_triangles));
+    w.vec(m.face_normal);
+    w.vec(m.edge_pn);
+    w.vec(m.vertex_pn);
+    w.vec(m.sliver_face);
+    w.vec(m.sliver_edge);
+    w.vec(m.sliver_vertex);
+    w.pod(static_cast<std::uint8_t>(m.closed));
+    w.pod(static_cast<std::int32_t>(m.sign));
+    w.pod(m.topology);
+    w.pod(m.box);
+    w.pod(m.diagonal);
+    m.bvh.write(w);
+    w.pod(static_cast<std::uint8_t>(m.winding_agrees));
+  };
+  detail::ByteWriter count(true);
+  writeMesh(count);
   detail::ByteWriter w;
+  w.reserve(kMeshHeader + count.size());
   w.bytes().assign(kMeshHeader, '\0');
-  w.pod(static_cast<std::int32_t>(m.kind));
-  w.vec(m.vertices);
-  w.vec(m.triangles);
-  w.pod(static_cast<std::uint64_t>(m.mesh_vertices));
-  w.pod(static_cast<std::uint64_t>(m.mesh_triangles));
-  w.vec(m.face_normal);
-  w.vec(m.edge_pn);
-  w.vec(m.vertex_pn);
-  w.vec(m.sliver_face);
-  w.vec(m.sliver_edge);
-  w.vec(m.sliver_vertex);
-  w.pod(static_cast<std::uint8_t>(m.closed));
-  w.pod(static_cast<std::int32_t>(m.sign));
-  w.pod(m.topology);
-  w.pod(m.box);
-  w.pod(m.diagonal);
-  m.bvh.write(w);
-  w.pod(static_cast<std::uint8_t>(m.winding_agrees));
+  writeMesh(w);
   std::string& out = w.bytes();
   const std::uint64_t sum = hashBytes(out.data() + kMeshHeader, out.size() - kMeshHeader);
   std::memcpy(out.data(), kMeshMagic, sizeof kMeshMagic);
   std::memcpy(out.data() + sizeof kMeshMagic, &sum, sizeof sum);
-  return out;
+  return std::move(out);
 }
 
 std::shared_ptr<MeshObstacle> MeshObstacle::deserialize(const std::string& bytes) {
