@@ -161,21 +161,11 @@ double CostFunction::evaluate(const kinematics::Configuration& q, Eigen::VectorX
     const double inv_n = 1.0 / static_cast<double>(pieces);
     const double h = l * inv_n;
     samples.resize(pieces + 1);
-    double d_weights = 0.0;  // sum_j d S / d w_j * d w_j / d l_i
-    for (std::size_t j = 0; j <= pieces; ++j) {
+    double d_weights = 0.0;              // sum_j d S / d w_j * d w_j / d l_i
+    kinematics::ArcSteps steps(arc, h);  // the points Backbone::sample gives
+    for (std::size_t j = 0; j <= pieces; ++j, steps.next()) {
       const double share = (j == 0 || j == pieces) ? 0.5 : 1.0;  // weight = share * h
-      const double t = h * static_cast<double>(j);
-      Eigen::Vector3d p, tangent;
-      if (arc.curvature == 0.0) {
-        p = arc.p_WS + arc.R_WS.col(2) * t;
-        tangent = arc.R_WS.col(2);
-      } else {
-        const double angle = arc.curvature * t;
-        const double sa = std::sin(angle), ca = std::cos(angle), half = std::sin(0.5 * angle);
-        p = arc.p_WS +
-            arc.R_WS * Eigen::Vector3d(2.0 * half * half / arc.curvature, 0.0, sa / arc.curvature);
-        tangent = arc.R_WS * Eigen::Vector3d(sa, 0.0, ca);
-      }
+      const Eigen::Vector3d p = steps.point(), tangent = steps.tangent();
       const PointPotential here =
           j == 0 ? shared
                  : pointPotential(far_field_.get(), obstacles_, p, barrier_distance_, fd_step);

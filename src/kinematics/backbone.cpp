@@ -14,6 +14,36 @@ Eigen::Vector3d Arc::point(double t) const {
   return p_WS + R_WS * local;
 }
 
+ArcSteps::ArcSteps(const Arc& arc, double h) : arc_(arc), h_(h) {
+  if (arc.curvature == 0.0) return;
+  const double a = arc.curvature * h;
+  const double half = std::sin(0.5 * a);
+  step_sin_ = std::sin(a);
+  step_vers_ = 2.0 * half * half;
+}
+
+Eigen::Vector3d ArcSteps::point() const {
+  if (arc_.curvature == 0.0) return arc_.p_WS + arc_.R_WS.col(2) * t_;
+  return arc_.p_WS +
+         arc_.R_WS * Eigen::Vector3d(vers_ / arc_.curvature, 0.0, sin_ / arc_.curvature);
+}
+
+Eigen::Vector3d ArcSteps::tangent() const {
+  if (arc_.curvature == 0.0) return arc_.R_WS.col(2);
+  return arc_.R_WS * Eigen::Vector3d(sin_, 0.0, 1.0 - vers_);
+}
+
+void ArcSteps::next() {
+  t_ += h_;
+  if (arc_.curvature == 0.0) return;
+  // angle + step: sin' = sin cos_s + cos sin_s, 1 - cos' = (1 - cos) cos_s
+  // + (1 - cos_s) + sin sin_s, with cos = 1 - vers.
+  const double c = 1.0 - vers_, step_cos = 1.0 - step_vers_;
+  const double s = sin_ * step_cos + c * step_sin_;
+  vers_ = vers_ * step_cos + step_vers_ + sin_ * step_sin_;
+  sin_ = s;
+}
+
 Eigen::Matrix3d Arc::frame(double t) const {
   const double a = curvature * t;
   const double c = std::cos(a), s = std::sin(a);
@@ -81,9 +111,11 @@ void Backbone::sample(double spacing, std::vector<BackbonePoint>& points) const 
     const std::size_t pieces = samplePieces(arc.length, spacing);
     const double h = arc.length / static_cast<double>(pieces);
     points.back().weight += 0.5 * h;
+    ArcSteps steps(arc, h);
     for (std::size_t j = 1; j <= pieces; ++j) {
       const double w = j == pieces ? 0.5 * h : h;
-      points.push_back({arc.point(h * static_cast<double>(j)), i, w});
+      steps.next();
+      points.push_back({steps.point(), i, w});
     }
   }
   if (points.size() == 1) points.front().weight = 1.0;

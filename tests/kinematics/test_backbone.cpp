@@ -159,6 +159,30 @@ TEST_F(RandomConfigurations, SampledPolylineLengthConverges) {
   }
 }
 
+// The recurrence of ArcSteps against Arc::point / Arc::frame (sin and cos
+// per point) over many steps and turns: off by rounding only.
+TEST(ArcSteps, MatchesTheClosedFormOverManyStepsAndTurns) {
+  Arc arc;
+  arc.R_WS = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1.0, 2.0, 3.0).normalized()).toRotationMatrix();
+  arc.p_WS = Eigen::Vector3d(1.0, -2.0, 3.0);
+  for (const double curvature : {0.0, 1e-6, 0.05, 0.5, 3.0}) {
+    arc.curvature = curvature;
+    arc.length = 200.0;  // 0.5: about 16 turns
+    const double h = arc.length / 1000.0;
+    ArcSteps steps(arc, h);
+    double worst_p = 0.0, worst_t = 0.0;
+    for (int j = 0; j <= 1000; ++j, steps.next()) {
+      const double t = h * j;
+      worst_p = std::max(worst_p, (steps.point() - arc.point(t)).norm());
+      worst_t = std::max(worst_t, (steps.tangent() - arc.frame(t).col(2)).norm());
+    }
+    // Scale: the arc's extent (length, or 2 radii once it turns).
+    const double extent = curvature > 0.0 ? std::min(arc.length, 2.0 / curvature) : arc.length;
+    EXPECT_LT(worst_p, 1e-11 * std::max(extent, 1.0)) << curvature;
+    EXPECT_LT(worst_t, 1e-11) << curvature;
+  }
+}
+
 TEST(Sampling, EveryArcEndIsASample) {
   const auto model = contractModel();
   const Backbone b = model.backbone(q4(1.3, 0.2, 0.7, 2.0));

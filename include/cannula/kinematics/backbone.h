@@ -23,6 +23,29 @@ struct Arc {
   Eigen::Matrix3d frame(double t) const;
 };
 
+/// Points and tangents at t = 0, h, 2 h, ... along one arc, by a rotation
+/// recurrence: one sine and cosine per arc instead of two per point. Each
+/// step adds about one rounding error, so after n steps a point is off by a
+/// few n ulp of the arc's radius (1e-14 relative at a hundred steps).
+/// Straight arcs step exactly.
+class ArcSteps {
+ public:
+  ArcSteps(const Arc& arc, double h);
+  /// The point and tangent (unit) at the current step, in world.
+  Eigen::Vector3d point() const;
+  Eigen::Vector3d tangent() const;
+  /// Moves to the next step.
+  void next();
+
+ private:
+  const Arc& arc_;
+  double t_ = 0.0, h_;
+  // Rotation by one step, and the current angle's sin and 1 - cos (kept
+  // instead of cos: no cancellation near the start of the arc).
+  double step_sin_ = 0.0, step_vers_ = 0.0;
+  double sin_ = 0.0, vers_ = 0.0;
+};
+
 /// A point sampled along the backbone, with the arc it lies on and the share
 /// of the backbone's length it stands for (trapezoidal weights, summing to the
 /// total length; all 1 when the backbone has zero length).
