@@ -30,6 +30,7 @@ struct Arc {
 /// Straight arcs step exactly.
 class ArcSteps {
  public:
+  /// Keeps its own copy of `arc`.
   ArcSteps(const Arc& arc, double h);
   /// The point and tangent (unit) at the current step, in world.
   Eigen::Vector3d point() const;
@@ -38,7 +39,7 @@ class ArcSteps {
   void next();
 
  private:
-  const Arc& arc_;
+  Arc arc_;
   double t_ = 0.0, h_;
   // Rotation by one step, and the current angle's sin and 1 - cos (kept
   // instead of cos: no cancellation near the start of the arc).
