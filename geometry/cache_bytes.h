@@ -14,9 +14,10 @@
 
 namespace cannula::geometry::detail {
 
-// A writer that only counts (counting() true) tells how many bytes the same
-// calls would write, so a large record can be sized once instead of grown
-// by copies: run the writes through a counting writer, then reserve().
+// A writer made with counting = true only counts: it tells how many bytes
+// the same calls would write, so a large record can be sized once instead
+// of grown by copies (run the writes through a counting writer, then
+// reserve() a real one).
 class ByteWriter {
  public:
   explicit ByteWriter(bool counting = false) : counting_(counting) {}
@@ -30,7 +31,6 @@ class ByteWriter {
     // An empty vector's data() may be null, which append and memcpy must not get.
     if (!v.empty()) put(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
   }
-  bool counting() const { return counting_; }
   /// Bytes written (or counted) so far.
   std::size_t size() const { return counting_ ? counted_ : out_.size(); }
   void reserve(std::size_t bytes) { out_.reserve(bytes); }

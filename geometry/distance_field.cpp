@@ -629,8 +629,8 @@ std::uint64_t distanceFieldKey(const Obstacle& obstacle, const ObstacleSpec& spe
   h = fnv(h, type.data(), type.size());
   if (const auto* mesh = dynamic_cast<const MeshObstacle*>(&obstacle)) {
     h = fnvValue(h, static_cast<int>(mesh->sign()));  // the same triangles, signed or not
-    // The triangles by hashBytes (several times faster than FNV's byte
-    // loop on a million triangles, its whole cost on a warm start).
+    // The triangles by hashBytes: several times faster than FNV's byte
+    // loop over a million triangles, on every warm start.
     const TriangleMesh tm = *mesh->boundaryMesh();
     h = hashBytes(tm.vertices.data(), tm.vertices.size() * sizeof(tm.vertices[0]), h);
     h = hashBytes(tm.triangles.data(), tm.triangles.size() * sizeof(tm.triangles[0]), h);
