@@ -16,6 +16,7 @@ void Bounds::project(Eigen::VectorXd& x) const {
       x[i] = std::min(std::max(x[i], lower[i]), upper[i]);
     }
   }
+  if (feasible) feasible(x);
 }
 
 namespace {

@@ -7,7 +7,7 @@ namespace cannula::planner::detail {
 
 Bounds configurationBounds(const kinematics::KinematicModel& model) {
   const auto n = static_cast<Eigen::Index>(model.dof());
-  Bounds b{Eigen::VectorXd(n), Eigen::VectorXd(n), Eigen::Matrix<bool, Eigen::Dynamic, 1>(n)};
+  Bounds b{Eigen::VectorXd(n), Eigen::VectorXd(n), Eigen::Matrix<bool, Eigen::Dynamic, 1>(n), {}};
   for (std::size_t i = 0; i < model.tubeCount(); ++i) {
     const Eigen::Index l = kinematics::lengthIndex(i), r = kinematics::rotationIndex(i);
     b.lower[l] = model.tube(i).min_length;
@@ -17,6 +17,8 @@ Bounds configurationBounds(const kinematics::KinematicModel& model) {
     b.upper[r] = kTwoPi;
     b.periodic[r] = true;
   }
+  if (model.constraintMatrix().rows() > 0)
+    b.feasible = [&model](Eigen::VectorXd& x) { model.project(x); };
   return b;
 }
 

@@ -70,6 +70,7 @@ Eigen::VectorXd initialConfiguration(const kinematics::KinematicModel& model,
     kinematics::length(q, i) = std::min(std::max(l, tube.min_length), tube.max_length);
     kinematics::rotation(q, i) = uniform01(rng) * kTwoPi;
   }
+  model.project(q);  // onto the model's linear constraints, if any
   return q;
 }
 
@@ -367,6 +368,7 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
                            .cost(chosen->q);
     }
     result.q = chosen->q;
+    result.translations = model_.translations(result.q);
     result.tip = chosen->report.tip;
     result.tip_error = chosen->report.tip_error;
     result.cost = chosen->cost;

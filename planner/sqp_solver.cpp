@@ -58,6 +58,19 @@ void sqpTip(unsigned m, double* result, unsigned n, const double* x, double* gra
   }
 }
 
+// The model's linear constraints A q <= b, as NLopt's A x - b <= 0.
+void sqpLinear(unsigned m, double* result, unsigned n, const double* x, double* grad, void* raw) {
+  const kinematics::KinematicModel& model = static_cast<SqpData*>(raw)->context->model;
+  const Eigen::MatrixXd& A = model.constraintMatrix();
+  const Eigen::VectorXd& b = model.constraintBound();
+  const Eigen::Map<const Eigen::VectorXd> q(x, n);
+  for (unsigned r = 0; r < m; ++r) {
+    result[r] = A.row(r).dot(q) - b[r];
+    if (grad != nullptr)
+      for (unsigned c = 0; c < n; ++c) grad[r * n + c] = A(r, c);
+  }
+}
+
 }  // namespace
 
 SolveOutcome sqpSolve(const SolveContext& context, Eigen::VectorXd q) {
@@ -71,8 +84,9 @@ SolveOutcome sqpSolve(const SolveContext& context, Eigen::VectorXd q) {
     lower[i] = rotation ? -HUGE_VAL : context.bounds.lower[i];
     upper[i] = rotation ? HUGE_VAL : context.bounds.upper[i];
   }
-  std::vector<double> x(n);
-  for (unsigned i = 0; i < n; ++i) x[i] = std::min(std::max(q[i], lower[i]), upper[i]);
+  context.bounds.project(q);  // a feasible start (box and constraints)
+  std::vector<double> x(q.data(), q.data() + n);
+  for (unsigned i = 0; i < n; ++i) x[i] = std::min(std::max(x[i], lower[i]), upper[i]);
 
   nlopt_opt opt = nlopt_create(NLOPT_LD_SLSQP, n);
   SqpData data(context);
@@ -85,6 +99,11 @@ SolveOutcome sqpSolve(const SolveContext& context, Eigen::VectorXd q) {
   const double per_axis = options.tip_fraction * options.tolerance / std::sqrt(3.0);
   const double tolerances[3] = {per_axis, per_axis, per_axis};
   nlopt_add_equality_mconstraint(opt, 3, sqpTip, &data, tolerances);
+  const auto rows = static_cast<unsigned>(context.model.constraintMatrix().rows());
+  if (rows > 0) {
+    const std::vector<double> zero(rows, 0.0);
+    nlopt_add_inequality_mconstraint(opt, rows, sqpLinear, &data, zero.data());
+  }
   nlopt_set_ftol_rel(opt, options.cost_settle);
   nlopt_set_maxeval(opt, options.sqp_evaluations);
   double value = 0.0;
@@ -105,6 +124,8 @@ SolveOutcome sqpSolve(const SolveContext& context, Eigen::VectorXd q) {
     if (r >= span) r = 0.0;
     q[i] = context.bounds.lower[i] + r;
   }
+  // SLSQP meets linear constraints to rounding: move back onto them exactly.
+  if (rows > 0) context.model.project(q);
   SolveOutcome outcome;
   outcome.evaluations = data.evaluations;
   outcome.timed_out = data.timed_out;

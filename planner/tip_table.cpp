@@ -66,6 +66,7 @@ kinematics::Configuration sampleConfiguration(const kinematics::KinematicModel& 
     kinematics::length(q, i) = lo + (hi - lo) * uniform(options.seed, k, 2 * i);
     kinematics::rotation(q, i) = kTwoPi * uniform(options.seed, k, 2 * i + 1);
   }
+  model.project(q);  // onto the model's linear constraints, if any
   return q;
 }
 

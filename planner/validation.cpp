@@ -272,15 +272,22 @@ ValidationReport validate(const kinematics::KinematicModel& model,
       break;
     }
   }
+  // A model's linear constraints (physical models: translation bounds).
+  Eigen::Index bad_constraint = -1;
+  if (report.lengths_ok) {
+    bad_constraint = model.violatedConstraint(q);
+    report.lengths_ok = bad_constraint < 0;
+  }
 
   report.min_clearance = std::numeric_limits<double>::infinity();
   report.clearance_ok = true;
   bool finite = true;  // every distance asked was a finite number
   const auto& arcs = backbone.arcs();
   for (std::size_t i = 0; i < arcs.size() && finite; ++i) {
-    const double required = 0.5 * model.tube(i).outer_diameter + options.clearance;
+    const std::size_t tube = arcs[i].tube;
+    const double required = 0.5 * model.tube(tube).outer_diameter + options.clearance;
     if (!std::isfinite(required)) {
-      return nonFiniteReport(report, "the clearance required of tube " + std::to_string(i + 1) +
+      return nonFiniteReport(report, "the clearance required of tube " + std::to_string(tube + 1) +
                                          " is not a finite number");
     }
     // A zero-length arc is its start point, already covered by the arc before
@@ -318,7 +325,11 @@ ValidationReport validate(const kinematics::KinematicModel& model,
     report.reason = "tip is " + format(report.tip_error) + " from the target (tolerance " +
                     format(options.tolerance) + ")";
   } else if (!report.lengths_ok) {
-    report.reason = "tube " + std::to_string(bad_tube + 1) + " length outside its bounds";
+    report.reason = bad_constraint >= 0
+                        ? "the configuration violates constraint " +
+                              std::to_string(bad_constraint + 1) +
+                              " of the model (a tube's translation bounds)"
+                        : "tube " + std::to_string(bad_tube + 1) + " length outside its bounds";
   } else if (!report.clearance_ok) {
     report.reason =
         report.min_clearance <= 0.0

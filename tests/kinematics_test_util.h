@@ -40,7 +40,7 @@ inline kinematics::Configuration randomConfiguration(const kinematics::Kinematic
 /// model without any optional capability (no closed forms, no workspace).
 class OpaqueModel final : public kinematics::KinematicModel {
  public:
-  explicit OpaqueModel(const kinematics::CircularArcModel& inner) : inner_(inner) {}
+  explicit OpaqueModel(const kinematics::KinematicModel& inner) : inner_(inner) {}
   std::size_t tubeCount() const override { return inner_.tubeCount(); }
   const kinematics::Tube& tube(std::size_t i) const override { return inner_.tube(i); }
   const kinematics::BasePose& base() const override { return inner_.base(); }
@@ -49,7 +49,7 @@ class OpaqueModel final : public kinematics::KinematicModel {
   }
 
  private:
-  const kinematics::CircularArcModel& inner_;
+  const kinematics::KinematicModel& inner_;
 };
 
 }  // namespace cannula::test

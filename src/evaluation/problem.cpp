@@ -82,7 +82,8 @@ DiskCache tableCache(const io::Scene& scene, const ProblemOptions& options) {
 
 Problem::Problem(io::Scene s, const ProblemOptions& options)
     : scene(std::move(s)),
-      model(scene.tubes, scene.base),
+      model_storage(io::robotModel(scene)),
+      model(*model_storage),
       obstacles(exactObstacles(scene, options)),
       fields(),
       cost_obstacles(costObstacles(scene, options, obstacles, &fields)),

@@ -34,8 +34,12 @@ std::string planToJson(const planner::PlanResult& plan, const std::string& scene
   j["status"] = plan.success() ? "success" : "failed";
   if (plan.hasAttempt()) {
     Ordered tubes = Ordered::array();
-    for (Eigen::Index i = 0; i + 1 < plan.q.size(); i += 2)
-      tubes.push_back({{"length", plan.q[i]}, {"rotation", plan.q[i + 1]}});
+    for (Eigen::Index i = 0; i + 1 < plan.q.size(); i += 2) {
+      Ordered tube = {{"length", plan.q[i]}, {"rotation", plan.q[i + 1]}};
+      const auto k = static_cast<std::size_t>(i / 2);
+      if (k < plan.translations.size()) tube["translation"] = plan.translations[k];
+      tubes.push_back(tube);
+    }
     j["tubes"] = tubes;
     j["tip"] = vec(plan.tip);
     j["tip_error"] = finiteOrNull(plan.tip_error);
@@ -77,7 +81,11 @@ planner::PlanResult loadPlan(const std::string& path) {
           r.number(r.require(tube, "length", where), JsonReader::child(where, "length"));
       plan.q[static_cast<Eigen::Index>(2 * i + 1)] =
           r.number(r.require(tube, "rotation", where), JsonReader::child(where, "rotation"));
+      if (const Json* t = r.find(tube, "translation"))
+        plan.translations.push_back(r.number(*t, JsonReader::child(where, "translation")));
     }
+    if (!plan.translations.empty() && plan.translations.size() != v->size())
+      r.fail("tubes", "some tubes carry a translation and others do not");
   }
   if (const Json* v = r.find(root, "tip")) plan.tip = r.vec3(*v, "tip");
   if (const Json* v = r.find(root, "tip_error")) plan.tip_error = r.number(*v, "tip_error");

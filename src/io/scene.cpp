@@ -10,6 +10,7 @@
 #include "cannula/core/error.h"
 #include "cannula/core/units.h"
 #include "cannula/io/plan_io.h"
+#include "cannula/kinematics/bending_model.h"
 #include "json_reader.h"
 
 namespace cannula::io {
@@ -88,6 +89,67 @@ kinematics::Tube parseTube(const JsonReader& r, const Json& j, const std::string
   if (const Json* v = r.find(j, "outer_diameter"))
     tube.outer_diameter = length(r, *v, JsonReader::child(where, "outer_diameter"));
   return tube;
+}
+
+// A tube of a mechanics-based model (CONTRACT section 6).
+kinematics::PhysicalTube parsePhysicalTube(const JsonReader& r, const Json& j,
+                                           const std::string& where, std::size_t index) {
+  r.object(j, where);
+  r.warnUnknown(
+      j, where,
+      {"name", "length", "curved_length", "radius_of_curvature", "outer_diameter", "inner_diameter",
+       "youngs_modulus", "shear_modulus", "translation_min", "translation_max"});
+  const auto key = [&](const char* name) { return JsonReader::child(where, name); };
+  kinematics::PhysicalTube t;
+  t.name = "tube " + std::to_string(index + 1);
+  if (const Json* v = r.find(j, "name")) t.name = r.string(*v, key("name"));
+  t.length = positiveLength(r, r.require(j, "length", where), key("length"));
+  t.curved_length = t.length;
+  if (const Json* v = r.find(j, "curved_length")) {
+    t.curved_length = length(r, *v, key("curved_length"));
+    if (t.curved_length > t.length)
+      r.fail(key("curved_length"), describe(*v) + " is longer than the tube's length");
+  }
+  if (const Json* v = r.find(j, "radius_of_curvature")) {
+    const double radius = length(r, *v, key("radius_of_curvature"));
+    if (radius > 0.0 && radius < kMinSceneLength)
+      r.fail(key("radius_of_curvature"), describe(*v) + " is too small: " + magnitudeLimits());
+    t.curvature = radius > 0.0 ? 1.0 / radius : 0.0;
+  }
+  t.outer_diameter =
+      positiveLength(r, r.require(j, "outer_diameter", where), key("outer_diameter"));
+  if (const Json* v = r.find(j, "inner_diameter")) {
+    t.inner_diameter = length(r, *v, key("inner_diameter"));
+    if (!(t.inner_diameter < t.outer_diameter))
+      r.fail(key("inner_diameter"), describe(*v) + " is not below the outer_diameter");
+  }
+  // Moduli in Pa: positive and finite, within what a product E I keeps finite.
+  const auto modulus = [&](const Json& v, const char* name) {
+    const double m = r.positive(v, key(name));
+    if (!(m <= 1e15)) r.fail(key(name), describe(v) + " is not a modulus in Pa (at most 1e15)");
+    return m;
+  };
+  t.youngs_modulus = modulus(r.require(j, "youngs_modulus", where), "youngs_modulus");
+  t.shear_modulus = kinematics::defaultShearModulus(t.youngs_modulus);
+  if (const Json* v = r.find(j, "shear_modulus")) t.shear_modulus = modulus(*v, "shear_modulus");
+  if (!(t.bendingStiffness() > 0.0))
+    r.fail(key("outer_diameter"), "the tube's bending stiffness E I underflows to 0");
+  if (const Json* v = r.find(j, "translation_min"))
+    t.translation_min =
+        bounded(r, *v, r.number(*v, key("translation_min")), key("translation_min"));
+  if (const Json* v = r.find(j, "translation_max")) {
+    t.translation_max =
+        bounded(r, *v, r.number(*v, key("translation_max")), key("translation_max"));
+    if (t.translation_max > 0.0)
+      r.fail(key("translation_max"),
+             describe(*v) + " is positive: a tube's base stays behind the entry (beta <= 0)");
+  }
+  if (t.translation_min > t.translation_max)
+    r.fail(key("translation_min"), "translation_min is above translation_max");
+  if (t.translation_max < -t.length)
+    r.fail(key("translation_max"),
+           "translation_max is below -length: the tube's tip could never reach the entry");
+  return t;
 }
 
 Eigen::Matrix4d parseTransform(const JsonReader& r, const Json& j, const std::string& where) {
@@ -326,11 +388,38 @@ Scene parseScene(const std::string& text, const std::string& path) {
     scene.units = unitsOf(r, *v, "units", scene.unit_in_cm);
 
   const Json& robot = r.object(r.require(root, "robot", ""), "robot");
-  r.warnUnknown(robot, "robot", {"tubes"});
+  r.warnUnknown(robot, "robot", {"tubes", "model"});
+  if (const Json* v = r.find(robot, "model")) {
+    scene.model = r.string(*v, "robot.model");
+    if (scene.model != "circular" && scene.model != "bending" && scene.model != "cosserat")
+      r.fail("robot.model", "unknown model \"" + scene.model +
+                                "\" (expected \"circular\", \"bending\" or \"cosserat\")");
+    if (scene.model == "cosserat")
+      r.fail("robot.model",
+             "the \"cosserat\" model is not available yet (use \"bending\" or \"circular\")");
+  }
   const Json& tubes = r.array(r.require(robot, "tubes", "robot"), "robot.tubes");
   if (tubes.empty()) r.fail("robot.tubes", "expected at least one tube, got none");
-  for (std::size_t i = 0; i < tubes.size(); ++i)
-    scene.tubes.push_back(parseTube(r, tubes[i], JsonReader::element("robot.tubes", i), i));
+  if (scene.model == "circular") {
+    for (std::size_t i = 0; i < tubes.size(); ++i)
+      scene.tubes.push_back(parseTube(r, tubes[i], JsonReader::element("robot.tubes", i), i));
+  } else {
+    for (std::size_t i = 0; i < tubes.size(); ++i) {
+      const std::string where = JsonReader::element("robot.tubes", i);
+      scene.physical_tubes.push_back(parsePhysicalTube(r, tubes[i], where, i));
+      const kinematics::PhysicalTube& t = scene.physical_tubes.back();
+      if (i > 0 && t.length < scene.physical_tubes[i - 1].length)
+        r.fail(JsonReader::child(where, "length"),
+               "tube " + std::to_string(i + 1) + " is shorter than tube " + std::to_string(i) +
+                   " around it, so its tip can never reach beyond that one's");
+    }
+    try {
+      const kinematics::PhysicalTubeSet set(scene.physical_tubes);
+      for (std::size_t i = 0; i < set.size(); ++i) scene.tubes.push_back(set.view(i));
+    } catch (const std::invalid_argument& e) {
+      r.fail("robot.tubes", e.what());
+    }
+  }
 
   const Json& start = r.object(r.require(root, "start", ""), "start");
   r.warnUnknown(start, "start", {"position", "direction", "reference"});
@@ -374,6 +463,12 @@ Scene parseScene(const std::string& text, const std::string& path) {
 }
 
 Scene loadScene(const std::string& path) { return parseScene(readFile(path), path); }
+
+std::unique_ptr<kinematics::KinematicModel> robotModel(const Scene& scene) {
+  if (scene.model == "bending")
+    return std::make_unique<kinematics::BendingModel>(scene.physical_tubes, scene.base);
+  return std::make_unique<kinematics::CircularArcModel>(scene.tubes, scene.base);
+}
 
 std::vector<Eigen::Vector3d> batchTargets(const Scene& scene) {
   if (!scene.targets.empty()) return scene.targets;

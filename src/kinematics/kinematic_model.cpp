@@ -1,5 +1,6 @@
 #include "cannula/kinematics/kinematic_model.h"
 
+#include <algorithm>
 #include <cassert>
 #include <cmath>
 #include <stdexcept>
@@ -43,6 +44,32 @@ PointJacobian KinematicModel::tipJacobian(const Configuration& q, double length_
   PointJacobian J;
   tipAndJacobian(q, length_scale, *workspace, tip_W, J);
   return J;
+}
+
+std::vector<double> KinematicModel::translations(const Configuration&) const { return {}; }
+
+const Eigen::MatrixXd& KinematicModel::constraintMatrix() const {
+  static const Eigen::MatrixXd none;
+  return none;
+}
+
+const Eigen::VectorXd& KinematicModel::constraintBound() const {
+  static const Eigen::VectorXd none;
+  return none;
+}
+
+void KinematicModel::project(Configuration& q) const {
+  checkConfigurationSize(q, tubeCount(), "KinematicModel::project");
+  for (std::size_t i = 0; i < tubeCount(); ++i)
+    length(q, i) = std::min(std::max(length(q, i), tube(i).min_length), tube(i).max_length);
+}
+
+Eigen::Index KinematicModel::violatedConstraint(const Configuration& q, double slack) const {
+  const Eigen::MatrixXd& A = constraintMatrix();
+  const Eigen::VectorXd& b = constraintBound();
+  for (Eigen::Index r = 0; r < A.rows(); ++r)
+    if (!(A.row(r).dot(q) <= b[r] + slack)) return r;
+  return -1;
 }
 
 namespace {
@@ -89,6 +116,7 @@ void CircularArcModel::backbone(const Configuration& q, Workspace&, Backbone& ou
     arc.p_WS = p;
     arc.curvature = tubes_[i].curvature;
     arc.length = length(q, i);
+    arc.tube = i;
     p = arc.point(arc.length);
     R = arc.frame(arc.length);
     out.appendArc(arc);

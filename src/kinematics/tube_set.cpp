@@ -5,6 +5,12 @@
 
 namespace cannula::kinematics {
 
+double PhysicalTube::secondMomentOfArea() const {
+  const double o2 = outer_diameter * outer_diameter, i2 = inner_diameter * inner_diameter;
+  // (o^4 - i^4) as (o^2 - i^2)(o^2 + i^2): exact in sign, no cancellation.
+  return 3.14159265358979323846 / 64.0 * (o2 - i2) * (o2 + i2);
+}
+
 BasePose BasePose::fromDirection(const Eigen::Vector3d& position, const Eigen::Vector3d& direction,
                                  const Eigen::Vector3d* reference) {
   const Eigen::Vector3d z = direction.normalized();

@@ -146,7 +146,13 @@ FigureContent figureContent(const PlanView& view) {
   c.start = view.model.base().p_WB;
   c.target = view.target;
   c.tolerance = view.scene.planner.tolerance;
-  for (const auto& arc : view.backbone.arcs()) c.tube_points.push_back(arcPoints(arc));
+  // Per tube, the points of the arcs it is the outer wall of, in order.
+  c.tube_points.assign(view.model.tubeCount(), {});
+  for (const auto& arc : view.backbone.arcs()) {
+    std::vector<Eigen::Vector3d> pts = arcPoints(arc);
+    auto& into = c.tube_points[arc.tube];
+    into.insert(into.end(), pts.begin() + (into.empty() ? 0 : 1), pts.end());
+  }
   c.obstacles = drawnObstacles(view.obstacles);
   return c;
 }
@@ -368,6 +374,7 @@ void writeObstacles(std::ostream& o, const ViewDef& vd, const Panel& panel,
 void writeTubes(std::ostream& o, const Panel& panel, const FigureContent& content,
                 const PlanView& pv) {
   for (std::size_t i = 0; i < content.tube_points.size(); ++i) {
+    if (content.tube_points[i].empty()) continue;  // not exposed (a physical model)
     std::string pts;
     for (const auto& p : content.tube_points[i]) {
       const Eigen::Vector2d s = panel.project(p);

@@ -188,11 +188,21 @@ std::vector<ExportObject> exportObjects(const PlanView& view, const ExportOption
   std::vector<ExportObject> objects;
   std::set<std::string> used;
   const auto& arcs = view.backbone.arcs();
-  for (std::size_t i = 0; i < arcs.size(); ++i) {
-    ExportObject o;
-    o.name = "tube_" + safeName(view.model.tube(i).name);
-    o.mesh = tubeSurface(arcs[i], 0.5 * view.diameters[i], options.tube);
-    if (!o.mesh.triangles.empty()) addUnique(objects, used, std::move(o));
+  // One object per tube: the surfaces of the arcs it is the outer wall of
+  // (one arc per tube in the circular model, several in a physical one).
+  std::vector<ExportObject> tubes(view.model.tubeCount());
+  for (const auto& arc : arcs) {
+    const geometry::TriangleMesh piece =
+        tubeSurface(arc, 0.5 * view.diameters[arc.tube], options.tube);
+    geometry::TriangleMesh& mesh = tubes[arc.tube].mesh;
+    const int offset = static_cast<int>(mesh.vertices.size());
+    mesh.vertices.insert(mesh.vertices.end(), piece.vertices.begin(), piece.vertices.end());
+    for (const auto& t : piece.triangles)
+      mesh.triangles.push_back({t[0] + offset, t[1] + offset, t[2] + offset});
+  }
+  for (std::size_t i = 0; i < tubes.size(); ++i) {
+    tubes[i].name = "tube_" + safeName(view.model.tube(i).name);
+    if (!tubes[i].mesh.triangles.empty()) addUnique(objects, used, std::move(tubes[i]));
   }
   if (options.backbone) {
     ExportObject o;

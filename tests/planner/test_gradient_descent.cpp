@@ -8,8 +8,10 @@ namespace cannula::planner {
 namespace {
 
 Bounds box(int n, double lo, double hi) {
-  Bounds b{Eigen::VectorXd::Constant(n, lo), Eigen::VectorXd::Constant(n, hi),
-           Eigen::Matrix<bool, Eigen::Dynamic, 1>::Constant(n, false)};
+  Bounds b{Eigen::VectorXd::Constant(n, lo),
+           Eigen::VectorXd::Constant(n, hi),
+           Eigen::Matrix<bool, Eigen::Dynamic, 1>::Constant(n, false),
+           {}};
   return b;
 }
 
@@ -52,8 +54,10 @@ TEST(GradientDescent, MinimisesANonSmoothNorm) {
 
 TEST(Bounds, WrapsPeriodicCoordinates) {
   const double two_pi = 2 * M_PI;
-  Bounds b{Eigen::Vector2d(0, 0), Eigen::Vector2d(two_pi, 1),
-           Eigen::Matrix<bool, 2, 1>(true, false)};
+  Bounds b{Eigen::Vector2d(0, 0),
+           Eigen::Vector2d(two_pi, 1),
+           Eigen::Matrix<bool, 2, 1>(true, false),
+           {}};
   Eigen::VectorXd x(2);
   x << -0.5, 3.0;
   b.project(x);

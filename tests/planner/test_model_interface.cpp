@@ -84,7 +84,7 @@ ObstacleSet paperLikeSpheres() {
 // the planner must treat it exactly as the model it wraps.
 class ForwardingModel final : public KinematicModel {
  public:
-  explicit ForwardingModel(const CircularArcModel& inner) : inner_(inner) {}
+  explicit ForwardingModel(const KinematicModel& inner) : inner_(inner) {}
   std::size_t tubeCount() const override { return inner_.tubeCount(); }
   const Tube& tube(std::size_t i) const override { return inner_.tube(i); }
   const BasePose& base() const override { return inner_.base(); }
@@ -108,7 +108,7 @@ class ForwardingModel final : public KinematicModel {
   }
 
  private:
-  const CircularArcModel& inner_;
+  const KinematicModel& inner_;
 };
 
 // With and without a workspace, with and without a closed form: the same

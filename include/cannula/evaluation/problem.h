@@ -52,7 +52,9 @@ DiskCache tableCache(const io::Scene& scene, const ProblemOptions& options);
 /// references into it); hand it around by unique_ptr.
 struct Problem {
   io::Scene scene;
-  kinematics::CircularArcModel model;
+  /// The scene's robot.model (io::robotModel), held here; `model` refers to it.
+  std::unique_ptr<const kinematics::KinematicModel> model_storage;
+  const kinematics::KinematicModel& model;
   /// The scene's obstacles, exact: validation and reported costs use these
   /// (meshes possibly read from the cache, bit for bit the same).
   geometry::ObstacleSet obstacles;

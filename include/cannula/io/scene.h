@@ -3,12 +3,14 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "cannula/core/units.h"
 #include "cannula/geometry/obstacle_spec.h"
+#include "cannula/kinematics/kinematic_model.h"
 #include "cannula/kinematics/tube_set.h"
 #include "cannula/planner/options.h"
 
@@ -28,7 +30,14 @@ struct Scene {
   std::string name;
   std::string units = "mm";
   double unit_in_cm = 0.1;
+  /// robot.model: "circular" (CONTRACT sections 1-2) or a mechanics-based
+  /// model ("bending"; CONTRACT section 6).
+  std::string model = "circular";
+  /// The planner's view of each tube: for the circular model the scene's
+  /// tubes, for a physical model what PhysicalTubeSet::view() makes of them.
   std::vector<kinematics::Tube> tubes;
+  /// A physical model's tubes as the scene gives them (empty for circular).
+  std::vector<kinematics::PhysicalTube> physical_tubes;
   kinematics::BasePose base;
   double clearance = 0.0;
   std::vector<geometry::ObstacleSpec> obstacles;
@@ -45,6 +54,9 @@ Scene loadScene(const std::string& path);
 
 /// Same, from text; `path` is used for messages and to resolve obstacle files.
 Scene parseScene(const std::string& text, const std::string& path);
+
+/// The scene's kinematic model: CircularArcModel or BendingModel.
+std::unique_ptr<kinematics::KinematicModel> robotModel(const Scene& scene);
 
 /// The targets a batch plans for this scene: `targets`, else `target`.
 std::vector<Eigen::Vector3d> batchTargets(const Scene& scene);

@@ -16,6 +16,9 @@ struct Arc {
   Eigen::Vector3d p_WS = Eigen::Vector3d::Zero();
   double curvature = 0.0;  ///< 1/scene unit, >= 0
   double length = 0.0;     ///< scene units, >= 0
+  /// The tube whose outer wall this arc is (the outermost tube along it),
+  /// numbered like KinematicModel::tube(): its diameter and clearance apply.
+  std::size_t tube = 0;
 
   /// Point at arc length t in [0, length] from the arc's start, in world.
   Eigen::Vector3d point(double t) const;

@@ -121,6 +121,28 @@ class KinematicModel {
 
   /// d f / d q alone, as tipAndJacobian() gives it (with a fresh workspace).
   PointJacobian tipJacobian(const Configuration& q, double length_scale) const;
+
+  /// The model's name, as a scene's robot.model spells it ("custom" for a
+  /// model no scene can name).
+  virtual const char* name() const { return "custom"; }
+
+  /// The base translations beta_i of q (CONTRACT section 6), for models
+  /// whose tubes have them; empty for the circular model.
+  virtual std::vector<double> translations(const Configuration& q) const;
+
+  /// Linear constraints on q beyond the box bounds of tube(i)'s lengths:
+  /// feasible q have A q <= b, A = constraintMatrix() (dof() columns),
+  /// b = constraintBound(). None (0 rows) by default.
+  virtual const Eigen::MatrixXd& constraintMatrix() const;
+  virtual const Eigen::VectorXd& constraintBound() const;
+  /// Moves q's lengths into the feasible set: the box of tube(i)'s
+  /// [min_length, max_length] and the linear constraints. The default clamps
+  /// into the box, which is the whole feasible set without constraints; a
+  /// model with constraints overrides it. Rotations are left as they are.
+  virtual void project(Configuration& q) const;
+  /// The index of the first constraint row q violates by more than `slack`,
+  /// or -1 when it meets them all.
+  Eigen::Index violatedConstraint(const Configuration& q, double slack = 0.0) const;
 };
 
 /// The contract's simplified model: outer tubes dominate, tubes are
@@ -134,6 +156,7 @@ class CircularArcModel final : public KinematicModel {
   const Tube& tube(std::size_t i) const override { return tubes_[i]; }
   const std::vector<Tube>& tubes() const { return tubes_; }
   const BasePose& base() const override { return base_; }
+  const char* name() const override { return "circular"; }
   Backbone backbone(const Configuration& q) const override;
 
   /// Holds a BackboneJacobian and a backbone, reused from call to call.

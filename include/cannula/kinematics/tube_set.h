@@ -27,6 +27,39 @@ struct Tube {
   }
 };
 
+/// One tube of a mechanics-based model (CONTRACT section 6): a straight
+/// proximal part and a precurved distal part of constant curvature, with its
+/// cross-section and material. Lengths in scene units, moduli in Pa (only
+/// their ratios between tubes matter to the backbone's shape).
+struct PhysicalTube {
+  std::string name;
+  /// Total length, base to tip.
+  double length = 0.0;
+  /// The precurved distal part's length (at most `length`).
+  double curved_length = 0.0;
+  /// Curvature 1/r of the precurved part (1/scene unit); 0 for straight.
+  double curvature = 0.0;
+  double outer_diameter = 0.0;
+  double inner_diameter = 0.0;
+  double youngs_modulus = 0.0;
+  double shear_modulus = 0.0;
+  /// Bounds on the base translation beta (scene units, beta <= 0 always).
+  double translation_min = -std::numeric_limits<double>::infinity();
+  double translation_max = 0.0;
+
+  /// The annulus' second moment of area, pi (OD^4 - ID^4) / 64.
+  double secondMomentOfArea() const;
+  /// Its polar moment, 2 I.
+  double polarMomentOfArea() const { return 2.0 * secondMomentOfArea(); }
+  /// E I: the bending stiffness.
+  double bendingStiffness() const { return youngs_modulus * secondMomentOfArea(); }
+  /// G J: the torsional stiffness.
+  double torsionalStiffness() const { return shear_modulus * polarMomentOfArea(); }
+};
+
+/// The default shear modulus of the contract, E / (2 (1 + 0.3)).
+inline double defaultShearModulus(double youngs_modulus) { return youngs_modulus / 2.6; }
+
 /// Base frame B, expressed in world W: `R_WB` columns are x_B, y_B, z_B.
 struct BasePose {
   Eigen::Vector3d p_WB = Eigen::Vector3d::Zero();

@@ -16,8 +16,11 @@ struct Bounds {
   Eigen::VectorXd upper;
   /// Per coordinate: wrap into [lower, upper) instead of clamping.
   Eigen::Matrix<bool, Eigen::Dynamic, 1> periodic;
+  /// When set, applied after the box: a projection onto a smaller feasible
+  /// set inside it (a kinematic model's linear constraints).
+  std::function<void(Eigen::VectorXd&)> feasible;
 
-  /// Clamps or wraps x in place.
+  /// Clamps or wraps x in place, then applies `feasible`.
   void project(Eigen::VectorXd& x) const;
 };
 

@@ -39,6 +39,9 @@ struct PlanResult {
   std::string reason;
   /// The plan, or the best attempt on failure; empty (size 0) when none was made.
   Eigen::VectorXd q;
+  /// The base translation beta_i of each tube, for models that have them
+  /// (KinematicModel::translations; CONTRACT section 6); empty otherwise.
+  std::vector<double> translations;
   Eigen::Vector3d target = Eigen::Vector3d::Zero();
   Eigen::Vector3d tip = Eigen::Vector3d::Zero();
   double tip_error = std::numeric_limits<double>::quiet_NaN();
