@@ -65,6 +65,7 @@ cannula_add_test(test_planner
           planner/test_restart_schedule.cpp
           planner/test_model_interface.cpp
           planner/test_tip_table.cpp
+          planner/test_physical_planning.cpp
   LIBS cannula_evaluation)
 # The stopping rule's private header (planner/restart_schedule.h).
 target_include_directories(test_planner PRIVATE ${PROJECT_SOURCE_DIR}/planner)

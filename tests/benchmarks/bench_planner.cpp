@@ -246,6 +246,48 @@ BENCHMARK(BM_ValidateNearMesh)
     ->Args({1, 0, 5})
     ->Unit(benchmark::kMillisecond);
 
+// One kinematics evaluation of the nitinol three-tube set
+// (assets/example/nitinol-bending.json), 64 random configurations in turn:
+// the backbone into a reused workspace, and the tip with its closed-form
+// Jacobian. Issue 13's target for the bending model: <= 5 us each.
+void kinematicsBenchmark(benchmark::State& state, bool jacobian) {
+  const auto problem =
+      evaluation::loadProblem(std::string(CANNULA_ASSETS_DIR) + "/example/nitinol-bending.json",
+                              evaluation::ProblemOptions{false, "", false, 0});
+  const kinematics::KinematicModel& model = problem->model;
+  std::mt19937_64 rng(3);
+  std::vector<Eigen::VectorXd> qs;
+  for (int k = 0; k < 64; ++k) {
+    Eigen::VectorXd q(static_cast<Eigen::Index>(model.dof()));
+    for (std::size_t i = 0; i < model.tubeCount(); ++i) {
+      std::uniform_real_distribution<double> l(model.tube(i).min_length, model.tube(i).max_length),
+          a(0.0, 6.28);
+      q[kinematics::lengthIndex(i)] = l(rng);
+      q[kinematics::rotationIndex(i)] = a(rng);
+    }
+    qs.push_back(q);
+  }
+  auto ws = model.makeWorkspace();
+  kinematics::Backbone backbone;
+  Eigen::Vector3d tip;
+  kinematics::PointJacobian J;
+  std::size_t k = 0;
+  for (auto _ : state) {
+    const Eigen::VectorXd& q = qs[k++ % qs.size()];
+    if (jacobian) {
+      model.tipAndJacobian(q, 1.0, *ws, tip, J);
+      benchmark::DoNotOptimize(J.data());
+    } else {
+      model.backbone(q, *ws, backbone);
+      benchmark::DoNotOptimize(backbone.tip().data());
+    }
+  }
+}
+void BM_BendingBackbone(benchmark::State& state) { kinematicsBenchmark(state, false); }
+void BM_BendingTipJacobian(benchmark::State& state) { kinematicsBenchmark(state, true); }
+BENCHMARK(BM_BendingBackbone);
+BENCHMARK(BM_BendingTipJacobian);
+
 }  // namespace
 
 BENCHMARK_MAIN();

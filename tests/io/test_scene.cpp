@@ -104,6 +104,82 @@ void expectError(const json& j, const std::string& key, const std::string& fragm
   }
 }
 
+// A scene of the bending model (CONTRACT section 6).
+json bendingScene() {
+  json j = validScene();
+  j["robot"] = json::parse(R"({"model": "bending", "tubes": [
+    {"name": "outer", "length": 20, "curved_length": 8, "radius_of_curvature": 10,
+     "outer_diameter": 0.24, "inner_diameter": 0.2, "youngs_modulus": 6e10,
+     "translation_min": -15},
+    {"length": 30, "radius_of_curvature": 5, "outer_diameter": 0.16, "youngs_modulus": 6e10,
+     "shear_modulus": 2e10, "translation_max": -12}
+  ]})");
+  return j;
+}
+
+TEST(Scene, ReadsThePhysicalTubeKeys) {
+  const Scene s = parse(bendingScene());
+  EXPECT_EQ(s.model, "bending");
+  ASSERT_EQ(s.physical_tubes.size(), 2u);
+  const kinematics::PhysicalTube& outer = s.physical_tubes[0];
+  EXPECT_EQ(outer.name, "outer");
+  EXPECT_DOUBLE_EQ(outer.length, 20.0);
+  EXPECT_DOUBLE_EQ(outer.curved_length, 8.0);
+  EXPECT_DOUBLE_EQ(outer.curvature, 0.1);
+  EXPECT_DOUBLE_EQ(outer.inner_diameter, 0.2);
+  EXPECT_DOUBLE_EQ(outer.shear_modulus, 6e10 / 2.6);  // the contract's default
+  EXPECT_DOUBLE_EQ(outer.translation_min, -15.0);
+  const kinematics::PhysicalTube& inner = s.physical_tubes[1];
+  EXPECT_EQ(inner.name, "tube 2");
+  EXPECT_DOUBLE_EQ(inner.curved_length, 30.0);  // default: the whole tube
+  EXPECT_DOUBLE_EQ(inner.inner_diameter, 0.0);
+  EXPECT_DOUBLE_EQ(inner.shear_modulus, 2e10);
+  // The planner's view: boxes of the exposed lengths.
+  ASSERT_EQ(s.tubes.size(), 2u);
+  EXPECT_DOUBLE_EQ(s.tubes[0].min_length, 5.0);  // beta_1 >= -15
+  EXPECT_DOUBLE_EQ(s.tubes[0].max_length, 20.0);
+  EXPECT_DOUBLE_EQ(s.tubes[1].max_length, 10.0);
+  EXPECT_EQ(std::string(robotModel(s)->name()), "bending");
+  EXPECT_EQ(std::string(robotModel(parse(validScene()))->name()), "circular");
+}
+
+TEST(SceneErrors, BadPhysicalTubes) {
+  json j = bendingScene();
+  j["robot"]["model"] = "rigid";
+  expectError(j, "robot.model", "unknown model");
+  j = bendingScene();
+  j["robot"]["model"] = "cosserat";
+  expectError(j, "robot.model", "not available");
+  j = bendingScene();
+  j["robot"]["tubes"][1].erase("youngs_modulus");
+  expectError(j, "robot.tubes[1].youngs_modulus", "missing");
+  j = bendingScene();
+  j["robot"]["tubes"][0].erase("length");
+  expectError(j, "robot.tubes[0].length", "missing");
+  j = bendingScene();
+  j["robot"]["tubes"][1]["length"] = 10;
+  j["robot"]["tubes"][1].erase("translation_max");
+  expectError(j, "robot.tubes[1].length", "shorter than tube 1");
+  j = bendingScene();
+  j["robot"]["tubes"][0]["curved_length"] = 25;
+  expectError(j, "robot.tubes[0].curved_length", "longer than the tube");
+  j = bendingScene();
+  j["robot"]["tubes"][0]["inner_diameter"] = 0.3;
+  expectError(j, "robot.tubes[0].inner_diameter", "not below");
+  j = bendingScene();
+  j["robot"]["tubes"][0]["youngs_modulus"] = -1;
+  expectError(j, "robot.tubes[0].youngs_modulus", "");
+  j = bendingScene();
+  j["robot"]["tubes"][1]["translation_max"] = 1;
+  expectError(j, "robot.tubes[1].translation_max", "positive");
+  j = bendingScene();
+  j["robot"]["tubes"][1]["translation_max"] = -40;  // its tip never reaches the entry
+  expectError(j, "robot.tubes[1].translation_max", "below -length");
+  j = bendingScene();
+  j["robot"]["tubes"][1]["translation_max"] = -26;  // s_2 <= 4, but s_1 >= 5
+  expectError(j, "robot.tubes", "no feasible configuration");
+}
+
 TEST(SceneErrors, MissingKeys) {
   for (const char* key : {"robot", "start"}) {
     json j = validScene();
