@@ -34,6 +34,7 @@ struct BenchArgs {
   bool witness = false;
   evaluation::WitnessOptions witness_options;
   bool no_field_cache = false;
+  bool models = false;
 };
 
 // A fresh folder under the system temp dir, removed when the object dies
@@ -64,8 +65,9 @@ class ScratchDir {
 };
 
 int runBenchCommand(const BenchArgs& args) {
-  if (args.no_protocol && args.anatomy.empty() && !args.scaling)
-    throwInputError("", "--no-protocol", "nothing to run (add --anatomy SCENE or --scaling)");
+  if (args.no_protocol && args.anatomy.empty() && !args.scaling && !args.models)
+    throwInputError("", "--no-protocol",
+                    "nothing to run (add --anatomy SCENE, --models or --scaling)");
   if (!args.json.empty()) {
     const std::filesystem::path parent = std::filesystem::path(args.json).parent_path();
     if (!parent.empty() && !std::filesystem::is_directory(parent))
@@ -127,6 +129,26 @@ int runBenchCommand(const BenchArgs& args) {
                                   planningProblemOptions(args.no_field_cache));
     groups.push_back(std::move(g));
   }
+  if (args.models) {
+    // The paper protocol's spheres and targets with each robot model, the
+    // default method only; then the circular plans replayed through the
+    // physical models.
+    std::size_t circular = groups.size();
+    for (const char* model : {"circular", "bending"}) {
+      evaluation::PaperProtocolOptions o = args.protocol;
+      o.model = model;
+      const auto scenes = evaluation::paperProtocolScenes(o);
+      evaluation::BenchGroup g = evaluation::runBenchGroup(
+          "paper protocol, seed " + std::to_string(o.seed), "models", scenes, {def}, log,
+          planningProblemOptions(args.no_field_cache));
+      g.model = model;
+      if (g.model == "circular")
+        circular = groups.size();
+      else
+        evaluation::replayCircularPlans(g, groups[circular], scenes);
+      groups.push_back(std::move(g));
+    }
+  }
   if (args.scaling) {
     ScratchDir dir(args.scaling_dir);
     // The rows measure building the fields: never read from (or fill) the cache.
@@ -183,6 +205,11 @@ void addBenchCommand(CLI::App& app, Run& run) {
                   "The paper method plans only the first N targets of each protocol environment "
                   "(default: all)")
       ->check(CLI::Range(std::size_t{1}, std::size_t{1000000}));
+  cmd->add_flag("--models", args->models,
+                "Add the robot models' comparison: the paper protocol's spheres and targets "
+                "with the circular model and with the bending model's nitinol set "
+                "(docs/models.md), the default method; success, time, cost, and how far each "
+                "circular plan's tube values miss the target on the physical model");
   cmd->add_flag("--no-protocol", args->no_protocol,
                 "Skip the paper protocol (with --anatomy or --scaling)");
   cmd->add_option("--anatomy", args->anatomy,

@@ -41,6 +41,12 @@ void addGenerateCommand(CLI::App& app, Run& run) {
       ->add_option("--environments", args->options.environments,
                    "Number of environments (default 5, at most 26)")
       ->check(CLI::Range(1, 26));
+  paper
+      ->add_option("--model", args->options.model,
+                   "robot.model of the scenes: circular (the paper's tubes, default) or bending "
+                   "(the physical variant: the same spheres and targets, a nitinol three-tube set "
+                   "whose exposed lengths have the paper's range; docs/models.md)")
+      ->check(CLI::IsMember({"circular", "bending"}));
   paper->add_flag("-q,--quiet", args->quiet, "No summary on standard error");
   paper->callback([args, &run] { run = [args] { return runGeneratePaper(*args); }; });
 }

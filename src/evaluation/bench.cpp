@@ -199,6 +199,7 @@ BenchGroup runBenchGroup(const std::string& name, const std::string& kind,
         t.limit_hit = plan.timed_out;
         t.cost = plan.hasAttempt() ? plan.cost : kNaN;
         t.reason = plan.reason;
+        t.q = plan.q;
         ok += t.success ? 1 : 0;
         run.targets.push_back(std::move(t));
       }
@@ -253,6 +254,28 @@ void runBenchWitness(BenchGroup& group, const std::vector<BenchScene>& scenes,
                     w.setup_s.back(), reachable, results.size(), w.scene_s.back());
       log(line);
     }
+  }
+}
+
+void replayCircularPlans(BenchGroup& physical, const BenchGroup& circular,
+                         const std::vector<BenchScene>& physical_scenes) {
+  physical.replay_miss.clear();
+  if (circular.methods.empty()) return;
+  std::vector<std::unique_ptr<kinematics::KinematicModel>> models;
+  std::vector<std::vector<Eigen::Vector3d>> targets;
+  for (const BenchScene& s : physical_scenes) {
+    const io::Scene scene = s.text.empty() ? io::loadScene(s.path) : io::parseScene(s.text, s.path);
+    models.push_back(io::robotModel(scene));
+    targets.push_back(io::batchTargets(scene));
+  }
+  for (const BenchTarget& t : circular.methods.front().targets) {
+    if (t.q.size() == 0 || t.scene >= models.size() || t.target >= targets[t.scene].size())
+      continue;
+    const kinematics::KinematicModel& model = *models[t.scene];
+    if (static_cast<std::size_t>(t.q.size()) != model.dof())
+      throwInputError(physical_scenes[t.scene].path, "robot.tubes",
+                      "the physical scene has another number of tubes than the circular one");
+    physical.replay_miss.push_back((model.tip(t.q) - targets[t.scene][t.target]).norm());
   }
 }
 
@@ -529,6 +552,39 @@ std::string witnessText(const std::vector<BenchGroup>& groups, planner::Method d
 
 }  // namespace
 
+namespace {
+
+// The model comparison (groups of kind "models").
+std::string modelsText(const std::vector<BenchGroup>& groups) {
+  std::ostringstream out;
+  bool header = false;
+  for (const BenchGroup& g : groups) {
+    if (g.kind != "models" || g.methods.empty()) continue;
+    const BenchMethodRun& m = g.methods.front();
+    if (!header) {
+      header = true;
+      out << "\n== models (" << g.name << ", method " << planner::methodName(m.spec.method)
+          << ", one thread per target) ==\n";
+      out << pad("model", 10, true) << pad("targets", 8) << pad("success", 8) << pad("rate_%", 8)
+          << pad("median_ms", 11) << pad("mean_ms", 11) << pad("median_cost", 12)
+          << pad("replay_median", 14) << pad("replay_max", 11) << "\n";
+    }
+    std::vector<double> miss = g.replay_miss;
+    out << pad(g.model, 10, true) << pad(std::to_string(m.stats.targets), 8)
+        << pad(std::to_string(m.stats.successes), 8)
+        << pad(fmt(100.0 * m.stats.success_rate, "%.1f"), 8) << pad(fmt(1e3 * m.stats.median_s), 11)
+        << pad(fmt(1e3 * m.stats.mean_s), 11) << pad(fmt(m.stats.median_cost), 12)
+        << pad(miss.empty() ? "-" : fmt(median(miss)), 14) << pad(fmt(maxOf(miss)), 11) << "\n";
+  }
+  if (header)
+    out << "(replay: the circular model's plans, their lengths and rotations applied to the "
+           "physical model's tubes; the distance of its tip from the target, scene units. The "
+           "physical scenes have the tubes' real diameters, the circular ones none)\n";
+  return out.str();
+}
+
+}  // namespace
+
 std::string benchText(const std::vector<BenchGroup>& groups, planner::Method default_method_id,
                       planner::Method reference_method_id) {
   const std::string default_method = planner::methodName(default_method_id);
@@ -543,7 +599,7 @@ std::string benchText(const std::vector<BenchGroup>& groups, planner::Method def
                              pad("mean_ms", 12) + pad("median_cost", 13) + "\n";
   bool scaling_header = false;
   for (const BenchGroup& g : groups) {
-    if (g.kind == "scaling") continue;
+    if (g.kind == "scaling" || g.kind == "models") continue;
     std::size_t all = 0;
     for (std::size_t n : g.scene_targets) all += n;
     out << "\n== " << g.name << ": " << g.scene_names.size()
@@ -616,6 +672,7 @@ std::string benchText(const std::vector<BenchGroup>& groups, planner::Method def
   if (scaling_header)
     out << "(setup_s, setup_MiB: the slowest scene's setup time and its largest growth of peak "
            "resident memory; triangles: of the first scene)\n";
+  out << modelsText(groups);
   out << witnessText(groups, default_method_id);
   return out.str();
 }
@@ -780,6 +837,14 @@ std::string benchJson(const std::vector<BenchGroup>& groups, planner::Method def
                       {"above_bound", q.above}};
     }
     if (g.witness.ran) j["witness"] = witnessJson(g, default_method_id);
+    if (g.kind == "models") {
+      j["model"] = g.model;
+      J miss = J::array();
+      for (double v : g.replay_miss) miss.push_back(v);
+      j["replay_miss"] = miss;
+      j["replay_miss_median"] = g.replay_miss.empty() ? J(nullptr) : number(median(g.replay_miss));
+      j["replay_miss_max"] = g.replay_miss.empty() ? J(nullptr) : number(maxOf(g.replay_miss));
+    }
     list.push_back(j);
   }
   root["groups"] = list;

@@ -88,10 +88,27 @@ std::string paperSceneJson(const PaperEnvironment& env, const PaperProtocolOptio
   Ordered tubes = Ordered::array();
   const char* names[] = {"outer", "middle", "inner"};
   const double radii[] = {10.0, 5.0, 2.0};
-  for (int i = 0; i < 3; ++i)
-    tubes.push_back(
-        {{"name", names[i]}, {"radius_of_curvature", radii[i]}, {"max_length", kPaperMaxLength}});
-  j["robot"] = {{"tubes", tubes}};
+  const bool physical = options.model != "circular";
+  for (int i = 0; i < 3; ++i) {
+    if (!physical) {
+      tubes.push_back(
+          {{"name", names[i]}, {"radius_of_curvature", radii[i]}, {"max_length", kPaperMaxLength}});
+      continue;
+    }
+    // The nitinol set (docs/models.md): lengths 20, 40, 60 cm give every
+    // exposed length the paper's range [0, 20]; the outer tube is curved
+    // along its whole length, the others along their last 20 cm.
+    const NitinolTube& t = kPaperNitinolSet[i];
+    tubes.push_back({{"name", names[i]},
+                     {"length", t.length},
+                     {"curved_length", t.curved_length},
+                     {"radius_of_curvature", radii[i]},
+                     {"outer_diameter", t.outer_diameter},
+                     {"inner_diameter", t.inner_diameter},
+                     {"youngs_modulus", kNitinolYoungsModulus}});
+  }
+  j["robot"] =
+      physical ? Ordered{{"model", options.model}, {"tubes", tubes}} : Ordered{{"tubes", tubes}};
   j["start"] = {
       {"position", vec(kStart)}, {"direction", {0.0, 0.0, 1.0}}, {"reference", {1.0, 0.0, 0.0}}};
   j["clearance"] = 0.0;
@@ -118,7 +135,10 @@ std::string paperSceneJson(const PaperEnvironment& env, const PaperProtocolOptio
     first = false;
     if (key == "targets" || key == "obstacles" || key == "robot") {
       const Ordered& list = key == "robot" ? value["tubes"] : value;
-      text += "  \"" + key + "\": " + (key == "robot" ? "{\"tubes\": [\n" : "[\n");
+      const std::string model = key == "robot" && value.contains("model")
+                                    ? "\"model\": " + value["model"].dump() + ", "
+                                    : "";
+      text += "  \"" + key + "\": " + (key == "robot" ? "{" + model + "\"tubes\": [\n" : "[\n");
       for (std::size_t i = 0; i < list.size(); ++i)
         text += "    " + list[i].dump() + (i + 1 < list.size() ? ",\n" : "\n");
       text += key == "robot" ? "  ]}" : "  ]";

@@ -191,4 +191,37 @@ TEST(CliBenchBadInput, AnatomySceneWithoutTargets) {
   EXPECT_TRUE(r.out.empty());
 }
 
+TEST(CliBenchModels, ComparePhysicalAndCircularOnTheProtocol) {
+  cannula::test::TempDir dir;
+  const std::string json = dir.file("models.json");
+  const Outcome r =
+      runCli("bench --no-protocol --models --environments 1 --targets 3 --json " + json);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("== models"), std::string::npos) << r.out;
+  const auto j = nlohmann::json::parse(cannula::test::readText(json));
+  ASSERT_EQ(j["groups"].size(), 2u);
+  EXPECT_EQ(j["groups"][0]["kind"], "models");
+  EXPECT_EQ(j["groups"][0]["model"], "circular");
+  EXPECT_EQ(j["groups"][1]["model"], "bending");
+  EXPECT_EQ(j["groups"][1]["replay_miss"].size(), 3u);
+  // Each success of the physical model rechecked from the JSON's numbers:
+  // targets, and the stats agree with the per-target rows.
+  std::size_t ok = 0;
+  for (const auto& t : j["groups"][1]["methods"][0]["targets"]) ok += t["success"].get<bool>();
+  EXPECT_EQ(j["groups"][1]["methods"][0]["stats"]["successes"].get<std::size_t>(), ok);
+}
+
+TEST(CliGenerate, PaperModelBendingWritesThePhysicalVariant) {
+  cannula::test::TempDir dir;
+  ASSERT_EQ(
+      runCli("generate paper --model bending --targets 2 --environments 1 -q -o " + dir.file("p"))
+          .code,
+      0);
+  const auto scene = nlohmann::json::parse(cannula::test::readText(dir.file("p/paper-a.json")));
+  EXPECT_EQ(scene["robot"]["model"], "bending");
+  EXPECT_EQ(scene["robot"]["tubes"].size(), 3u);
+  const Outcome bad = runCli("generate paper --model rigid -q -o " + dir.file("q"));
+  EXPECT_EQ(bad.code, 2);
+}
+
 }  // namespace

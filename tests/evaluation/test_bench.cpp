@@ -320,3 +320,68 @@ TEST(ScalingScenes, TubeRowsAndBadDimensions) {
 }
 
 }  // namespace
+
+namespace {
+
+// The physical variant of the protocol: the same spheres and targets with
+// the nitinol set; the circular plans replayed through it.
+TEST(BenchModels, ThePhysicalVariantKeepsSpheresAndTargetsAndReplaysTheCircularPlans) {
+  evaluation::PaperProtocolOptions o;
+  o.seed = 5;
+  o.environments = 2;
+  o.targets = 4;
+  const auto circular_scenes = evaluation::paperProtocolScenes(o);
+  o.model = "bending";
+  const auto bending_scenes = evaluation::paperProtocolScenes(o);
+  ASSERT_EQ(circular_scenes.size(), bending_scenes.size());
+  for (std::size_t i = 0; i < circular_scenes.size(); ++i) {
+    const io::Scene c = io::parseScene(circular_scenes[i].text, circular_scenes[i].path);
+    const io::Scene b = io::parseScene(bending_scenes[i].text, bending_scenes[i].path);
+    EXPECT_EQ(c.model, "circular");
+    EXPECT_EQ(b.model, "bending");
+    EXPECT_EQ(io::batchTargets(c), io::batchTargets(b));
+    ASSERT_EQ(c.obstacles.size(), b.obstacles.size());
+    // Exposed lengths keep the paper's range.
+    for (std::size_t t = 0; t < 3; ++t) {
+      EXPECT_DOUBLE_EQ(b.tubes[t].min_length, 0.0);
+      EXPECT_DOUBLE_EQ(b.tubes[t].max_length, c.tubes[t].max_length);
+      EXPECT_DOUBLE_EQ(b.tubes[t].curvature, c.tubes[t].curvature);
+    }
+  }
+  const planner::Method sqp = planner::Method::kSqp;
+  const evaluation::BenchGroup circular =
+      evaluation::runBenchGroup("c", "models", circular_scenes, {{sqp, 0, std::nullopt}});
+  evaluation::BenchGroup bending =
+      evaluation::runBenchGroup("b", "models", bending_scenes, {{sqp, 0, std::nullopt}});
+  bending.model = "bending";
+  evaluation::replayCircularPlans(bending, circular, bending_scenes);
+  // One miss per circular attempt, each the bending tip of that q, computed here.
+  const auto& planned = circular.methods.front().targets;
+  ASSERT_EQ(bending.replay_miss.size(), planned.size());
+  for (std::size_t k = 0; k < planned.size(); ++k) {
+    const io::Scene b = io::parseScene(bending_scenes[planned[k].scene].text, "b.json");
+    const auto model = io::robotModel(b);
+    const Eigen::Vector3d target = io::batchTargets(b)[planned[k].target];
+    EXPECT_DOUBLE_EQ(bending.replay_miss[k], (model->tip(planned[k].q) - target).norm());
+  }
+  // Replayed through the circular model itself, a valid plan misses by at
+  // most the tolerance: the replay is of the planned q.
+  evaluation::BenchGroup self = circular;
+  evaluation::replayCircularPlans(self, circular, circular_scenes);
+  for (std::size_t k = 0; k < planned.size(); ++k)
+    if (planned[k].success) {
+      EXPECT_LE(self.replay_miss[k], 0.3);
+    }
+  // The models table and JSON carry the rows.
+  evaluation::BenchGroup c = circular;
+  c.model = "circular";
+  const std::string text = evaluation::benchText({c, bending}, sqp);
+  EXPECT_NE(text.find("== models"), std::string::npos) << text;
+  EXPECT_NE(text.find("bending"), std::string::npos) << text;
+  const auto json = nlohmann::json::parse(evaluation::benchJson({c, bending}, sqp));
+  ASSERT_EQ(json["groups"].size(), 2u);
+  EXPECT_EQ(json["groups"][1]["model"], "bending");
+  EXPECT_EQ(json["groups"][1]["replay_miss"].size(), planned.size());
+}
+
+}  // namespace

@@ -65,6 +65,7 @@ struct BenchTarget {
   double time_s = 0.0;  ///< wall time of plan()
   double cost = 0.0;    ///< plan cost (NaN when no attempt)
   std::string reason;   ///< why it failed; empty on success
+  Eigen::VectorXd q;    ///< the plan or best attempt (size 0 when none)
 };
 
 /// Summary of a list of plan() calls.
@@ -140,6 +141,12 @@ struct BenchGroup {
   std::size_t tubes = 0;                   ///< of the first scene
   std::vector<BenchMethodRun> methods;
   BenchWitness witness;  ///< filled by runBenchWitness
+  /// Model comparison rows (kind "models"): the scenes' robot.model, and,
+  /// per target the circular model's first method planned with an attempt,
+  /// how far that plan's tube values put this model's tip from the target
+  /// (scene units; replayCircularPlans). Empty for the circular row itself.
+  std::string model;
+  std::vector<double> replay_miss;
 };
 
 /// Progress lines (one per scene and method), for standard error.
@@ -184,6 +191,14 @@ void runBenchWitness(BenchGroup& group, const std::vector<BenchScene>& scenes,
 /// Stats of `run` restricted to the (scene, target) pairs `reference` ran:
 /// the fair basis for ratios when the reference ran fewer targets.
 BenchStats pairedStats(const BenchMethodRun& run, const BenchMethodRun& reference);
+
+/// Fills physical.replay_miss: each attempt of circular's first method
+/// (its q: exposed lengths and rotations) evaluated by the kinematic model
+/// of the matching scene of `physical_scenes` (same targets, in order), as
+/// |tip - target|. The error a user of the simplified model would see on
+/// the physical robot. Throws cannula::InputError on a bad scene.
+void replayCircularPlans(BenchGroup& physical, const BenchGroup& circular,
+                         const std::vector<BenchScene>& physical_scenes);
 
 // --- Scenes ------------------------------------------------------------------
 

@@ -22,7 +22,22 @@ struct PaperProtocolOptions {
   /// occupied volume stays that of 6 paper spheres; with 6 the draws are
   /// exactly the protocol's.
   int spheres = 6;
+  /// robot.model of the scenes: "circular" (the paper's tubes) or
+  /// "bending" (the physical variant: the same spheres and targets with
+  /// kPaperNitinolSet, whose exposed lengths have the paper's range).
+  std::string model = "circular";
 };
+
+/// One tube of the physical variant's nitinol set (cm; docs/models.md).
+struct NitinolTube {
+  double length, curved_length, outer_diameter, inner_diameter;
+};
+/// Outer to inner: superelastic nitinol tubing sizes 2.39/2.01, 1.60/1.27
+/// and 0.86/0.58 mm, the paper's radii 10, 5, 2 cm.
+inline constexpr NitinolTube kPaperNitinolSet[3] = {
+    {20.0, 20.0, 0.239, 0.201}, {40.0, 20.0, 0.160, 0.127}, {60.0, 20.0, 0.086, 0.058}};
+/// Pa (nitinol datasheets: 40-75 GPa); only ratios between tubes matter.
+inline constexpr double kNitinolYoungsModulus = 60e9;
 
 /// One generated environment. Everything in cm, world frame.
 struct PaperEnvironment {
