@@ -46,7 +46,8 @@ add_library(cannula_kinematics
   src/kinematics/backbone.cpp
   src/kinematics/kinematic_model.cpp
   src/kinematics/jacobian.cpp
-  src/kinematics/bending_model.cpp)
+  src/kinematics/bending_model.cpp
+  src/kinematics/cosserat_model.cpp)
 add_library(cannula::kinematics ALIAS cannula_kinematics)
 target_link_libraries(cannula_kinematics PUBLIC cannula_core Eigen3::Eigen)
 target_compile_options(cannula_kinematics PRIVATE ${CANNULA_WARNINGS})

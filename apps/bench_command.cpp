@@ -35,6 +35,8 @@ struct BenchArgs {
   evaluation::WitnessOptions witness_options;
   bool no_field_cache = false;
   bool models = false;
+  std::size_t models_cosserat_targets = 4;
+  double models_cosserat_time_limit = 10.0;
 };
 
 // A fresh folder under the system temp dir, removed when the object dies
@@ -134,13 +136,21 @@ int runBenchCommand(const BenchArgs& args) {
     // default method only; then the circular plans replayed through the
     // physical models.
     std::size_t circular = groups.size();
-    for (const char* model : {"circular", "bending"}) {
+    for (const char* model : {"circular", "bending", "cosserat"}) {
       evaluation::PaperProtocolOptions o = args.protocol;
       o.model = model;
       const auto scenes = evaluation::paperProtocolScenes(o);
-      evaluation::BenchGroup g = evaluation::runBenchGroup(
-          "paper protocol, seed " + std::to_string(o.seed), "models", scenes, {def}, log,
-          planningProblemOptions(args.no_field_cache));
+      // Each cosserat evaluation is a shooting solve: plan only the first
+      // --models-cosserat-targets targets per environment, under a limit
+      // (the replay covers every target).
+      evaluation::BenchMethod m = def;
+      if (o.model == "cosserat") {
+        m.max_targets = args.models_cosserat_targets;
+        m.time_limit = args.models_cosserat_time_limit;
+      }
+      evaluation::BenchGroup g =
+          evaluation::runBenchGroup("paper protocol, seed " + std::to_string(o.seed), "models",
+                                    scenes, {m}, log, planningProblemOptions(args.no_field_cache));
       g.model = model;
       if (g.model == "circular")
         circular = groups.size();
@@ -210,6 +220,12 @@ void addBenchCommand(CLI::App& app, Run& run) {
                 "with the circular model and with the bending model's nitinol set "
                 "(docs/models.md), the default method; success, time, cost, and how far each "
                 "circular plan's tube values miss the target on the physical model");
+  cmd->add_option("--models-cosserat-targets", args->models_cosserat_targets,
+                  "With --models, the cosserat model plans the first N targets of each "
+                  "environment (default 4; each evaluation is a shooting solve)");
+  cmd->add_option("--models-cosserat-time-limit", args->models_cosserat_time_limit,
+                  "With --models, seconds per target for the cosserat model (default 10)")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--no-protocol", args->no_protocol,
                 "Skip the paper protocol (with --anatomy or --scaling)");
   cmd->add_option("--anatomy", args->anatomy,

@@ -345,6 +345,7 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   search.full.tolerance = options_.tolerance;
   search.full.clearance = clearance_;
   search.full.accuracy = options_.validation_tolerance;
+  search.full.require_stable = !options_.allow_unstable;
   search.certify = search.full;
   search.certify.certify_only = true;
 
@@ -369,6 +370,7 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
     }
     result.q = chosen->q;
     result.translations = model_.translations(result.q);
+    result.stable = chosen->report.stable;
     result.tip = chosen->report.tip;
     result.tip_error = chosen->report.tip_error;
     result.cost = chosen->cost;

@@ -215,7 +215,9 @@ double arcBoxLowerBound(const kinematics::Arc& arc, const geometry::Aabb& box) {
 }
 
 bool finiteCurve(const kinematics::Backbone& backbone) {
-  if (!backbone.tip().allFinite() || !std::isfinite(backbone.totalLength())) return false;
+  if (!backbone.tip().allFinite() || !std::isfinite(backbone.totalLength()) ||
+      !std::isfinite(backbone.uncertainty()))
+    return false;
   for (const kinematics::Arc& arc : backbone.arcs())
     if (!arc.p_WS.allFinite() || !arc.R_WS.allFinite() || !std::isfinite(arc.length) ||
         !std::isfinite(arc.curvature))
@@ -279,13 +281,18 @@ ValidationReport validate(const kinematics::KinematicModel& model,
     report.lengths_ok = bad_constraint < 0;
   }
 
+  report.stable = model.stable(q);
+  const bool stable_ok = !report.stable || *report.stable || !options.require_stable;
+
   report.min_clearance = std::numeric_limits<double>::infinity();
   report.clearance_ok = true;
   bool finite = true;  // every distance asked was a finite number
   const auto& arcs = backbone.arcs();
   for (std::size_t i = 0; i < arcs.size() && finite; ++i) {
     const std::size_t tube = arcs[i].tube;
-    const double required = 0.5 * model.tube(tube).outer_diameter + options.clearance;
+    // The model's own uncertainty about where its curve is (0 for arcs).
+    const double required =
+        0.5 * model.tube(tube).outer_diameter + options.clearance + backbone.uncertainty();
     if (!std::isfinite(required)) {
       return nonFiniteReport(report, "the clearance required of tube " + std::to_string(tube + 1) +
                                          " is not a finite number");
@@ -318,7 +325,7 @@ ValidationReport validate(const kinematics::KinematicModel& model,
     if (options.certify_only && !report.clearance_ok) break;
   }
 
-  report.valid = report.tip_ok && report.lengths_ok && report.clearance_ok && finite;
+  report.valid = report.tip_ok && report.lengths_ok && report.clearance_ok && finite && stable_ok;
   if (!finite) {
     report.reason = "distance to obstacle '" + report.closest_obstacle + "' is not a finite number";
   } else if (!report.tip_ok) {
@@ -330,6 +337,10 @@ ValidationReport validate(const kinematics::KinematicModel& model,
                               std::to_string(bad_constraint + 1) +
                               " of the model (a tube's translation bounds)"
                         : "tube " + std::to_string(bad_tube + 1) + " length outside its bounds";
+  } else if (!stable_ok) {
+    report.reason =
+        "the configuration is elastically unstable: the tubes can snap (planner.allow_unstable "
+        "permits it)";
   } else if (!report.clearance_ok) {
     report.reason =
         report.min_clearance <= 0.0

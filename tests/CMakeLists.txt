@@ -28,7 +28,7 @@ cannula_add_test(test_core
   LIBS cannula_core EXPAT::EXPAT)
 cannula_add_test(test_kinematics
   SOURCES kinematics/test_backbone.cpp kinematics/test_jacobian.cpp
-          kinematics/test_kinematic_model.cpp kinematics/test_bending_model.cpp
+          kinematics/test_kinematic_model.cpp kinematics/test_bending_model.cpp kinematics/test_cosserat_model.cpp
   LIBS cannula_kinematics)
 cannula_add_test(test_geometry
   SOURCES geometry/test_sphere.cpp

@@ -275,6 +275,8 @@ void replayCircularPlans(BenchGroup& physical, const BenchGroup& circular,
     if (static_cast<std::size_t>(t.q.size()) != model.dof())
       throwInputError(physical_scenes[t.scene].path, "robot.tubes",
                       "the physical scene has another number of tubes than the circular one");
+    // NaN where the physical model has no backbone for q (a cosserat
+    // shooting that does not converge); the summaries skip those.
     physical.replay_miss.push_back((model.tip(t.q) - targets[t.scene][t.target]).norm());
   }
 }
@@ -567,19 +569,25 @@ std::string modelsText(const std::vector<BenchGroup>& groups) {
           << ", one thread per target) ==\n";
       out << pad("model", 10, true) << pad("targets", 8) << pad("success", 8) << pad("rate_%", 8)
           << pad("median_ms", 11) << pad("mean_ms", 11) << pad("median_cost", 12)
-          << pad("replay_median", 14) << pad("replay_max", 11) << "\n";
+          << pad("replay_median", 14) << pad("replay_max", 11) << pad("unsolved", 9) << "\n";
     }
-    std::vector<double> miss = g.replay_miss;
+    std::vector<double> miss;
+    for (double v : g.replay_miss)
+      if (std::isfinite(v)) miss.push_back(v);
     out << pad(g.model, 10, true) << pad(std::to_string(m.stats.targets), 8)
         << pad(std::to_string(m.stats.successes), 8)
         << pad(fmt(100.0 * m.stats.success_rate, "%.1f"), 8) << pad(fmt(1e3 * m.stats.median_s), 11)
         << pad(fmt(1e3 * m.stats.mean_s), 11) << pad(fmt(m.stats.median_cost), 12)
-        << pad(miss.empty() ? "-" : fmt(median(miss)), 14) << pad(fmt(maxOf(miss)), 11) << "\n";
+        << pad(miss.empty() ? "-" : fmt(median(miss)), 14) << pad(fmt(maxOf(miss)), 11)
+        << pad(g.replay_miss.empty() ? "-" : std::to_string(g.replay_miss.size() - miss.size()), 9)
+        << "\n";
   }
   if (header)
     out << "(replay: the circular model's plans, their lengths and rotations applied to the "
-           "physical model's tubes; the distance of its tip from the target, scene units. The "
-           "physical scenes have the tubes' real diameters, the circular ones none)\n";
+           "physical model's tubes; the distance of its tip from the target, scene units; "
+           "unsolved: replays whose shooting did not converge. The physical scenes have the "
+           "tubes' real diameters, the circular ones none; a cosserat success is also "
+           "elastically stable)\n";
   return out.str();
 }
 
@@ -840,10 +848,15 @@ std::string benchJson(const std::vector<BenchGroup>& groups, planner::Method def
     if (g.kind == "models") {
       j["model"] = g.model;
       J miss = J::array();
-      for (double v : g.replay_miss) miss.push_back(v);
+      std::vector<double> finite;
+      for (double v : g.replay_miss) {
+        miss.push_back(number(v));
+        if (std::isfinite(v)) finite.push_back(v);
+      }
       j["replay_miss"] = miss;
-      j["replay_miss_median"] = g.replay_miss.empty() ? J(nullptr) : number(median(g.replay_miss));
-      j["replay_miss_max"] = g.replay_miss.empty() ? J(nullptr) : number(maxOf(g.replay_miss));
+      j["replay_unsolved"] = g.replay_miss.size() - finite.size();
+      j["replay_miss_median"] = finite.empty() ? J(nullptr) : number(median(finite));
+      j["replay_miss_max"] = finite.empty() ? J(nullptr) : number(maxOf(finite));
     }
     list.push_back(j);
   }

@@ -45,6 +45,7 @@ std::string planToJson(const planner::PlanResult& plan, const std::string& scene
     j["tip_error"] = finiteOrNull(plan.tip_error);
     j["cost"] = finiteOrNull(plan.cost);
     j["min_clearance"] = finiteOrNull(plan.min_clearance);
+    if (plan.stable) j["stable"] = *plan.stable;
   }
   j["time_s"] = plan.time_s;
   if (!plan.success()) j["reason"] = plan.reason;
@@ -93,6 +94,7 @@ planner::PlanResult loadPlan(const std::string& path) {
   if (const Json* v = r.find(root, "min_clearance"))
     plan.min_clearance = r.number(*v, "min_clearance");
   if (const Json* v = r.find(root, "time_s")) plan.time_s = r.number(*v, "time_s");
+  if (const Json* v = r.find(root, "stable")) plan.stable = r.boolean(*v, "stable");
   if (const Json* v = r.find(root, "reason")) plan.reason = r.string(*v, "reason");
   if (const Json* v = r.find(root, "method")) {
     const std::string name = r.string(*v, "method");

@@ -11,6 +11,7 @@
 #include "cannula/core/units.h"
 #include "cannula/io/plan_io.h"
 #include "cannula/kinematics/bending_model.h"
+#include "cannula/kinematics/cosserat_model.h"
 #include "json_reader.h"
 
 namespace cannula::io {
@@ -288,6 +289,7 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
                  "far_field_min_obstacles",
                  "threads",
                  "distance_fields",
+                 "allow_unstable",
                  "field_cell",
                  "field_margin",
                  "field_max_nodes",
@@ -353,6 +355,8 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
   count("threads", o.threads, 1);
   if (const Json* v = r.find(j, "distance_fields"))
     o.distance_fields = r.boolean(*v, key("distance_fields"));
+  if (const Json* v = r.find(j, "allow_unstable"))
+    o.allow_unstable = r.boolean(*v, key("allow_unstable"));
   positiveLen("field_cell", o.field_cell);
   positiveLen("field_margin", o.field_margin);
   if (const Json* v = r.find(j, "field_max_nodes"))
@@ -388,16 +392,23 @@ Scene parseScene(const std::string& text, const std::string& path) {
     scene.units = unitsOf(r, *v, "units", scene.unit_in_cm);
 
   const Json& robot = r.object(r.require(root, "robot", ""), "robot");
-  r.warnUnknown(robot, "robot", {"tubes", "model"});
+  r.warnUnknown(robot, "robot", {"tubes", "model", "integration_tolerance", "max_step"});
   if (const Json* v = r.find(robot, "model")) {
     scene.model = r.string(*v, "robot.model");
     if (scene.model != "circular" && scene.model != "bending" && scene.model != "cosserat")
       r.fail("robot.model", "unknown model \"" + scene.model +
                                 "\" (expected \"circular\", \"bending\" or \"cosserat\")");
-    if (scene.model == "cosserat")
-      r.fail("robot.model",
-             "the \"cosserat\" model is not available yet (use \"bending\" or \"circular\")");
   }
+  for (const char* k : {"integration_tolerance", "max_step"})
+    if (r.find(robot, k) != nullptr && scene.model != "cosserat")
+      r.fail(JsonReader::child("robot", k), "only the \"cosserat\" model takes this key");
+  if (const Json* v = r.find(robot, "integration_tolerance")) {
+    scene.cosserat.tolerance = r.positive(*v, "robot.integration_tolerance");
+    if (!(scene.cosserat.tolerance >= 1e-14 && scene.cosserat.tolerance <= 1e-2))
+      r.fail("robot.integration_tolerance", describe(*v) + " is outside [1e-14, 1e-2]");
+  }
+  if (const Json* v = r.find(robot, "max_step"))
+    scene.cosserat.max_step = positiveLength(r, *v, "robot.max_step");
   const Json& tubes = r.array(r.require(robot, "tubes", "robot"), "robot.tubes");
   if (tubes.empty()) r.fail("robot.tubes", "expected at least one tube, got none");
   if (scene.model == "circular") {
@@ -467,6 +478,9 @@ Scene loadScene(const std::string& path) { return parseScene(readFile(path), pat
 std::unique_ptr<kinematics::KinematicModel> robotModel(const Scene& scene) {
   if (scene.model == "bending")
     return std::make_unique<kinematics::BendingModel>(scene.physical_tubes, scene.base);
+  if (scene.model == "cosserat")
+    return std::make_unique<kinematics::CosseratModel>(scene.physical_tubes, scene.base,
+                                                       scene.cosserat);
   return std::make_unique<kinematics::CircularArcModel>(scene.tubes, scene.base);
 }
 

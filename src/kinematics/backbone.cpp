@@ -83,6 +83,7 @@ void Backbone::clear() {
   total_length_ = 0.0;
   R_W_tip_.setIdentity();
   p_W_tip_.setZero();
+  uncertainty_ = 0.0;
 }
 
 void Backbone::appendArc(const Arc& arc) {

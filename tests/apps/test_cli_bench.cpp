@@ -194,16 +194,21 @@ TEST(CliBenchBadInput, AnatomySceneWithoutTargets) {
 TEST(CliBenchModels, ComparePhysicalAndCircularOnTheProtocol) {
   cannula::test::TempDir dir;
   const std::string json = dir.file("models.json");
-  const Outcome r =
-      runCli("bench --no-protocol --models --environments 1 --targets 3 --json " + json);
+  const Outcome r = runCli(
+      "bench --no-protocol --models --environments 1 --targets 3 "
+      "--models-cosserat-targets 1 --models-cosserat-time-limit 1 --json " +
+      json);
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("== models"), std::string::npos) << r.out;
   const auto j = nlohmann::json::parse(cannula::test::readText(json));
-  ASSERT_EQ(j["groups"].size(), 2u);
+  ASSERT_EQ(j["groups"].size(), 3u);
   EXPECT_EQ(j["groups"][0]["kind"], "models");
   EXPECT_EQ(j["groups"][0]["model"], "circular");
   EXPECT_EQ(j["groups"][1]["model"], "bending");
+  EXPECT_EQ(j["groups"][2]["model"], "cosserat");
   EXPECT_EQ(j["groups"][1]["replay_miss"].size(), 3u);
+  EXPECT_EQ(j["groups"][2]["replay_miss"].size(), 3u);            // every circular plan replayed
+  EXPECT_EQ(j["groups"][2]["methods"][0]["targets"].size(), 1u);  // --models-cosserat-targets
   // Each success of the physical model rechecked from the JSON's numbers:
   // targets, and the stats agree with the per-target rows.
   std::size_t ok = 0;

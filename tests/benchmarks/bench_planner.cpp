@@ -19,6 +19,7 @@
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/io/scene.h"
+#include "cannula/kinematics/cosserat_model.h"
 #include "cannula/kinematics/kinematic_model.h"
 #include "cannula/planner/cost.h"
 #include "cannula/planner/validation.h"
@@ -283,6 +284,33 @@ void kinematicsBenchmark(benchmark::State& state, bool jacobian) {
     }
   }
 }
+void BM_CosseratBackbone(benchmark::State& state) {
+  // The same tubes as the cosserat model: one shooting solve and its arcs.
+  const auto problem =
+      evaluation::loadProblem(std::string(CANNULA_ASSETS_DIR) + "/example/nitinol-bending.json",
+                              evaluation::ProblemOptions{false, "", false, 0});
+  const kinematics::CosseratModel model(problem->scene.physical_tubes, problem->scene.base);
+  std::mt19937_64 rng(3);
+  std::vector<Eigen::VectorXd> qs;
+  for (int k = 0; k < 64; ++k) {
+    Eigen::VectorXd q(6);
+    for (std::size_t i = 0; i < 3; ++i) {
+      std::uniform_real_distribution<double> l(0.0, model.tube(i).max_length), a(0.0, 6.28);
+      q[kinematics::lengthIndex(i)] = l(rng);
+      q[kinematics::rotationIndex(i)] = a(rng);
+    }
+    qs.push_back(q);
+  }
+  std::size_t k = 0, solved = 0, calls = 0;
+  for (auto _ : state) {
+    const kinematics::Backbone b = model.backbone(qs[k++ % qs.size()]);
+    solved += b.tip().allFinite() ? 1 : 0;
+    ++calls;
+    benchmark::DoNotOptimize(b.tip().data());
+  }
+  state.counters["solved_pct"] = 100.0 * double(solved) / double(std::max<std::size_t>(calls, 1));
+}
+BENCHMARK(BM_CosseratBackbone)->Unit(benchmark::kMicrosecond);
 void BM_BendingBackbone(benchmark::State& state) { kinematicsBenchmark(state, false); }
 void BM_BendingTipJacobian(benchmark::State& state) { kinematicsBenchmark(state, true); }
 BENCHMARK(BM_BendingBackbone);

@@ -128,6 +128,7 @@ void runScenePlan(const std::string& text, const std::string& path) {
   o.max_penalty_iterations = std::min(o.max_penalty_iterations, 2);
   o.threads = std::min(o.threads, 2);
   o.field_max_nodes = std::min(o.field_max_nodes, 1 << 10);
+  o.global_samples = std::min(o.global_samples, 1024);  // cosserat: a solve per sample
   o.field_cache.clear();
   const evaluation::Problem problem(std::move(scene));
   const std::vector<Eigen::Vector3d> targets = io::batchTargets(problem.scene);

@@ -141,6 +141,16 @@ TEST(Scene, ReadsThePhysicalTubeKeys) {
   EXPECT_DOUBLE_EQ(s.tubes[1].max_length, 10.0);
   EXPECT_EQ(std::string(robotModel(s)->name()), "bending");
   EXPECT_EQ(std::string(robotModel(parse(validScene()))->name()), "circular");
+  json c = bendingScene();
+  c["robot"]["model"] = "cosserat";
+  c["robot"]["integration_tolerance"] = 1e-7;
+  c["robot"]["max_step"] = 0.2;
+  c["planner"]["allow_unstable"] = true;
+  const Scene cs = parse(c);
+  EXPECT_EQ(std::string(robotModel(cs)->name()), "cosserat");
+  EXPECT_DOUBLE_EQ(cs.cosserat.tolerance, 1e-7);
+  EXPECT_DOUBLE_EQ(cs.cosserat.max_step, 0.2);
+  EXPECT_TRUE(cs.planner.allow_unstable);
 }
 
 TEST(SceneErrors, BadPhysicalTubes) {
@@ -148,8 +158,11 @@ TEST(SceneErrors, BadPhysicalTubes) {
   j["robot"]["model"] = "rigid";
   expectError(j, "robot.model", "unknown model");
   j = bendingScene();
+  j["robot"]["integration_tolerance"] = 1e-8;  // a cosserat key
+  expectError(j, "robot.integration_tolerance", "only the \"cosserat\" model");
   j["robot"]["model"] = "cosserat";
-  expectError(j, "robot.model", "not available");
+  j["robot"]["integration_tolerance"] = 0.5;
+  expectError(j, "robot.integration_tolerance", "outside");
   j = bendingScene();
   j["robot"]["tubes"][1].erase("youngs_modulus");
   expectError(j, "robot.tubes[1].youngs_modulus", "missing");

@@ -15,6 +15,7 @@
 #include "cannula/geometry/stl_writer.h"
 #include "cannula/io/plan_io.h"
 #include "cannula/kinematics/bending_model.h"
+#include "cannula/kinematics/cosserat_model.h"
 #include "cannula/planner/validation.h"
 #include "test_util.h"
 
@@ -38,13 +39,18 @@ std::unique_ptr<Problem> problemOf(const json& j, const test::TempDir& dir) {
 
 // The contract's rules on the plan's base values, and its tip replayed
 // from them.
+const kinematics::PhysicalTubeSet& physicalTubes(const kinematics::KinematicModel& model) {
+  if (const auto* c = dynamic_cast<const kinematics::CosseratModel*>(&model)) return c->tubes();
+  return dynamic_cast<const kinematics::BendingModel&>(model).tubes();
+}
+
 void expectFeasibleInBeta(const Problem& p, const PlanResult& plan) {
-  const auto& bending = dynamic_cast<const kinematics::BendingModel&>(p.model);
+  const kinematics::PhysicalTubeSet& set = physicalTubes(p.model);
   const std::size_t n = p.model.tubeCount();
   ASSERT_EQ(plan.translations.size(), n);
   std::vector<double> alpha(n);
   for (std::size_t i = 0; i < n; ++i) {
-    const kinematics::PhysicalTube& t = bending.tubes().physical(i);
+    const kinematics::PhysicalTube& t = set.physical(i);
     const double beta = plan.translations[i], tip = beta + t.length;
     const double eps = 1e-9 * t.length;
     EXPECT_LE(beta, eps) << i;
@@ -53,11 +59,11 @@ void expectFeasibleInBeta(const Problem& p, const PlanResult& plan) {
     EXPECT_GE(tip, -eps) << i;
     if (i > 0) {
       EXPECT_LE(beta, plan.translations[i - 1] + eps) << i;
-      EXPECT_GE(tip, plan.translations[i - 1] + bending.tubes().physical(i - 1).length - eps) << i;
+      EXPECT_GE(tip, plan.translations[i - 1] + set.physical(i - 1).length - eps) << i;
     }
     alpha[i] = kinematics::rotation(plan.q, i);
   }
-  const kinematics::Configuration q = bending.tubes().fromBaseValues(plan.translations, alpha);
+  const kinematics::Configuration q = set.fromBaseValues(plan.translations, alpha);
   EXPECT_LT((p.model.tip(q) - plan.tip).norm(), 1e-9);
   EXPECT_LE((plan.tip - plan.target).norm(), p.scene.planner.tolerance);
 }
@@ -174,6 +180,82 @@ TEST(PhysicalPlanning, MeshAndTetmeshObstaclesServeTheBendingModel) {
     EXPECT_GT(plan.min_clearance, 0.0);
   }
   EXPECT_GE(successes, 1);
+}
+
+}  // namespace
+}  // namespace cannula::planner
+
+namespace cannula::planner {
+namespace {
+
+// A cosserat robot that does not snap in its workspace (mild inner
+// curvatures), with one sphere off the way.
+json gentleCosserat() {
+  json j = sceneJson();
+  j["robot"] = json::parse(R"({"model": "cosserat", "tubes": [
+    {"name": "outer", "length": 20, "curved_length": 20, "radius_of_curvature": 10,
+     "outer_diameter": 0.239, "inner_diameter": 0.201, "youngs_modulus": 6e10},
+    {"name": "middle", "length": 30, "curved_length": 10, "radius_of_curvature": 20,
+     "outer_diameter": 0.16, "inner_diameter": 0.127, "youngs_modulus": 6e10},
+    {"name": "inner", "length": 40, "curved_length": 10, "radius_of_curvature": 30,
+     "outer_diameter": 0.086, "inner_diameter": 0.058, "youngs_modulus": 6e10}]})");
+  j["obstacles"] = json::array(
+      {{{"type", "sphere"}, {"center", {4.0, 10.0, 8.0}}, {"radius", 1.5}, {"name", "off"}}});
+  j["planner"]["restarts"] = 4;
+  j["planner"]["max_restarts"] = 8;
+  j["planner"]["global_samples"] = 2000;  // each sample is a shooting solve
+  return j;
+}
+
+TEST(CosseratPlanning, PlansAReachableTargetWithAStableValidPlan) {
+  const test::TempDir dir;
+  json j = gentleCosserat();
+  // The target: the tip of a configuration the model itself calls stable.
+  {
+    const auto p = problemOf(j, dir);
+    kinematics::Configuration q(6);
+    q << 12.0, 0.5, 6.0, 2.0, 4.0, 1.0;
+    ASSERT_EQ(p->model.stable(q), std::optional<bool>(true));
+    const Eigen::Vector3d tip = p->model.tip(q);
+    j["target"] = {tip.x(), tip.y(), tip.z()};
+    j.erase("targets");
+  }
+  const auto p = problemOf(j, dir);
+  EXPECT_STREQ(p->model.name(), "cosserat");
+  const PlanResult plan = p->planner.plan(*p->scene.target);
+  ASSERT_TRUE(plan.success()) << plan.reason;
+  ASSERT_TRUE(plan.stable.has_value());
+  EXPECT_TRUE(*plan.stable);
+  expectFeasibleInBeta(*p, plan);
+  // Validity rechecked, stability required.
+  ValidationOptions o;
+  o.tolerance = p->scene.planner.tolerance;
+  EXPECT_TRUE(validate(p->model, p->obstacles, plan.q, plan.target, o).valid);
+  const std::string text = io::planToJson(plan, "s.json");
+  EXPECT_NE(text.find("\"stable\":true"), std::string::npos) << text;
+}
+
+TEST(CosseratPlanning, AnUnstableConfigurationIsNoSuccessUnlessAllowed) {
+  // The nitinol set of the example: its inner tubes are curved enough to
+  // snap over their long transmissions.
+  json j = sceneJson();
+  j["robot"]["model"] = "cosserat";
+  j["obstacles"] = json::array();
+  j["planner"]["method"] = "paper";  // no global stage to build
+  const test::TempDir dir;
+  const auto p = problemOf(j, dir);
+  kinematics::Configuration q(6);
+  q << 8.0, 0.3, 12.0, 2.0, 6.0, 4.1;
+  ASSERT_EQ(p->model.stable(q), std::optional<bool>(false));
+  const Eigen::Vector3d tip = p->model.tip(q);
+  ValidationOptions o;
+  const ValidationReport refused = validate(p->model, p->obstacles, q, tip, o);
+  EXPECT_FALSE(refused.valid);
+  EXPECT_NE(refused.reason.find("unstable"), std::string::npos) << refused.reason;
+  o.require_stable = false;
+  const ValidationReport allowed = validate(p->model, p->obstacles, q, tip, o);
+  EXPECT_TRUE(allowed.valid) << allowed.reason;
+  EXPECT_EQ(allowed.stable, std::optional<bool>(false));
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 
 #include "cannula/core/units.h"
 #include "cannula/geometry/obstacle_spec.h"
+#include "cannula/kinematics/cosserat_model.h"
 #include "cannula/kinematics/kinematic_model.h"
 #include "cannula/kinematics/tube_set.h"
 #include "cannula/planner/options.h"
@@ -38,6 +39,8 @@ struct Scene {
   std::vector<kinematics::Tube> tubes;
   /// A physical model's tubes as the scene gives them (empty for circular).
   std::vector<kinematics::PhysicalTube> physical_tubes;
+  /// robot.integration_tolerance and robot.max_step ("cosserat" only).
+  kinematics::CosseratOptions cosserat;
   kinematics::BasePose base;
   double clearance = 0.0;
   std::vector<geometry::ObstacleSpec> obstacles;
@@ -55,7 +58,7 @@ Scene loadScene(const std::string& path);
 /// Same, from text; `path` is used for messages and to resolve obstacle files.
 Scene parseScene(const std::string& text, const std::string& path);
 
-/// The scene's kinematic model: CircularArcModel or BendingModel.
+/// The scene's kinematic model: CircularArcModel, BendingModel or CosseratModel.
 std::unique_ptr<kinematics::KinematicModel> robotModel(const Scene& scene);
 
 /// The targets a batch plans for this scene: `targets`, else `target`.

@@ -70,6 +70,12 @@ class Backbone {
   /// f(q): the tip position, world frame.
   const Eigen::Vector3d& tip() const { return p_W_tip_; }
   const Eigen::Matrix3d& tipFrame() const { return R_W_tip_; }
+  /// How far the model's true curve may lie from these arcs (scene units):
+  /// 0 for models whose backbone is exactly arcs; a smooth curve represented
+  /// by arcs (the cosserat model) sets its estimate, which validation adds
+  /// to every clearance it requires.
+  double uncertainty() const { return uncertainty_; }
+  void setUncertainty(double u) { uncertainty_ = u; }
 
   /// h(q, s) for s in [0, 1] (clamped): the point at arc length s * totalLength().
   Eigen::Vector3d pointAt(double s) const;
@@ -102,6 +108,7 @@ class Backbone {
   double total_length_ = 0.0;
   Eigen::Matrix3d R_W_tip_ = Eigen::Matrix3d::Identity();
   Eigen::Vector3d p_W_tip_ = Eigen::Vector3d::Zero();
+  double uncertainty_ = 0.0;
 };
 
 }  // namespace cannula::kinematics

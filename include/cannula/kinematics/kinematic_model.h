@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 #include <cstddef>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "cannula/kinematics/backbone.h"
@@ -135,6 +136,10 @@ class KinematicModel {
   /// b = constraintBound(). None (0 rows) by default.
   virtual const Eigen::MatrixXd& constraintMatrix() const;
   virtual const Eigen::VectorXd& constraintBound() const;
+  /// Elastic stability of q for models that can snap (CONTRACT section 6):
+  /// true or false; nullopt for models that cannot (circular, bending).
+  virtual std::optional<bool> stable(const Configuration& q) const;
+
   /// Moves q's lengths into the feasible set: the box of tube(i)'s
   /// [min_length, max_length] and the linear constraints. The default clamps
   /// into the box, which is the whole feasible set without constraints; a

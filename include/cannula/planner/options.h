@@ -152,6 +152,10 @@ struct PlannerOptions {
   /// uses (null without a global stage), so a planner made from them shares it.
   std::shared_ptr<const TipTable> tip_table;
 
+  /// A plan the robot model reports elastically unstable (the cosserat
+  /// model: it can snap) counts as valid (CONTRACT section 6). Off by default.
+  bool allow_unstable = false;
+
   // --- Distance fields ("sqp" only) ---
   /// The optimizer's cost sees each mesh, tetmesh and octomap obstacle
   /// through a signed distance field on a grid (geometry::DistanceField),

@@ -42,6 +42,9 @@ struct PlanResult {
   /// The base translation beta_i of each tube, for models that have them
   /// (KinematicModel::translations; CONTRACT section 6); empty otherwise.
   std::vector<double> translations;
+  /// Elastic stability for models that can snap (CONTRACT section 6);
+  /// nullopt otherwise.
+  std::optional<bool> stable;
   Eigen::Vector3d target = Eigen::Vector3d::Zero();
   Eigen::Vector3d tip = Eigen::Vector3d::Zero();
   double tip_error = std::numeric_limits<double>::quiet_NaN();

@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <limits>
+#include <optional>
 #include <string>
 
 #include "cannula/geometry/obstacle_set.h"
@@ -28,6 +29,10 @@ struct ValidationOptions {
   /// not to `accuracy`; obstacles cleared by their bounding box alone add
   /// none) and, for an invalid plan, the first violation found.
   bool certify_only = false;
+  /// A configuration the model reports elastically unstable
+  /// (KinematicModel::stable) is invalid unless this is false
+  /// (planner.allow_unstable).
+  bool require_stable = true;
 };
 
 struct ValidationReport {
@@ -46,6 +51,8 @@ struct ValidationReport {
   double min_clearance = 0.0;
   std::string closest_obstacle;
   std::string reason;  ///< why not valid; empty when valid
+  /// KinematicModel::stable of q (nullopt for models that cannot snap).
+  std::optional<bool> stable;
 };
 
 /// Checks q. The clearance search runs per arc and obstacle over pieces of

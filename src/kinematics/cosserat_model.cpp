@@ -1,0 +1,459 @@
+#include "cannula/kinematics/cosserat_model.h"
+
+#include <Eigen/Geometry>
+#include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace cannula::kinematics {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr int kMaxIntegrations = 80;
+constexpr int kMaxSteps = 20000;  // per integration: stiff or huge inputs fail, never hang
+
+Eigen::Matrix3d rotZ(double a) {
+  const double c = std::cos(a), s = std::sin(a);
+  Eigen::Matrix3d R;
+  R << c, -s, 0, s, c, 0, 0, 0, 1;
+  return R;
+}
+
+// One piece between breakpoints: which tubes are present and precurved
+// there, and whose tip (if any) ends it.
+struct Piece {
+  double start = 0.0, end = 0.0;
+  std::vector<char> present, curved;
+  int tip_tube = -1;      // the tube whose tip is at `end` (the last of several)
+  std::vector<int> tips;  // every tube whose tip is at `end`
+};
+
+// The ODE of the twist on one piece (see the header): state y = (psi, w),
+// and optionally the sensitivities S = d y / d w(0) (2N x N, column-major
+// after y).
+class TwistOde {
+ public:
+  TwistOde(const PhysicalTubeSet& tubes) : n_(tubes.size()) {
+    for (std::size_t j = 0; j < n_; ++j) {
+      const PhysicalTube& t = tubes.physical(j);
+      EI_.push_back(t.bendingStiffness());
+      k_.push_back(t.curvature);
+      a_.push_back(t.bendingStiffness() * t.curvature / t.torsionalStiffness());
+    }
+  }
+  std::size_t n() const { return n_; }
+
+  void setPiece(const Piece& p) {
+    piece_ = &p;
+    den_ = 0.0;
+    for (std::size_t j = 0; j < n_; ++j)
+      if (p.present[j]) den_ += EI_[j];
+  }
+
+  // The curvature vector at psi (frame coordinates).
+  Eigen::Vector2d curvature(const Eigen::Ref<const Eigen::VectorXd>& psi) const {
+    Eigen::Vector2d u = Eigen::Vector2d::Zero();
+    for (std::size_t j = 0; j < n_; ++j)
+      if (piece_->curved[j])
+        u += EI_[j] * k_[j] * Eigen::Vector2d(-std::sin(psi[j]), std::cos(psi[j]));
+    return u / den_;
+  }
+
+  /// Scales every torsional compliance 1 / (G J) (the continuation of
+  /// twist(): 0 is the bending model, 1 the tubes as given).
+  void setCompliance(double scale) { compliance_ = scale; }
+
+  void operator()(const Eigen::VectorXd& y, Eigen::VectorXd& dy, bool sensitivities) const {
+    const auto n = static_cast<Eigen::Index>(n_);
+    dy.setZero(y.size());
+    const Eigen::Vector2d u = curvature(y.head(n));
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const auto J = static_cast<std::size_t>(j);
+      if (!piece_->present[J]) continue;
+      dy[j] = y[n + j];
+      if (piece_->curved[J])
+        dy[n + j] = compliance_ * a_[J] * (std::cos(y[j]) * u.x() + std::sin(y[j]) * u.y());
+    }
+    if (!sensitivities) return;
+    // dS = A S with A = d f / d y: the psi rows copy the w rows of S (tubes
+    // present); the w rows are sum_m d w_j' / d psi_m times the psi rows.
+    const Eigen::Map<const Eigen::MatrixXd> S(y.data() + 2 * n, 2 * n, n);
+    Eigen::Map<Eigen::MatrixXd> dS(dy.data() + 2 * n, 2 * n, n);
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const auto J = static_cast<std::size_t>(j);
+      if (!piece_->present[J]) continue;
+      dS.row(j) = S.row(n + j);
+      if (!piece_->curved[J]) continue;
+      const double c = std::cos(y[j]), s = std::sin(y[j]);
+      const double aj = compliance_ * a_[J];
+      dS.row(n + j) = aj * (-s * u.x() + c * u.y()) * S.row(j);
+      for (Eigen::Index m = 0; m < n; ++m) {
+        const auto M = static_cast<std::size_t>(m);
+        if (!piece_->curved[M]) continue;
+        // d u / d psi_m = g (-cos psi_m, -sin psi_m).
+        const double g = EI_[M] * k_[M] / den_;
+        dS.row(n + j) -= aj * g * (c * std::cos(y[m]) + s * std::sin(y[m])) * S.row(m);
+      }
+    }
+  }
+
+ private:
+  std::size_t n_;
+  std::vector<double> EI_, k_, a_;
+  const Piece* piece_ = nullptr;
+  double den_ = 1.0;
+  double compliance_ = 1.0;
+};
+
+// Dormand-Prince 5(4), error controlled on psi and w (not on the
+// sensitivities): psi absolutely in radians, w scaled by `w_scale` to
+// radians and relative to its size.
+struct Stepper {
+  double tolerance;
+  double w_scale;
+  std::size_t n;
+
+  // One attempted step of size h from y; returns the error ratio (<= 1: accept).
+  double step(const TwistOde& f, const Eigen::VectorXd& y, double h, bool sens,
+              Eigen::VectorXd& out, Eigen::VectorXd k[8]) const {
+    static constexpr double a21 = 1.0 / 5, a31 = 3.0 / 40, a32 = 9.0 / 40, a41 = 44.0 / 45,
+                            a42 = -56.0 / 15, a43 = 32.0 / 9, a51 = 19372.0 / 6561,
+                            a52 = -25360.0 / 2187, a53 = 64448.0 / 6561, a54 = -212.0 / 729,
+                            a61 = 9017.0 / 3168, a62 = -355.0 / 33, a63 = 46732.0 / 5247,
+                            a64 = 49.0 / 176, a65 = -5103.0 / 18656, b1 = 35.0 / 384,
+                            b3 = 500.0 / 1113, b4 = 125.0 / 192, b5 = -2187.0 / 6784,
+                            b6 = 11.0 / 84, e1 = 71.0 / 57600, e3 = -71.0 / 16695, e4 = 71.0 / 1920,
+                            e5 = -17253.0 / 339200, e6 = 22.0 / 525, e7 = -1.0 / 40;
+    Eigen::VectorXd& t = k[7];
+    f(y, k[0], sens);
+    t = y + (h * a21) * k[0];
+    f(t, k[1], sens);
+    t = y + h * (a31 * k[0] + a32 * k[1]);
+    f(t, k[2], sens);
+    t = y + h * (a41 * k[0] + a42 * k[1] + a43 * k[2]);
+    f(t, k[3], sens);
+    t = y + h * (a51 * k[0] + a52 * k[1] + a53 * k[2] + a54 * k[3]);
+    f(t, k[4], sens);
+    t = y + h * (a61 * k[0] + a62 * k[1] + a63 * k[2] + a64 * k[3] + a65 * k[4]);
+    f(t, k[5], sens);
+    out = y + h * (b1 * k[0] + b3 * k[2] + b4 * k[3] + b5 * k[4] + b6 * k[5]);
+    f(out, k[6], sens);
+    double ratio = 0.0;
+    for (std::size_t i = 0; i < 2 * n; ++i) {
+      const auto I = static_cast<Eigen::Index>(i);
+      const double scale = i < n ? 1.0 : w_scale;
+      const double e = h * (e1 * k[0][I] + e3 * k[2][I] + e4 * k[3][I] + e5 * k[4][I] +
+                            e6 * k[5][I] + e7 * k[6][I]);
+      // Angles absolutely (so turning every tube alike changes no step),
+      // rates relative to their size.
+      const double size = i < n ? 0.0 : scale * std::max(std::abs(y[I]), std::abs(out[I]));
+      const double bound = tolerance * (1.0 + size);
+      ratio = std::max(ratio, std::abs(e) * scale / bound);
+    }
+    return std::isfinite(ratio) ? ratio : std::numeric_limits<double>::infinity();
+  }
+};
+
+// The pieces of q from the entry to the distal tip.
+std::vector<Piece> piecesOf(const PhysicalTubeSet& tubes, const Configuration& q,
+                            std::vector<double>& tip_s) {
+  const std::size_t n = tubes.size();
+  tip_s.assign(n, 0.0);
+  double sum = 0.0;
+  for (std::size_t j = 0; j < n; ++j) tip_s[j] = sum += length(q, j);
+  const double end = tip_s[n - 1];
+  std::vector<double> b = {0.0, end};
+  for (std::size_t j = 0; j < n; ++j) {
+    const double c = tip_s[j] - tubes.physical(j).curved_length;
+    if (tip_s[j] > 0.0 && tip_s[j] < end) b.push_back(tip_s[j]);
+    if (c > 0.0 && c < end) b.push_back(c);
+  }
+  std::sort(b.begin(), b.end());
+  b.erase(std::unique(b.begin(), b.end()), b.end());
+  std::vector<Piece> out;
+  for (std::size_t k = 0; k + 1 < b.size(); ++k) {
+    Piece p;
+    p.start = b[k];
+    p.end = b[k + 1];
+    const double mid = 0.5 * (p.start + p.end);
+    p.present.assign(n, 0);
+    p.curved.assign(n, 0);
+    for (std::size_t j = 0; j < n; ++j) {
+      p.present[j] = tip_s[j] > mid;
+      p.curved[j] = p.present[j] && tubes.physical(j).curvature > 0.0 &&
+                    mid > tip_s[j] - tubes.physical(j).curved_length;
+      if (tip_s[j] == p.end) p.tips.push_back(static_cast<int>(j));
+    }
+    out.push_back(p);
+  }
+  return out;
+}
+
+}  // namespace
+
+CosseratModel::CosseratModel(std::vector<PhysicalTube> tubes, BasePose base,
+                             CosseratOptions options)
+    : tubes_(std::move(tubes)), base_(std::move(base)), options_(options) {
+  if (!(options_.tolerance > 0.0 && options_.tolerance < 1.0))
+    throw std::invalid_argument("cosserat: tolerance must be in (0, 1)");
+  if (!(options_.max_step >= 0.0 && std::isfinite(options_.max_step)))
+    throw std::invalid_argument("cosserat: max_step must be a finite number >= 0");
+  if (!(options_.residual_tolerance > 0.0 && std::isfinite(options_.residual_tolerance)))
+    throw std::invalid_argument("cosserat: residual_tolerance must be positive");
+  if (options_.max_iterations < 1)
+    throw std::invalid_argument("cosserat: max_iterations must be at least 1");
+  max_step_ = options_.max_step;
+  if (max_step_ == 0.0) {
+    double k = 0.0, longest = 0.0;
+    for (std::size_t j = 0; j < tubes_.size(); ++j) {
+      k = std::max(k, tubes_.physical(j).curvature);
+      longest = std::max(longest, tubes_.physical(j).length);
+    }
+    max_step_ = k > 0.0 ? 0.05 / k : 0.1 * longest;
+  }
+}
+
+TwistSolution CosseratModel::twist(const Configuration& q) const {
+  checkConfigurationSize(q, tubes_.size(), "CosseratModel::twist");
+  const std::size_t n = tubes_.size();
+  const auto N = static_cast<Eigen::Index>(n);
+  std::vector<double> tip_s;
+  const std::vector<Piece> pieces = piecesOf(tubes_, q, tip_s);
+  const std::vector<double> beta = tubes_.translations(q);
+  const double L = std::max(tip_s[n - 1], 1e-300);
+  TwistOde ode(tubes_);
+  Stepper stepper{options_.tolerance, L, n};
+
+  // Integrates from the entry with initial rates x: the residuals, their
+  // Jacobian, and (record) the nodes at most max_step apart with the
+  // running determinant of d w / d x (rows frozen at each tube's tip).
+  TwistSolution sol;
+  int integrations = 0;
+  const auto integrate = [&](const Eigen::VectorXd& x, Eigen::VectorXd& r, Eigen::MatrixXd& J,
+                             bool record) {
+    // A bounded effort: a configuration the shooting cannot solve in this
+    // many integrations is infeasible (an answer within milliseconds).
+    if (++integrations > kMaxIntegrations) return false;
+    const bool sens = true;
+    Eigen::VectorXd y = Eigen::VectorXd::Zero(2 * N + 2 * N * N);
+    for (Eigen::Index j = 0; j < N; ++j) {
+      y[j] = rotation(q, static_cast<std::size_t>(j)) - beta[static_cast<std::size_t>(j)] * x[j];
+      y[N + j] = x[j];
+      y[2 * N + j * 2 * N + j] = -beta[static_cast<std::size_t>(j)];  // d psi_j / d x_j
+      y[2 * N + j * 2 * N + N + j] = 1.0;                             // d w_j / d x_j
+    }
+    r.resize(N);
+    J.resize(N, N);
+    Eigen::MatrixXd frozen(N, N);  // d w / d x, rows frozen at the tips
+    std::vector<char> ended(n, 0);
+    const auto freeze = [&](int j) {
+      const Eigen::Map<const Eigen::MatrixXd> S(y.data() + 2 * N, 2 * N, N);
+      r[j] = y[N + j];
+      J.row(j) = S.row(N + j);
+      ended[static_cast<std::size_t>(j)] = 1;
+    };
+    const auto runningDeterminant = [&]() {
+      const Eigen::Map<const Eigen::MatrixXd> S(y.data() + 2 * N, 2 * N, N);
+      for (Eigen::Index j = 0; j < N; ++j)
+        if (ended[static_cast<std::size_t>(j)])
+          frozen.row(j) = J.row(j);
+        else
+          frozen.row(j) = S.row(N + j);
+      return frozen.determinant();
+    };
+    // Tubes whose tip is at the entry.
+    for (std::size_t j = 0; j < n; ++j)
+      if (tip_s[j] <= 0.0) freeze(static_cast<int>(j));
+    if (record) {
+      sol.s.assign(1, 0.0);
+      sol.psi.assign(1, y.head(N));
+      sol.w.assign(1, y.segment(N, N));
+      sol.min_determinant = runningDeterminant();
+    }
+    Eigen::VectorXd k[8], next;
+    double h = max_step_;
+    int attempts = 0;  // steps tried, this integration
+    for (const Piece& p : pieces) {
+      ode.setPiece(p);
+      double s = p.start;
+      while (s < p.end) {
+        if (++attempts > kMaxSteps) return false;
+        const double step = std::min(h, p.end - s);
+        const double ratio = stepper.step(ode, y, step, sens, next, k);
+        if (!(ratio <= 1.0)) {
+          h = step * std::max(0.1, 0.9 * std::pow(ratio, -0.2));
+          if (!(h > 1e-14 * L)) return false;
+          continue;
+        }
+        y = next;
+        s = step == p.end - s ? p.end : s + step;
+        h = step * std::min(5.0, std::max(0.2, 0.9 * std::pow(std::max(ratio, 1e-10), -0.2)));
+        if (record) {
+          sol.s.push_back(s);
+          sol.psi.push_back(y.head(N));
+          sol.w.push_back(y.segment(N, N));
+          if (s < p.end) sol.min_determinant = std::min(sol.min_determinant, runningDeterminant());
+        }
+      }
+      for (int j : p.tips) freeze(j);
+      if (record) sol.min_determinant = std::min(sol.min_determinant, runningDeterminant());
+    }
+    for (std::size_t j = 0; j < n; ++j)
+      if (!ended[j]) freeze(static_cast<int>(j));
+    return r.allFinite() && J.allFinite();
+  };
+
+  // Newton's method from x at the ODE's current compliance, damped by
+  // halving; true when the residual is within tolerance.
+  Eigen::VectorXd r;
+  Eigen::MatrixXd J;
+  int it = 0;
+  const auto newton = [&](Eigen::VectorXd& x) {
+    if (!integrate(x, r, J, false)) return false;
+    double norm = r.cwiseAbs().maxCoeff() * L;
+    for (int k = 0; norm > options_.residual_tolerance; ++k) {
+      if (k >= options_.max_iterations) return false;
+      ++it;
+      const Eigen::FullPivLU<Eigen::MatrixXd> lu(J);
+      if (lu.rank() < N) return false;
+      const Eigen::VectorXd dx = lu.solve(-r);
+      double t = 1.0;
+      bool moved = false;
+      for (int h = 0; h < 8 && !moved; ++h, t *= 0.5) {
+        Eigen::VectorXd r2;
+        Eigen::MatrixXd J2;
+        const Eigen::VectorXd x2 = x + t * dx;
+        if (!integrate(x2, r2, J2, false)) continue;
+        const double n2 = r2.cwiseAbs().maxCoeff() * L;
+        if (n2 < norm) {
+          x = x2, r = r2, J = J2, norm = n2;
+          moved = true;
+        }
+      }
+      if (!moved) return false;
+    }
+    return true;
+  };
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(N);
+  bool solved = newton(x);
+  if (!solved) {
+    // Continuation in the torsional compliance from the bending model's
+    // solution (twist rates 0 as compliance -> 0), warm-starting each step
+    // from the last with rates scaled like the compliance.
+    x.setZero();
+    double previous = 0.0;
+    solved = true;
+    for (const double scale : {1e-4, 1e-3, 1e-2, 0.03, 0.1, 0.2, 0.4, 0.7, 1.0}) {
+      if (previous > 0.0) x *= scale / previous;
+      ode.setCompliance(scale);
+      if (!newton(x)) {
+        solved = false;
+        break;
+      }
+      previous = scale;
+    }
+    ode.setCompliance(1.0);
+  }
+  sol.iterations = it;
+  sol.initial_rate = x;
+  if (!solved) return sol;
+  // The final integration, recorded: the same steps as the last evaluation
+  // of x (the step sequence depends on x alone), so the same residual.
+  if (!integrate(x, r, J, true)) return sol;
+  sol.residual = r.cwiseAbs().maxCoeff() * L;
+  sol.converged = sol.residual <= options_.residual_tolerance;
+  sol.stable = sol.converged && sol.min_determinant > 0.0;
+  return sol;
+}
+
+Backbone CosseratModel::backboneOf(const Configuration& q, const TwistSolution& sol) const {
+  Backbone out;
+  const std::size_t n = tubes_.size();
+  if (!sol.converged || sol.s.size() < 2) {
+    Arc arc;
+    arc.R_WS = base_.R_WB;
+    arc.p_WS = base_.p_WB;
+    arc.length = sol.s.empty() ? 0.0 : sol.s.back();
+    if (!sol.converged) {
+      arc.p_WS.setConstant(kNaN);
+      out.appendArc(arc);
+      out.setTip(base_.R_WB, Eigen::Vector3d::Constant(kNaN));
+      out.setUncertainty(kNaN);
+      return out;
+    }
+    arc.tube = n - 1;
+    out.appendArc(arc);
+    out.setTip(
+        base_.R_WB * rotZ(sol.psi.empty() ? 0.0 : sol.psi.back()[static_cast<Eigen::Index>(n - 1)]),
+        base_.p_WB);
+    return out;
+  }
+  std::vector<double> tip_s;
+  const std::vector<Piece> pieces = piecesOf(tubes_, q, tip_s);
+  TwistOde ode(tubes_);
+  // Two second-order chains: midpoint curvature (the backbone) and the mean
+  // of the end curvatures (the comparison for the uncertainty).
+  Eigen::Matrix3d F = base_.R_WB, G = base_.R_WB;
+  Eigen::Vector3d p = base_.p_WB, g = base_.p_WB;
+  double gap = 0.0;
+  std::size_t piece = 0;
+  // At most about a million arcs, whatever max_step says.
+  const double arc_step = std::max(max_step_, sol.s.back() / 1e6);
+  const auto arcOf = [](const Eigen::Matrix3d& frame, const Eigen::Vector3d& at,
+                        const Eigen::Vector2d& u, double h, double& phi) {
+    Arc arc;
+    const double k = u.norm();
+    phi = k > 0.0 ? std::atan2(-u.x(), u.y()) : 0.0;
+    arc.R_WS = frame * rotZ(phi);
+    arc.p_WS = at;
+    arc.curvature = k;
+    arc.length = h;
+    return arc;
+  };
+  for (std::size_t i = 0; i + 1 < sol.s.size(); ++i) {
+    const double a = sol.s[i], b = sol.s[i + 1], h = b - a;
+    if (!(h > 0.0)) continue;
+    while (piece + 1 < pieces.size() && pieces[piece].end <= 0.5 * (a + b)) ++piece;
+    ode.setPiece(pieces[piece]);
+    std::size_t outer = n - 1;
+    for (std::size_t j = 0; j < n; ++j)
+      if (pieces[piece].present[j]) {
+        outer = j;
+        break;
+      }
+    // psi between the nodes by cubic Hermite interpolation of psi and w.
+    const auto psiAt = [&](double tau) -> Eigen::VectorXd {
+      const double t2 = tau * tau, t3 = t2 * tau;
+      return (2 * t3 - 3 * t2 + 1) * sol.psi[i] + (t3 - 2 * t2 + tau) * h * sol.w[i] +
+             (-2 * t3 + 3 * t2) * sol.psi[i + 1] + (t3 - t2) * h * sol.w[i + 1];
+    };
+    const int m = static_cast<int>(std::min(1e6, std::ceil(h / arc_step - 1e-9)));
+    const double sub = h / std::max(1, m);
+    for (int k = 0; k < std::max(1, m); ++k) {
+      const double t0 = double(k) / std::max(1, m), t1 = double(k + 1) / std::max(1, m);
+      const Eigen::Vector2d u = ode.curvature(psiAt(0.5 * (t0 + t1)));
+      const Eigen::Vector2d u_ends = 0.5 * (ode.curvature(psiAt(t0)) + ode.curvature(psiAt(t1)));
+      double phi = 0.0, phi2 = 0.0;
+      Arc arc = arcOf(F, p, u, sub, phi);
+      arc.tube = outer;
+      p = arc.point(sub);
+      F = arc.frame(sub) * rotZ(-phi);
+      out.appendArc(arc);
+      const Arc other = arcOf(G, g, u_ends, sub, phi2);
+      g = other.point(sub);
+      G = other.frame(sub) * rotZ(-phi2);
+      gap = std::max(gap, (p - g).norm());
+    }
+  }
+  out.setTip(F * rotZ(sol.psi.back()[static_cast<Eigen::Index>(n - 1)]), p);
+  out.setUncertainty(2.0 * gap + options_.tolerance * sol.s.back());
+  return out;
+}
+
+Backbone CosseratModel::backbone(const Configuration& q) const { return backboneOf(q, twist(q)); }
+
+}  // namespace cannula::kinematics

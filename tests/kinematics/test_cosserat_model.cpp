@@ -1,0 +1,200 @@
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <random>
+
+#include "cannula/core/math.h"
+#include "cannula/kinematics/bending_model.h"
+#include "cannula/kinematics/cosserat_model.h"
+
+namespace cannula::kinematics {
+namespace {
+
+PhysicalTube tube(double length, double curved_length, double radius, double od, double id,
+                  double E = 60e9) {
+  PhysicalTube t;
+  t.length = length;
+  t.curved_length = curved_length;
+  t.curvature = radius > 0.0 ? 1.0 / radius : 0.0;
+  t.outer_diameter = od;
+  t.inner_diameter = id;
+  t.youngs_modulus = E;
+  t.shear_modulus = defaultShearModulus(E);
+  return t;
+}
+
+BasePose upright() {
+  const Eigen::Vector3d ref(1, 0, 0);
+  return BasePose::fromDirection({0, 0, 0}, {0, 0, 1}, &ref);
+}
+
+// The nitinol set of assets/example/nitinol-bending.json.
+std::vector<PhysicalTube> nitinol(double shear_factor = 1.0) {
+  std::vector<PhysicalTube> t = {tube(20, 20, 10, 0.239, 0.201), tube(40, 20, 5, 0.16, 0.127),
+                                 tube(60, 20, 2, 0.086, 0.058)};
+  for (auto& x : t) x.shear_modulus *= shear_factor;
+  return t;
+}
+
+Configuration config(double l1, double a1, double l2, double a2, double l3, double a3) {
+  Configuration q(6);
+  q << l1, a1, l2, a2, l3, a3;
+  return q;
+}
+
+TEST(CosseratModel, OneTubeIsItsOwnArc) {
+  const CosseratModel c({tube(20, 20, 5, 1.0, 0.8)}, upright());
+  const BendingModel b({tube(20, 20, 5, 1.0, 0.8)}, upright());
+  Configuration q(2);
+  q << 7.0, 1.3;
+  const TwistSolution s = c.twist(q);
+  ASSERT_TRUE(s.converged);
+  EXPECT_TRUE(s.stable);
+  EXPECT_LT((c.tip(q) - b.tip(q)).norm(), 1e-10);
+  // No other tube: no torque, no twist.
+  for (const auto& w : s.w) EXPECT_LT(std::abs(w[0]), 1e-12);
+}
+
+TEST(CosseratModel, TwoIdenticalTubesRotatedPiApartStayStraight) {
+  const PhysicalTube t = tube(15, 15, 4, 1.0, 0.8);
+  const CosseratModel model({t, t}, upright());
+  Configuration q(4);
+  q << 9.0, 0.4, 0.0, 0.4 + kPi;  // tips together, bases together
+  const TwistSolution s = model.twist(q);
+  ASSERT_TRUE(s.converged);
+  const Eigen::Vector3d tip = model.backboneOf(q, s).tip();
+  EXPECT_LT((tip - Eigen::Vector3d(0, 0, 9.0)).norm(), 1e-10);
+}
+
+TEST(CosseratModel, ConvergesToBendingAsTheShearModulusGrows) {
+  const BendingModel bending(nitinol(), upright());
+  const std::vector<Configuration> qs = {config(8, 0.3, 12, 2.0, 6, 4.1),
+                                         config(15, 5.0, 5, 1.0, 10, 2.5),
+                                         config(3, 1.0, 18, 3.3, 15, 0.2)};
+  double previous = 0.0;
+  for (const double factor : {1e3, 1e4, 1e5}) {
+    const CosseratModel model(nitinol(factor), upright());
+    double worst = 0.0;
+    for (const Configuration& q : qs) {
+      const TwistSolution s = model.twist(q);
+      ASSERT_TRUE(s.converged) << factor;
+      worst = std::max(worst, (model.backboneOf(q, s).tip() - bending.tip(q)).norm());
+    }
+    if (previous > 0.0) {
+      // Compliance 1/G ten times smaller, error about ten times smaller.
+      EXPECT_GT(previous / worst, 7.0) << factor;
+      EXPECT_LT(previous / worst, 13.0) << factor;
+    }
+    previous = worst;
+  }
+  EXPECT_LT(previous, 1e-2);
+}
+
+TEST(CosseratModel, TheTipsAreTorqueFreeAtTheSolution) {
+  const CosseratModel model(nitinol(), upright());
+  std::mt19937_64 rng(4);
+  for (int k = 0; k < 20; ++k) {
+    Configuration q(6);
+    for (std::size_t i = 0; i < 3; ++i) {
+      std::uniform_real_distribution<double> l(0.0, model.tube(i).max_length), a(0.0, kTwoPi);
+      length(q, i) = l(rng);
+      rotation(q, i) = a(rng);
+    }
+    const TwistSolution s = model.twist(q);
+    ASSERT_TRUE(s.converged) << k;
+    EXPECT_LE(s.residual, model.options().residual_tolerance);
+    // Independently of the residual: w at each tip node is 0.
+    double tip_s = 0.0;
+    for (std::size_t j = 0; j < 3; ++j) {
+      tip_s += length(q, j);
+      for (std::size_t i = 0; i < s.s.size(); ++i)
+        if (s.s[i] == tip_s) {
+          EXPECT_LT(std::abs(s.w[i][static_cast<Eigen::Index>(j)]) * 60, 1e-9);
+        }
+    }
+  }
+}
+
+TEST(CosseratModel, MirrorAndRotationSymmetries) {
+  const CosseratModel model(nitinol(), upright());
+  const Configuration q = config(8, 0.3, 12, 2.0, 6, 4.1);
+  const Eigen::Vector3d tip = model.tip(q);
+  Configuration m = q, r = q;
+  for (std::size_t i = 0; i < 3; ++i) {
+    rotation(m, i) = -rotation(q, i);
+    rotation(r, i) += 0.9;
+  }
+  EXPECT_LT((model.tip(m) - Eigen::Vector3d(tip.x(), -tip.y(), tip.z())).norm(), 1e-8);
+  EXPECT_LT((model.tip(r) - Eigen::AngleAxisd(0.9, Eigen::Vector3d::UnitZ()) * tip).norm(), 1e-8);
+}
+
+// Two tubes that overlap over their whole curved length L, bases at the
+// entry (no transmission), rotated pi apart: theta = pi is an equilibrium,
+// stable exactly when L sqrt((1 + nu) k1 k2) < pi / 2 (Dupont et al. 2010;
+// nu = 0.3 for the contract's default shear modulus).
+bool stableAt(double lambda, double k1, double k2) {
+  const double L = lambda / std::sqrt(1.3 * k1 * k2);
+  const CosseratModel model({tube(L, L, 1.0 / k1, 1.0, 0.8), tube(L, L, 1.0 / k2, 0.7, 0.5, 80e9)},
+                            upright());
+  Configuration q(4);
+  q << L, 0.0, 0.0, kPi;
+  const TwistSolution s = model.twist(q);
+  EXPECT_TRUE(s.converged) << lambda;
+  return s.stable;
+}
+
+TEST(CosseratStability, ReproducesTheTwoTubeThreshold) {
+  for (const auto& [k1, k2] : {std::pair{0.1, 0.2}, std::pair{0.05, 0.3}}) {
+    EXPECT_TRUE(stableAt(0.95 * kPi / 2, k1, k2));
+    EXPECT_FALSE(stableAt(1.05 * kPi / 2, k1, k2));
+    // Bisection of the flip: at pi / 2 to 1e-3.
+    double lo = 0.9 * kPi / 2, hi = 1.1 * kPi / 2;
+    for (int i = 0; i < 12; ++i) {
+      const double mid = 0.5 * (lo + hi);
+      (stableAt(mid, k1, k2) ? lo : hi) = mid;
+    }
+    EXPECT_NEAR(0.5 * (lo + hi), kPi / 2, 1e-3 * kPi / 2);
+  }
+  // Aligned tubes (theta = 0) are stable however long.
+  const double L = 3.0 / std::sqrt(1.3 * 0.02);
+  const CosseratModel model({tube(L, L, 10, 1.0, 0.8), tube(L, L, 5, 0.7, 0.5)}, upright());
+  Configuration q(4);
+  q << L, 0.0, 0.0, 0.0;
+  EXPECT_TRUE(model.twist(q).stable);
+}
+
+TEST(CosseratModel, TheUncertaintyCoversAChainSixteenTimesFiner) {
+  CosseratOptions fine;
+  fine.tolerance = 1e-11;
+  fine.max_step = 0.05 / 0.5 / 16.0;  // the default step (r = 2) over 16
+  const CosseratModel coarse_model(nitinol(), upright());
+  const CosseratModel fine_model(nitinol(), upright(), fine);
+  for (const Configuration& q :
+       {config(8, 0.3, 12, 2.0, 6, 4.1), config(15, 5.0, 5, 1.0, 10, 2.5)}) {
+    const Backbone coarse = coarse_model.backbone(q), reference = fine_model.backbone(q);
+    ASSERT_GT(coarse.uncertainty(), 0.0);
+    EXPECT_LT(coarse.uncertainty(), 1e-3);  // small against any clearance that matters
+    ASSERT_NEAR(coarse.totalLength(), reference.totalLength(), 1e-9);
+    double worst = 0.0;
+    for (int k = 0; k <= 400; ++k) {
+      const double s = k / 400.0;
+      worst = std::max(worst, (coarse.pointAt(s) - reference.pointAt(s)).norm());
+    }
+    EXPECT_LE(worst, coarse.uncertainty()) << worst << " vs " << coarse.uncertainty();
+  }
+}
+
+TEST(CosseratModel, ANonConvergentShootingHasNoBackbone) {
+  CosseratOptions o;
+  o.max_iterations = 1;
+  o.residual_tolerance = 1e-15;
+  const CosseratModel model(nitinol(0.01), upright(), o);
+  const Configuration q = config(15, 0.0, 15, kPi, 15, 1.0);
+  const TwistSolution s = model.twist(q);
+  ASSERT_FALSE(s.converged);
+  EXPECT_FALSE(model.backboneOf(q, s).tip().allFinite());
+}
+
+}  // namespace
+}  // namespace cannula::kinematics
