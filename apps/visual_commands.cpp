@@ -19,6 +19,7 @@ namespace {
 const evaluation::ProblemOptions kNoFields = [] {
   evaluation::ProblemOptions o;
   o.distance_fields = false;
+  o.global_stage = false;
   o.field_cache = false;
   return o;
 }();

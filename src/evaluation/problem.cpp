@@ -80,8 +80,19 @@ DiskCache tableCache(const io::Scene& scene, const ProblemOptions& options) {
                    options.field_cache_max_bytes);
 }
 
+namespace {
+
+// The scene as the Problem keeps it: without a global stage when the
+// options say the problem will not plan.
+io::Scene problemScene(io::Scene scene, const ProblemOptions& options) {
+  if (!options.global_stage) scene.planner.global_samples = 0;
+  return scene;
+}
+
+}  // namespace
+
 Problem::Problem(io::Scene s, const ProblemOptions& options)
-    : scene(std::move(s)),
+    : scene(problemScene(std::move(s), options)),
       model_storage(io::robotModel(scene)),
       model(*model_storage),
       obstacles(exactObstacles(scene, options)),

@@ -313,10 +313,33 @@ void writeHeader(std::ostream& o, const std::string& title, const PlanView& pv) 
   o << "<text class=\"numbers\" x=\"" << f(kGap, 0) << "\" y=\"46\" font-size=\"13\" fill=\"#222\">"
     << xmlEscape(detail::headerNumbers(plan, pv.scene.units, pv.scene.planner.tolerance))
     << "</text>\n";
-  if (!plan.success() && !plan.reason.empty())
-    o << "<text class=\"reason\" x=\"" << f(kGap, 0)
-      << "\" y=\"60\" font-size=\"11\" fill=\"#c62828\">reason: " << xmlEscape(plan.reason)
-      << "</text>\n";
+  // A plan drawn with another scene's model (a plan of the circular model
+  // replayed on physical tubes): say where this model puts the tip, as the
+  // numbers above are the plan's own.
+  std::string note;
+  if (plan.hasAttempt()) {
+    const Eigen::Vector3d tip = pv.backbone.tip();
+    if (!tip.allFinite()) {
+      note = std::string("this scene's model (") + pv.model.name() +
+             ") has no backbone for these tube values";
+    } else if ((tip - plan.tip).norm() > 1e-6 * std::max(1.0, plan.tip.norm())) {
+      note = std::string("this scene's model (") + pv.model.name() + ") puts the tip " +
+             g((tip - plan.target).norm(), 4) + " " + pv.scene.units +
+             " from the target; the numbers above are the plan's";
+    }
+  }
+  // One line below the numbers (the header has room for one): the reason
+  // of a failed plan, then the note.
+  const bool reason = !plan.success() && !plan.reason.empty();
+  if (reason || !note.empty()) {
+    o << "<text class=\"" << (reason ? "reason" : "replay") << "\" x=\"" << f(kGap, 0)
+      << "\" y=\"60\" font-size=\"11\" fill=\"" << (reason ? "#c62828" : "#b35900") << "\">"
+      << (reason ? "reason: " + xmlEscape(plan.reason) : "");
+    if (!note.empty())
+      o << (reason ? "  \xC2\xB7  " : "") << "<tspan class=\"replay\" fill=\"#b35900\">"
+        << xmlEscape(note) << "</tspan>";
+    o << "</text>\n";
+  }
   o << "</g>\n";
 }
 

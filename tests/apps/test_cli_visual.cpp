@@ -145,4 +145,25 @@ TEST(CliVisual, PlanFigureIsWrittenBesideThePlan) {
   EXPECT_FALSE(exists(dir.file("f3.png")));
 }
 
+TEST(CliVisual, RenderUnderAnotherModelSaysWhereItsTipGoes) {
+  // A circular plan drawn with the physical tubes (README, "Robot models").
+  cannula::test::TempDir dir;
+  const std::string assets = std::string(CANNULA_ASSETS_DIR) + "/example/";
+  ASSERT_EQ(runCli("plan " + assets + "nitinol-circular.json -q -o " + dir.file("p.json")).code, 0);
+  for (const char* model : {"circular", "bending", "cosserat"}) {
+    const std::string svg = dir.file(std::string(model) + ".svg");
+    ASSERT_EQ(runCli("render " + dir.file("p.json") + " --scene " + assets + "nitinol-" + model +
+                     ".json -o " + svg)
+                  .code,
+              0)
+        << model;
+    const std::string text = cannula::test::readText(svg);
+    const bool noted = text.find("class=\"replay\"") != std::string::npos;
+    EXPECT_EQ(noted, std::string(model) != "circular") << model;
+    if (noted) {
+      EXPECT_NE(text.find(std::string("model (") + model + ") puts the tip"), std::string::npos);
+    }
+  }
+}
+
 }  // namespace

@@ -36,6 +36,11 @@ struct ProblemOptions {
   /// Size bound of the cache folder, least recently used entries evicted
   /// beyond it (0: none).
   std::uint64_t field_cache_max_bytes = kDefaultCacheMaxBytes;
+  /// Build (or read from the cache) the global stage's table of the robot
+  /// when the method uses one. Off for work that never plans (export,
+  /// render), where a cosserat robot's table would cost a shooting solve
+  /// per sample.
+  bool global_stage = true;
 };
 
 /// The cache a Problem of `scene` uses under `options`: disabled when the
