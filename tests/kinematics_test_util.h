@@ -17,6 +17,22 @@ inline kinematics::Tube curved(double r) {
   return t;
 }
 
+/// A tube of a physical model: total and precurved length, radius of
+/// curvature (0: straight), diameters, Young's modulus and the contract's
+/// default shear modulus.
+inline kinematics::PhysicalTube physicalTube(double length, double curved_length, double radius,
+                                             double od, double id, double E = 60e9) {
+  kinematics::PhysicalTube t;
+  t.length = length;
+  t.curved_length = curved_length;
+  t.curvature = radius > 0.0 ? 1.0 / radius : 0.0;
+  t.outer_diameter = od;
+  t.inner_diameter = id;
+  t.youngs_modulus = E;
+  t.shear_modulus = kinematics::defaultShearModulus(E);
+  return t;
+}
+
 /// Lengths uniform in [min_length, max_length] (default [0.05, 12]),
 /// rotations in [0, 2 pi), tube by tube.
 inline kinematics::Configuration randomConfiguration(std::size_t tubes, std::mt19937_64& rng,

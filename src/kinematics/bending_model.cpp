@@ -7,7 +7,11 @@
 #include <stdexcept>
 #include <string>
 
+#include "curvature_arcs.h"
+
 namespace cannula::kinematics {
+
+using detail::rotZ;
 
 namespace {
 
@@ -15,13 +19,6 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 [[noreturn]] void badTube(std::size_t i, const std::string& what) {
   throw std::invalid_argument("tube " + std::to_string(i + 1) + ": " + what);
-}
-
-Eigen::Matrix3d rotZ(double a) {
-  const double c = std::cos(a), s = std::sin(a);
-  Eigen::Matrix3d R;
-  R << c, -s, 0, s, c, 0, 0, 0, 1;
-  return R;
 }
 
 // The integrals over t in [0, T] of an arc of curvature k that the
@@ -294,16 +291,11 @@ void BendingModel::backbone(const Configuration& q, Workspace& workspace, Backbo
   Eigen::Matrix3d F = base_.R_WB;  // the torsion-free frame
   Eigen::Vector3d p = base_.p_WB;
   for (const Segment& seg : w.segments) {
-    const double k = seg.u.norm();
-    const double phi = k > 0.0 ? std::atan2(-seg.u.x(), seg.u.y()) : 0.0;
-    Arc arc;
-    arc.R_WS = F * rotZ(phi);
-    arc.p_WS = p;
-    arc.curvature = k;
-    arc.length = seg.end - seg.start;
+    double phi = 0.0;
+    Arc arc = detail::curvatureArc(F, p, seg.u, seg.end - seg.start, phi);
     arc.tube = seg.outer;
     p = arc.point(arc.length);
-    F = arc.frame(arc.length) * rotZ(-phi);
+    F = detail::frameAfter(arc, phi);
     out.appendArc(arc);
   }
   out.setTip(F * rotZ(rotation(q, tubes_.size() - 1)), p);
@@ -339,8 +331,7 @@ const BackboneDerivatives* BendingModel::derivatives(const Configuration& q,
       J.dL_(k, lengthIndex(static_cast<std::size_t>(i))) -= 1;
     // du / d alpha_j in frame coordinates, turned into the arc's start frame
     // (which is the frame turned by phi about z).
-    const double kappa = seg.u.norm();
-    const double phi = kappa > 0.0 ? std::atan2(-seg.u.x(), seg.u.y()) : 0.0;
+    const double phi = detail::bendingDirection(seg.u);
     const double c = std::cos(phi), s = std::sin(phi);
     const double mid = 0.5 * (seg.start + seg.end);
     double tip_s = 0.0;

@@ -8,20 +8,17 @@
 #include <stdexcept>
 #include <string>
 
+#include "curvature_arcs.h"
+
 namespace cannula::kinematics {
+
+using detail::rotZ;
 
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr int kMaxIntegrations = 80;
 constexpr int kMaxSteps = 20000;  // per integration: stiff or huge inputs fail, never hang
-
-Eigen::Matrix3d rotZ(double a) {
-  const double c = std::cos(a), s = std::sin(a);
-  Eigen::Matrix3d R;
-  R << c, -s, 0, s, c, 0, 0, 0, 1;
-  return R;
-}
 
 // One piece between breakpoints: which tubes are present and precurved
 // there, and whose tip (if any) ends it.
@@ -403,17 +400,6 @@ Backbone CosseratModel::backboneOf(const Configuration& q, const TwistSolution& 
   std::size_t piece = 0;
   // At most about a million arcs, whatever max_step says.
   const double arc_step = std::max(max_step_, sol.s.back() / 1e6);
-  const auto arcOf = [](const Eigen::Matrix3d& frame, const Eigen::Vector3d& at,
-                        const Eigen::Vector2d& u, double h, double& phi) {
-    Arc arc;
-    const double k = u.norm();
-    phi = k > 0.0 ? std::atan2(-u.x(), u.y()) : 0.0;
-    arc.R_WS = frame * rotZ(phi);
-    arc.p_WS = at;
-    arc.curvature = k;
-    arc.length = h;
-    return arc;
-  };
   for (std::size_t i = 0; i + 1 < sol.s.size(); ++i) {
     const double a = sol.s[i], b = sol.s[i + 1], h = b - a;
     if (!(h > 0.0)) continue;
@@ -438,14 +424,14 @@ Backbone CosseratModel::backboneOf(const Configuration& q, const TwistSolution& 
       const Eigen::Vector2d u = ode.curvature(psiAt(0.5 * (t0 + t1)));
       const Eigen::Vector2d u_ends = 0.5 * (ode.curvature(psiAt(t0)) + ode.curvature(psiAt(t1)));
       double phi = 0.0, phi2 = 0.0;
-      Arc arc = arcOf(F, p, u, sub, phi);
+      Arc arc = detail::curvatureArc(F, p, u, sub, phi);
       arc.tube = outer;
       p = arc.point(sub);
-      F = arc.frame(sub) * rotZ(-phi);
+      F = detail::frameAfter(arc, phi);
       out.appendArc(arc);
-      const Arc other = arcOf(G, g, u_ends, sub, phi2);
+      const Arc other = detail::curvatureArc(G, g, u_ends, sub, phi2);
       g = other.point(sub);
-      G = other.frame(sub) * rotZ(-phi2);
+      G = detail::frameAfter(other, phi2);
       gap = std::max(gap, (p - g).norm());
     }
   }

@@ -8,21 +8,14 @@
 #include "cannula/kinematics/bending_model.h"
 #include "cannula/kinematics/kinematic_model.h"
 #include "finite_difference.h"
+#include "kinematics_test_util.h"
 
 namespace cannula::kinematics {
 namespace {
 
 PhysicalTube tube(double length, double curved_length, double radius, double od, double id,
                   double E = 50e9) {
-  PhysicalTube t;
-  t.length = length;
-  t.curved_length = curved_length;
-  t.curvature = radius > 0.0 ? 1.0 / radius : 0.0;
-  t.outer_diameter = od;
-  t.inner_diameter = id;
-  t.youngs_modulus = E;
-  t.shear_modulus = defaultShearModulus(E);
-  return t;
+  return test::physicalTube(length, curved_length, radius, od, id, E);
 }
 
 Tube circular(double radius) {
