@@ -189,5 +189,27 @@ TEST(CosseratModel, ANonConvergentShootingHasNoBackbone) {
   EXPECT_FALSE(model.backboneOf(q, s).tip().allFinite());
 }
 
+TEST(CosseratModel, ItsTipJacobianTendsToTheBendingModelsClosedForm) {
+  // The cosserat model's derivatives are central differences of its tip
+  // (KinematicModel's default); stiff in torsion, they must approach the
+  // bending model's closed-form Jacobian, the error shrinking like 1/G.
+  // (At a configuration where no breakpoint sits at the entry: there the
+  // backbone has a kink, and one-sided derivatives differ.)
+  const BendingModel bending(nitinol(), upright());
+  const Configuration q = config(8, 0.3, 11, 2.0, 6, 4.1);
+  const Eigen::MatrixXd closed = bending.tipJacobian(q, 1.0);
+  double previous = 0.0;
+  for (const double factor : {1e4, 1e5}) {
+    const CosseratModel model(nitinol(factor), upright());
+    ASSERT_FALSE(model.hasAnalyticJacobian());
+    const double error = (model.tipJacobian(q, 1.0) - closed).cwiseAbs().maxCoeff();
+    if (previous > 0.0) {
+      EXPECT_LT(error, 0.15 * previous) << factor;
+    }
+    previous = error;
+  }
+  EXPECT_LT(previous, 0.01);  // measured 0.0045 at G x 1e5 (0.045 at 1e4)
+}
+
 }  // namespace
 }  // namespace cannula::kinematics
