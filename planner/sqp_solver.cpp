@@ -86,7 +86,6 @@ SolveOutcome sqpSolve(const SolveContext& context, Eigen::VectorXd q) {
   }
   context.bounds.project(q);  // a feasible start (box and constraints)
   std::vector<double> x(q.data(), q.data() + n);
-  for (unsigned i = 0; i < n; ++i) x[i] = std::min(std::max(x[i], lower[i]), upper[i]);
 
   nlopt_opt opt = nlopt_create(NLOPT_LD_SLSQP, n);
   SqpData data(context);

@@ -281,7 +281,7 @@ ValidationReport validate(const kinematics::KinematicModel& model,
     report.lengths_ok = bad_constraint < 0;
   }
 
-  report.stable = model.stable(q);
+  report.stable = backbone.stable();
   const bool stable_ok = !report.stable || *report.stable || !options.require_stable;
 
   report.min_clearance = std::numeric_limits<double>::infinity();

@@ -84,6 +84,7 @@ void Backbone::clear() {
   R_W_tip_.setIdentity();
   p_W_tip_.setZero();
   uncertainty_ = 0.0;
+  stable_.reset();
 }
 
 void Backbone::appendArc(const Arc& arc) {

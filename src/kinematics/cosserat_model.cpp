@@ -370,23 +370,27 @@ TwistSolution CosseratModel::twist(const Configuration& q) const {
 Backbone CosseratModel::backboneOf(const Configuration& q, const TwistSolution& sol) const {
   Backbone out;
   const std::size_t n = tubes_.size();
-  if (!sol.converged || sol.s.size() < 2) {
+  if (!sol.converged) {
+    // No backbone: NaN everywhere, which no validation accepts.
+    Arc arc;
+    arc.R_WS = base_.R_WB;
+    arc.p_WS.setConstant(kNaN);
+    out.appendArc(arc);
+    out.setTip(base_.R_WB, Eigen::Vector3d::Constant(kNaN));
+    out.setUncertainty(kNaN);
+    out.setStable(false);
+    return out;
+  }
+  const double innermost = sol.psi.back()[static_cast<Eigen::Index>(n - 1)];
+  if (sol.s.size() < 2) {
+    // The whole cannula is behind the entry: the base point alone.
     Arc arc;
     arc.R_WS = base_.R_WB;
     arc.p_WS = base_.p_WB;
-    arc.length = sol.s.empty() ? 0.0 : sol.s.back();
-    if (!sol.converged) {
-      arc.p_WS.setConstant(kNaN);
-      out.appendArc(arc);
-      out.setTip(base_.R_WB, Eigen::Vector3d::Constant(kNaN));
-      out.setUncertainty(kNaN);
-      return out;
-    }
     arc.tube = n - 1;
     out.appendArc(arc);
-    out.setTip(
-        base_.R_WB * rotZ(sol.psi.empty() ? 0.0 : sol.psi.back()[static_cast<Eigen::Index>(n - 1)]),
-        base_.p_WB);
+    out.setTip(base_.R_WB * rotZ(innermost), base_.p_WB);
+    out.setStable(sol.stable);
     return out;
   }
   std::vector<double> tip_s;
@@ -435,8 +439,9 @@ Backbone CosseratModel::backboneOf(const Configuration& q, const TwistSolution& 
       gap = std::max(gap, (p - g).norm());
     }
   }
-  out.setTip(F * rotZ(sol.psi.back()[static_cast<Eigen::Index>(n - 1)]), p);
+  out.setTip(F * rotZ(innermost), p);
   out.setUncertainty(2.0 * gap + options_.tolerance * sol.s.back());
+  out.setStable(sol.stable);
   return out;
 }
 

@@ -48,8 +48,6 @@ PointJacobian KinematicModel::tipJacobian(const Configuration& q, double length_
 
 std::vector<double> KinematicModel::translations(const Configuration&) const { return {}; }
 
-std::optional<bool> KinematicModel::stable(const Configuration&) const { return std::nullopt; }
-
 const Eigen::MatrixXd& KinematicModel::constraintMatrix() const {
   static const Eigen::MatrixXd none;
   return none;

@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <cstddef>
+#include <optional>
 #include <vector>
 
 namespace cannula::kinematics {
@@ -76,6 +77,10 @@ class Backbone {
   /// to every clearance it requires.
   double uncertainty() const { return uncertainty_; }
   void setUncertainty(double u) { uncertainty_ = u; }
+  /// Elastic stability of the configuration that made it, for models whose
+  /// tubes can snap (the cosserat model); nullopt for models that cannot.
+  const std::optional<bool>& stable() const { return stable_; }
+  void setStable(std::optional<bool> stable) { stable_ = stable; }
 
   /// h(q, s) for s in [0, 1] (clamped): the point at arc length s * totalLength().
   Eigen::Vector3d pointAt(double s) const;
@@ -109,6 +114,7 @@ class Backbone {
   Eigen::Matrix3d R_W_tip_ = Eigen::Matrix3d::Identity();
   Eigen::Vector3d p_W_tip_ = Eigen::Vector3d::Zero();
   double uncertainty_ = 0.0;
+  std::optional<bool> stable_;
 };
 
 }  // namespace cannula::kinematics

@@ -100,13 +100,12 @@ class CosseratModel final : public KinematicModel {
   const Eigen::MatrixXd& constraintMatrix() const override { return tubes_.constraintMatrix(); }
   const Eigen::VectorXd& constraintBound() const override { return tubes_.constraintBound(); }
   void project(Configuration& q) const override { tubes_.project(q); }
-  /// TwistSolution::stable of q (false when the shooting does not converge).
-  std::optional<bool> stable(const Configuration& q) const override { return twist(q).stable; }
 
   /// The twist of q: the shooting's outcome and the nodes of the final
   /// integration (at most max_step apart).
   TwistSolution twist(const Configuration& q) const;
-  /// The backbone of a solved twist (NaN when it did not converge).
+  /// The backbone of a solved twist (NaN when it did not converge), with
+  /// Backbone::stable() = TwistSolution::stable.
   Backbone backboneOf(const Configuration& q, const TwistSolution& twist) const;
 
  private:

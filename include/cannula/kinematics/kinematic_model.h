@@ -137,8 +137,9 @@ class KinematicModel {
   virtual const Eigen::MatrixXd& constraintMatrix() const;
   virtual const Eigen::VectorXd& constraintBound() const;
   /// Elastic stability of q for models that can snap (CONTRACT section 6):
-  /// true or false; nullopt for models that cannot (circular, bending).
-  virtual std::optional<bool> stable(const Configuration& q) const;
+  /// backbone(q).stable(), true or false; nullopt for models that cannot
+  /// (circular, bending).
+  std::optional<bool> stable(const Configuration& q) const { return backbone(q).stable(); }
 
   /// Moves q's lengths into the feasible set: the box of tube(i)'s
   /// [min_length, max_length] and the linear constraints. The default clamps
