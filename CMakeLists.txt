@@ -64,6 +64,7 @@ add_library(cannula_geometry
   geometry/triangle_bvh.cpp
   geometry/distance_field.cpp
   geometry/triangle_field.cpp
+  geometry/voxel_field.cpp
   geometry/mesh_file.cpp
   geometry/file_check.cpp
   geometry/safe_import.cpp

@@ -20,9 +20,11 @@
 #include "cannula/core/error.h"
 #include "cannula/core/files.h"
 #include "cannula/geometry/mesh_obstacle.h"
+#include "cannula/geometry/octree_obstacle.h"
 #include "field_grid.h"
 #include "file_check.h"
 #include "triangle_field.h"
+#include "voxel_field.h"
 
 namespace cannula::geometry {
 
@@ -446,8 +448,19 @@ std::shared_ptr<const DistanceField> DistanceField::build(const Obstacle& source
   std::shared_ptr<DistanceField> field(new DistanceField());
   const auto* mesh = dynamic_cast<const MeshObstacle*>(&source);
   std::size_t samples = 0;
+  FieldMethod method = FieldMethod::kSampled;
+  std::optional<detail::VoxelField> voxels;
+  if (const auto* octree = dynamic_cast<const OctreeObstacle*>(&source)) {
+    if (const std::optional<OctreeObstacle::Lattice> lattice = octree->alignedLattice())
+      voxels = detail::buildFromVoxels(*lattice, options, workerCount(options.threads));
+  }
   if (mesh != nullptr) {
     field->values_ = detail::buildFromTriangles(*mesh, g, workerCount(options.threads));
+    method = FieldMethod::kTriangles;
+  } else if (voxels) {
+    g = voxels->grid;
+    field->values_ = std::move(voxels->values);
+    method = FieldMethod::kVoxels;
   } else {
     // A coarser grid refined fully is far more accurate than a fine one the
     // budget cuts short, so the cell grows until the refinement is expected
@@ -479,7 +492,7 @@ std::shared_ptr<const DistanceField> DistanceField::build(const Obstacle& source
     info->cell = g.cell;
     info->bytes = field->values_.size() * sizeof(float);
     info->from_cache = false;
-    info->method = mesh != nullptr ? FieldMethod::kTriangles : FieldMethod::kSampled;
+    info->method = method;
     info->samples = samples;
     info->seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
@@ -651,6 +664,13 @@ std::uint64_t distanceFieldKey(const Obstacle& obstacle, const ObstacleSpec& spe
   h = fnv(h, no_center.data(), 3 * sizeof(double));
   h = fnvValue(h, 0.0);
   h = fnvValue(h, static_cast<std::uint64_t>(options.max_samples));  // only sampled fields use it
+  // Octomaps aligned with the scene's axes are built from their voxels
+  // (another grid, exact values): not the sampled entries of earlier versions.
+  if (const auto* octree = dynamic_cast<const OctreeObstacle*>(&obstacle))
+    if (octree->alignedWithScene()) {
+      constexpr char kVoxels[] = "voxels-1";
+      h = fnv(h, kVoxels, sizeof kVoxels);
+    }
   return h;
 }
 

@@ -515,6 +515,41 @@ DistanceResult OctreeObstacle::distance(const Eigen::Vector3d& p_W,
 
 Aabb OctreeObstacle::bounds() const { return impl_->bounds_W; }
 
+bool OctreeObstacle::alignedWithScene() const {
+  const Eigen::Matrix3d& A = impl_->A_WM;
+  const double s = A(0, 0);
+  return s > 0.0 && A(1, 1) == s && A(2, 2) == s && A(0, 1) == 0.0 && A(0, 2) == 0.0 &&
+         A(1, 0) == 0.0 && A(1, 2) == 0.0 && A(2, 0) == 0.0 && A(2, 1) == 0.0;
+}
+
+std::optional<OctreeObstacle::Lattice> OctreeObstacle::alignedLattice() const {
+  if (!alignedWithScene()) return std::nullopt;
+  const double s = impl_->A_WM(0, 0);
+  const octomap::OcTree& tree = *impl_->tree;
+  const double res = tree.getResolution();
+  Lattice lattice;
+  lattice.origin_W = impl_->t_WM;
+  lattice.cell = s * res;
+  lattice.boxes.reserve(impl_->occupied_leaves);
+  for (auto it = tree.begin_leafs(), end = tree.end_leafs(); it != end; ++it) {
+    if (!impl_->occupied(&*it)) continue;
+    const unsigned depth = it.getDepth();
+    const octomap::OcTreeKey key = it.getKey();
+    const double half = tree.getNodeSize(depth) / 2;
+    // Leaf corners are multiples of the resolution (the map cube is centred
+    // on 0): rounding recovers the integers exactly.
+    const auto size = std::int64_t{1} << (kTreeDepth - depth);
+    std::array<std::int64_t, 6> box{};
+    for (int a = 0; a < 3; ++a) {
+      const double lo = tree.keyToCoord(key[static_cast<unsigned>(a)], depth) - half;
+      box[static_cast<std::size_t>(a)] = std::llround(lo / res);
+      box[static_cast<std::size_t>(a) + 3] = box[static_cast<std::size_t>(a)] + size;
+    }
+    lattice.boxes.push_back(box);
+  }
+  return lattice;
+}
+
 double OctreeObstacle::resolution() const { return impl_->scale * impl_->tree->getResolution(); }
 
 std::size_t OctreeObstacle::occupiedLeafCount() const { return impl_->occupied_leaves; }

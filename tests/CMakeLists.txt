@@ -34,6 +34,7 @@ cannula_add_test(test_geometry
   SOURCES geometry/test_sphere.cpp
           geometry/test_sphere_mesh.cpp
           geometry/test_octree.cpp
+          geometry/test_voxel_field.cpp
           geometry/test_mesh.cpp
           geometry/test_tetmesh.cpp
           geometry/test_distance_field.cpp

@@ -40,13 +40,15 @@ struct DistanceFieldOptions {
 };
 
 /// How a distance field was made: from the mesh's triangles (exact at the
-/// nodes), by sampling the obstacle's distance (octomaps), or read from the
-/// field cache.
-enum class FieldMethod { kTriangles, kSampled, kCache };
+/// nodes), from an octomap's voxels by distance transforms (exact at the
+/// nodes; maps aligned with the scene's axes), by sampling the obstacle's
+/// distance (other octomaps), or read from the field cache.
+enum class FieldMethod { kTriangles, kVoxels, kSampled, kCache };
 
-/// "triangles", "sampled" or "cache" (the bench report's names).
+/// "triangles", "voxels", "sampled" or "cache" (the bench report's names).
 inline const char* fieldMethodName(FieldMethod method) {
   return method == FieldMethod::kTriangles ? "triangles"
+         : method == FieldMethod::kVoxels  ? "voxels"
          : method == FieldMethod::kSampled ? "sampled"
                                            : "cache";
 }
@@ -86,7 +88,15 @@ struct DistanceFieldInfo {
 ///   nodes farther apart in distance than one cell cannot lie on opposite
 ///   sides of the surface. The values do not depend on the number of
 ///   threads.
-/// - "sampled" (any other obstacle, e.g. OctoMap grids): the exact
+/// - "voxels" (OctoMap grids whose transform's linear part is a positive
+///   multiple of the identity): the grid is made of points of the map's
+///   voxel lattice (refined m times, or every j-th kept, so that the cell is
+///   at most the one asked for) and every node holds the exact signed
+///   distance of the voxel set, from two Euclidean distance transforms of
+///   the lattice (Felzenszwalb and Huttenlocher): the nearest point of a
+///   voxel cube to a lattice point is a lattice point. The grid is not
+///   coarsened: a lattice beyond max_nodes is "sampled" instead.
+/// - "sampled" (any other obstacle, e.g. rotated OctoMap grids): the exact
 ///   signedDistance at the corners of blocks of 8^3 cells; a block (or half,
 ///   quarter, ... of one) is interpolated from its corners when no surface
 ///   can cross it and no node in it is within sqrt(3) cells of the surface

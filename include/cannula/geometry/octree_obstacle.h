@@ -2,8 +2,13 @@
 /// OctoMap occupancy grid obstacle (.bt and .ot files).
 #pragma once
 
+#include <Eigen/Core>
+#include <array>
 #include <cstddef>
+#include <cstdint>
 #include <memory>
+#include <optional>
+#include <vector>
 
 #include "cannula/geometry/obstacle.h"
 #include "cannula/geometry/obstacle_spec.h"
@@ -69,6 +74,24 @@ class OctreeObstacle final : public Obstacle {
   double resolution() const;
   /// Occupied leaves in the tree (a pruned leaf stands for up to 8^k cells).
   std::size_t occupiedLeafCount() const;
+
+  /// The occupied cells as boxes of the map's finest-cell lattice, where the
+  /// map's frame is the scene's up to a translation and a uniform scale
+  /// (the transform's linear part a positive multiple of the identity, as
+  /// written, not up to rounding): lattice point L (integers) lies at
+  /// origin_W + cell * L. Each box is the closed cube [lo, hi] of one
+  /// occupied leaf (hi - lo = 2^k per axis for a leaf k levels above the
+  /// finest). Empty (no value) for a rotated or reflected map. What
+  /// DistanceField builds an exact field from (an octree holds nothing but
+  /// these boxes).
+  struct Lattice {
+    Eigen::Vector3d origin_W = Eigen::Vector3d::Zero();
+    double cell = 0.0;
+    std::vector<std::array<std::int64_t, 6>> boxes;  ///< lo x, y, z, hi x, y, z
+  };
+  std::optional<Lattice> alignedLattice() const;
+  /// Whether alignedLattice() has a value (without collecting the boxes).
+  bool alignedWithScene() const;
 
  private:
   struct Impl;
