@@ -328,6 +328,7 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   const double started = now();
   PlanResult result;
   result.method = options_.method;
+  result.model = model_.name();
   result.target = target_W;
 
   const bool paper = options_.method == Method::kPaper;

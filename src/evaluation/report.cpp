@@ -36,6 +36,7 @@ struct Column {
 const std::vector<Column>& columns() {
   static const std::vector<Column> c = {
       {"scene", [](const SceneReport& s) { return s.label; }},
+      {"model", [](const SceneReport& s) { return s.model; }},
       {"targets", [](const SceneReport& s) { return std::to_string(s.targets); }},
       {"success", [](const SceneReport& s) { return percent(s); }},
       {"time median (s)", [](const SceneReport& s) { return format("%.3f", s.time.median); }},
@@ -53,6 +54,7 @@ const std::vector<Column>& columns() {
 std::vector<const SceneReport*> tableRows(const Report& r) {
   std::vector<const SceneReport*> rows;
   for (const SceneReport& s : r.scenes) rows.push_back(&s);
+  for (const SceneReport& s : r.models) rows.push_back(&s);
   if (r.scenes.size() > 1) rows.push_back(&r.all);
   return rows;
 }
@@ -75,8 +77,8 @@ std::string csvField(const std::string& s) {
 
 Report buildReport(const std::vector<io::ResultRow>& rows, const std::string& where) {
   Report report;
-  std::map<std::string, std::size_t> index;
-  std::vector<std::vector<double>> costs, clearances;
+  std::map<std::string, std::size_t> index, model_index;
+  std::vector<std::vector<double>> costs, clearances, model_costs, model_clearances;
   std::vector<double> all_costs, all_clearances;
   std::set<std::pair<std::string, std::string>> seen;
   for (const io::ResultRow& row : rows) {
@@ -95,10 +97,25 @@ Report buildReport(const std::vector<io::ResultRow>& rows, const std::string& wh
     if (added) {
       report.scenes.emplace_back();
       report.scenes.back().scene = row.scene;
+      report.scenes.back().model = row.model;
       costs.emplace_back();
       clearances.emplace_back();
     }
-    for (SceneReport* s : {&report.scenes[it->second], &report.all}) {
+    SceneReport& scene = report.scenes[it->second];
+    if (scene.model != row.model) scene.model = "mixed";
+    auto [m, model_added] = model_index.emplace(row.model, report.models.size());
+    if (model_added) {
+      report.models.emplace_back();
+      report.models.back().scene = report.models.back().label = "all " + row.model;
+      report.models.back().model = row.model;
+      model_costs.emplace_back();
+      model_clearances.emplace_back();
+    }
+    if (row.success) {
+      model_costs[m->second].push_back(row.cost);
+      model_clearances[m->second].push_back(row.min_clearance);
+    }
+    for (SceneReport* s : {&scene, &report.models[m->second], &report.all}) {
       ++s->targets;
       s->succeeded += row.success ? 1 : 0;
       s->times.push_back(row.time_s);
@@ -122,6 +139,14 @@ Report buildReport(const std::vector<io::ResultRow>& rows, const std::string& wh
   }
   report.all.scene = report.all.label = "all";
   finish(report.all, all_costs, all_clearances);
+  for (std::size_t i = 0; i < report.models.size(); ++i)
+    finish(report.models[i], model_costs[i], model_clearances[i]);
+  if (report.models.size() > 1) {
+    report.all.model.clear();
+  } else {
+    report.all.model = report.models.empty() ? "" : report.models.front().model;
+    report.models.clear();  // one model: the "all" row says it
+  }
   return report;
 }
 
@@ -161,7 +186,10 @@ std::string reportMarkdown(const Report& report) {
     out << "|";
     for (const Column& c : cols) {
       std::string cell = orDash(c.cell(*r));
-      if (r == &report.all) cell = "**" + cell + "**";
+      const bool total =
+          r == &report.all || std::any_of(report.models.begin(), report.models.end(),
+                                          [&](const SceneReport& m) { return &m == r; });
+      if (total) cell = "**" + cell + "**";
       std::string escaped;
       for (char ch : cell) escaped += ch == '|' ? std::string("\\|") : std::string(1, ch);
       out << " " << escaped << " |";
@@ -176,14 +204,15 @@ std::string reportMarkdown(const Report& report) {
 std::string reportCsv(const Report& report) {
   std::ostringstream out;
   out << "scene,targets,succeeded,success_rate,time_median_s,time_mean_s,time_sd_s,time_min_s,"
-         "time_max_s,cost_median,cost_mean,cost_sd,clearance_median,clearance_min\n";
+         "time_max_s,cost_median,cost_mean,cost_sd,clearance_median,clearance_min,model\n";
   auto g = [](double v) { return format("%.9g", v); };
   for (const SceneReport* r : tableRows(report)) {
     out << csvField(r->scene) << "," << r->targets << "," << r->succeeded << ","
         << g(r->successRate()) << "," << g(r->time.median) << "," << g(r->time.mean) << ","
         << g(r->time.sd) << "," << g(r->time.min) << "," << g(r->time.max) << ","
         << g(r->cost.median) << "," << g(r->cost.mean) << "," << g(r->cost.sd) << ","
-        << g(r->clearance.median) << "," << g(r->clearance.min) << "\n";
+        << g(r->clearance.median) << "," << g(r->clearance.min) << "," << csvField(r->model)
+        << "\n";
   }
   return out.str();
 }

@@ -51,6 +51,7 @@ std::string planToJson(const planner::PlanResult& plan, const std::string& scene
   if (!plan.success()) j["reason"] = plan.reason;
   if (!plan.closest_obstacle.empty()) j["closest_obstacle"] = plan.closest_obstacle;
   if (plan.method) j["method"] = planner::methodName(*plan.method);
+  if (!plan.model.empty()) j["model"] = plan.model;
   j["restarts"] = plan.restarts;
   j["checked_restarts"] = plan.checked_restarts;
   j["valid_restarts"] = plan.valid_restarts;
@@ -101,6 +102,7 @@ planner::PlanResult loadPlan(const std::string& path) {
     plan.method = planner::parseMethod(name);
     if (!plan.method) r.fail("method", planner::unknownMethodMessage(name));
   }
+  if (const Json* v = r.find(root, "model")) plan.model = r.string(*v, "model");
   return plan;
 }
 

@@ -42,6 +42,7 @@ ResultRow parseResultRow(const std::string& line, const std::string& where) {
     r.fail("status", "expected \"success\" or \"failed\", got \"" + status + "\"");
   row.success = status == "success";
   if (const Json* v = r.find(j, "reason")) row.reason = r.string(*v, "reason");
+  if (const Json* v = r.find(j, "model")) row.model = r.string(*v, "model");
   if (const Json* v = r.find(j, "job")) row.job = r.integer(*v, "job", 0, 1LL << 50);
   if (const Json* v = r.find(j, "target_index"))
     row.target_index = r.integer(*v, "target_index", 0, 1LL << 50);

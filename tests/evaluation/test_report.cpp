@@ -82,6 +82,52 @@ TEST(Report, PerSceneTableOneFigures) {
   EXPECT_NEAR(r.all.cost.median, 1.5, 1e-12);
 }
 
+TEST(Report, ModelsSideBySide) {
+  // The protocol planned with two models: a per-model total each, and the
+  // model in every table.
+  std::vector<ResultRow> rs = rows();
+  for (ResultRow& r : rs) r.model = "bending";
+  for (ResultRow r : rows()) {
+    r.scene = "circular/" + r.scene;
+    r.model = "circular";
+    r.time_s *= 10.0;
+    rs.push_back(r);
+  }
+  const Report r = buildReport(rs);
+  ASSERT_EQ(r.scenes.size(), 4u);
+  EXPECT_EQ(r.scenes[0].model, "bending");
+  EXPECT_EQ(r.scenes[3].model, "circular");
+  ASSERT_EQ(r.models.size(), 2u);
+  EXPECT_EQ(r.models[0].label, "all bending");
+  EXPECT_EQ(r.models[1].label, "all circular");
+  for (const SceneReport& m : r.models) {
+    EXPECT_EQ(m.targets, 5u);
+    EXPECT_EQ(m.succeeded, 4u);
+    EXPECT_NEAR(m.cost.median, 1.5, 1e-12);  // of 0.5, 1.5, 1.5, 2.5
+  }
+  EXPECT_NEAR(r.models[0].time.median, 2.0, 1e-12);  // of 1, 2, 4, 6, 1
+  EXPECT_NEAR(r.models[1].time.median, 20.0, 1e-12);
+  EXPECT_EQ(r.all.targets, 10u);
+  EXPECT_EQ(r.all.model, "");
+  const std::string text = reportText(r);
+  EXPECT_NE(text.find("all bending"), std::string::npos);
+  EXPECT_NE(text.find("all circular"), std::string::npos);
+  const std::string csv = reportCsv(r);
+  EXPECT_NE(csv.find(",model\n"), std::string::npos);
+  EXPECT_NE(csv.find("all circular,5,4,"), std::string::npos);
+  // One model: no per-model rows; "all" names it. Rows without a model
+  // (written before plans named one) are circular.
+  const Report one = buildReport(rows());
+  EXPECT_TRUE(one.models.empty());
+  EXPECT_EQ(one.all.model, "circular");
+  ResultRow mixed = rows()[0];
+  mixed.target_index = 7;
+  mixed.model = "cosserat";
+  std::vector<ResultRow> with_mixed = rows();
+  with_mixed.push_back(mixed);
+  EXPECT_EQ(buildReport(with_mixed).scenes[0].model, "mixed");
+}
+
 TEST(Report, DuplicateRowsAreBadInput) {
   auto r = rows();
   r.push_back(row("dir/a.json", 1, true, 1.0, 1.0, 1.0));
@@ -112,7 +158,8 @@ TEST(Report, CsvHasAHeaderAndOneLinePerSceneAndAll) {
 TEST(Report, MarkdownAndTextTables) {
   const Report r = buildReport(rows());
   const std::string md = reportMarkdown(r);
-  EXPECT_NE(md.find("| a | 3 | 66.7% | 2.000 | 3.000 | 2.646 |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| a | circular | 3 | 66.7% | 2.000 | 3.000 | 2.646 |"), std::string::npos)
+      << md;
   EXPECT_NE(md.find("| **all** |"), std::string::npos);
   const std::string text = reportText(r);
   EXPECT_NE(text.find("time median (s)"), std::string::npos);

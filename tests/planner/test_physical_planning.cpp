@@ -98,9 +98,11 @@ TEST(PhysicalPlanning, SqpPlansTheNitinolExampleWithValidPlans) {
     ++successes;
     expectFeasibleInBeta(*p, plan);
     expectSpheresCleared(*p, plan);
-    // The plan file carries each tube's translation and reads back.
+    // The plan file carries the model and each tube's translation and reads back.
+    EXPECT_EQ(plan.model, "bending");
     const std::string file = dir.write("plan.json", io::planToJson(plan, kScene));
     const PlanResult back = io::loadPlan(file);
+    EXPECT_EQ(back.model, "bending");
     ASSERT_EQ(back.translations.size(), plan.translations.size());
     for (std::size_t i = 0; i < plan.translations.size(); ++i)
       EXPECT_DOUBLE_EQ(back.translations[i], plan.translations[i]);

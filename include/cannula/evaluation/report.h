@@ -19,6 +19,9 @@ namespace cannula::evaluation {
 struct SceneReport {
   std::string scene;  ///< the rows' `scene`
   std::string label;  ///< short name: the file's stem (the path if stems collide)
+  /// The rows' robot model (ResultRow::model); "mixed" when they differ,
+  /// empty for "all" when the report holds several.
+  std::string model;
   std::size_t targets = 0;
   std::size_t succeeded = 0;
   SampleStats time;           ///< time_s of every row, success or not (the paper: time per trial)
@@ -31,7 +34,11 @@ struct SceneReport {
 
 struct Report {
   std::vector<SceneReport> scenes;  ///< in order of first appearance
-  SceneReport all;                  ///< every row together (label "all")
+  /// With rows of several robot models: every row of one model together
+  /// (label "all <model>"), in order of first appearance; else empty. The
+  /// models side by side: success, time, cost, clearance.
+  std::vector<SceneReport> models;
+  SceneReport all;  ///< every row together (label "all")
 };
 
 /// Groups rows by `scene`. Throws InputError when two rows are the same

@@ -23,6 +23,9 @@ struct ResultRow {
   Eigen::Vector3d target = Eigen::Vector3d::Zero();
   bool success = false;
   std::string reason;
+  /// "model": the robot model that planned it; "circular" when absent (rows
+  /// written before plans named their model were all circular).
+  std::string model = "circular";
   double time_s = std::numeric_limits<double>::quiet_NaN();
   double cost = std::numeric_limits<double>::quiet_NaN();
   double min_clearance = std::numeric_limits<double>::quiet_NaN();

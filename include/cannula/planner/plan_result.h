@@ -59,6 +59,9 @@ struct PlanResult {
   // Diagnostics.
   /// The method that planned it (none for a plan read without one).
   std::optional<Method> method;
+  /// The robot model that planned it (KinematicModel::name(): "circular",
+  /// "bending", "cosserat"); empty for a plan read without one.
+  std::string model;
   int restarts = 0;          ///< restarts run
   int checked_restarts = 0;  ///< restarts whose validity was checked (see RestartOutcome)
   int valid_restarts = 0;    ///< checked restarts that ended in a valid plan
