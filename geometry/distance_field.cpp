@@ -642,6 +642,10 @@ std::uint64_t distanceFieldKey(const Obstacle& obstacle, const ObstacleSpec& spe
   h = fnv(h, type.data(), type.size());
   if (const auto* mesh = dynamic_cast<const MeshObstacle*>(&obstacle)) {
     h = fnvValue(h, static_cast<int>(mesh->sign()));  // the same triangles, signed or not
+    // The build's version: 2 propagates from 26 neighbours (other values
+    // than version 1's, whose entries are so rebuilt, not served).
+    constexpr char kTrianglesVersion[] = "triangles-2";
+    h = fnv(h, kTrianglesVersion, sizeof kTrianglesVersion);
     // The triangles by hashBytes: several times faster than FNV's byte
     // loop over a million triangles, on every warm start.
     const TriangleMesh tm = *mesh->boundaryMesh();

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <random>
 
 #include "cannula/geometry/distance_field.h"
 #include "cannula/geometry/mesh_obstacle.h"
@@ -264,6 +265,36 @@ TEST(TriangleField, PropagatedNodesOfAnOpenSphereAreItsExactDistance) {
     worst = std::max(worst, double(field.dist[idx]) - truth);
   }
   EXPECT_LE(worst, 0.05 * g.cell);
+}
+
+TEST(TriangleField, PropagatedNodesOfABumpySurfaceStayNearItsExactDistance) {
+  // A sphere whose vertices are pushed in and out at random: many medial
+  // surfaces, where fronts meet at angles to the grid's axes. Every node
+  // against brute force.
+  TriangleMesh m = test::icosphere(2, 1.0);
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> scale(0.7, 1.3);
+  for (Vec3& v : m.vertices) v = kCentre + scale(rng) * v;
+  Grid g = sharedGrid();
+  g.cell = 0.1;
+  g.n = {37, 37, 37};
+  g.origin = kCentre - Vec3::Constant(1.8);
+  const double band = 1.5 * g.cell;
+  detail::TriangleField field = detail::seedBand(m, g, band, 2);
+  const std::vector<std::uint8_t> exact = detail::markExact(field.dist, band);
+  detail::propagate(m, g, exact, field, 2);
+  double worst = 0.0;
+  int off = 0;
+  for (std::size_t idx = 0; idx < g.count(); ++idx) {
+    const double truth = std::sqrt(bruteDistance2(m, g.point(idx)));
+    EXPECT_GE(field.dist[idx], static_cast<float>(truth)) << idx;
+    worst = std::max(worst, double(field.dist[idx]) - truth);
+    off += double(field.dist[idx]) - truth > 0.01 * g.cell ? 1 : 0;
+  }
+  // Measured: worst 0.22 cells at one node, the only one above 0.01 cell of
+  // 50653 (with 6 neighbours per layer step: the same worst, 3 nodes).
+  EXPECT_LE(worst, 0.25 * g.cell);
+  EXPECT_LE(off, 5);
 }
 
 TEST(TriangleField, WholeBuildDoesNotDependOnTheThreads) {

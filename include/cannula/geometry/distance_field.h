@@ -76,7 +76,7 @@ struct DistanceFieldInfo {
 /// - "triangles" (meshes and tetrahedral meshes' boundaries): every node
 ///   within 1.5 cells of the surface gets its exact distance to the nearest
 ///   triangle, signed by that triangle's pseudonormal (MeshObstacle's own
-///   rule); farther nodes take the nearest of their neighbours' triangles,
+///   rule); farther nodes take the nearest of their 26 neighbours' triangles,
 ///   propagated outward breadth first (closest-point propagation, as in
 ///   Batty's level-set builder; in a fixed number of z slabs, one thread
 ///   each), each then improved by walking to nearer triangles across edges
