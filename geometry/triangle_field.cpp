@@ -144,26 +144,6 @@ void descend(const TriangleMesh& tm, const VertexRings& rings, const Vec3& p, st
   }
 }
 
-// The up to 26 nodes around idx: across its faces, edges and corners.
-template <class Visit>
-void forEachNeighbour26(const Grid& g, std::size_t idx, Visit&& visit) {
-  const auto nx = static_cast<std::ptrdiff_t>(g.n[0]);
-  const auto nxy = nx * g.n[1];
-  const auto ii = static_cast<std::ptrdiff_t>(idx);
-  const int i = static_cast<int>(ii % nx), j = static_cast<int>((ii / nx) % g.n[1]),
-            k = static_cast<int>(ii / nxy);
-  for (int dk = -1; dk <= 1; ++dk) {
-    if (k + dk < 0 || k + dk >= g.n[2]) continue;
-    for (int dj = -1; dj <= 1; ++dj) {
-      if (j + dj < 0 || j + dj >= g.n[1]) continue;
-      for (int di = -1; di <= 1; ++di) {
-        if (i + di < 0 || i + di >= g.n[0] || (di == 0 && dj == 0 && dk == 0)) continue;
-        visit(static_cast<std::size_t>(ii + di + dj * nx + dk * nxy));
-      }
-    }
-  }
-}
-
 // Layer `layer` of a slab of propagate (nodes lo..hi-1): nodes order[begin,
 // end), each from its 26 neighbours in the slab's earlier layers (each
 // distinct triangle tried once). The diagonal neighbours bring the

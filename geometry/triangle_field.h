@@ -4,6 +4,7 @@
 // propagate, fillUnreached, assignSigns.
 #pragma once
 
+#include <array>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -21,20 +22,45 @@ struct TriangleField {
   std::vector<std::int32_t> nearest;
 };
 
+/// Node idx's grid coordinates (i, j, k).
+inline std::array<int, 3> nodeCoordinates(const Grid& g, std::size_t idx) {
+  const auto nx = static_cast<std::size_t>(g.n[0]), ny = static_cast<std::size_t>(g.n[1]);
+  return {static_cast<int>(idx % nx), static_cast<int>((idx / nx) % ny),
+          static_cast<int>(idx / (nx * ny))};
+}
+
 /// Calls visit(m) for each of node idx's (up to six) axis neighbours.
 template <typename Visit>
 void forEachNeighbour(const Grid& g, std::size_t idx, Visit&& visit) {
-  const auto nx = static_cast<std::ptrdiff_t>(g.n[0]);
-  const auto nxy = nx * g.n[1];
-  const auto ii = static_cast<std::ptrdiff_t>(idx);
-  const int i = static_cast<int>(ii % nx), j = static_cast<int>((ii / nx) % g.n[1]),
-            k = static_cast<int>(ii / nxy);
+  const auto nx = static_cast<std::size_t>(g.n[0]);
+  const std::size_t nxy = nx * static_cast<std::size_t>(g.n[1]);
+  const auto [i, j, k] = nodeCoordinates(g, idx);
   if (i > 0) visit(idx - 1);
   if (i + 1 < g.n[0]) visit(idx + 1);
-  if (j > 0) visit(idx - static_cast<std::size_t>(nx));
-  if (j + 1 < g.n[1]) visit(idx + static_cast<std::size_t>(nx));
-  if (k > 0) visit(idx - static_cast<std::size_t>(nxy));
-  if (k + 1 < g.n[2]) visit(idx + static_cast<std::size_t>(nxy));
+  if (j > 0) visit(idx - nx);
+  if (j + 1 < g.n[1]) visit(idx + nx);
+  if (k > 0) visit(idx - nxy);
+  if (k + 1 < g.n[2]) visit(idx + nxy);
+}
+
+/// Calls visit(m) for each of the (up to 26) nodes around node idx: across
+/// its faces, edges and corners.
+template <typename Visit>
+void forEachNeighbour26(const Grid& g, std::size_t idx, Visit&& visit) {
+  const auto nx = static_cast<std::ptrdiff_t>(g.n[0]);
+  const std::ptrdiff_t nxy = nx * g.n[1];
+  const auto ii = static_cast<std::ptrdiff_t>(idx);
+  const auto [i, j, k] = nodeCoordinates(g, idx);
+  for (int dk = -1; dk <= 1; ++dk) {
+    if (k + dk < 0 || k + dk >= g.n[2]) continue;
+    for (int dj = -1; dj <= 1; ++dj) {
+      if (j + dj < 0 || j + dj >= g.n[1]) continue;
+      for (int di = -1; di <= 1; ++di) {
+        if (i + di < 0 || i + di >= g.n[0] || (di == 0 && dj == 0 && dk == 0)) continue;
+        visit(static_cast<std::size_t>(ii + di + dj * nx + dk * nxy));
+      }
+    }
+  }
 }
 
 /// 1. Each triangle's distance at the nodes in its box grown by `band`,

@@ -9,9 +9,28 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <string>
 #include <vector>
 
+#include "cannula/geometry/obstacle_spec.h"
+
 namespace cannula::test {
+
+/// An `octomap` obstacle's spec for `file` ("map", obstacles[0] of scene.json).
+inline geometry::ObstacleSpec octomapSpec(const std::string& file, double file_scale = 1.0,
+                                          const Eigen::Matrix4d& X = Eigen::Matrix4d::Identity()) {
+  geometry::ObstacleSpec spec;
+  spec.kind = geometry::ObstacleKind::kOctomap;
+  spec.source = geometry::FileSource{};
+  spec.name = "map";
+  spec.scene_file = "scene.json";
+  spec.key = "obstacles[0]";
+  spec.file()->path = file;
+  spec.file()->path_as_written = file;
+  spec.file()->scale = file_scale;
+  spec.file()->transform = X;
+  return spec;
+}
 
 struct Ball {
   Eigen::Vector3d center;

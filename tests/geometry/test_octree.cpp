@@ -30,20 +30,7 @@ using test::Ball;
 using test::Voxel;
 using test::VoxelGrid;
 
-ObstacleSpec octomapSpec(const std::string& file, double file_scale = 1.0,
-                         const Eigen::Matrix4d& X = Eigen::Matrix4d::Identity()) {
-  ObstacleSpec spec;
-  spec.kind = geometry::ObstacleKind::kOctomap;
-  spec.source = geometry::FileSource{};
-  spec.name = "map";
-  spec.scene_file = "scene.json";
-  spec.key = "obstacles[0]";
-  spec.file()->path = file;
-  spec.file()->path_as_written = file;
-  spec.file()->scale = file_scale;
-  spec.file()->transform = X;
-  return spec;
-}
+using test::octomapSpec;
 
 Eigen::Matrix4d rigidWithScale(double scale) {
   Eigen::Matrix4d X = Eigen::Matrix4d::Identity();

@@ -14,6 +14,7 @@
 #include "cannula/geometry/distance_field.h"
 #include "cannula/geometry/loader.h"
 #include "cannula/geometry/octree_obstacle.h"
+#include "octree_test_util.h"
 #include "test_util.h"
 #include "voxel_field.h"
 
@@ -22,19 +23,6 @@ namespace {
 
 constexpr double kRes = 0.1;
 constexpr unsigned kOrigin = 32768;  // OctoMap's key of the cell at coordinate 0
-
-ObstacleSpec octomapSpec(const std::string& file, const Eigen::Matrix4d& X) {
-  ObstacleSpec spec;
-  spec.kind = ObstacleKind::kOctomap;
-  spec.source = FileSource{};
-  spec.name = "map";
-  spec.scene_file = "scene.json";
-  spec.key = "obstacles[0]";
-  spec.file()->path = file;
-  spec.file()->path_as_written = file;
-  spec.file()->transform = X;
-  return spec;
-}
 
 double boxDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
   return (lo - p).cwiseMax(p - hi).cwiseMax(0.0).norm();
@@ -83,8 +71,8 @@ class VoxelFieldTest : public ::testing::Test {
   // Every node of a field of the map under X (a translation and uniform
   // scale s) against the exact distances; returns how many were inside.
   int checkEveryNode(const Eigen::Matrix4d& X, double cell, double margin) {
-    const auto map =
-        std::dynamic_pointer_cast<const OctreeObstacle>(loadObstacle(octomapSpec(path_, X)));
+    const auto map = std::dynamic_pointer_cast<const OctreeObstacle>(
+        loadObstacle(test::octomapSpec(path_, 1.0, X)));
     const double s = X(0, 0);
     DistanceFieldOptions o;
     o.cell = cell;
@@ -145,8 +133,8 @@ TEST_F(VoxelFieldTest, EveryNodeIsExactOnACoarserGridOfLatticePoints) {
 TEST_F(VoxelFieldTest, RotatedMapsAreSampled) {
   Eigen::Matrix4d X = Eigen::Matrix4d::Identity();
   X.topLeftCorner<3, 3>() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  const auto map =
-      std::dynamic_pointer_cast<const OctreeObstacle>(loadObstacle(octomapSpec(path_, X)));
+  const auto map = std::dynamic_pointer_cast<const OctreeObstacle>(
+      loadObstacle(test::octomapSpec(path_, 1.0, X)));
   EXPECT_FALSE(map->alignedWithScene());
   EXPECT_FALSE(map->alignedLattice().has_value());
   DistanceFieldOptions o;
@@ -158,7 +146,7 @@ TEST_F(VoxelFieldTest, RotatedMapsAreSampled) {
 }
 
 TEST_F(VoxelFieldTest, TooManyNodesFallBackToSampling) {
-  const auto map = loadObstacle(octomapSpec(path_, Eigen::Matrix4d::Identity()));
+  const auto map = loadObstacle(test::octomapSpec(path_));
   DistanceFieldOptions o;
   o.cell = kRes;
   o.margin = 0.2;
