@@ -67,13 +67,33 @@ class TwistOde {
   void operator()(const Eigen::VectorXd& y, Eigen::VectorXd& dy, bool sensitivities) const {
     const auto n = static_cast<Eigen::Index>(n_);
     dy.setZero(y.size());
-    const Eigen::Vector2d u = curvature(y.head(n));
+    // cos and sin of every curved tube's psi, once per call (the sines and
+    // cosines were most of the model's time): on the stack for the usual
+    // few tubes.
+    constexpr std::size_t kOnStack = 16;
+    double stack[2 * kOnStack];
+    std::vector<double> heap;
+    double* cs = stack;
+    if (n_ > kOnStack) {
+      heap.resize(2 * n_);
+      cs = heap.data();
+    }
+    double* sn = cs + n_;
+    Eigen::Vector2d u = Eigen::Vector2d::Zero();
+    for (std::size_t j = 0; j < n_; ++j) {
+      if (!piece_->curved[j]) continue;
+      const double psi = y[static_cast<Eigen::Index>(j)];
+      const double c = std::cos(psi), s = std::sin(psi);  // one sincos
+      cs[j] = c;
+      sn[j] = s;
+      u += EI_[j] * k_[j] * Eigen::Vector2d(-sn[j], cs[j]);
+    }
+    u /= den_;
     for (Eigen::Index j = 0; j < n; ++j) {
       const auto J = static_cast<std::size_t>(j);
       if (!piece_->present[J]) continue;
       dy[j] = y[n + j];
-      if (piece_->curved[J])
-        dy[n + j] = compliance_ * a_[J] * (std::cos(y[j]) * u.x() + std::sin(y[j]) * u.y());
+      if (piece_->curved[J]) dy[n + j] = compliance_ * a_[J] * (cs[J] * u.x() + sn[J] * u.y());
     }
     if (!sensitivities) return;
     // dS = A S with A = d f / d y: the psi rows copy the w rows of S (tubes
@@ -85,7 +105,7 @@ class TwistOde {
       if (!piece_->present[J]) continue;
       dS.row(j) = S.row(n + j);
       if (!piece_->curved[J]) continue;
-      const double c = std::cos(y[j]), s = std::sin(y[j]);
+      const double c = cs[J], s = sn[J];
       const double aj = compliance_ * a_[J];
       dS.row(n + j) = aj * (-s * u.x() + c * u.y()) * S.row(j);
       for (Eigen::Index m = 0; m < n; ++m) {
@@ -93,7 +113,7 @@ class TwistOde {
         if (!piece_->curved[M]) continue;
         // d u / d psi_m = g (-cos psi_m, -sin psi_m).
         const double g = EI_[M] * k_[M] / den_;
-        dS.row(n + j) -= aj * g * (c * std::cos(y[m]) + s * std::sin(y[m])) * S.row(m);
+        dS.row(n + j) -= aj * g * (c * cs[M] + s * sn[M]) * S.row(m);
       }
     }
   }
