@@ -17,6 +17,7 @@
 #include "cannula/io/scene.h"
 #include "cannula/planner/planner.h"
 #include "cannula/planner/validation.h"
+#include "octree_test_util.h"
 #include "test_util.h"
 
 namespace cannula::planner {
@@ -205,17 +206,11 @@ std::string cubeMap(const test::TempDir& dir) {
   return file;
 }
 
+// The map under a uniform scale of its transform.
 geometry::ObstacleSpec octomapSpec(const std::string& file, double scale) {
-  geometry::ObstacleSpec spec;
-  spec.kind = geometry::ObstacleKind::kOctomap;
-  spec.source = geometry::FileSource{};
-  spec.name = "map";
-  spec.scene_file = "scene.json";
-  spec.key = "obstacles[0]";
-  spec.file()->path = file;
-  spec.file()->path_as_written = "cube.bt";
-  spec.file()->transform.topLeftCorner<3, 3>() *= scale;
-  return spec;
+  Eigen::Matrix4d X = Eigen::Matrix4d::Identity();
+  X.topLeftCorner<3, 3>() *= scale;
+  return test::octomapSpec(file, 1.0, X);
 }
 
 std::string inputError(const geometry::ObstacleSpec& spec) {
