@@ -151,14 +151,11 @@ std::optional<VoxelField> buildFromVoxels(const OctreeObstacle::Lattice& lattice
   out.grid.origin = g.origin;
 
   // Cells (between fine nodes), x fastest: 1 where a box covers the cell.
-  const std::array<int, 3> nc{g.n[0] - 1, g.n[1] - 1, g.n[2] - 1};
-  auto cellIndex = [&](int i, int j, int k) {
-    return (static_cast<std::size_t>(k) * static_cast<std::size_t>(nc[1]) +
-            static_cast<std::size_t>(j)) *
-               static_cast<std::size_t>(nc[0]) +
-           static_cast<std::size_t>(i);
-  };
-  std::vector<std::uint8_t> cells(static_cast<std::size_t>(nc[0]) * nc[1] * nc[2], 0);
+  Grid cell_grid;  // its "nodes" are the cells, indexed as Grid indexes nodes
+  cell_grid.n = {g.n[0] - 1, g.n[1] - 1, g.n[2] - 1};
+  const std::array<int, 3>& nc = cell_grid.n;
+  auto cellIndex = [&](int i, int j, int k) { return cell_grid.index(i, j, k); };
+  std::vector<std::uint8_t> cells(cell_grid.count(), 0);
   for (const auto& box : lattice.boxes) {
     int b[3], e[3];
     for (std::size_t a = 0; a < 3; ++a) {
