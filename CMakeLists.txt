@@ -69,6 +69,7 @@ add_library(cannula_geometry
   geometry/file_check.cpp
   geometry/safe_import.cpp
   geometry/tetmesh_file.cpp
+  geometry/vtk_file.cpp
   geometry/sphere_mesh.cpp
   geometry/stl_writer.cpp)
 add_library(cannula::geometry ALIAS cannula_geometry)
@@ -81,6 +82,10 @@ target_link_libraries(cannula_geometry PRIVATE octomap octomath)
 # Triangle meshes (mesh_file.cpp) through assimp.
 find_package(assimp REQUIRED)
 target_link_libraries(cannula_geometry PRIVATE assimp::assimp)
+# VTK files (vtk_file.cpp): XML through expat, compressed arrays through zlib.
+find_package(EXPAT REQUIRED)
+find_package(ZLIB REQUIRED)
+target_link_libraries(cannula_geometry PRIVATE EXPAT::EXPAT ZLIB::ZLIB)
 target_compile_options(cannula_geometry PRIVATE ${CANNULA_WARNINGS})
 
 # --- planner -----------------------------------------------------------------
