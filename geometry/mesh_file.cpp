@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <assimp/Importer.hpp>
+#include <cctype>
 #include <cstdint>
 #include <cstring>
 #include <iostream>
@@ -14,6 +15,7 @@
 #include "cannula/core/error.h"
 #include "file_check.h"
 #include "safe_import.h"
+#include "vtk_file.h"
 
 namespace cannula::geometry {
 
@@ -115,14 +117,25 @@ TriangleMesh unpackMesh(const std::string& bytes, const std::string& path) {
   return mesh;
 }
 
+bool isVtkSurfaceExtension(const std::string& path) {
+  const auto dot = path.find_last_of('.');
+  const auto slash = path.find_last_of('/');
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return false;
+  std::string ext = path.substr(dot + 1);
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext == "vtk" || ext == "vtp";
+}
+
 }  // namespace
 
 // assimp is not trusted with the process: a malformed file can make it abort
 // (ai_assert), crash or allocate without bound. The header counts are
 // checked against the file's size first, then the import runs in a forked
 // child that sends the vertices and triangles back (safe_import.h).
+// VTK files are read by our own bounded code (vtk_file.h), in this process.
 TriangleMesh readMeshFile(const std::string& path) {
   const std::uint64_t size = detail::checkReadable(path);
+  if (isVtkSurfaceExtension(path)) return detail::vtkSurface(detail::readVtkFile(path), path);
   detail::checkMeshHeader(path, size);
   // assimp takes some 12 times a binary STL's size (300 MB for 500k
   // triangles); zipped formats expand more. Beyond this a malformed count

@@ -16,6 +16,7 @@
 #include "cannula/core/error.h"
 #include "cannula/geometry/mesh_file.h"
 #include "file_check.h"
+#include "vtk_file.h"
 
 namespace cannula::geometry {
 
@@ -368,7 +369,35 @@ TetMesh readTetGen(const std::string& path, const std::string& ext) {
   return mesh;
 }
 
+// BINARY legacy files and XML .vtu go to the VTK readers (vtk_file.h); the
+// ASCII legacy reader below predates them and keeps its line-exact messages.
+TetMesh readVtkBinaryOrXml(const std::string& path) {
+  const detail::VtkDataSet data = detail::readVtkFile(path);
+  TetMesh mesh;
+  mesh.tets = detail::vtkTetrahedra(data, path);
+  mesh.nodes = data.points;
+  return mesh;
+}
+
+// The third line of a legacy file says ASCII or BINARY.
+bool isBinaryLegacy(const std::string& path) {
+  const std::string text = detail::readRegularFile(path);
+  std::size_t line = 0, begin = 0;
+  while (line < 2 && begin < text.size()) {
+    const std::size_t end = text.find('\n', begin);
+    if (end == std::string::npos) return false;
+    begin = end + 1;
+    ++line;
+  }
+  while (begin < text.size() && std::isspace(static_cast<unsigned char>(text[begin]))) ++begin;
+  std::string word;
+  for (std::size_t i = begin; i < text.size() && i < begin + 6; ++i)
+    word += static_cast<char>(std::toupper(static_cast<unsigned char>(text[i])));
+  return word == "BINARY";
+}
+
 TetMesh readVtk(const std::string& path) {
+  if (isBinaryLegacy(path)) return readVtkBinaryOrXml(path);
   Lines in(path, 0);
   // Header, title and encoding are whole lines.
   const auto& h = in.next("the VTK header");
@@ -486,10 +515,11 @@ TetMesh readTetMeshFile(const std::string& path) {
   if (ext == "msh") return readGmsh(path);
   if (ext == "node" || ext == "ele") return readTetGen(path, ext);
   if (ext == "vtk") return readVtk(path);
+  if (ext == "vtu") return readVtkBinaryOrXml(path);
   detail::checkReadable(path);
   throwInputError(
       path, "",
-      "unknown tetrahedral mesh format \"." + ext + "\" (expected .msh, .node/.ele or .vtk)");
+      "unknown tetrahedral mesh format \"." + ext + "\" (expected .msh, .node/.ele, .vtk or .vtu)");
 }
 
 TriangleMesh tetMeshBoundary(const TetMesh& mesh) {

@@ -248,10 +248,12 @@ TEST(TetMesh, BadFilesAreInputErrorsNamingFileAndLine) {
   test::writeTetGen(dir.file("t"), good);
   dir.write("t.ele", "1 4 0\n# comment\n1 1 2 3 77\n");
   EXPECT_NE(expectError(dir.file("t.ele"), "line 3: ").find("node 77"), std::string::npos);
-  // VTK: other dataset, binary, no tetrahedra, short cell.
+  // VTK: other dataset, empty binary, no tetrahedra, short cell.
   expectError(dir.write("poly.vtk", "# vtk DataFile Version 3.0\nx\nASCII\nDATASET POLYDATA\n"),
               "line 4: ");
-  expectError(dir.write("bin.vtk", "# vtk DataFile Version 3.0\nx\nBINARY\n"), "line 3: ");
+  // BINARY files are read by the VTK readers (geometry/vtk_file.h).
+  expectError(dir.write("bin.vtk", "# vtk DataFile Version 3.0\nx\nBINARY\n"),
+              "line 4: unexpected end of file (expected DATASET)");
   expectError(dir.write("tri.vtk",
                         "# vtk DataFile Version 3.0\nx\nASCII\nDATASET UNSTRUCTURED_GRID\n"
                         "POINTS 3 float\n0 0 0 1 0 0 0 1 0\nCELLS 1 4\n3 0 1 2\nCELL_TYPES 1\n5\n"),

@@ -1,5 +1,6 @@
 /// @file
-/// Triangle-mesh files (through assimp) and the `mesh` obstacle.
+/// Triangle-mesh files (through assimp, VTK files by our own reader) and the
+/// `mesh` obstacle.
 #pragma once
 
 #include <Eigen/Core>
@@ -18,7 +19,12 @@ namespace cannula::geometry {
 /// reads). Normals, texture coordinates and colours are dropped before
 /// identical vertices are joined (so STL facets weld), polygons are
 /// triangulated, points and lines and degenerate triangles dropped, and node
-/// transforms applied. Throws cannula::InputError naming `path` when the file
+/// transforms applied. VTK legacy `.vtk` and XML `.vtp` POLYDATA files
+/// (any case of the extension) are read by cannula's own reader instead (ASCII
+/// and BINARY legacy; XML ascii, base64 or appended, zlib or not): polygons
+/// fan-triangulated, triangle strips split as VTK does, the file's winding
+/// kept; a `.vtk` UNSTRUCTURED_GRID is refused, pointing to the `tetmesh`
+/// obstacle. Throws cannula::InputError naming `path` when the file
 /// is missing, unreadable, malformed, without triangles or with a non-finite
 /// vertex.
 TriangleMesh readMeshFile(const std::string& path);

@@ -1,6 +1,6 @@
 /// @file
 /// Tetrahedral-mesh files and the `tetmesh` obstacle. assimp reads none of
-/// these formats, so they are parsed here (ASCII only).
+/// these formats, so they are parsed here.
 #pragma once
 
 #include <Eigen/Core>
@@ -23,9 +23,10 @@ struct TetMesh {
 
 /// Reads a tetrahedral mesh, chosen by extension: Gmsh `.msh` (ASCII
 /// formats 2.x and 4.1; element types 4 and 11, corners only), TetGen
-/// `.node`/`.ele` (either name; the other is found beside it) and VTK legacy
-/// `.vtk` unstructured grids (ASCII, formats up to 5.1; cell types 10 and 24,
-/// corners only). Other elements are ignored. Throws cannula::InputError
+/// `.node`/`.ele` (either name; the other is found beside it), VTK legacy
+/// `.vtk` unstructured grids (ASCII or BINARY, formats up to 5.1) and VTK XML
+/// `.vtu` unstructured grids (ascii, base64 or appended data, zlib or not;
+/// cell types 10 and 24, corners only). Other elements are ignored. Throws cannula::InputError
 /// naming the file and line on bad input, including a mesh without
 /// tetrahedra, a node index out of range, a tetrahedron of zero volume and a
 /// non-finite coordinate.
