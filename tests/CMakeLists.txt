@@ -45,6 +45,7 @@ cannula_add_test(test_geometry
           geometry/test_mesh_topology.cpp
           geometry/test_triangle_field.cpp
           geometry/test_mesh_cache.cpp
+          geometry/test_vtk_file.cpp
   LIBS cannula_geometry fcl ${OCTOMAP_LIBRARIES})
 # The clean-up and field-build steps' private headers (geometry/mesh_topology.h,
 # geometry/triangle_field.h).
