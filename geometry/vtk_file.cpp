@@ -430,6 +430,9 @@ class Legacy {
     cells.connectivity.reserve(size - a);
     std::uint64_t i = 0;
     for (std::uint64_t c = 0; c < a; ++c) {
+      if (i >= size)
+        fail(at, key + " size " + std::to_string(size) + " ends before its " + std::to_string(a) +
+                     " cells");
       const std::int64_t n = list[i];
       if (n < 0 || static_cast<std::uint64_t>(n) >= size - i)
         fail(at, "cell " + std::to_string(c) + " of " + std::to_string(n) +

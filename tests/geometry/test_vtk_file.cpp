@@ -442,6 +442,12 @@ TEST(VtkFiles, MalformedLegacyFilesAreInputErrorsNamingTheFile) {
   bad = good;
   bad.replace(good.find("POLYGONS 4 16\n") + 14, 4, be32(1u << 30));
   expectError(dir.write("overrun.vtk", bad), "overruns the POLYGONS size 16");
+  // A list that ends before its cells (read past the list before the fix
+  // the ASan mutation run found).
+  expectError(dir.write("ends.vtk",
+                        "# vtk DataFile Version 3.0\nx\nASCII\nDATASET POLYDATA\n"
+                        "POINTS 3 float\n0 0 0 1 0 0 0 1 0\nPOLYGONS 2 4\n3 0 1 2\n"),
+              "line 7: POLYGONS size 4 ends before its 2 cells");
   // Wrong dataset type, unknown encoding, not VTK at all.
   std::string other = good;
   other.replace(other.find("POLYDATA"), 8, "STRUCTURED_POINTS");
