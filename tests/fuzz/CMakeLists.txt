@@ -14,8 +14,8 @@ option(CANNULA_BUILD_FUZZ "Build the libFuzzer targets (clang; see docs/robustne
 
 set(CANNULA_FUZZ_TARGETS
   scene_parse scene_plan
-  mesh_stl mesh_ply mesh_off mesh_obj
-  tetmesh_tetgen tetmesh_msh tetmesh_vtk
+  mesh_stl mesh_ply mesh_off mesh_obj mesh_vtk mesh_vtp
+  tetmesh_tetgen tetmesh_msh tetmesh_vtk tetmesh_vtu
   octree_bt octree_ot)
 
 add_library(cannula_fuzz_entry STATIC fuzz_targets.cpp)

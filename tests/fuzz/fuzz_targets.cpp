@@ -41,9 +41,10 @@ constexpr TargetInfo kTargets[] = {
     {"scene_parse", "json", ""},           {"scene_plan", "json", ""},
     {"mesh_stl", "stl", "mesh"},           {"mesh_ply", "ply", "mesh"},
     {"mesh_off", "off", "mesh"},           {"mesh_obj", "obj", "mesh"},
+    {"mesh_vtk", "vtk", "mesh"},           {"mesh_vtp", "vtp", "mesh"},
     {"tetmesh_tetgen", "node", "tetmesh"}, {"tetmesh_msh", "msh", "tetmesh"},
-    {"tetmesh_vtk", "vtk", "tetmesh"},     {"octree_bt", "bt", "octomap"},
-    {"octree_ot", "ot", "octomap"},
+    {"tetmesh_vtk", "vtk", "tetmesh"},     {"tetmesh_vtu", "vtu", "tetmesh"},
+    {"octree_bt", "bt", "octomap"},        {"octree_ot", "ot", "octomap"},
 };
 
 const TargetInfo* findTarget(const std::string& name) {

@@ -25,8 +25,8 @@ struct Result {
 };
 
 /// Every target name, in a fixed order: scene_parse, scene_plan, mesh_stl,
-/// mesh_ply, mesh_off, mesh_obj, tetmesh_tetgen, tetmesh_msh, tetmesh_vtk,
-/// octree_bt, octree_ot.
+/// mesh_ply, mesh_off, mesh_obj, mesh_vtk, mesh_vtp, tetmesh_tetgen,
+/// tetmesh_msh, tetmesh_vtk, tetmesh_vtu, octree_bt, octree_ot.
 const std::vector<std::string>& targetNames();
 
 /// Whether `name` is one of targetNames().

@@ -4,9 +4,10 @@
 // and batch-mixed.json, a scene with every obstacle type that the sanitizer
 // script plans with `cannula batch --threads 2`. Sources: the meshes the
 // test suite writes (tests/geometry/mesh_test_util.h), the files in
-// tests/data, the scenes in assets/ and tests/regression (obstacle files
-// renamed to the samples), and the example scene with its spheres replaced
-// by the samples. Deterministic; a few hundred kB in all.
+// tests/data (VTK's own in tests/data/vtk/seeds), the scenes in assets/
+// and tests/regression (obstacle files renamed to the samples), and the
+// example scene with its spheres replaced by the samples. Deterministic; a
+// few hundred kB in all.
 #include <Eigen/Core>
 #include <cstdint>
 #include <cstdio>
@@ -167,6 +168,19 @@ int main(int argc, char** argv) {
     writeMsh((out / "tetmesh_msh/cubes-41.msh").string(), cubes, "4.1");
     writeVtk((out / "tetmesh_vtk/cone-42.vtk").string(), tets, false);
     writeVtk((out / "tetmesh_vtk/cubes-51.vtk").string(), cubes, true);
+
+    // VTK files written by VTK 9.1 itself (tests/data/vtk/seeds): surfaces
+    // for the mesh targets, tetrahedral grids for the tetmesh ones.
+    for (const auto& e : fs::directory_iterator(source / "tests/data/vtk/seeds")) {
+      const std::string name = e.path().filename().string();
+      const std::string ext = e.path().extension().string();
+      const bool grid = name.rfind("tets", 0) == 0;
+      const std::string target = ext == ".vtp"   ? "mesh_vtp"
+                                 : ext == ".vtu" ? "tetmesh_vtu"
+                                 : grid          ? "tetmesh_vtk"
+                                                 : "mesh_vtk";
+      fs::copy_file(e.path(), out / target / ("vtk-" + name), fs::copy_options::overwrite_existing);
+    }
 
     // Octrees (written by the OctoMap API in writeSampleFiles).
     fs::copy_file(samples / "ball.bt", out / "octree_bt/ball.bt",

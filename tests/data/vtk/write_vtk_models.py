@@ -2,6 +2,8 @@
 """Writes VTK files with VTK itself (python3-vtk9), for tests/geometry/test_vtk_file.cpp.
 
 Usage: write_vtk_models.py OUT_DIR
+       write_vtk_models.py --seeds OUT_DIR   (the small committed fuzz seeds,
+                                              tests/data/vtk/seeds: no .ref files)
 
 Surfaces (a sphere of triangles, a cube of quads, the sphere as triangle
 strips) in every encoding VTK writes: legacy ASCII and BINARY (format 5.1 with
@@ -30,12 +32,15 @@ import sys
 import vtk
 
 
+SMALL = False  # --seeds: coarse models
+
+
 def sphere():
     s = vtk.vtkSphereSource()
     s.SetCenter(0.25, -0.5, 1.0)
     s.SetRadius(2.0)
-    s.SetThetaResolution(24)
-    s.SetPhiResolution(16)
+    s.SetThetaResolution(6 if SMALL else 24)
+    s.SetPhiResolution(4 if SMALL else 16)
     s.Update()
     return s.GetOutput()  # float points, triangles, point normals
 
@@ -68,7 +73,7 @@ def tets():
     rng = random.Random(7)
     pts = vtk.vtkPoints()
     pts.SetDataTypeToDouble()
-    for _ in range(80):
+    for _ in range(12 if SMALL else 80):
         pts.InsertNextPoint(rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0, 2))
     poly = vtk.vtkPolyData()
     poly.SetPoints(pts)
@@ -170,13 +175,25 @@ def xml(data, path, mode, encode=True, zlib=False, big=False, uint64=False, int3
 
 
 def main():
-    out = sys.argv[1]
+    global SMALL
+    args = sys.argv[1:]
+    SMALL = args[:1] == ["--seeds"]
+    out = args[-1]
     os.makedirs(out, exist_ok=True)
     manifest = []
+    seed_encodings = ("legacy-ascii-51", "legacy-binary-51", "legacy-binary-42", "ascii",
+                      "binary-zlib", "appended-raw", "appended-base64-zlib",
+                      "binary-zlib-big-uint64")
 
     def emit(kind, name, write):
+        if SMALL and not any(name.endswith("-" + e + ext) for e in seed_encodings
+                             for ext in (".vtk", ".vtp", ".vtu")):
+            return
         path = os.path.join(out, name)
         write(path)
+        read_back(path)
+        if SMALL:
+            return
         write_ref(path, read_back(path))
         manifest.append("%s %s" % (kind, name))
 
@@ -203,8 +220,9 @@ def main():
                      lambda p, b=binary, v=version: legacy(data, p, b, v))
         for enc, kw in xml_variants:
             emit(kind, "%s-%s.%s" % (model, enc, xml_ext), lambda p, kw=kw: xml(data, p, **kw))
-    with open(os.path.join(out, "manifest.txt"), "w") as f:
-        f.write("\n".join(manifest) + "\n")
+    if not SMALL:
+        with open(os.path.join(out, "manifest.txt"), "w") as f:
+            f.write("\n".join(manifest) + "\n")
 
 
 if __name__ == "__main__":
