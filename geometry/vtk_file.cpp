@@ -596,6 +596,8 @@ class XmlReader {
   }
   static void end(void* self_ptr, const XML_Char*) {
     auto* self = static_cast<XmlReader*>(self_ptr);
+    // expat still ends an empty element (<a/>) whose start stopped it.
+    if (self->stack_.empty()) return;
     if (self->stack_.size() == 5) self->capture_ = nullptr;
     self->stack_.pop_back();
   }

@@ -120,6 +120,17 @@ TEST(MalformedFiles, DevicesAndFoldersAreRefused) {
   const std::string mesh_link = dir.file("zero.ply");
   ASSERT_EQ(::symlink("/dev/zero", mesh_link.c_str()), 0);
   expectInputErrorWithin(fileSpec("mesh", mesh_link), "zero\\.ply.*character device");
+  // The VTK readers (ours, in this process) likewise, and a FIFO behind a
+  // VTK name is refused before it is opened.
+  for (const auto& [type, name] : std::vector<std::pair<std::string, std::string>>{
+           {"mesh", "zero.vtp"}, {"mesh", "zero.VTK"}, {"tetmesh", "zero.vtu"}}) {
+    const std::string vtk_link = dir.file(name);
+    ASSERT_EQ(::symlink("/dev/zero", vtk_link.c_str()), 0);
+    expectInputErrorWithin(fileSpec(type, vtk_link), name + ".*character device");
+  }
+  const std::string fifo = dir.file("pipe.vtp");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  expectInputErrorWithin(fileSpec("mesh", fifo), "pipe\\.vtp.*FIFO \\(named pipe\\)");
 }
 
 TEST(MalformedFiles, BinaryStlCountMustMatchTheFileSize) {

@@ -517,6 +517,9 @@ TEST(VtkFiles, MalformedXmlFilesAreInputErrorsNamingTheFile) {
   expectError(dir.write("cut.vtp", good.substr(0, good.size() / 2)), "not well-formed XML");
   expectError(dir.write("svg.vtp", "<svg></svg>"),
               "not a VTK XML file (the root element is <svg>)");
+  // An empty foreign root: expat ends it after its start stopped the parse
+  // (popped an empty stack before the fix libFuzzer found).
+  expectError(dir.write("empty-root.vtp", "<VTKFi />"), "the root element is <VTKFi>");
   // Appended data: unknown encoding, offset past the end, no marker.
   const std::string head =
       "<VTKFile type=\"PolyData\" byte_order=\"LittleEndian\"><PolyData><Piece "
