@@ -13,6 +13,7 @@
 #include "cannula/core/error.h"
 #include "cannula/core/math.h"
 #include "cannula/geometry/loader.h"
+#include "cannula/geometry/mesh_file.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/geometry/sphere_mesh.h"
 #include "cannula/visual/mesh_export.h"
@@ -413,6 +414,19 @@ TEST(Writers, VtkPolydataWithLinesPolygonsAndObjectIds) {
   EXPECT_EQ(ids[0], 1);
   const std::size_t n0 = objects[0].mesh.triangles.size();
   for (std::size_t i = 0; i < nf; ++i) EXPECT_EQ(ids[1 + i], i < n0 ? 0 : 2) << i;
+}
+
+// The mesh obstacle's VTK reader (geometry/vtk_file.h) reads what export
+// writes: the polygons, the backbone's line and the object ids skipped.
+TEST(Writers, OurVtkReaderReadsOurVtkExport) {
+  const auto objects = sampleObjects();
+  cannula::test::TempDir dir;
+  const std::string path = dir.write("export.vtk", encodeMeshes(objects, MeshFormat::kVtk, "cm"));
+  const geometry::TriangleMesh mesh = geometry::readMeshFile(path);
+  std::vector<std::array<Eigen::Vector3d, 3>> read;
+  for (const auto& t : mesh.triangles)
+    read.push_back({mesh.vertices.at(t[0]), mesh.vertices.at(t[1]), mesh.vertices.at(t[2])});
+  EXPECT_LT(maxTriangleError(read, triangles(objects)), 1e-8);
 }
 
 TEST(Writers, AssimpReadsOurPlyStlAndObj) {
