@@ -33,8 +33,8 @@ fuzz_seed=${FUZZ_SEED:-1}
 runs_scale=${FUZZ_RUNS_SCALE:-1}
 jobs=${FUZZ_JOBS:-$(nproc)}
 keep_going=${FUZZ_KEEP_GOING:-0}
-all_targets=(scene_parse scene_plan mesh_stl mesh_ply mesh_off mesh_obj
-             tetmesh_tetgen tetmesh_msh tetmesh_vtk octree_bt octree_ot)
+all_targets=(scene_parse scene_plan mesh_stl mesh_ply mesh_off mesh_obj mesh_vtk mesh_vtp
+             tetmesh_tetgen tetmesh_msh tetmesh_vtk tetmesh_vtu octree_bt octree_ot)
 if [ $# -gt 0 ]; then targets=("$@"); else targets=("${all_targets[@]}"); fi
 
 cxx=${FUZZ_CXX:-clang++-14}
@@ -61,11 +61,13 @@ mkdir -p "$TMPDIR"
 "$build/tests/fuzz/cannula_fuzz_seeds" "$build/seeds" >/dev/null
 
 # Inputs per target of a fixed campaign: about 30 s each on one core of the
-# CI machine (the mesh targets import every input in a forked child).
+# CI machine (the assimp mesh targets import every input in a forked child;
+# the VTK ones are read in process, by our own reader).
 fixed_runs() {
   case $1 in
     scene_parse) echo 40000 ;;
     scene_plan) echo 5000 ;;
+    mesh_vtk | mesh_vtp) echo 12000 ;;
     mesh_*) echo 300 ;;
     tetmesh_*) echo 12000 ;;
     octree_*) echo 20000 ;;
