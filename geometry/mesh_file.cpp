@@ -117,13 +117,14 @@ TriangleMesh unpackMesh(const std::string& bytes, const std::string& path) {
   return mesh;
 }
 
-bool isVtkSurfaceExtension(const std::string& path) {
+// .vtk and .vtp surfaces, and .vtu grids (refused with a pointer to tetmesh).
+bool isVtkExtension(const std::string& path) {
   const auto dot = path.find_last_of('.');
   const auto slash = path.find_last_of('/');
   if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return false;
   std::string ext = path.substr(dot + 1);
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext == "vtk" || ext == "vtp";
+  return ext == "vtk" || ext == "vtp" || ext == "vtu";
 }
 
 }  // namespace
@@ -135,7 +136,7 @@ bool isVtkSurfaceExtension(const std::string& path) {
 // VTK files are read by our own bounded code (vtk_file.h), in this process.
 TriangleMesh readMeshFile(const std::string& path) {
   const std::uint64_t size = detail::checkReadable(path);
-  if (isVtkSurfaceExtension(path)) return detail::vtkSurface(detail::readVtkFile(path), path);
+  if (isVtkExtension(path)) return detail::vtkSurface(detail::readVtkFile(path), path);
   detail::checkMeshHeader(path, size);
   // assimp takes some 12 times a binary STL's size (300 MB for 500k
   // triangles); zipped formats expand more. Beyond this a malformed count

@@ -261,7 +261,6 @@ TEST_F(VtkWrittenFiles, TetMeshesReadAsVtkReadsThem) {
 
 TEST_F(VtkWrittenFiles, AnUnstructuredGridIsNotAMeshButATetmesh) {
   for (const std::string& name : tetmeshes_) {
-    if (name.find(".vtk") == std::string::npos) continue;
     try {
       readMeshFile(file(name));
       ADD_FAILURE() << name << " read as a surface";

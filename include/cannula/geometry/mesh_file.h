@@ -23,8 +23,8 @@ namespace cannula::geometry {
 /// (any case of the extension) are read by cannula's own reader instead (ASCII
 /// and BINARY legacy; XML ascii, base64 or appended, zlib or not): polygons
 /// fan-triangulated, triangle strips split as VTK does, the file's winding
-/// kept; a `.vtk` UNSTRUCTURED_GRID is refused, pointing to the `tetmesh`
-/// obstacle. Throws cannula::InputError naming `path` when the file
+/// kept; an UNSTRUCTURED_GRID (`.vtk` or `.vtu`) is refused, pointing to the
+/// `tetmesh` obstacle. Throws cannula::InputError naming `path` when the file
 /// is missing, unreadable, malformed, without triangles or with a non-finite
 /// vertex.
 TriangleMesh readMeshFile(const std::string& path);
