@@ -70,7 +70,9 @@ add_library(cannula_geometry
   geometry/safe_import.cpp
   geometry/tetmesh_file.cpp
   geometry/sphere_mesh.cpp
-  geometry/stl_writer.cpp)
+  geometry/stl_writer.cpp
+  geometry/point_cloud.cpp
+  geometry/complement_obstacle.cpp)
 add_library(cannula::geometry ALIAS cannula_geometry)
 target_link_libraries(cannula_geometry PUBLIC cannula_kinematics)
 # OctoMap occupancy grids (octree_obstacle.cpp): its imported targets, whose
@@ -103,6 +105,8 @@ target_link_libraries(cannula_planner PRIVATE NLopt::nlopt)
 # header-only, so installed consumers do not need it.
 find_package(nanoflann REQUIRED)
 target_link_libraries(cannula_planner PRIVATE $<BUILD_INTERFACE:nanoflann::nanoflann>)
+# geometry/point_cloud.cpp: the point cloud obstacle's k-d tree
+target_link_libraries(cannula_geometry PRIVATE $<BUILD_INTERFACE:nanoflann::nanoflann>)
 target_compile_options(cannula_planner PRIVATE ${CANNULA_WARNINGS})
 
 # --- io: scene, plan and result files (CONTRACT) -----------------------------

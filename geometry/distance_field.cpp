@@ -19,6 +19,7 @@
 #include "cannula/core/disk_cache.h"
 #include "cannula/core/error.h"
 #include "cannula/core/files.h"
+#include "cannula/geometry/complement_obstacle.h"
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/geometry/octree_obstacle.h"
 #include "field_grid.h"
@@ -737,7 +738,11 @@ ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<Obsta
   std::vector<std::exception_ptr> failures(todo.size());
   auto one = [&](std::size_t t) {
     const std::size_t j = todo[t];
-    const std::shared_ptr<const Obstacle>& obstacle = exact.obstacles()[j];
+    // A lumen's field is its solid's, negated: the same grid, build and
+    // cache entry as the solid's own.
+    const auto* lumen = dynamic_cast<const ComplementObstacle*>(exact.obstacles()[j].get());
+    const std::shared_ptr<const Obstacle>& obstacle =
+        lumen != nullptr ? lumen->innerPointer() : exact.obstacles()[j];
     const DistanceFieldOptions& options = each;  // this build's share of the threads
     DistanceFieldInfo& entry = entries[t];
     std::shared_ptr<const DistanceField> field;
@@ -753,7 +758,13 @@ ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<Obsta
     } else {
       field = DistanceField::build(*obstacle, options, &entry);
     }
-    out[j] = field;
+    if (lumen != nullptr) {
+      auto complement = std::make_shared<ComplementObstacle>(field);
+      complement->setName(lumen->name());
+      out[j] = std::move(complement);
+    } else {
+      out[j] = field;
+    }
   };
   std::atomic<std::size_t> next{0};
   auto work = [&] {

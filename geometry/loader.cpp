@@ -7,8 +7,10 @@
 
 #include "cannula/core/error.h"
 #include "cannula/core/units.h"
+#include "cannula/geometry/complement_obstacle.h"
 #include "cannula/geometry/mesh_file.h"
 #include "cannula/geometry/octree_obstacle.h"
+#include "cannula/geometry/point_cloud.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/geometry/tetmesh_file.h"
 
@@ -30,6 +32,8 @@ std::shared_ptr<Obstacle> makeObstacle(const ObstacleSpec& spec, const DiskCache
       return loadTetMeshObstacle(spec);
     case ObstacleKind::kOctomap:
       return std::make_shared<OctreeObstacle>(spec);
+    case ObstacleKind::kPoints:
+      return loadPointCloudObstacle(spec);
     case ObstacleKind::kSphere:
     case ObstacleKind::kOther:
       break;
@@ -70,6 +74,20 @@ void checkReach(const ObstacleSpec& spec, const Obstacle& obstacle) {
   throwInputError(spec.scene_file, spec.key, what.str());
 }
 
+// A `free_inside` obstacle's inside must be well defined: a mesh must be
+// closed (after capping its boundary loops when the scene says "cap"), else
+// which side is the lumen would be a guess.
+void checkLumen(const ObstacleSpec& spec, const Obstacle& obstacle) {
+  const auto* mesh = dynamic_cast<const MeshObstacle*>(&obstacle);
+  if (mesh == nullptr || mesh->sign() == MeshSign::kPseudonormal) return;
+  const std::string what =
+      spec.path() + " is " + mesh->describe() + "; \"free_inside\" needs a closed surface" +
+      (spec.file()->cap ? " (capping its boundary loops did not close it)"
+                        : ": \"cap\": true closes an open lumen's ends (cut vessels, the trachea)");
+  if (spec.scene_file.empty()) throwInputError(spec.path(), "", what);
+  throwInputError(spec.scene_file, spec.key + ".free_inside", what);
+}
+
 }  // namespace
 
 // Whatever goes wrong while loading is caused by the input: InputErrors pass
@@ -90,6 +108,12 @@ std::shared_ptr<const Obstacle> loadObstacle(const ObstacleSpec& spec, const Dis
   }
   checkReach(spec, *obstacle);
   obstacle->setName(spec.name);
+  if (const FileSource* file = spec.file(); file != nullptr && file->free_inside) {
+    checkLumen(spec, *obstacle);
+    auto lumen = std::make_shared<ComplementObstacle>(std::move(obstacle));
+    lumen->setName(spec.name);
+    return lumen;
+  }
   return obstacle;
 }
 

@@ -149,6 +149,10 @@ std::string meshCacheKey(const std::string& bytes, const FileSource& file) {
   h = hashBytes(file.transform.data(), 16 * sizeof(double), h);
   const std::uint8_t flags[2] = {static_cast<std::uint8_t>(file.surface), 1 /* orient outward */};
   h = hashBytes(flags, sizeof flags, h);
+  if (file.cap) {  // hashed only when set: the keys of uncapped meshes stay as they were
+    constexpr char kCap[] = "cap";
+    h = hashBytes(kCap, sizeof kCap, h);
+  }
   return hexKey(h);
 }
 
@@ -172,7 +176,7 @@ std::shared_ptr<MeshObstacle> loadMeshObstacle(const ObstacleSpec& spec, const D
     transformMesh(mesh, file.scale, file.transform);
     try {
       obstacle = std::make_shared<MeshObstacle>(
-          mesh, MeshObstacleOptions{ObstacleKind::kMesh, true, file.surface});
+          mesh, MeshObstacleOptions{ObstacleKind::kMesh, true, file.surface, file.cap});
     } catch (const std::invalid_argument& e) {
       throwInputError(file.path, "", std::string("degenerate mesh: ") + e.what());
     }
@@ -180,6 +184,8 @@ std::shared_ptr<MeshObstacle> loadMeshObstacle(const ObstacleSpec& spec, const D
   }
   if (obstacle->sign() == MeshSign::kWindingNumber)
     std::cerr << "cannula: warning: " << file.path << ": " << obstacle->describe() << "\n";
+  else if (file.cap && obstacle->topology().holes > 0)  // "cap": what was closed, and how
+    std::cerr << "cannula: note: " << file.path << ": " << obstacle->describe() << "\n";
   return obstacle;
 }
 

@@ -278,6 +278,18 @@ MeshObstacle::MeshObstacle(const TriangleMesh& mesh_W, MeshObstacleOptions optio
   detail::dropDanglingZeroArea(kept.triangles, kept.zero_area, W, orient, topo, &report);
   detail::weldOpenEdges(kept.triangles, W, orient, kSnap * used.diagonal, used.box.min, topo,
                         &report);
+  // MeshObstacleOptions::cap_holes: the boundary loops closed by fans that
+  // are part of the surface from here on (a lumen's cut ends as walls).
+  std::vector<Vec3> capped_vertices;
+  if (options.cap_holes && topo.open > 0) {
+    capped_vertices = W;
+    const std::vector<Tri> caps = detail::capHoles(topo.tris, capped_vertices, &report.holes);
+    report.cap_triangles = caps.size();
+    std::vector<Tri> tris = std::move(topo.tris);
+    tris.insert(tris.end(), caps.begin(), caps.end());
+    topo = detail::analyseEdges(std::move(tris), capped_vertices, orient);
+  }
+  const std::vector<Vec3>& V = capped_vertices.empty() ? W : capped_vertices;
   report.open_edges = topo.open;
   report.non_manifold_edges = topo.non_manifold;
   report.misoriented_edges = topo.misoriented;
@@ -285,7 +297,7 @@ MeshObstacle::MeshObstacle(const TriangleMesh& mesh_W, MeshObstacleOptions optio
   impl->sign = detail::decideSign(options.surface, impl->closed);
 
   impl->triangles = std::move(topo.tris);
-  impl->vertices = detail::keepUsedVertices(impl->triangles, W);
+  impl->vertices = detail::keepUsedVertices(impl->triangles, V);
   impl->fitBox();
   std::vector<std::array<int, 3>> neighbour = std::move(topo.neighbour);
   impl->mesh_vertices = impl->vertices.size();

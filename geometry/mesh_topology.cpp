@@ -486,6 +486,9 @@ std::string describeTopology(bool closed, MeshSign sign, const MeshTopology& t) 
   std::ostringstream s;
   if (closed) {
     s << "closed";
+    if (t.holes > 0)  // MeshObstacleOptions::cap_holes
+      s << " after capping " << t.holes << (t.holes == 1 ? " boundary loop" : " boundary loops")
+        << " (" << t.cap_triangles << " cap triangles, part of the obstacle)";
   } else {
     s << "not closed (" << t.open_edges << " open edges, " << t.non_manifold_edges
       << " non-manifold, " << t.misoriented_edges << " misoriented)";

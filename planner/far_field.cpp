@@ -77,6 +77,7 @@ FarField::FarField(const geometry::ObstacleSet& obstacles, double opening, doubl
   std::vector<double> radii(n), misfits(n);
   for (std::size_t j = 0; j < n; ++j) {
     boxes[j] = obstacles[j].bounds();
+    if (!obstacles[j].boundedByBox()) continue;  // not in the tree: see unbounded_
     centres[j] = 0.5 * (boxes[j].min + boxes[j].max);
     const Fit fit = fittedRadius(obstacles[j], centres[j], (boxes[j].max - boxes[j].min).norm());
     radii[j] = fit.radius;
@@ -84,11 +85,12 @@ FarField::FarField(const geometry::ObstacleSet& obstacles, double opening, doubl
     // radii's spread enter at second order): weighed kMisfitWeight times.
     misfits[j] = kMisfitWeight * kMisfitWeight * fit.misfit * fit.misfit;
   }
-  order_.resize(n);
-  std::iota(order_.begin(), order_.end(), 0u);
-  nodes_.reserve(2 * n / kLeafSize + 2);
+  for (std::size_t j = 0; j < n; ++j)
+    (obstacles[j].boundedByBox() ? order_ : unbounded_).push_back(static_cast<std::uint32_t>(j));
+  nodes_.reserve(2 * order_.size() / kLeafSize + 2);
   expansions_.reserve(nodes_.capacity());
-  if (n > 0) build(0, static_cast<std::uint32_t>(n), centres, radii, misfits, boxes);
+  if (!order_.empty())
+    build(0, static_cast<std::uint32_t>(order_.size()), centres, radii, misfits, boxes);
 }
 
 std::uint32_t FarField::build(std::uint32_t first, std::uint32_t size,
@@ -234,6 +236,8 @@ void FarField::walk(Far&& far, Leaf&& leaf) const {
 
 double FarField::potential(const Eigen::Vector3d& p) const {
   double value = 0.0;
+  for (std::uint32_t j : unbounded_)
+    value += barrierPotential(obstacles_[j].signedDistance(p), eps_);
   walk(
       [&](std::uint32_t index) {
         double term;
@@ -263,6 +267,7 @@ double FarField::errorBound(const Eigen::Vector3d& p) const {
 
 PointPotential FarField::potentialAndGradient(const Eigen::Vector3d& p, double fd_step) const {
   PointPotential out;
+  for (std::uint32_t j : unbounded_) addExactPotential(obstacles_[j], p, eps_, fd_step, out);
   walk(
       [&](std::uint32_t index) {
         double term;

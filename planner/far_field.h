@@ -40,7 +40,9 @@ void addExactPotential(const geometry::Obstacle& obstacle, const Eigen::Vector3d
 /// eps and the obstacles' spread sqrt((tr M + V + W) / N) is at most
 /// `opening` times dist(p, B) (W: the sum of the squared misfits of the
 /// obstacles' stand-ins, weighed 4 times: 0 for spheres); the rest are opened down to leaves of at
-/// most 4 obstacles, queried exactly. Immutable, thread safe; holds a reference to the obstacles.
+/// most 4 obstacles, queried exactly. Obstacles that are not boundedByBox()
+/// (lumens) are outside the tree and always queried exactly.
+/// Immutable, thread safe; holds a reference to the obstacles.
 class FarField {
  public:
   /// `eps`: the barrier distance of barrierPotential (scene units).
@@ -95,7 +97,10 @@ class FarField {
   double eps_;
   std::vector<Node> nodes_;
   std::vector<Expansion> expansions_;
-  std::vector<std::uint32_t> order_;
+  std::vector<std::uint32_t> order_;  // the tree's obstacles (those boundedByBox())
+  // Obstacles that fill all space outside their box (lumens): no box bounds
+  // them, so they are always queried exactly, outside the tree.
+  std::vector<std::uint32_t> unbounded_;
 };
 
 }  // namespace cannula::planner::detail

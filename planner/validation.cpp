@@ -304,7 +304,10 @@ ValidationReport validate(const kinematics::KinematicModel& model,
       // An obstacle whose box is too far from the whole arc to violate the
       // requirement, or (reporting the minimum) to come closer than the
       // minimum found so far, needs no distance query at all.
-      const double box_lower = arcBoxLowerBound(arcs[i], obstacles[j].bounds()) - required;
+      // (A lumen fills everything outside its box: no bound from the box.)
+      const double box_lower = obstacles[j].boundedByBox()
+                                   ? arcBoxLowerBound(arcs[i], obstacles[j].bounds()) - required
+                                   : -std::numeric_limits<double>::infinity();
       if (box_lower > 0.0 && (options.certify_only || box_lower >= report.min_clearance)) continue;
       const ArcSearch s = searchArc(arcs[i], obstacles[j], required, options.spacing,
                                     options.accuracy, options.certify_only);

@@ -45,6 +45,7 @@ cannula_add_test(test_geometry
           geometry/test_mesh_topology.cpp
           geometry/test_triangle_field.cpp
           geometry/test_mesh_cache.cpp
+          geometry/test_point_cloud.cpp
   LIBS cannula_geometry fcl ${OCTOMAP_LIBRARIES})
 # The clean-up and field-build steps' private headers (geometry/mesh_topology.h,
 # geometry/triangle_field.h).
@@ -67,6 +68,7 @@ cannula_add_test(test_planner
           planner/test_model_interface.cpp
           planner/test_tip_table.cpp
           planner/test_physical_planning.cpp
+          planner/test_lumen_plans.cpp
   LIBS cannula_evaluation)
 # The stopping rule's private header (planner/restart_schedule.h).
 target_include_directories(test_planner PRIVATE ${PROJECT_SOURCE_DIR}/planner)

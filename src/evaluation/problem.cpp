@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <memory>
 #include <optional>
+#include <sstream>
 
+#include "cannula/core/error.h"
 #include "cannula/geometry/loader.h"
 #include "cannula/planner/tip_table.h"
 
@@ -18,7 +20,23 @@ bool buildsFields(const io::Scene& scene, const ProblemOptions& options) {
 
 geometry::ObstacleSet exactObstacles(const io::Scene& scene, const ProblemOptions& options) {
   const DiskCache cache = problemCache(scene, options);
-  return geometry::loadObstacles(scene.obstacles, &cache);
+  geometry::ObstacleSet obstacles = geometry::loadObstacles(scene.obstacles, &cache);
+  // A lumen (free_inside) is entered from inside: an entry outside it, or on
+  // its wall, is a mistake in the scene (a sign or a file the wrong way
+  // round), not a planning problem.
+  const Eigen::Vector3d& entry = scene.base.p_WB;
+  for (std::size_t j = 0; j < obstacles.size() && j < scene.obstacles.size(); ++j) {
+    const geometry::FileSource* file = scene.obstacles[j].file();
+    if (file == nullptr || !file->free_inside) continue;
+    const double d = obstacles[j].signedDistance(entry);
+    if (d > 0.0) continue;
+    std::ostringstream what;
+    what << "the entry is not inside the lumen \"" << scene.obstacles[j].name
+         << "\" (free_inside): it lies " << -d << " " << scene.units
+         << " outside its surface; the cannula must start inside it";
+    throwInputError(scene.file, "start.position", what.str());
+  }
+  return obstacles;
 }
 
 geometry::ObstacleSet costObstacles(const io::Scene& scene, const ProblemOptions& options,

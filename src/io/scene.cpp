@@ -216,7 +216,8 @@ geometry::ObstacleSpec parseObstacle(const JsonReader& r, const Json& j, const s
   const std::optional<geometry::ObstacleKind> kind = geometry::parseObstacleKind(type);
   if (!kind)
     r.fail(JsonReader::child(where, "type"),
-           "unknown obstacle type \"" + type + "\" (expected sphere, mesh, tetmesh or octomap)");
+           "unknown obstacle type \"" + type +
+               "\" (expected sphere, mesh, tetmesh, octomap or points)");
   spec.kind = *kind;
   spec.name = type + " #" + std::to_string(index + 1);
   if (const Json* v = r.find(j, "name")) spec.name = r.string(*v, JsonReader::child(where, "name"));
@@ -230,10 +231,15 @@ geometry::ObstacleSpec parseObstacle(const JsonReader& r, const Json& j, const s
     return spec;
   }
   const bool mesh = spec.kind == geometry::ObstacleKind::kMesh;
+  const bool points = spec.kind == geometry::ObstacleKind::kPoints;
   if (mesh)
-    r.warnUnknown(j, where, {"type", "name", "file", "units", "transform", "surface"});
+    r.warnUnknown(j, where,
+                  {"type", "name", "file", "units", "transform", "surface", "free_inside", "cap"});
+  else if (points)
+    r.warnUnknown(j, where,
+                  {"type", "name", "file", "units", "transform", "radius", "free_inside"});
   else
-    r.warnUnknown(j, where, {"type", "name", "file", "units", "transform"});
+    r.warnUnknown(j, where, {"type", "name", "file", "units", "transform", "free_inside"});
   geometry::FileSource file;
   const std::string file_key = JsonReader::child(where, "file");
   file.path_as_written = r.string(r.require(j, "file", where), file_key);
@@ -250,6 +256,20 @@ geometry::ObstacleSpec parseObstacle(const JsonReader& r, const Json& j, const s
   }
   if (const Json* v = r.find(j, "surface"); v && mesh)
     file.surface = r.boolean(*v, JsonReader::child(where, "surface"));
+  if (points)
+    file.radius =
+        positiveLength(r, r.require(j, "radius", where), JsonReader::child(where, "radius"));
+  if (const Json* v = r.find(j, "free_inside"))
+    file.free_inside = r.boolean(*v, JsonReader::child(where, "free_inside"));
+  if (const Json* v = r.find(j, "cap"); v && mesh) {
+    file.cap = r.boolean(*v, JsonReader::child(where, "cap"));
+    if (file.cap && !file.free_inside)
+      r.fail(JsonReader::child(where, "cap"),
+             "\"cap\" closes a lumen's open ends and needs \"free_inside\": true");
+  }
+  if (file.free_inside && file.surface)
+    r.fail(JsonReader::child(where, "free_inside"),
+           "a \"surface\" mesh has no inside to be free (drop one of the two keys)");
   spec.source = file;
   return spec;
 }

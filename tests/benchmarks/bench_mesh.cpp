@@ -3,7 +3,8 @@
 // with each face split into n^2 triangles), queried in a shell from 0.5 R
 // inside to 1.5 R outside; and the load + build time of a 300k-triangle
 // binary STL (assimp read, weld, orientation, pseudonormals, BVH); and the
-// distance field of a 300k-triangle mesh (build time, memory, query speed).
+// distance field of a 300k-triangle mesh (build time, memory, query speed);
+// the load and query speed of a million-point cloud.
 //
 //   cmake --build BUILD --target bench_geometry && BUILD/tests/bench_geometry
 //   --benchmark_filter=Mesh
@@ -13,6 +14,8 @@
 #include <Eigen/Core>
 #include <array>
 #include <cmath>
+#include <cstdio>
+#include <fstream>
 #include <map>
 #include <memory>
 #include <random>
@@ -21,6 +24,7 @@
 #include "cannula/geometry/distance_field.h"
 #include "cannula/geometry/loader.h"
 #include "cannula/geometry/mesh_obstacle.h"
+#include "cannula/geometry/point_cloud.h"
 #include "cannula/geometry/tetmesh_file.h"
 #include "geometry/mesh_test_util.h"
 #include "test_util.h"
@@ -293,5 +297,69 @@ void BM_DistanceFieldPointDistance(benchmark::State& state) {
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
 }
 BENCHMARK(BM_DistanceFieldPointDistance)->ArgName("tris")->Arg(200000);
+
+}  // namespace
+
+namespace {
+
+// A million points (a point cloud of the size) uniformly in a
+// 100 mm cube, written as binary PLY and as XYZ text; load = read, place
+// and build the k-d tree (loadObstacle), the radius 0.5 mm.
+std::vector<Eigen::Vector3d> millionPoints() {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 100.0);
+  std::vector<Eigen::Vector3d> points(1000000);
+  for (auto& p : points) p = Eigen::Vector3d(u(rng), u(rng), u(rng));
+  return points;
+}
+
+void writeCloud(const std::string& path, const std::vector<Eigen::Vector3d>& points, bool ply) {
+  std::ofstream out(path, std::ios::binary);
+  if (ply) {
+    out << "ply\nformat binary_little_endian 1.0\nelement vertex " << points.size()
+        << "\nproperty float x\nproperty float y\nproperty float z\nend_header\n";
+    for (const auto& p : points) {
+      const float v[3] = {float(p.x()), float(p.y()), float(p.z())};
+      out.write(reinterpret_cast<const char*>(v), sizeof v);
+    }
+  } else {
+    char line[96];
+    for (const auto& p : points) {
+      const int n = std::snprintf(line, sizeof line, "%.6f %.6f %.6f\n", p.x(), p.y(), p.z());
+      out.write(line, n);
+    }
+  }
+}
+
+void loadCloud(benchmark::State& state, bool ply) {
+  cannula::test::TempDir dir;
+  const std::string path = dir.file(ply ? "cloud.ply" : "cloud.xyz");
+  writeCloud(path, millionPoints(), ply);
+  cannula::geometry::ObstacleSpec spec =
+      cannula::geometry::ObstacleSpec::fromFile(cannula::geometry::ObstacleKind::kPoints, path);
+  spec.file()->radius = 0.5;
+  for (auto _ : state) {
+    const auto o = cannula::geometry::loadObstacle(spec);
+    benchmark::DoNotOptimize(o.get());
+  }
+  state.counters["points"] = 1e6;
+}
+void BM_PointCloudLoadPly(benchmark::State& state) { loadCloud(state, true); }
+void BM_PointCloudLoadXyz(benchmark::State& state) { loadCloud(state, false); }
+BENCHMARK(BM_PointCloudLoadPly)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_PointCloudLoadXyz)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+// Signed distance queries of the million-point cloud at random points of
+// its cube.
+void BM_PointCloudDistance(benchmark::State& state) {
+  const cannula::geometry::PointCloudObstacle cloud(millionPoints(), 0.5);
+  std::mt19937 rng(6);
+  std::uniform_real_distribution<double> u(0.0, 100.0);
+  std::vector<Eigen::Vector3d> queries(4096);
+  for (auto& q : queries) q = Eigen::Vector3d(u(rng), u(rng), u(rng));
+  std::size_t i = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(cloud.signedDistance(queries[i++ & 4095]));
+}
+BENCHMARK(BM_PointCloudDistance);
 
 }  // namespace

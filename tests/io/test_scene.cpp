@@ -329,6 +329,41 @@ TEST(SceneErrors, BadDistanceFieldKeys) {
   expectError(j, "planner.field_max_nodes", "");
 }
 
+// CONTRACT section 8: `points` (with its radius, in scene units) and
+// `free_inside` / `cap` on file-backed obstacles.
+TEST(Scene, ReadsPointsAndLumenKeys) {
+  json j = validScene();
+  j["obstacles"] = json::parse(R"([
+    {"type": "points", "file": "cloud.ply", "radius": 0.25, "units": "mm"},
+    {"type": "mesh", "file": "airway.stl", "free_inside": true, "cap": true},
+    {"type": "tetmesh", "file": "v.msh", "free_inside": false}])");
+  const Scene s = parse(j);
+  ASSERT_EQ(s.obstacles.size(), 3u);
+  EXPECT_EQ(s.obstacles[0].kind, geometry::ObstacleKind::kPoints);
+  EXPECT_DOUBLE_EQ(s.obstacles[0].file()->radius, 0.25);
+  EXPECT_FALSE(s.obstacles[0].file()->free_inside);
+  EXPECT_TRUE(s.obstacles[1].file()->free_inside);
+  EXPECT_TRUE(s.obstacles[1].file()->cap);
+  EXPECT_FALSE(s.obstacles[2].file()->free_inside);
+}
+
+TEST(SceneErrors, BadPointsAndLumenKeys) {
+  json j = validScene();
+  j["obstacles"] = json::parse(R"([{"type": "points", "file": "c.xyz"}])");
+  expectError(j, "obstacles[0].radius", "missing");
+  j["obstacles"][0]["radius"] = 0.0;
+  expectError(j, "obstacles[0].radius", "");
+  j["obstacles"] = json::parse(R"([{"type": "mesh", "file": "a.stl", "cap": true}])");
+  expectError(j, "obstacles[0].cap", "needs \"free_inside\": true");
+  j["obstacles"] = json::parse(R"([{"type": "mesh", "file": "a.stl", "surface": true,
+                                     "free_inside": true}])");
+  expectError(j, "obstacles[0].free_inside", "no inside");
+  j["obstacles"] = json::parse(R"([{"type": "octomap", "file": "a.bt", "free_inside": 1}])");
+  expectError(j, "obstacles[0].free_inside", "");
+  j["obstacles"] = json::parse(R"([{"type": "cloud", "file": "a.ply"}])");
+  expectError(j, "obstacles[0].type", "octomap or points");
+}
+
 TEST(SceneErrors, BadTransform) {
   json j = validScene();
   j["obstacles"][1]["transform"] = {1, 2, 3};

@@ -8,6 +8,7 @@
 #include <random>
 #include <vector>
 
+#include "cannula/geometry/complement_obstacle.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/planner/cost.h"
 #include "cannula/planner/planner.h"
@@ -52,6 +53,33 @@ double exactPotential(const ObstacleSet& obstacles, const Eigen::Vector3d& p) {
 Eigen::Vector3d randomPoint(std::mt19937_64& rng) {
   std::uniform_real_distribution<double> u(0.0, 20.0);
   return {u(rng), u(rng), u(rng)};
+}
+
+// A lumen (free_inside) fills all space outside its box, so it is never
+// taken from far: among 200 spheres it is summed exactly, and the sum stays
+// within the spheres' bound of the exact one (far outside the lumen's box
+// too, where a box-based stand-in would be wildly wrong).
+TEST(FarField, ALumenIsAlwaysSummedExactly) {
+  const ObstacleSet spheres = randomSpheres(200, 4);
+  std::vector<std::shared_ptr<const geometry::Obstacle>> all(spheres.obstacles().begin(),
+                                                             spheres.obstacles().end());
+  all.push_back(std::make_shared<geometry::ComplementObstacle>(
+      std::make_shared<Sphere>(Eigen::Vector3d(10, 10, 10), 30.0)));
+  const ObstacleSet obstacles(std::move(all));
+  const detail::FarField field(obstacles, 1.0, kEps);
+  const detail::FarField spheres_only(spheres, 1.0, kEps);
+  std::mt19937_64 rng(14);
+  for (int k = 0; k < 200; ++k) {
+    const Eigen::Vector3d p = randomPoint(rng) + Eigen::Vector3d::Constant(k < 100 ? 0.0 : 40.0);
+    const double lumen = barrierPotential(obstacles[200].signedDistance(p), kEps);
+    EXPECT_NEAR(field.potential(p), spheres_only.potential(p) + lumen,
+                1e-12 * (field.potential(p) + 1.0))
+        << p.transpose();
+    EXPECT_DOUBLE_EQ(field.errorBound(p), spheres_only.errorBound(p));
+    const detail::PointPotential g = field.potentialAndGradient(p, 1e-6);
+    const detail::PointPotential h = spheres_only.potentialAndGradient(p, 1e-6);
+    EXPECT_NEAR(g.value, h.value + lumen, 1e-12 * (g.value + 1.0));
+  }
 }
 
 // At random points, the approximate sum is within the worst-case bound of

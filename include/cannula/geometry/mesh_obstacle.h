@@ -28,6 +28,12 @@ struct MeshObstacleOptions {
   /// true: the triangles are a sheet, not a solid: the distance is unsigned
   /// (>= 0 everywhere), closed or not, and no hole is capped.
   bool surface = false;
+  /// true: an open surface's boundary loops are closed by triangle fans from
+  /// their centroids (detail::capHoles) that become part of the surface, so
+  /// the distance counts them as walls and the mesh is closed when they
+  /// close it (a lumen cut at its ends: `"cap": true`). A closed mesh is
+  /// unchanged. MeshTopology::holes and cap_triangles count them.
+  bool cap_holes = false;
 };
 
 /// How a MeshObstacle decides inside from outside.

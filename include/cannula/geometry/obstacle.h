@@ -94,8 +94,17 @@ class Obstacle {
     return result;
   }
 
-  /// A box containing the obstacle.
+  /// A box containing the obstacle, and so its boundary; for an obstacle
+  /// that is not boundedByBox(), only its boundary (and the free space it
+  /// encloses).
   virtual Aabb bounds() const = 0;
+
+  /// true (the usual): the obstacle lies within bounds(), so a point's
+  /// distance to the box is a lower bound on its distance to the obstacle.
+  /// false for an obstacle that fills all space outside a surface (a
+  /// `free_inside` lumen, ComplementObstacle): no bound may be taken from the
+  /// box, and every point outside it is inside the obstacle.
+  virtual bool boundedByBox() const { return true; }
 
   /// The obstacle's boundary as triangles in world coordinates, for export
   /// and drawing, where it has one as loaded (meshes, tetrahedral meshes'

@@ -12,17 +12,17 @@ namespace cannula::geometry {
 
 /// What an obstacle is: the scene's obstacle types, and kOther for
 /// obstacles built in code (test shapes, wrappers).
-enum class ObstacleKind { kSphere, kMesh, kTetMesh, kOctomap, kOther };
+enum class ObstacleKind { kSphere, kMesh, kTetMesh, kOctomap, kPoints, kOther };
 
-/// The scene's type name: "sphere", "mesh", "tetmesh", "octomap" ("other"
-/// for kOther).
+/// The scene's type name: "sphere", "mesh", "tetmesh", "octomap", "points"
+/// ("other" for kOther).
 const char* kindName(ObstacleKind kind);
 
 /// The kind a scene's `type` names, or nothing for an unknown name (kOther
 /// has no scene name).
 std::optional<ObstacleKind> parseObstacleKind(const std::string& name);
 
-/// Whether obstacles of this kind are read from a file (mesh, tetmesh, octomap).
+/// Whether obstacles of this kind are read from a file (mesh, tetmesh, octomap, points).
 bool isFileKind(ObstacleKind kind);
 
 /// A sphere obstacle, in scene units.
@@ -31,7 +31,7 @@ struct SphereSource {
   double radius = 0.0;
 };
 
-/// A file-backed obstacle (mesh, tetmesh, octomap).
+/// A file-backed obstacle (mesh, tetmesh, octomap, points).
 struct FileSource {
   std::string path;             ///< resolved against the scene's folder
   std::string path_as_written;  ///< the `file` value as the scene has it
@@ -41,6 +41,17 @@ struct FileSource {
   Eigen::Matrix4d transform = Eigen::Matrix4d::Identity();
   /// mesh: `"surface": true`, the triangles are an unsigned sheet, not a solid.
   bool surface = false;
+  /// points: the balls' radius (scene units, > 0), around the points as
+  /// placed in the scene (after scale and transform).
+  double radius = 0.0;
+  /// `"free_inside": true`: the free space is inside the surface (a lumen);
+  /// the obstacle is the complement of the solid the file describes, its
+  /// signed distance negated (ComplementObstacle).
+  bool free_inside = false;
+  /// mesh with free_inside: `"cap": true` closes the boundary loops of an
+  /// open surface (cut vessel ends) with triangle fans, which then count as
+  /// walls. Without it an open surface with free_inside is refused.
+  bool cap = false;
 };
 
 struct ObstacleSpec {

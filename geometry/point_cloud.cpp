@@ -1,0 +1,495 @@
+#include "cannula/geometry/point_cloud.h"
+
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <nanoflann.hpp>
+#include <stdexcept>
+
+#include "cannula/core/error.h"
+#include "file_check.h"
+
+namespace cannula::geometry {
+
+namespace {
+
+std::string lowerExtension(const std::string& path) {
+  const std::size_t slash = path.find_last_of('/');
+  const std::size_t dot = path.find_last_of('.');
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
+  std::string ext = path.substr(dot + 1);
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
+}
+
+// A number at [first, last): from_chars, with a leading '+' allowed.
+bool parseNumber(const char* first, const char* last, double& out) {
+  if (first < last && *first == '+') ++first;
+  const auto [end, ec] = std::from_chars(first, last, out);
+  return ec == std::errc() && end == last;
+}
+
+std::string excerpt(const char* first, const char* last) {
+  std::string s(first, static_cast<std::size_t>(std::min<std::ptrdiff_t>(last - first, 40)));
+  return "\"" + s + (last - first > 40 ? "...\"" : "\"");
+}
+
+void checkFinite(const std::string& path, const std::string& where, const Eigen::Vector3d& p) {
+  if (!p.allFinite()) throwInputError(path, where, "coordinate is not a finite number");
+}
+
+// ---- XYZ text ------------------------------------------------------------
+
+bool isSeparator(char c) { return c == ' ' || c == '\t' || c == ',' || c == ';' || c == '\r'; }
+
+std::vector<Eigen::Vector3d> readXyz(const std::string& path) {
+  const std::string text = detail::readRegularFile(path);
+  std::vector<Eigen::Vector3d> points;
+  // At least 6 bytes a point ("0 0 0\n"): a bound for the reservation only.
+  points.reserve(text.size() / 6 + 1);
+  const char* data = text.data();
+  const std::size_t size = text.size();
+  std::size_t line = 0;
+  for (std::size_t begin = 0; begin < size;) {
+    const void* nl = std::memchr(data + begin, '\n', size - begin);
+    const std::size_t end =
+        nl ? static_cast<std::size_t>(static_cast<const char*>(nl) - data) : size;
+    ++line;
+    std::size_t stop = end;
+    if (const void* hash = std::memchr(data + begin, '#', end - begin))
+      stop = static_cast<std::size_t>(static_cast<const char*>(hash) - data);
+    double v[3];
+    int found = 0;
+    std::size_t i = begin;
+    while (found < 3) {
+      while (i < stop && isSeparator(data[i])) ++i;
+      if (i >= stop) break;
+      const std::size_t first = i;
+      while (i < stop && !isSeparator(data[i])) ++i;
+      if (!parseNumber(data + first, data + i, v[found]))
+        throwInputError(path, "line " + std::to_string(line),
+                        "expected a number, got " + excerpt(data + first, data + i));
+      ++found;
+    }
+    if (found > 0 && found < 3)
+      throwInputError(path, "line " + std::to_string(line),
+                      "expected three coordinates x y z, got " + std::to_string(found));
+    if (found == 3) {
+      const Eigen::Vector3d p(v[0], v[1], v[2]);
+      checkFinite(path, "line " + std::to_string(line), p);
+      points.push_back(p);
+    }
+    begin = end + 1;
+  }
+  return points;
+}
+
+// ---- PLY -----------------------------------------------------------------
+
+enum class PlyFormat { kAscii, kLittle, kBig };
+
+struct PlyProperty {
+  std::string name;
+  int type_bytes = 0;  // of the value (a list's items)
+  char type = 'd';     // 'i' signed, 'u' unsigned, 'f' float
+  bool list = false;
+  int count_bytes = 0;  // a list's count
+  char count_type = 'u';
+};
+
+struct PlyElement {
+  std::string name;
+  std::uint64_t count = 0;
+  std::vector<PlyProperty> properties;
+};
+
+// A PLY type name's size and kind, or false.
+bool plyType(const std::string& name, int& bytes, char& kind) {
+  static const struct {
+    const char* name;
+    int bytes;
+    char kind;
+  } kTypes[] = {{"char", 1, 'i'},  {"int8", 1, 'i'},    {"uchar", 1, 'u'},  {"uint8", 1, 'u'},
+                {"short", 2, 'i'}, {"int16", 2, 'i'},   {"ushort", 2, 'u'}, {"uint16", 2, 'u'},
+                {"int", 4, 'i'},   {"int32", 4, 'i'},   {"uint", 4, 'u'},   {"uint32", 4, 'u'},
+                {"float", 4, 'f'}, {"float32", 4, 'f'}, {"double", 8, 'f'}, {"float64", 8, 'f'}};
+  for (const auto& t : kTypes)
+    if (name == t.name) {
+      bytes = t.bytes;
+      kind = t.kind;
+      return true;
+    }
+  return false;
+}
+
+// One binary value of `bytes` bytes of `kind` at `in`, in the file's order.
+double binaryValue(const unsigned char* in, int bytes, char kind, bool big) {
+  unsigned char b[8];
+  for (int k = 0; k < bytes; ++k) b[k] = big ? in[bytes - 1 - k] : in[k];
+  switch (bytes) {
+    case 1:
+      return kind == 'i' ? static_cast<double>(static_cast<std::int8_t>(b[0])) : b[0];
+    case 2: {
+      std::uint16_t u;
+      std::memcpy(&u, b, 2);
+      return kind == 'i' ? static_cast<double>(static_cast<std::int16_t>(u)) : u;
+    }
+    case 4: {
+      std::uint32_t u;
+      std::memcpy(&u, b, 4);
+      if (kind == 'f') {
+        float f;
+        std::memcpy(&f, &u, 4);
+        return f;
+      }
+      return kind == 'i' ? static_cast<double>(static_cast<std::int32_t>(u)) : u;
+    }
+    default: {
+      double d;
+      std::memcpy(&d, b, 8);
+      return d;
+    }
+  }
+}
+
+// Whitespace-separated tokens of the ASCII body.
+class Tokens {
+ public:
+  Tokens(const std::string& text, std::size_t from, std::size_t line)
+      : data_(text.data()), size_(text.size()), i_(from), line_(line) {}
+  bool next(const char*& first, const char*& last) {
+    while (i_ < size_ && std::isspace(static_cast<unsigned char>(data_[i_]))) {
+      if (data_[i_] == '\n') ++line_;
+      ++i_;
+    }
+    if (i_ >= size_) return false;
+    first = data_ + i_;
+    while (i_ < size_ && !std::isspace(static_cast<unsigned char>(data_[i_]))) ++i_;
+    last = data_ + i_;
+    return true;
+  }
+  std::size_t line() const { return line_; }
+
+ private:
+  const char* data_;
+  std::size_t size_, i_, line_;
+};
+
+std::vector<Eigen::Vector3d> readPly(const std::string& path) {
+  const std::string text = detail::readRegularFile(path);
+  // The header: lines up to "end_header".
+  std::size_t pos = 0, line = 0;
+  auto nextLine = [&](std::string& out) {
+    if (pos >= text.size()) return false;
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string::npos) end = text.size();
+    out.assign(text, pos, end - pos);
+    if (!out.empty() && out.back() == '\r') out.pop_back();
+    pos = end + 1;
+    ++line;
+    return true;
+  };
+  auto words = [](const std::string& s) {
+    std::vector<std::string> w;
+    std::size_t i = 0;
+    while (i < s.size()) {
+      while (i < s.size() && std::isspace(static_cast<unsigned char>(s[i]))) ++i;
+      const std::size_t first = i;
+      while (i < s.size() && !std::isspace(static_cast<unsigned char>(s[i]))) ++i;
+      if (i > first) w.emplace_back(s, first, i - first);
+    }
+    return w;
+  };
+  std::string l;
+  if (!nextLine(l) || l != "ply") throwInputError(path, "line 1", "not a PLY file (no \"ply\")");
+  auto at = [&] { return "line " + std::to_string(line); };
+  PlyFormat format = PlyFormat::kAscii;
+  bool have_format = false, ended = false;
+  std::vector<PlyElement> elements;
+  while (nextLine(l)) {
+    const std::vector<std::string> w = words(l);
+    if (w.empty()) continue;
+    if (w[0] == "comment" || w[0] == "obj_info") continue;
+    if (w[0] == "end_header") {
+      ended = true;
+      break;
+    }
+    if (w[0] == "format") {
+      if (w.size() < 2) throwInputError(path, at(), "format line without a format");
+      if (w[1] == "ascii")
+        format = PlyFormat::kAscii;
+      else if (w[1] == "binary_little_endian")
+        format = PlyFormat::kLittle;
+      else if (w[1] == "binary_big_endian")
+        format = PlyFormat::kBig;
+      else
+        throwInputError(path, at(), "unknown PLY format \"" + w[1] + "\"");
+      have_format = true;
+    } else if (w[0] == "element") {
+      if (w.size() != 3) throwInputError(path, at(), "expected \"element NAME COUNT\"");
+      PlyElement e;
+      e.name = w[1];
+      const auto [end, ec] = std::from_chars(w[2].data(), w[2].data() + w[2].size(), e.count);
+      if (ec != std::errc() || end != w[2].data() + w[2].size())
+        throwInputError(path, at(), "element count \"" + w[2] + "\" is not a count");
+      elements.push_back(std::move(e));
+    } else if (w[0] == "property") {
+      if (elements.empty()) throwInputError(path, at(), "a property before any element");
+      PlyProperty p;
+      bool ok;
+      if (w.size() == 5 && w[1] == "list") {
+        p.list = true;
+        ok = plyType(w[2], p.count_bytes, p.count_type) && p.count_type != 'f' &&
+             plyType(w[3], p.type_bytes, p.type);
+        p.name = w[4];
+      } else if (w.size() == 3) {
+        ok = plyType(w[1], p.type_bytes, p.type);
+        p.name = w[2];
+      } else {
+        ok = false;
+      }
+      if (!ok) throwInputError(path, at(), "cannot read the property \"" + l + "\"");
+      elements.back().properties.push_back(p);
+    } else {
+      throwInputError(path, at(), "unexpected header line \"" + l.substr(0, 40) + "\"");
+    }
+  }
+  if (!ended) throwInputError(path, at(), "the header has no end_header");
+  if (!have_format) throwInputError(path, "header", "no format line");
+  int vertex = -1;
+  int axis[3] = {-1, -1, -1};
+  for (std::size_t e = 0; e < elements.size(); ++e) {
+    if (elements[e].name != "vertex") continue;
+    vertex = static_cast<int>(e);
+    for (std::size_t k = 0; k < elements[e].properties.size(); ++k) {
+      const PlyProperty& p = elements[e].properties[k];
+      for (int a = 0; a < 3; ++a)
+        if (!p.list && p.name == std::string(1, static_cast<char>('x' + a))) axis[a] = int(k);
+    }
+  }
+  if (vertex < 0) throwInputError(path, "header", "no vertex element");
+  if (axis[0] < 0 || axis[1] < 0 || axis[2] < 0)
+    throwInputError(path, "element vertex", "needs scalar properties x, y and z");
+  std::vector<Eigen::Vector3d> points;
+  const std::uint64_t remaining = text.size() - std::min(pos, text.size());
+  // Only the elements up to the vertices are read.
+  for (int e = 0; e <= vertex; ++e) {
+    const PlyElement& el = elements[static_cast<std::size_t>(e)];
+    std::uint64_t row_bytes = 0;  // fixed part of a binary row; an ASCII row: 2 a value
+    for (const PlyProperty& p : el.properties)
+      row_bytes += format == PlyFormat::kAscii ? 2 : (p.list ? p.count_bytes : p.type_bytes);
+    detail::checkCountFits(path, "element " + el.name, el.count,
+                           std::max<std::uint64_t>(1, row_bytes), remaining,
+                           el.name == "vertex" ? "vertices" : el.name + "s", 1);
+    if (e == vertex) points.reserve(static_cast<std::size_t>(el.count));
+  }
+  if (format == PlyFormat::kAscii) {
+    Tokens tokens(text, pos, line + 1);
+    const char *first = nullptr, *last = nullptr;
+    auto value = [&](const std::string& element, std::uint64_t row) {
+      if (!tokens.next(first, last))
+        throwInputError(path, "element " + element + " " + std::to_string(row),
+                        "unexpected end of file");
+      double v;
+      if (!parseNumber(first, last, v))
+        throwInputError(path, "line " + std::to_string(tokens.line()),
+                        "expected a number, got " + excerpt(first, last));
+      return v;
+    };
+    for (int e = 0; e <= vertex; ++e) {
+      const PlyElement& el = elements[static_cast<std::size_t>(e)];
+      for (std::uint64_t row = 0; row < el.count; ++row) {
+        Eigen::Vector3d p = Eigen::Vector3d::Zero();
+        for (std::size_t k = 0; k < el.properties.size(); ++k) {
+          const PlyProperty& prop = el.properties[k];
+          const double v = value(el.name, row);
+          if (prop.list) {
+            if (!(v >= 0 && v == std::floor(v) && v < 1e9))
+              throwInputError(path, "line " + std::to_string(tokens.line()),
+                              "a list count that is not a count");
+            for (std::uint64_t i = 0; i < static_cast<std::uint64_t>(v); ++i) value(el.name, row);
+          } else if (e == vertex) {
+            for (int a = 0; a < 3; ++a)
+              if (static_cast<int>(k) == axis[a]) p[a] = v;
+          }
+        }
+        if (e == vertex) {
+          checkFinite(path, "vertex " + std::to_string(row), p);
+          points.push_back(p);
+        }
+      }
+    }
+  } else {
+    const bool big = format == PlyFormat::kBig;
+    const auto* data = reinterpret_cast<const unsigned char*>(text.data());
+    std::size_t at_byte = pos;
+    auto take = [&](int bytes, const std::string& element, std::uint64_t row) {
+      if (at_byte + static_cast<std::size_t>(bytes) > text.size())
+        throwInputError(path, "element " + element + " " + std::to_string(row),
+                        "the file ends inside the element (truncated?)");
+      const unsigned char* in = data + at_byte;
+      at_byte += static_cast<std::size_t>(bytes);
+      return in;
+    };
+    for (int e = 0; e <= vertex; ++e) {
+      const PlyElement& el = elements[static_cast<std::size_t>(e)];
+      for (std::uint64_t row = 0; row < el.count; ++row) {
+        Eigen::Vector3d p = Eigen::Vector3d::Zero();
+        for (std::size_t k = 0; k < el.properties.size(); ++k) {
+          const PlyProperty& prop = el.properties[k];
+          if (prop.list) {
+            const double n =
+                binaryValue(take(prop.count_bytes, el.name, row), prop.count_bytes, 'u', big);
+            const double bytes = n * prop.type_bytes;
+            if (bytes > static_cast<double>(text.size() - at_byte))
+              throwInputError(path, "element " + el.name + " " + std::to_string(row),
+                              "a list longer than the rest of the file");
+            at_byte += static_cast<std::size_t>(bytes);
+          } else {
+            const double v =
+                binaryValue(take(prop.type_bytes, el.name, row), prop.type_bytes, prop.type, big);
+            if (e == vertex)
+              for (int a = 0; a < 3; ++a)
+                if (static_cast<int>(k) == axis[a]) p[a] = v;
+          }
+        }
+        if (e == vertex) {
+          checkFinite(path, "vertex " + std::to_string(row), p);
+          points.push_back(p);
+        }
+      }
+    }
+  }
+  return points;
+}
+
+}  // namespace
+
+std::vector<Eigen::Vector3d> readPointCloudFile(const std::string& path) {
+  const std::string ext = lowerExtension(path);
+  std::vector<Eigen::Vector3d> points;
+  if (ext == "ply") {
+    points = readPly(path);
+  } else if (ext == "xyz" || ext == "txt" || ext == "csv") {
+    points = readXyz(path);
+  } else {
+    detail::checkReadable(path);
+    throwInputError(
+        path, "",
+        "unknown point cloud format \"." + ext + "\" (expected .ply, .xyz, .txt or .csv)");
+  }
+  if (points.empty()) throwInputError(path, "", "the point cloud has no points");
+  return points;
+}
+
+struct PointCloudObstacle::Impl {
+  struct Adaptor {
+    const std::vector<Eigen::Vector3d>* points = nullptr;
+    std::size_t kdtree_get_point_count() const { return points->size(); }
+    double kdtree_get_pt(std::size_t i, std::size_t d) const {
+      return (*points)[i][static_cast<Eigen::Index>(d)];
+    }
+    template <class Box>
+    bool kdtree_get_bbox(Box&) const {
+      return false;
+    }
+  };
+  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Adaptor>,
+                                                   Adaptor, 3, std::uint32_t>;
+
+  std::vector<Eigen::Vector3d> points;
+  double radius = 0.0;
+  Aabb box;
+  Adaptor adaptor;
+  std::unique_ptr<Tree> tree;
+};
+
+PointCloudObstacle::PointCloudObstacle(std::vector<Eigen::Vector3d> points, double radius) {
+  if (points.empty()) throw std::invalid_argument("PointCloudObstacle: no points");
+  if (points.size() > std::size_t{0xffffffffu})
+    throw std::invalid_argument("PointCloudObstacle: more than 2^32 - 1 points");
+  if (!(radius > 0.0) || !std::isfinite(radius))
+    throw std::invalid_argument("PointCloudObstacle: the radius must be a positive finite number");
+  auto impl = std::make_unique<Impl>();
+  impl->points = std::move(points);
+  impl->radius = radius;
+  Eigen::Vector3d lo = impl->points.front(), hi = lo;
+  for (const Eigen::Vector3d& p : impl->points) {
+    if (!p.allFinite()) throw std::invalid_argument("PointCloudObstacle: a point is not finite");
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  impl->box.min = lo - Eigen::Vector3d::Constant(radius);
+  impl->box.max = hi + Eigen::Vector3d::Constant(radius);
+  impl->adaptor.points = &impl->points;
+  impl->tree =
+      std::make_unique<Impl::Tree>(3, impl->adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+  impl->tree->buildIndex();
+  impl_ = std::move(impl);
+}
+
+PointCloudObstacle::~PointCloudObstacle() = default;
+
+std::size_t PointCloudObstacle::nearest(const Eigen::Vector3d& p_W,
+                                        double* squared_distance) const {
+  std::uint32_t index = 0;
+  double d2 = 0.0;
+  nanoflann::KNNResultSet<double, std::uint32_t> result(1);
+  result.init(&index, &d2);
+  impl_->tree->findNeighbors(result, p_W.data(), nanoflann::SearchParams());
+  if (squared_distance != nullptr) *squared_distance = d2;
+  return index;
+}
+
+double PointCloudObstacle::signedDistance(const Eigen::Vector3d& p_W) const {
+  // The norm of the difference, not the root of the tree's squared
+  // distance: the same digits as a brute-force reference.
+  const std::size_t i = nearest(p_W, nullptr);
+  return (p_W - impl_->points[i]).norm() - impl_->radius;
+}
+
+DistanceResult PointCloudObstacle::distance(const Eigen::Vector3d& p_W) const {
+  DistanceResult r;
+  const std::size_t i = nearest(p_W, nullptr);
+  const Eigen::Vector3d v = p_W - impl_->points[i];
+  const double n = v.norm();
+  r.distance = n - impl_->radius;
+  r.gradient_W = n > 0.0 ? Eigen::Vector3d(v / n) : Eigen::Vector3d::Zero();
+  r.nearest_W =
+      impl_->points[i] + impl_->radius * (n > 0.0 ? r.gradient_W : Eigen::Vector3d::UnitX());
+  r.has_nearest = r.has_gradient = true;
+  r.primitive_id = static_cast<int>(std::min<std::size_t>(i, 0x7fffffff));
+  return r;
+}
+
+DistanceResult PointCloudObstacle::distance(const Eigen::Vector3d& p_W,
+                                            const DistanceRequest& request) const {
+  if (request.nearest_point || request.gradient) return distance(p_W);
+  DistanceResult r;
+  r.distance = signedDistance(p_W);
+  r.primitive_id = -1;
+  return r;
+}
+
+Aabb PointCloudObstacle::bounds() const { return impl_->box; }
+double PointCloudObstacle::radius() const { return impl_->radius; }
+const std::vector<Eigen::Vector3d>& PointCloudObstacle::points() const { return impl_->points; }
+
+std::shared_ptr<PointCloudObstacle> loadPointCloudObstacle(const ObstacleSpec& spec) {
+  detail::checkSpecFile(spec);
+  const FileSource& file = detail::fileOf(spec);
+  std::vector<Eigen::Vector3d> points = readPointCloudFile(file.path);
+  const Eigen::Matrix3d R = file.transform.topLeftCorner<3, 3>();
+  const Eigen::Vector3d t = file.transform.topRightCorner<3, 1>();
+  for (Eigen::Vector3d& p : points) p = R * (file.scale * p) + t;
+  try {
+    return std::make_shared<PointCloudObstacle>(std::move(points), file.radius);
+  } catch (const std::invalid_argument& e) {
+    throwInputError(file.path, "", e.what());
+  }
+}
+
+}  // namespace cannula::geometry
