@@ -34,7 +34,8 @@ runs_scale=${FUZZ_RUNS_SCALE:-1}
 jobs=${FUZZ_JOBS:-$(nproc)}
 keep_going=${FUZZ_KEEP_GOING:-0}
 all_targets=(scene_parse scene_plan mesh_stl mesh_ply mesh_off mesh_obj
-             tetmesh_tetgen tetmesh_msh tetmesh_vtk octree_bt octree_ot)
+             tetmesh_tetgen tetmesh_msh tetmesh_vtk octree_bt octree_ot
+             points_ply points_xyz)
 if [ $# -gt 0 ]; then targets=("$@"); else targets=("${all_targets[@]}"); fi
 
 cxx=${FUZZ_CXX:-clang++-14}
@@ -69,6 +70,7 @@ fixed_runs() {
     mesh_*) echo 300 ;;
     tetmesh_*) echo 12000 ;;
     octree_*) echo 20000 ;;
+    points_*) echo 20000 ;;
   esac
 }
 
@@ -87,6 +89,7 @@ fuzz_one() {
     mesh_*) dict=${t#mesh_} ;;
     tetmesh_*) dict=${t#tetmesh_} ;;
     octree_*) dict=octree ;;
+    points_*) dict=${t#points_} ;;
   esac
   [ -f "$top/tests/fuzz/dictionaries/$dict.dict" ] && extra+=(-dict="$top/tests/fuzz/dictionaries/$dict.dict")
   local code=0

@@ -367,6 +367,53 @@ def build_brain(out, scenes_dir, summary):
                scene_json("brain-deep-targets", startj, obstacles, targets))
 
 
+# ------------------------------------------- ventricles as a lumen (MNI mm)
+
+# Thinner tubes for planning inside the ventricles (neuroendoscopy-like).
+LUMEN_TUBES = [
+    {"name": "outer", "max_length": 40.0, "outer_diameter": 1.2},
+    {"name": "middle", "radius_of_curvature": 60.0, "max_length": 40.0, "outer_diameter": 0.9},
+    {"name": "inner", "radius_of_curvature": 25.0, "max_length": 30.0, "outer_diameter": 0.6},
+]
+
+
+def build_lumen(out, scenes_dir, summary):
+    """The lateral ventricles' mesh (written by build_brain) as a lumen
+    (`free_inside`): the cannula starts deep in the right frontal horn and
+    must stay inside the ventricles to targets deep in the right frontal
+    horn and body (JHU 176, 177)."""
+    jhu_img = nib.load(need(os.path.join(MRICRON, "jhu189.nii.gz")))
+    jhu = np.asanyarray(jhu_img.dataobj).astype(np.int32)
+    J = jhu_img.affine
+    vent = ndimage.binary_fill_holes((jhu >= 171) & (jhu <= 180))  # as brain_obstacle_masks
+    depth = ndimage.distance_transform_edt(vent)  # mm (1 mm voxels)
+    horn = vox_to_world(J, np.argwhere((jhu == 176) & (depth >= 3.5)).astype(float))
+    entry = horn[np.argmax(horn[:, 1])]  # the most anterior deep point of the frontal horn
+    body = vox_to_world(J, np.argwhere((jhu == 177) & (depth >= 3.0)).astype(float))
+    direction = body.mean(0) - entry
+    direction /= np.linalg.norm(direction)
+    cand = vox_to_world(J, np.argwhere(((jhu == 176) | (jhu == 177)) & (depth >= 2.5)).astype(float))
+    ahead = (cand - entry) @ direction
+    cand = cand[(ahead > 5.0) & (np.linalg.norm(cand - entry, axis=1) < 60.0)]
+    rng = np.random.default_rng(SEED + 3)
+    targets, _ = sample_targets(rng, [("right lateral ventricle", cand)], 12)
+    summary["ventricles-lumen"] = {"start": entry.round(3).tolist(), "direction": direction.round(6).tolist(),
+                                   "targets": targets}
+    log("ventricles lumen: start %s, direction %s, %d targets"
+        % (entry.round(1), direction.round(3), len(targets)))
+    scene = scene_json("ventricles-lumen",
+                       {"position": [round(float(c), 3) for c in entry],
+                        "direction": [round(float(c), 6) for c in direction],
+                        "reference": [1.0, 0.0, 0.0]},
+                       [{"type": "mesh", "file": rel(os.path.join(out, "ventricles.stl"), scenes_dir),
+                         "name": "lateral ventricles", "free_inside": True}],
+                       targets)
+    scene["robot"] = {"tubes": LUMEN_TUBES}
+    scene["clearance"] = 0.3
+    scene["planner"] = dict(PLANNER, spacing=1.0)
+    write_json(os.path.join(scenes_dir, "ventricles-lumen.json"), scene)
+
+
 # ------------------------------------------------------------- skull CT (mm)
 
 def load_cranium():
@@ -483,6 +530,7 @@ def main():
     os.makedirs(args.scenes, exist_ok=True)
     summary = {}
     build_brain(args.out, args.scenes, summary)
+    build_lumen(args.out, args.scenes, summary)
     build_skull(args.out, args.scenes, summary)
     with open(os.path.join(args.out, "summary.json"), "w") as f:
         json.dump(summary, f, indent=2)

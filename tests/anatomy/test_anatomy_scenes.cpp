@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "cannula/geometry/complement_obstacle.h"
 #include "cannula/geometry/loader.h"
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/io/scene.h"
@@ -36,6 +37,8 @@ const std::vector<SceneCase>& sceneCases() {
        {"generated/ventricles.stl", "generated/pallidum_r.ele", "generated/hippocampi.bt"},
        15},
       {"skull-ct.json", {"mesh"}, {"generated/skull.stl"}, 12},
+      // The ventricles as a lumen (free_inside): the same mesh, entered from inside.
+      {"ventricles-lumen.json", {"mesh"}, {"generated/ventricles.stl"}, 12},
   };
   return cases;
 }
@@ -118,8 +121,16 @@ TEST(AnatomyScenes, GeneratedObstaclesAgreeWithTheirSourceMasks) {
     for (std::size_t i = 0; i < obstacles.size(); ++i) {
       const std::string key = fs::path(scene.obstacles[i].path()).filename().string();
       SCOPED_TRACE(key);
+      // A lumen is the complement of the mask's solid: the probes' signs flip.
+      const bool lumen = scene.obstacles[i].file()->free_inside;
+      const double sign = lumen ? -1.0 : 1.0;
+      EXPECT_EQ(lumen, c.file == "ventricles-lumen.json");
+      EXPECT_EQ(obstacles[i].boundedByBox(), !lumen);
       // Marching cubes of a padded mask gives closed surfaces: signed distances.
-      if (const auto* mesh = dynamic_cast<const geometry::MeshObstacle*>(&obstacles[i])) {
+      const geometry::Obstacle& solid =
+          lumen ? dynamic_cast<const geometry::ComplementObstacle&>(obstacles[i]).inner()
+                : obstacles[i];
+      if (const auto* mesh = dynamic_cast<const geometry::MeshObstacle*>(&solid)) {
         EXPECT_TRUE(mesh->closed());
       }
       const nlohmann::json& probes = summary.at(key).at("probes");
@@ -129,15 +140,16 @@ TEST(AnatomyScenes, GeneratedObstaclesAgreeWithTheirSourceMasks) {
       // the smoothed surface stays within about half a voxel of the mask's
       // boundary, so they are inside by a good margin.
       for (const auto& p : probes.at("inside"))
-        EXPECT_LT(obstacles[i].signedDistance(vec(p)), -0.5) << p;
+        EXPECT_LT(sign * obstacles[i].signedDistance(vec(p)), -0.5) << p;
       // Outside points are 2..5 mm from the mask (voxel centre to centre).
       for (const auto& p : probes.at("outside")) {
-        const double d = obstacles[i].signedDistance(vec(p));
+        const double d = sign * obstacles[i].signedDistance(vec(p));
         EXPECT_GT(d, 0.75) << p;
         EXPECT_LT(d, 6.0) << p;
       }
       // The entry and every target are clear of the obstacle (targets were
-      // drawn >= 3 mm (brain) / 15 mm (skull) from the masks).
+      // drawn >= 3 mm (brain) / 15 mm (skull) from the masks; in the lumen
+      // >= 2.5 mm deep in the mask, the entry 3.5 mm).
       const double outer_need = 0.5 * scene.tubes.front().outer_diameter + scene.clearance;
       const double inner_need = 0.5 * scene.tubes.back().outer_diameter + scene.clearance;
       EXPECT_GT(obstacles[i].signedDistance(scene.base.p_WB), outer_need);

@@ -16,7 +16,8 @@ set(CANNULA_FUZZ_TARGETS
   scene_parse scene_plan
   mesh_stl mesh_ply mesh_off mesh_obj
   tetmesh_tetgen tetmesh_msh tetmesh_vtk
-  octree_bt octree_ot)
+  octree_bt octree_ot
+  points_ply points_xyz)
 
 add_library(cannula_fuzz_entry STATIC fuzz_targets.cpp)
 target_link_libraries(cannula_fuzz_entry PUBLIC cannula_evaluation PRIVATE ${OCTOMAP_LIBRARIES})

@@ -43,7 +43,8 @@ constexpr TargetInfo kTargets[] = {
     {"mesh_off", "off", "mesh"},           {"mesh_obj", "obj", "mesh"},
     {"tetmesh_tetgen", "node", "tetmesh"}, {"tetmesh_msh", "msh", "tetmesh"},
     {"tetmesh_vtk", "vtk", "tetmesh"},     {"octree_bt", "bt", "octomap"},
-    {"octree_ot", "ot", "octomap"},
+    {"octree_ot", "ot", "octomap"},        {"points_ply", "ply", "points"},
+    {"points_xyz", "xyz", "points"},
 };
 
 const TargetInfo* findTarget(const std::string& name) {
@@ -100,6 +101,7 @@ void runObstacle(const TargetInfo& target, const std::string& path) {
   spec.key = "obstacles[0]";
   spec.file()->path = path;
   spec.file()->path_as_written = path;
+  spec.file()->radius = 0.5;  // points: the balls' radius (the scene's key)
   exercise(*geometry::loadObstacle(spec));
 }
 

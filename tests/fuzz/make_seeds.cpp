@@ -143,6 +143,13 @@ int main(int argc, char** argv) {
     writeObj((out / "mesh_obj/ico1.obj").string(), ico1);
     writeQuadObj(out / "mesh_obj/cube-quads.obj");
 
+    // Point clouds: the meshes' PLY files (their vertices are the points)
+    // and XYZ text with comments, separators and extra columns.
+    writePly((out / "points_ply/ico1-ascii.ply").string(), ico1);
+    writeBinaryPly(out / "points_ply/ico0-binary.ply", ico0);
+    write(out / "points_xyz/cloud.xyz",
+          "# x y z nx ny nz\n0 0 0 0 0 1\n1.5,-2.25,3\n\n-7.125;8.5;+1e-3\r\n4 5 6 # last\n");
+
     // Tetrahedral meshes: the real tools' output in tests/data and ours.
     const fs::path data = source / "tests/data/tetmesh";
     const auto tets = coneTetrahedra(ico0, Eigen::Vector3d::Zero());
