@@ -46,7 +46,7 @@ cannula_add_test(test_geometry
           geometry/test_triangle_field.cpp
           geometry/test_mesh_cache.cpp
           geometry/test_point_cloud.cpp
-  LIBS cannula_geometry fcl ${OCTOMAP_LIBRARIES})
+  LIBS cannula_geometry fcl ${OCTOMAP_LIBRARIES} assimp::assimp)
 # The clean-up and field-build steps' private headers (geometry/mesh_topology.h,
 # geometry/triangle_field.h).
 target_include_directories(test_geometry PRIVATE ${PROJECT_SOURCE_DIR}/geometry)

@@ -2,20 +2,26 @@
 // against brute force over every ball, the documented inside value of
 // overlapping balls, the PLY and XYZ readers (every PLY encoding, elements
 // before and after the vertices, extra properties) and their refusals.
+#include <assimp/postprocess.h>
+#include <assimp/scene.h>
 #include <gtest/gtest.h>
 
+#include <assimp/Exporter.hpp>
+#include <assimp/Importer.hpp>
 #include <cstring>
 #include <random>
 
 #include "cannula/core/error.h"
 #include "cannula/geometry/loader.h"
 #include "cannula/geometry/point_cloud.h"
+#include "geometry/mesh_test_util.h"
 #include "test_util.h"
 
 namespace cannula::geometry {
 namespace {
 
 using Vec3 = Eigen::Vector3d;
+using test::TriangleMesh;
 
 std::vector<Vec3> randomPoints(std::size_t n, unsigned seed, double extent) {
   std::mt19937 rng(seed);
@@ -140,6 +146,33 @@ TEST(PointCloudFile, ReadsEveryPlyEncoding) {
     ASSERT_EQ(points.size(), kPoints.size()) << format;
     for (std::size_t i = 0; i < points.size(); ++i)
       EXPECT_LE((points[i] - kPoints[i]).norm(), format == "ascii" ? 1e-6 : 0.0) << format;
+  }
+}
+
+// PLY files written by a real library: assimp's exporter ("ply" is ASCII,
+// "plyb" binary little endian, with normals and faces after the
+// vertices), from an icosphere imported from STL.
+TEST(PointCloudFile, ReadsThePlyFilesAssimpWrites) {
+  test::TempDir dir;
+  const TriangleMesh sphere = test::icosphere(2, 7.5, Vec3(1, -2, 3));
+  test::writeStl(dir.file("sphere.stl"), sphere, true);
+  Assimp::Importer importer;
+  const aiScene* scene = importer.ReadFile(dir.file("sphere.stl"),
+                                           aiProcess_JoinIdenticalVertices);  // as a user would
+  ASSERT_NE(scene, nullptr) << importer.GetErrorString();
+  for (const char* format : {"ply", "plyb"}) {
+    const std::string path = dir.file(std::string("sphere-") + format + ".ply");
+    Assimp::Exporter exporter;
+    ASSERT_EQ(exporter.Export(scene, format, path), aiReturn_SUCCESS) << exporter.GetErrorString();
+    const std::vector<Vec3> points = readPointCloudFile(path);
+    // The STL's three corners a triangle (assimp keeps them apart: their
+    // facet normals differ), so the same vertex set, each thrice or more
+    // (STL rounds to float): each point is a vertex and each vertex a point.
+    EXPECT_EQ(points.size(), 3 * sphere.triangles.size()) << format;
+    const PointCloudObstacle cloud(points, 1.0);
+    for (const Vec3& v : sphere.vertices) EXPECT_NEAR(cloud.signedDistance(v), -1.0, 1e-5);
+    const PointCloudObstacle vertices(sphere.vertices, 1.0);
+    for (const Vec3& p : points) EXPECT_NEAR(vertices.signedDistance(p), -1.0, 1e-5);
   }
 }
 
