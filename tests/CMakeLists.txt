@@ -46,7 +46,8 @@ cannula_add_test(test_geometry
           geometry/test_triangle_field.cpp
           geometry/test_mesh_cache.cpp
           geometry/test_vtk_file.cpp
-  LIBS cannula_geometry fcl ${OCTOMAP_LIBRARIES})
+          geometry/test_point_cloud.cpp
+  LIBS cannula_geometry fcl ${OCTOMAP_LIBRARIES} assimp::assimp)
 # The clean-up and field-build steps' private headers (geometry/mesh_topology.h,
 # geometry/triangle_field.h).
 target_include_directories(test_geometry PRIVATE ${PROJECT_SOURCE_DIR}/geometry)
@@ -68,6 +69,7 @@ cannula_add_test(test_planner
           planner/test_model_interface.cpp
           planner/test_tip_table.cpp
           planner/test_physical_planning.cpp
+          planner/test_lumen_plans.cpp
   LIBS cannula_evaluation)
 # The stopping rule's private header (planner/restart_schedule.h).
 target_include_directories(test_planner PRIVATE ${PROJECT_SOURCE_DIR}/planner)
