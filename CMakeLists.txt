@@ -52,13 +52,16 @@ add_library(cannula::kinematics ALIAS cannula_kinematics)
 target_link_libraries(cannula_kinematics PUBLIC cannula_core Eigen3::Eigen)
 target_compile_options(cannula_kinematics PRIVATE ${CANNULA_WARNINGS})
 
-# --- geometry: the only layer that sees assimp or OctoMap --------------------
+# --- geometry: the only layer that sees assimp, OctoMap or ITK ---------------
 add_library(cannula_geometry
   geometry/obstacle_spec.cpp
   geometry/sphere.cpp
   geometry/obstacle_set.cpp
   geometry/loader.cpp
   geometry/octree_obstacle.cpp
+  geometry/labelmap_obstacle.cpp
+  geometry/labelmap_file.cpp
+  geometry/labelmap_itk.cpp
   geometry/mesh_obstacle.cpp
   geometry/mesh_topology.cpp
   geometry/triangle_bvh.cpp
@@ -81,6 +84,19 @@ target_link_libraries(cannula_geometry PRIVATE octomap octomath)
 # Triangle meshes (mesh_file.cpp) through assimp.
 find_package(assimp REQUIRED)
 target_link_libraries(cannula_geometry PRIVATE assimp::assimp)
+# Label volumes (labelmap_itk.cpp, the only file including ITK, and no
+# Eigen: ITK's headers carry their own) through ITK's image reader: NIfTI,
+# NRRD and MetaImage.
+set(CANNULA_ITK_COMPONENTS ITKCommon ITKIOImageBase ITKIONIFTI ITKIONRRD ITKIOMeta)
+# ITK's config loads every module's config first, HDF5's among them, whose
+# FindHDF5 compiles a C test: C must be enabled (nothing of cannula is C).
+enable_language(C)
+find_package(ITK 5 REQUIRED COMPONENTS ${CANNULA_ITK_COMPONENTS})
+target_include_directories(cannula_geometry SYSTEM PRIVATE ${ITK_INCLUDE_DIRS})
+target_link_libraries(cannula_geometry PRIVATE ${ITK_LIBRARIES})
+# zlib checks gzip-compressed volumes whole before ITK reads them.
+find_package(ZLIB REQUIRED)
+target_link_libraries(cannula_geometry PRIVATE ZLIB::ZLIB)
 target_compile_options(cannula_geometry PRIVATE ${CANNULA_WARNINGS})
 
 # --- planner -----------------------------------------------------------------

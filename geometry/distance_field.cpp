@@ -675,6 +675,15 @@ std::uint64_t distanceFieldKey(const Obstacle& obstacle, const ObstacleSpec& spe
       constexpr char kVoxels[] = "voxels-1";
       h = fnv(h, kVoxels, sizeof kVoxels);
     }
+  // A labelmap is its file's selected labels in its space: another
+  // selection of the same file is another obstacle.
+  if (obstacle.kind() == ObstacleKind::kLabelmap) {
+    constexpr char kLabelmap[] = "labelmap-1";
+    h = fnv(h, kLabelmap, sizeof kLabelmap);
+    h = fnvValue(h, static_cast<std::uint64_t>(file->ras));
+    h = fnvValue(h, static_cast<std::uint64_t>(file->labels.size()));
+    h = fnv(h, file->labels.data(), file->labels.size() * sizeof(std::int32_t));
+  }
   return h;
 }
 

@@ -1,12 +1,14 @@
 #include "cannula/geometry/loader.h"
 
 #include <algorithm>
+#include <map>
 #include <new>
 #include <sstream>
 #include <stdexcept>
 
 #include "cannula/core/error.h"
 #include "cannula/core/units.h"
+#include "cannula/geometry/labelmap_obstacle.h"
 #include "cannula/geometry/mesh_file.h"
 #include "cannula/geometry/octree_obstacle.h"
 #include "cannula/geometry/sphere.h"
@@ -16,7 +18,19 @@ namespace cannula::geometry {
 
 namespace {
 
-std::shared_ptr<Obstacle> makeObstacle(const ObstacleSpec& spec, const DiskCache* cache) {
+// Label volumes read so far by one loadObstacles call, by path: a scene
+// listing many labels of one file reads it once.
+using VolumeCache = std::map<std::string, std::shared_ptr<const LabelVolume>>;
+
+std::shared_ptr<Obstacle> makeLabelmap(const ObstacleSpec& spec, VolumeCache* volumes) {
+  if (volumes == nullptr) return std::make_shared<LabelmapObstacle>(readLabelVolume(spec), spec);
+  std::shared_ptr<const LabelVolume>& volume = (*volumes)[spec.path()];
+  if (volume == nullptr) volume = std::make_shared<const LabelVolume>(readLabelVolume(spec));
+  return std::make_shared<LabelmapObstacle>(*volume, spec);
+}
+
+std::shared_ptr<Obstacle> makeObstacle(const ObstacleSpec& spec, const DiskCache* cache,
+                                       VolumeCache* volumes) {
   if (const SphereSource* sphere = spec.sphereSource()) {
     if (spec.kind != ObstacleKind::kSphere)
       throwInputError(spec.scene_file, spec.key + ".type",
@@ -30,6 +44,8 @@ std::shared_ptr<Obstacle> makeObstacle(const ObstacleSpec& spec, const DiskCache
       return loadTetMeshObstacle(spec);
     case ObstacleKind::kOctomap:
       return std::make_shared<OctreeObstacle>(spec);
+    case ObstacleKind::kLabelmap:
+      return makeLabelmap(spec, volumes);
     case ObstacleKind::kSphere:
     case ObstacleKind::kOther:
       break;
@@ -70,15 +86,14 @@ void checkReach(const ObstacleSpec& spec, const Obstacle& obstacle) {
   throwInputError(spec.scene_file, spec.key, what.str());
 }
 
-}  // namespace
-
 // Whatever goes wrong while loading is caused by the input: InputErrors pass
 // as they are, anything else becomes one naming the file (exit 2, never an
 // "internal error").
-std::shared_ptr<const Obstacle> loadObstacle(const ObstacleSpec& spec, const DiskCache* cache) {
+std::shared_ptr<const Obstacle> loadOne(const ObstacleSpec& spec, const DiskCache* cache,
+                                        VolumeCache* volumes) {
   std::shared_ptr<Obstacle> obstacle;
   try {
-    obstacle = makeObstacle(spec, cache);
+    obstacle = makeObstacle(spec, cache, volumes);
   } catch (const InputError&) {
     throw;
   } catch (const std::bad_alloc&) {
@@ -93,10 +108,17 @@ std::shared_ptr<const Obstacle> loadObstacle(const ObstacleSpec& spec, const Dis
   return obstacle;
 }
 
+}  // namespace
+
+std::shared_ptr<const Obstacle> loadObstacle(const ObstacleSpec& spec, const DiskCache* cache) {
+  return loadOne(spec, cache, nullptr);
+}
+
 ObstacleSet loadObstacles(const std::vector<ObstacleSpec>& specs, const DiskCache* cache) {
   std::vector<std::shared_ptr<const Obstacle>> obstacles;
   obstacles.reserve(specs.size());
-  for (const ObstacleSpec& spec : specs) obstacles.push_back(loadObstacle(spec, cache));
+  VolumeCache volumes;
+  for (const ObstacleSpec& spec : specs) obstacles.push_back(loadOne(spec, cache, &volumes));
   return ObstacleSet(std::move(obstacles));
 }
 

@@ -12,6 +12,8 @@ const char* kindName(ObstacleKind kind) {
       return "tetmesh";
     case ObstacleKind::kOctomap:
       return "octomap";
+    case ObstacleKind::kLabelmap:
+      return "labelmap";
     case ObstacleKind::kOther:
       break;
   }
@@ -19,15 +21,15 @@ const char* kindName(ObstacleKind kind) {
 }
 
 std::optional<ObstacleKind> parseObstacleKind(const std::string& name) {
-  for (ObstacleKind k :
-       {ObstacleKind::kSphere, ObstacleKind::kMesh, ObstacleKind::kTetMesh, ObstacleKind::kOctomap})
+  for (ObstacleKind k : {ObstacleKind::kSphere, ObstacleKind::kMesh, ObstacleKind::kTetMesh,
+                         ObstacleKind::kOctomap, ObstacleKind::kLabelmap})
     if (name == kindName(k)) return k;
   return std::nullopt;
 }
 
 bool isFileKind(ObstacleKind kind) {
   return kind == ObstacleKind::kMesh || kind == ObstacleKind::kTetMesh ||
-         kind == ObstacleKind::kOctomap;
+         kind == ObstacleKind::kOctomap || kind == ObstacleKind::kLabelmap;
 }
 
 ObstacleSpec ObstacleSpec::fromFile(ObstacleKind kind, const std::string& path) {

@@ -76,6 +76,18 @@ target_include_directories(test_planner SYSTEM PRIVATE ${OCTOMAP_INCLUDE_DIRS})
 cannula_add_test(test_anatomy
   SOURCES anatomy/test_anatomy_scenes.cpp
   LIBS cannula_evaluation nlohmann_json::nlohmann_json)
+# Labelmap obstacles: volumes written at test time by ITK itself and by
+# nibabel (the system's python3, where python3-nibabel is installed).
+find_program(CANNULA_SYSTEM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
+cannula_add_test(test_labelmap
+  SOURCES geometry/test_labelmap.cpp geometry/labelmap_itk_writer.cpp
+  LIBS cannula_evaluation nlohmann_json::nlohmann_json ${ITK_LIBRARIES})
+target_include_directories(test_labelmap PRIVATE ${PROJECT_SOURCE_DIR}/geometry)
+target_include_directories(test_labelmap SYSTEM PRIVATE ${ITK_INCLUDE_DIRS})
+# ITK's headers only in the writer (labelmap_itk_writer.h says why).
+target_compile_definitions(test_labelmap PRIVATE
+  CANNULA_SYSTEM_PYTHON="${CANNULA_SYSTEM_PYTHON}"
+  CANNULA_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 # Hostile and malformed files (issue 10): regular files only, header counts,
 # the isolated assimp import (its private header), overflow-safe parsing.
 cannula_add_test(test_malformed

@@ -4,7 +4,9 @@
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
+#include <limits>
 #include <sstream>
 
 #include "cannula/core/error.h"
@@ -205,6 +207,29 @@ void checkScale(const JsonReader& r, const geometry::FileSource& file, const std
   r.fail(where, "the transform " + what.str());
 }
 
+// A labelmap's `labels` (a non-empty array of 32-bit integers; absent:
+// every non-zero label) and `space` ("LPS", the default, or "RAS").
+void parseLabelmapKeys(const JsonReader& r, const Json& j, const std::string& where,
+                       geometry::FileSource& file) {
+  if (const Json* v = r.find(j, "labels")) {
+    const std::string key = JsonReader::child(where, "labels");
+    const Json& labels = r.array(*v, key);
+    if (labels.empty())
+      r.fail(key, "expected at least one label (omit the key for every non-zero label)");
+    for (std::size_t i = 0; i < labels.size(); ++i)
+      file.labels.push_back(static_cast<std::int32_t>(r.integer(
+          labels[i], JsonReader::element(key, i), std::numeric_limits<std::int32_t>::min(),
+          std::numeric_limits<std::int32_t>::max())));
+  }
+  if (const Json* v = r.find(j, "space")) {
+    const std::string key = JsonReader::child(where, "space");
+    const std::string space = r.string(*v, key);
+    if (space != "LPS" && space != "RAS")
+      r.fail(key, "unknown space \"" + space + "\" (expected \"LPS\" or \"RAS\")");
+    file.ras = space == "RAS";
+  }
+}
+
 geometry::ObstacleSpec parseObstacle(const JsonReader& r, const Json& j, const std::string& where,
                                      std::size_t index, double scene_unit_in_cm,
                                      const std::filesystem::path& folder) {
@@ -216,7 +241,8 @@ geometry::ObstacleSpec parseObstacle(const JsonReader& r, const Json& j, const s
   const std::optional<geometry::ObstacleKind> kind = geometry::parseObstacleKind(type);
   if (!kind)
     r.fail(JsonReader::child(where, "type"),
-           "unknown obstacle type \"" + type + "\" (expected sphere, mesh, tetmesh or octomap)");
+           "unknown obstacle type \"" + type +
+               "\" (expected sphere, mesh, tetmesh, octomap or labelmap)");
   spec.kind = *kind;
   spec.name = type + " #" + std::to_string(index + 1);
   if (const Json* v = r.find(j, "name")) spec.name = r.string(*v, JsonReader::child(where, "name"));
@@ -230,8 +256,11 @@ geometry::ObstacleSpec parseObstacle(const JsonReader& r, const Json& j, const s
     return spec;
   }
   const bool mesh = spec.kind == geometry::ObstacleKind::kMesh;
+  const bool labelmap = spec.kind == geometry::ObstacleKind::kLabelmap;
   if (mesh)
     r.warnUnknown(j, where, {"type", "name", "file", "units", "transform", "surface"});
+  else if (labelmap)
+    r.warnUnknown(j, where, {"type", "name", "file", "units", "transform", "labels", "space"});
   else
     r.warnUnknown(j, where, {"type", "name", "file", "units", "transform"});
   geometry::FileSource file;
@@ -250,6 +279,7 @@ geometry::ObstacleSpec parseObstacle(const JsonReader& r, const Json& j, const s
   }
   if (const Json* v = r.find(j, "surface"); v && mesh)
     file.surface = r.boolean(*v, JsonReader::child(where, "surface"));
+  if (labelmap) parseLabelmapKeys(r, j, where, file);
   spec.source = file;
   return spec;
 }

@@ -432,7 +432,7 @@ TEST(MalformedFiles, ObstaclesReachingPast1e9AreRefusedByTheLoader) {
 // message naming the key, never loaded as something else.
 TEST(MalformedFiles, ObstacleKindAndSourceMustAgree) {
   for (ObstacleKind k : {ObstacleKind::kSphere, ObstacleKind::kMesh, ObstacleKind::kTetMesh,
-                         ObstacleKind::kOctomap}) {
+                         ObstacleKind::kOctomap, ObstacleKind::kLabelmap}) {
     EXPECT_EQ(parseObstacleKind(kindName(k)), k);
     EXPECT_EQ(isFileKind(k), k != ObstacleKind::kSphere);
   }

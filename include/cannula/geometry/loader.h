@@ -21,7 +21,8 @@ namespace cannula::geometry {
 std::shared_ptr<const Obstacle> loadObstacle(const ObstacleSpec& spec,
                                              const DiskCache* cache = nullptr);
 
-/// Builds every obstacle, in order.
+/// Builds every obstacle, in order. Labelmap obstacles naming the same file
+/// (by its resolved path) share one read of it.
 ObstacleSet loadObstacles(const std::vector<ObstacleSpec>& specs, const DiskCache* cache = nullptr);
 
 }  // namespace cannula::geometry

@@ -104,7 +104,8 @@ class Obstacle {
 
   /// What the obstacle is (the scene's type); kOther for obstacles built in code.
   virtual ObstacleKind kind() const = 0;
-  /// kindName(kind()): "sphere", "mesh", "tetmesh", "octomap" or "other".
+  /// kindName(kind()): "sphere", "mesh", "tetmesh", "octomap", "labelmap"
+  /// or "other".
   std::string type() const { return kindName(kind()); }
 
   /// A name for messages: the scene's `name`, or type and index.

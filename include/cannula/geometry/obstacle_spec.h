@@ -4,25 +4,28 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <variant>
+#include <vector>
 
 namespace cannula::geometry {
 
 /// What an obstacle is: the scene's obstacle types, and kOther for
 /// obstacles built in code (test shapes, wrappers).
-enum class ObstacleKind { kSphere, kMesh, kTetMesh, kOctomap, kOther };
+enum class ObstacleKind { kSphere, kMesh, kTetMesh, kOctomap, kLabelmap, kOther };
 
-/// The scene's type name: "sphere", "mesh", "tetmesh", "octomap" ("other"
-/// for kOther).
+/// The scene's type name: "sphere", "mesh", "tetmesh", "octomap",
+/// "labelmap" ("other" for kOther).
 const char* kindName(ObstacleKind kind);
 
 /// The kind a scene's `type` names, or nothing for an unknown name (kOther
 /// has no scene name).
 std::optional<ObstacleKind> parseObstacleKind(const std::string& name);
 
-/// Whether obstacles of this kind are read from a file (mesh, tetmesh, octomap).
+/// Whether obstacles of this kind are read from a file (mesh, tetmesh,
+/// octomap, labelmap).
 bool isFileKind(ObstacleKind kind);
 
 /// A sphere obstacle, in scene units.
@@ -31,7 +34,7 @@ struct SphereSource {
   double radius = 0.0;
 };
 
-/// A file-backed obstacle (mesh, tetmesh, octomap).
+/// A file-backed obstacle (mesh, tetmesh, octomap, labelmap).
 struct FileSource {
   std::string path;             ///< resolved against the scene's folder
   std::string path_as_written;  ///< the `file` value as the scene has it
@@ -41,6 +44,11 @@ struct FileSource {
   Eigen::Matrix4d transform = Eigen::Matrix4d::Identity();
   /// mesh: `"surface": true`, the triangles are an unsigned sheet, not a solid.
   bool surface = false;
+  /// labelmap: the labels whose voxels form the obstacle (empty: every
+  /// non-zero label), and `"space": "RAS"` (the scene's x and y are the
+  /// negated LPS x and y of the file's physical space).
+  std::vector<std::int32_t> labels;
+  bool ras = false;
 };
 
 struct ObstacleSpec {
