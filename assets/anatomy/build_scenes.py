@@ -262,6 +262,18 @@ def vox_to_world(affine, ijk):
 
 # ------------------------------------------------------------ brain (MNI mm)
 
+def itk_to_nibabel(img):
+    """The affine map from where ITK puts a NIfTI file's voxels (its qform,
+    when the qform code is set) to where nibabel puts them (its sform, when
+    set), in RAS; None when they agree."""
+    h = img.header
+    if int(h["qform_code"]) > 0 and int(h["sform_code"]) > 0:
+        X = img.get_sform() @ np.linalg.inv(img.get_qform())
+        if not np.allclose(X, np.eye(4)):
+            return X
+    return None
+
+
 def brain_obstacle_masks(aal, jhu):
     """The three obstacle structures as voxel masks: lateral ventricles (JHU
     171-175 left, 176-180 right), right pallidum (AAL 76, largest connected
@@ -365,6 +377,31 @@ def build_brain(out, scenes_dir, summary):
               "reference": [1.0, 0.0, 0.0]}
     write_json(os.path.join(scenes_dir, "brain-deep-targets.json"),
                scene_json("brain-deep-targets", startj, obstacles, targets))
+
+    # The same structures as labelmaps: the atlases' labels read by cannula
+    # itself (through ITK) from the package's files, each voxel a 1 mm box in
+    # MNI space (RAS), unsmoothed; same entry and targets.
+    # ITK places a NIfTI file by its qform when the qform code is set, nibabel
+    # (and so this script's masks) by its sform: jhu189's qform (code 2) is
+    # the identity, its sform flips x and shifts, so that obstacle carries
+    # the transform from ITK's placement to nibabel's (sform * qform^-1).
+    jhu_path, aal_path = os.path.join(MRICRON, "jhu189.nii.gz"), os.path.join(MRICRON, "aal.nii.gz")
+    ventricles = {"type": "labelmap", "file": jhu_path, "labels": list(range(171, 181)),
+                  "space": "RAS", "name": "lateral ventricles"}
+    fix = itk_to_nibabel(jhu_img)
+    if fix is not None:
+        ventricles["transform"] = [[round(float(x), 6) for x in row] for row in fix]
+    if itk_to_nibabel(aal_img) is not None:
+        sys.exit("build_scenes.py: aal's qform and sform disagree")
+    labelmaps = [
+        ventricles,
+        {"type": "labelmap", "file": aal_path, "labels": [76], "space": "RAS",
+         "name": "right pallidum"},
+        {"type": "labelmap", "file": aal_path, "labels": [37, 38], "space": "RAS",
+         "name": "hippocampi"},
+    ]
+    write_json(os.path.join(scenes_dir, "brain-deep-targets-labelmap.json"),
+               scene_json("brain-deep-targets-labelmap", startj, labelmaps, targets))
 
 
 # ------------------------------------------------------------- skull CT (mm)

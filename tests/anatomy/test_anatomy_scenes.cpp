@@ -153,5 +153,51 @@ TEST(AnatomyScenes, GeneratedObstaclesAgreeWithTheirSourceMasks) {
   }
 }
 
+// The brain scene's structures read as labelmaps straight from the atlases
+// (brain-deep-targets-labelmap.json): same entry and targets as the mesh
+// scene, and its obstacles agree with the masks the mesh scene's obstacles
+// came from (the same probe points; voxel boxes stand up to half a voxel
+// diagonal beyond a mask's voxel centres, so the bounds are as there).
+TEST(AnatomyScenes, LabelmapBrainSceneAgreesWithTheMeshScene) {
+  const io::Scene mesh = io::loadScene(kAnatomyDir + "/brain-deep-targets.json");
+  const io::Scene labels = io::loadScene(kAnatomyDir + "/brain-deep-targets-labelmap.json");
+  ASSERT_EQ(labels.obstacles.size(), mesh.obstacles.size());
+  EXPECT_EQ(labels.targets, mesh.targets);
+  EXPECT_EQ(labels.base.p_WB, mesh.base.p_WB);
+  EXPECT_EQ(labels.base.R_WB, mesh.base.R_WB);
+  for (std::size_t i = 0; i < labels.obstacles.size(); ++i) {
+    EXPECT_EQ(labels.obstacles[i].kind, geometry::ObstacleKind::kLabelmap);
+    EXPECT_EQ(labels.obstacles[i].name, mesh.obstacles[i].name);
+    EXPECT_TRUE(labels.obstacles[i].file()->ras);
+  }
+  std::string missing = missingGenerated(mesh);
+  for (const auto& spec : labels.obstacles)
+    if (missing.empty() && !fs::exists(spec.path())) missing = spec.path();
+  if (!missing.empty()) {
+    if (std::getenv("CANNULA_REQUIRE_ANATOMY") != nullptr)
+      FAIL() << missing << " is missing although CANNULA_REQUIRE_ANATOMY is set";
+    GTEST_SKIP() << missing << " is missing: run assets/anatomy/build.sh";
+  }
+  const nlohmann::json summary = readSummary();
+  const geometry::ObstacleSet obstacles = geometry::loadObstacles(labels.obstacles);
+  for (std::size_t i = 0; i < obstacles.size(); ++i) {
+    const std::string key = fs::path(mesh.obstacles[i].path()).filename().string();
+    SCOPED_TRACE(key);
+    const nlohmann::json& probes = summary.at(key).at("probes");
+    for (const auto& p : probes.at("inside"))
+      EXPECT_LT(obstacles[i].signedDistance(vec(p)), -0.5) << p;
+    for (const auto& p : probes.at("outside")) {
+      const double d = obstacles[i].signedDistance(vec(p));
+      EXPECT_GT(d, 0.75) << p;
+      EXPECT_LT(d, 6.0) << p;
+    }
+    const double outer_need = 0.5 * labels.tubes.front().outer_diameter + labels.clearance;
+    const double inner_need = 0.5 * labels.tubes.back().outer_diameter + labels.clearance;
+    EXPECT_GT(obstacles[i].signedDistance(labels.base.p_WB), outer_need);
+    for (const auto& t : labels.targets)
+      EXPECT_GT(obstacles[i].signedDistance(t), inner_need) << t.transpose();
+  }
+}
+
 }  // namespace
 }  // namespace cannula
