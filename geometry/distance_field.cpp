@@ -19,6 +19,7 @@
 #include "cannula/core/disk_cache.h"
 #include "cannula/core/error.h"
 #include "cannula/core/files.h"
+#include "cannula/geometry/labelmap_obstacle.h"
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/geometry/octree_obstacle.h"
 #include "field_grid.h"
@@ -453,6 +454,9 @@ std::shared_ptr<const DistanceField> DistanceField::build(const Obstacle& source
   if (const auto* octree = dynamic_cast<const OctreeObstacle*>(&source)) {
     if (const std::optional<OctreeObstacle::Lattice> lattice = octree->alignedLattice())
       voxels = detail::buildFromVoxels(*lattice, options, workerCount(options.threads));
+  } else if (const auto* labels = dynamic_cast<const LabelmapObstacle*>(&source)) {
+    if (const std::optional<OctreeObstacle::Lattice> lattice = labels->alignedLattice())
+      voxels = detail::buildFromVoxels(*lattice, options, workerCount(options.threads));
   }
   if (mesh != nullptr) {
     field->values_ = detail::buildFromTriangles(*mesh, g, workerCount(options.threads));
@@ -683,6 +687,11 @@ std::uint64_t distanceFieldKey(const Obstacle& obstacle, const ObstacleSpec& spe
     h = fnvValue(h, static_cast<std::uint64_t>(file->ras));
     h = fnvValue(h, static_cast<std::uint64_t>(file->labels.size()));
     h = fnv(h, file->labels.data(), file->labels.size() * sizeof(std::int32_t));
+    if (const auto* labels = dynamic_cast<const LabelmapObstacle*>(&obstacle))
+      if (labels->alignedWithScene()) {
+        constexpr char kVoxels[] = "voxels-1";
+        h = fnv(h, kVoxels, sizeof kVoxels);
+      }
   }
   return h;
 }

@@ -266,4 +266,69 @@ bool LabelmapObstacle::selected(const std::array<int, 3>& index) const {
 
 const Eigen::Matrix4d& LabelmapObstacle::indexToWorld() const { return impl_->index_to_world; }
 
+namespace {
+
+// The cell c and signed permutation P with linear part == c * P exactly
+// (P(row, col) in {-1, 0, 1}), or c = 0.
+double cubicCell(const Eigen::Matrix3d& L, Eigen::Matrix3i& P) {
+  double c = 0.0;
+  P.setZero();
+  for (int col = 0; col < 3; ++col) {
+    int nonzero = 0;
+    for (int row = 0; row < 3; ++row) {
+      const double x = L(row, col);
+      if (x == 0.0) continue;
+      ++nonzero;
+      if (c == 0.0) c = std::abs(x);
+      if (std::abs(x) != c) return 0.0;
+      P(row, col) = x > 0 ? 1 : -1;
+    }
+    if (nonzero != 1) return 0.0;
+  }
+  for (int row = 0; row < 3; ++row)
+    if (P.row(row).cwiseAbs().sum() != 1) return 0.0;
+  return c;
+}
+
+}  // namespace
+
+bool LabelmapObstacle::alignedWithScene() const {
+  Eigen::Matrix3i P;
+  return cubicCell(impl_->index_to_world.topLeftCorner<3, 3>(), P) > 0.0;
+}
+
+std::optional<OctreeObstacle::Lattice> LabelmapObstacle::alignedLattice() const {
+  const Impl& m = *impl_;
+  Eigen::Matrix3i P;
+  const double c = cubicCell(m.index_to_world.topLeftCorner<3, 3>(), P);
+  if (!(c > 0.0)) return std::nullopt;
+  // Index corner k (half-integers) lies at origin_W + c * P * (k + 1/2),
+  // origin_W the corner of index (-1/2, -1/2, -1/2): lattice point P (k + 1/2).
+  OctreeObstacle::Lattice lattice;
+  lattice.cell = c;
+  lattice.origin_W = (m.index_to_world * Eigen::Vector4d(-0.5, -0.5, -0.5, 1.0)).head<3>();
+  for (int z = 1; z + 1 < m.n[2]; ++z)
+    for (int y = 1; y + 1 < m.n[1]; ++y)
+      for (int x = 1; x + 1 < m.n[0];) {
+        if (!m.occupied[m.at(x, y, z)]) {
+          ++x;
+          continue;
+        }
+        int end = x;
+        while (end + 1 < m.n[0] && m.occupied[m.at(end, y, z)]) ++end;
+        // Volume indices of the run [x, end) and its corners (+ 1/2).
+        const Eigen::Vector3i lo(x + m.lo[0] - 1, y + m.lo[1] - 1, z + m.lo[2] - 1);
+        const Eigen::Vector3i hi(end + m.lo[0] - 1, y + m.lo[1], z + m.lo[2]);
+        const Eigen::Vector3i a = P * lo, b = P * hi;
+        std::array<std::int64_t, 6> box{};
+        for (int k = 0; k < 3; ++k) {
+          box[static_cast<std::size_t>(k)] = std::min(a[k], b[k]);
+          box[static_cast<std::size_t>(k) + 3] = std::max(a[k], b[k]);
+        }
+        lattice.boxes.push_back(box);
+        x = end;
+      }
+  return lattice;
+}
+
 }  // namespace cannula::geometry

@@ -16,6 +16,7 @@
 
 #include "cannula/core/error.h"
 #include "cannula/evaluation/problem.h"
+#include "cannula/geometry/distance_field.h"
 #include "cannula/geometry/labelmap_obstacle.h"
 #include "cannula/geometry/loader.h"
 #include "cannula/geometry/sphere.h"
@@ -389,6 +390,55 @@ TEST(Labelmap, ManyLabelsOfOneFileReadItOnce) {
   before = detail::labelVolumeReads();
   loadObstacle(specs[0]);
   EXPECT_EQ(detail::labelVolumeReads() - before, 1u);
+}
+
+// A volume of cubic voxels whose direction flips axes, read in RAS under a
+// transform that permutes axes and scales uniformly, is aligned with the
+// scene: its field is built from the voxels by distance transforms, and
+// every node holds the exact signed distance. An oblique one is sampled,
+// exact at the nodes near the surface.
+TEST(Labelmap, AlignedVolumesGetExactVoxelFields) {
+  test::TempDir dir;
+  LabelVolume v = sampleVolume({9, 8, 7});
+  v.spacing = Vec3::Constant(0.5);
+  v.direction = Eigen::Vector3d(-1, 1, -1).asDiagonal();
+  const std::string path = dir.file("aligned.nrrd");
+  writeVolume<std::uint8_t>(v, path);
+  ObstacleSpec spec = labelmapSpec(path, {}, true);
+  spec.file()->scale = 2.0;
+  Eigen::Matrix4d X = Eigen::Matrix4d::Zero();
+  X(0, 1) = 1.0;
+  X(1, 2) = -1.0;
+  X(2, 0) = 1.0;
+  X(3, 3) = 1.0;
+  X.topRightCorner<3, 1>() = Vec3(3.0, -4.0, 0.5);
+  spec.file()->transform = X;
+  const auto o = load(spec);
+  ASSERT_TRUE(o->alignedWithScene());
+  ASSERT_TRUE(o->alignedLattice().has_value());
+  DistanceFieldOptions options;
+  options.cell = 0.5;
+  options.margin = 2.0;
+  DistanceFieldInfo info;
+  const auto field = DistanceField::build(*o, options, &info);
+  EXPECT_EQ(info.method, FieldMethod::kVoxels);
+  std::size_t checked = 0;
+  for (int k = 0; k < field->nodes()[2]; ++k)
+    for (int j = 0; j < field->nodes()[1]; ++j)
+      for (int i = 0; i < field->nodes()[0]; ++i, ++checked) {
+        const Vec3 p = field->origin() + field->cell() * Vec3(i, j, k);
+        const double exact = o->signedDistance(p);
+        ASSERT_NEAR(field->node(i, j, k), exact, 1e-5 * (1.0 + std::abs(exact))) << p.transpose();
+      }
+  EXPECT_GT(checked, 1000u);
+
+  // Oblique: sampled.
+  const std::string oblique = dir.file("oblique.nrrd");
+  writeVolume<std::uint8_t>(sampleVolume(), oblique);
+  const auto tilted = load(labelmapSpec(oblique));
+  EXPECT_FALSE(tilted->alignedWithScene());
+  DistanceField::build(*tilted, options, &info);
+  EXPECT_EQ(info.method, FieldMethod::kSampled);
 }
 
 // --- bad input -------------------------------------------------------------------

@@ -89,14 +89,16 @@ struct DistanceFieldInfo {
 ///   sides of the surface. The values do not depend on the number of
 ///   threads.
 /// - "voxels" (OctoMap grids whose transform's linear part is a positive
-///   multiple of the identity): the grid is made of points of the map's
+///   multiple of the identity, and label volumes of cubic voxels along the
+///   scene's axes, LabelmapObstacle::alignedLattice): the grid is made of points of the map's
 ///   voxel lattice (refined m times, or every j-th kept, so that the cell is
 ///   at most the one asked for) and every node holds the exact signed
 ///   distance of the voxel set, from two Euclidean distance transforms of
 ///   the lattice (Felzenszwalb and Huttenlocher): the nearest point of a
 ///   voxel cube to a lattice point is a lattice point. The grid is not
 ///   coarsened: a lattice beyond max_nodes is "sampled" instead.
-/// - "sampled" (any other obstacle, e.g. rotated OctoMap grids): the exact
+/// - "sampled" (any other obstacle, e.g. rotated OctoMap grids, oblique or
+///   anisotropic label volumes): the exact
 ///   signedDistance at the corners of blocks of 8^3 cells; a block (or half,
 ///   quarter, ... of one) is interpolated from its corners when no surface
 ///   can cross it and no node in it is within sqrt(3) cells of the surface

@@ -14,6 +14,7 @@
 
 #include "cannula/geometry/obstacle.h"
 #include "cannula/geometry/obstacle_spec.h"
+#include "cannula/geometry/octree_obstacle.h"
 
 namespace cannula::geometry {
 
@@ -96,6 +97,19 @@ class LabelmapObstacle final : public Obstacle {
   bool selected(const std::array<int, 3>& index) const;
   /// Continuous voxel index to scene: p_W = indexToWorld() * (i, j, k, 1).
   const Eigen::Matrix4d& indexToWorld() const;
+
+  /// The selected voxels as boxes of a lattice aligned with the scene (runs
+  /// of voxels along the first index axis, one box each), where the voxels
+  /// are cubes along the scene's axes: indexToWorld()'s linear part a
+  /// positive number times a signed permutation matrix, exactly as
+  /// computed (so an isotropic volume whose direction is a signed
+  /// permutation, in LPS or RAS, under a transform that only permutes,
+  /// reflects, translates and scales uniformly). Empty otherwise. What
+  /// DistanceField builds an exact field from by distance transforms, as
+  /// for octomaps (see OctreeObstacle::Lattice).
+  std::optional<OctreeObstacle::Lattice> alignedLattice() const;
+  /// Whether alignedLattice() has a value (without collecting the boxes).
+  bool alignedWithScene() const;
 
  private:
   struct Impl;
