@@ -88,6 +88,7 @@ target_include_directories(test_labelmap SYSTEM PRIVATE ${ITK_INCLUDE_DIRS})
 target_compile_definitions(test_labelmap PRIVATE
   CANNULA_SYSTEM_PYTHON="${CANNULA_SYSTEM_PYTHON}"
   CANNULA_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
+add_dependencies(test_labelmap cannula)
 # Hostile and malformed files (issue 10): regular files only, header counts,
 # the isolated assimp import (its private header), overflow-safe parsing.
 cannula_add_test(test_malformed

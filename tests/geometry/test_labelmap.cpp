@@ -659,5 +659,51 @@ TEST(LabelmapScene, VoxelisedExamplePlansValidAgainstTheVoxelBoxesAndTheSpheres)
   }
 }
 
+// The command line: a scene naming a missing label or a corrupt volume
+// exits 2 with one line naming the scene and key; a good one plans and
+// exports the voxels' boundary with the plan.
+TEST(LabelmapScene, CommandLinePlansExportsAndRefusesBadVolumes) {
+  test::TempDir dir;
+  LabelVolume v = sampleVolume({9, 8, 7});
+  v.origin = Vec3(60.0, 40.0, 40.0);  // mm: beside the example's entry and targets
+  writeVolume<std::uint8_t>(v, dir.file("v.nii.gz"));
+  auto scene = exampleScene();
+  scene["obstacles"] = nlohmann::json::array(
+      {{{"type", "labelmap"}, {"file", "v.nii.gz"}, {"units", "mm"}, {"labels", {1, 9}}}});
+  std::ofstream(dir.file("bad-label.json")) << scene.dump();
+  test::CliOutcome r = test::runCannula("plan " + dir.file("bad-label.json") + " --quiet");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_TRUE(r.out.empty());
+  EXPECT_EQ(test::splitLines(r.err).size(), 1u) << r.err;
+  EXPECT_NE(r.err.find("bad-label.json: obstacles[0].labels: "), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("no voxel has label 9"), std::string::npos) << r.err;
+
+  dir.write("cut.nii.gz", test::readText(dir.file("v.nii.gz")).substr(0, 100));
+  scene["obstacles"][0]["file"] = "cut.nii.gz";
+  std::ofstream(dir.file("cut.json")) << scene.dump();
+  r = test::runCannula("plan " + dir.file("cut.json") + " --quiet");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(test::splitLines(r.err).size(), 1u) << r.err;
+  EXPECT_NE(r.err.find("cut.json: obstacles[0].file: "), std::string::npos) << r.err;
+
+  scene["obstacles"][0]["file"] = "v.nii.gz";
+  scene["obstacles"][0].erase("labels");
+  scene["planner"]["method"] = "sqp";
+  std::ofstream(dir.file("good.json")) << scene.dump();
+  r = test::runCannula("plan " + dir.file("good.json") + " --quiet -o " + dir.file("plan.json"));
+  EXPECT_EQ(r.code, 0) << r.err;
+  r = test::runCannula("export " + dir.file("plan.json") + " --scene " + dir.file("good.json") +
+                       " -o " + dir.file("plan.stl"));
+  EXPECT_EQ(r.code, 0) << r.err;
+  // With the obstacles: the boundary's triangles too (binary STL, 50 bytes each).
+  r = test::runCannula("export " + dir.file("plan.json") + " --scene " + dir.file("good.json") +
+                       " --obstacles -o " + dir.file("all.stl"));
+  EXPECT_EQ(r.code, 0) << r.err;
+  const auto o = load(labelmapSpec(dir.file("v.nii.gz")));
+  EXPECT_EQ(std::filesystem::file_size(dir.file("all.stl")) -
+                std::filesystem::file_size(dir.file("plan.stl")),
+            50 * o->boundaryMesh()->triangles.size());
+}
+
 }  // namespace
 }  // namespace cannula::geometry
