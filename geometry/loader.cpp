@@ -118,7 +118,16 @@ ObstacleSet loadObstacles(const std::vector<ObstacleSpec>& specs, const DiskCach
   std::vector<std::shared_ptr<const Obstacle>> obstacles;
   obstacles.reserve(specs.size());
   VolumeCache volumes;
-  for (const ObstacleSpec& spec : specs) obstacles.push_back(loadOne(spec, cache, &volumes));
+  // Each volume is dropped after the last obstacle reading it (a volume of
+  // 256^3 labels holds 64 MB).
+  std::map<std::string, std::size_t> uses;
+  for (const ObstacleSpec& spec : specs)
+    if (spec.kind == ObstacleKind::kLabelmap && spec.file() != nullptr) ++uses[spec.path()];
+  for (const ObstacleSpec& spec : specs) {
+    obstacles.push_back(loadOne(spec, cache, &volumes));
+    if (spec.kind == ObstacleKind::kLabelmap && spec.file() != nullptr && --uses[spec.path()] == 0)
+      volumes.erase(spec.path());
+  }
   return ObstacleSet(std::move(obstacles));
 }
 

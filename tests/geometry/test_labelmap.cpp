@@ -386,6 +386,12 @@ TEST(Labelmap, ManyLabelsOfOneFileReadItOnce) {
       EXPECT_LE(all->signedDistance(p), 1e-12);
     }
   }
+  // Interleaved with another file: each file still read once.
+  const std::string other = dir.file("other.nrrd");
+  writeVolume<std::uint8_t>(v, other);
+  before = detail::labelVolumeReads();
+  loadObstacles({specs[0], labelmapSpec(other), specs[1], labelmapSpec(other), specs[2]});
+  EXPECT_EQ(detail::labelVolumeReads() - before, 2u);
   // loadObstacle alone reads each time.
   before = detail::labelVolumeReads();
   loadObstacle(specs[0]);
