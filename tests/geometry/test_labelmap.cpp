@@ -151,7 +151,6 @@ std::vector<Vec3> probePoints(const LabelmapObstacle& o, const std::array<int, 3
     const Vec3 x(u(rng) * n[0] * 1.5 - 1.0, u(rng) * n[1] * 1.5 - 1.0, u(rng) * n[2] * 1.5 - 1.0);
     out.push_back((M * x.homogeneous()).head<3>());
   }
-  std::uniform_int_distribution<int> corner(0, 4 * n[0] * n[1] * n[2]);
   std::uniform_real_distribution<double> jitter(-0.03, 0.03);
   std::uniform_int_distribution<int> half(0, 2);
   for (std::size_t t = 0; t < random_count; ++t) {
@@ -161,7 +160,6 @@ std::vector<Vec3> probePoints(const LabelmapObstacle& o, const std::array<int, 3
       const int c = std::uniform_int_distribution<int>(0, n[a])(rng);
       x[a] = half(rng) == 0 ? c - 0.2 : c - 0.5 + jitter(rng);
     }
-    (void)corner;
     out.push_back((M * x.homogeneous()).head<3>());
   }
   return out;
