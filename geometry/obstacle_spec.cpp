@@ -14,6 +14,8 @@ const char* kindName(ObstacleKind kind) {
       return "octomap";
     case ObstacleKind::kPoints:
       return "points";
+    case ObstacleKind::kLabelmap:
+      return "labelmap";
     case ObstacleKind::kOther:
       break;
   }
@@ -22,14 +24,15 @@ const char* kindName(ObstacleKind kind) {
 
 std::optional<ObstacleKind> parseObstacleKind(const std::string& name) {
   for (ObstacleKind k : {ObstacleKind::kSphere, ObstacleKind::kMesh, ObstacleKind::kTetMesh,
-                         ObstacleKind::kOctomap, ObstacleKind::kPoints})
+                         ObstacleKind::kOctomap, ObstacleKind::kPoints, ObstacleKind::kLabelmap})
     if (name == kindName(k)) return k;
   return std::nullopt;
 }
 
 bool isFileKind(ObstacleKind kind) {
   return kind == ObstacleKind::kMesh || kind == ObstacleKind::kTetMesh ||
-         kind == ObstacleKind::kOctomap || kind == ObstacleKind::kPoints;
+         kind == ObstacleKind::kOctomap || kind == ObstacleKind::kPoints ||
+         kind == ObstacleKind::kLabelmap;
 }
 
 ObstacleSpec ObstacleSpec::fromFile(ObstacleKind kind, const std::string& path) {

@@ -361,7 +361,7 @@ TEST(SceneErrors, BadPointsAndLumenKeys) {
   j["obstacles"] = json::parse(R"([{"type": "octomap", "file": "a.bt", "free_inside": 1}])");
   expectError(j, "obstacles[0].free_inside", "");
   j["obstacles"] = json::parse(R"([{"type": "cloud", "file": "a.ply"}])");
-  expectError(j, "obstacles[0].type", "octomap or points");
+  expectError(j, "obstacles[0].type", "octomap, points or labelmap");
 }
 
 TEST(SceneErrors, BadTransform) {

@@ -4,25 +4,28 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <variant>
+#include <vector>
 
 namespace cannula::geometry {
 
 /// What an obstacle is: the scene's obstacle types, and kOther for
 /// obstacles built in code (test shapes, wrappers).
-enum class ObstacleKind { kSphere, kMesh, kTetMesh, kOctomap, kPoints, kOther };
+enum class ObstacleKind { kSphere, kMesh, kTetMesh, kOctomap, kPoints, kLabelmap, kOther };
 
-/// The scene's type name: "sphere", "mesh", "tetmesh", "octomap", "points"
-/// ("other" for kOther).
+/// The scene's type name: "sphere", "mesh", "tetmesh", "octomap", "points",
+/// "labelmap" ("other" for kOther).
 const char* kindName(ObstacleKind kind);
 
 /// The kind a scene's `type` names, or nothing for an unknown name (kOther
 /// has no scene name).
 std::optional<ObstacleKind> parseObstacleKind(const std::string& name);
 
-/// Whether obstacles of this kind are read from a file (mesh, tetmesh, octomap, points).
+/// Whether obstacles of this kind are read from a file (mesh, tetmesh,
+/// octomap, points, labelmap).
 bool isFileKind(ObstacleKind kind);
 
 /// A sphere obstacle, in scene units.
@@ -31,7 +34,7 @@ struct SphereSource {
   double radius = 0.0;
 };
 
-/// A file-backed obstacle (mesh, tetmesh, octomap, points).
+/// A file-backed obstacle (mesh, tetmesh, octomap, points, labelmap).
 struct FileSource {
   std::string path;             ///< resolved against the scene's folder
   std::string path_as_written;  ///< the `file` value as the scene has it
@@ -52,6 +55,11 @@ struct FileSource {
   /// open surface (cut vessel ends) with triangle fans, which then count as
   /// walls. Without it an open surface with free_inside is refused.
   bool cap = false;
+  /// labelmap: the labels whose voxels form the obstacle (empty: every
+  /// non-zero label), and `"space": "RAS"` (the scene's x and y are the
+  /// negated LPS x and y of the file's physical space).
+  std::vector<std::int32_t> labels;
+  bool ras = false;
 };
 
 struct ObstacleSpec {
