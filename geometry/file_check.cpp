@@ -4,6 +4,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <cctype>
 #include <cerrno>
 #include <cstring>
 
@@ -125,6 +126,15 @@ void checkCountFits(const std::string& file, const std::string& where, std::uint
                   "the header says " + std::to_string(count) + " " + items + " (at least " +
                       std::to_string(min_bytes_each) + " bytes each) but the file has only " +
                       std::to_string(available) + " bytes for them");
+}
+
+std::string lowerExtension(const std::string& path) {
+  const auto dot = path.find_last_of('.');
+  const auto slash = path.find_last_of('/');
+  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
+  std::string ext = path.substr(dot + 1);
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
 }
 
 }  // namespace cannula::geometry::detail

@@ -28,6 +28,10 @@ const FileSource& fileOf(const ObstacleSpec& spec);
 /// came from a scene ("scene.json: obstacles[2].file: /x/y.stl: no such file").
 std::uint64_t checkSpecFile(const ObstacleSpec& spec);
 
+/// The file name's extension after its last dot, lower-cased ("" when the
+/// name has no dot): "mesh.STL" -> "stl", "a.b/c" -> "".
+std::string lowerExtension(const std::string& path);
+
 /// The whole content of a regular file. The descriptor it reads is checked
 /// again with fstat(), so a path swapped for a FIFO after checkReadable is
 /// refused too. Throws cannula::InputError naming `path`.

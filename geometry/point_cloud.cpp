@@ -16,15 +16,6 @@ namespace cannula::geometry {
 
 namespace {
 
-std::string lowerExtension(const std::string& path) {
-  const std::size_t slash = path.find_last_of('/');
-  const std::size_t dot = path.find_last_of('.');
-  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
-  std::string ext = path.substr(dot + 1);
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext;
-}
-
 // A number at [first, last): from_chars, with a leading '+' allowed.
 bool parseNumber(const char* first, const char* last, double& out) {
   if (first < last && *first == '+') ++first;
@@ -286,80 +277,60 @@ std::vector<Eigen::Vector3d> readPly(const std::string& path) {
                            el.name == "vertex" ? "vertices" : el.name + "s", 1);
     if (e == vertex) points.reserve(static_cast<std::size_t>(el.count));
   }
-  if (format == PlyFormat::kAscii) {
-    Tokens tokens(text, pos, line + 1);
-    const char *first = nullptr, *last = nullptr;
-    auto value = [&](const std::string& element, std::uint64_t row) {
+  // The body, element by element up to the vertices: each value the next
+  // ASCII token or the next binary value in the file's byte order.
+  const bool ascii = format == PlyFormat::kAscii;
+  const bool big = format == PlyFormat::kBig;
+  const auto* data = reinterpret_cast<const unsigned char*>(text.data());
+  std::size_t at_byte = pos;
+  Tokens tokens(text, pos, line + 1);
+  auto where = [&](const std::string& element, std::uint64_t row) {
+    return ascii ? "line " + std::to_string(tokens.line())
+                 : "element " + element + " " + std::to_string(row);
+  };
+  auto value = [&](int bytes, char kind, const std::string& element, std::uint64_t row) {
+    if (ascii) {
+      const char *first = nullptr, *last = nullptr;
       if (!tokens.next(first, last))
-        throwInputError(path, "element " + element + " " + std::to_string(row),
-                        "unexpected end of file");
+        throwInputError(path, where(element, row), "unexpected end of file");
       double v;
       if (!parseNumber(first, last, v))
-        throwInputError(path, "line " + std::to_string(tokens.line()),
+        throwInputError(path, where(element, row),
                         "expected a number, got " + excerpt(first, last));
       return v;
-    };
-    for (int e = 0; e <= vertex; ++e) {
-      const PlyElement& el = elements[static_cast<std::size_t>(e)];
-      for (std::uint64_t row = 0; row < el.count; ++row) {
-        Eigen::Vector3d p = Eigen::Vector3d::Zero();
-        for (std::size_t k = 0; k < el.properties.size(); ++k) {
-          const PlyProperty& prop = el.properties[k];
-          const double v = value(el.name, row);
-          if (prop.list) {
-            if (!(v >= 0 && v == std::floor(v) && v < 1e9))
-              throwInputError(path, "line " + std::to_string(tokens.line()),
-                              "a list count that is not a count");
-            for (std::uint64_t i = 0; i < static_cast<std::uint64_t>(v); ++i) value(el.name, row);
-          } else if (e == vertex) {
-            for (int a = 0; a < 3; ++a)
-              if (static_cast<int>(k) == axis[a]) p[a] = v;
-          }
+    }
+    if (at_byte + static_cast<std::size_t>(bytes) > text.size())
+      throwInputError(path, where(element, row), "the file ends inside the element (truncated?)");
+    const double v = binaryValue(data + at_byte, bytes, kind, big);
+    at_byte += static_cast<std::size_t>(bytes);
+    return v;
+  };
+  for (int e = 0; e <= vertex; ++e) {
+    const PlyElement& el = elements[static_cast<std::size_t>(e)];
+    for (std::uint64_t row = 0; row < el.count; ++row) {
+      Eigen::Vector3d p = Eigen::Vector3d::Zero();
+      for (std::size_t k = 0; k < el.properties.size(); ++k) {
+        const PlyProperty& prop = el.properties[k];
+        if (!prop.list) {
+          const double v = value(prop.type_bytes, prop.type, el.name, row);
+          for (int a = 0; a < 3; ++a)
+            if (static_cast<int>(k) == axis[a]) p[a] = v;
+          continue;
         }
-        if (e == vertex) {
-          checkFinite(path, "vertex " + std::to_string(row), p);
-          points.push_back(p);
+        const double n = value(prop.count_bytes, 'u', el.name, row);
+        if (!(n >= 0 && n == std::floor(n) && (!ascii || n < 1e9)))  // binary: bytes checked below
+          throwInputError(path, where(el.name, row), "a list count that is not a count");
+        if (ascii) {
+          for (double i = 0; i < n; ++i) value(0, 'f', el.name, row);
+        } else {
+          if (n * prop.type_bytes > static_cast<double>(text.size() - at_byte))
+            throwInputError(path, where(el.name, row), "a list longer than the rest of the file");
+          at_byte += static_cast<std::size_t>(n) * static_cast<std::size_t>(prop.type_bytes);
         }
       }
-    }
-  } else {
-    const bool big = format == PlyFormat::kBig;
-    const auto* data = reinterpret_cast<const unsigned char*>(text.data());
-    std::size_t at_byte = pos;
-    auto take = [&](int bytes, const std::string& element, std::uint64_t row) {
-      if (at_byte + static_cast<std::size_t>(bytes) > text.size())
-        throwInputError(path, "element " + element + " " + std::to_string(row),
-                        "the file ends inside the element (truncated?)");
-      const unsigned char* in = data + at_byte;
-      at_byte += static_cast<std::size_t>(bytes);
-      return in;
-    };
-    for (int e = 0; e <= vertex; ++e) {
-      const PlyElement& el = elements[static_cast<std::size_t>(e)];
-      for (std::uint64_t row = 0; row < el.count; ++row) {
-        Eigen::Vector3d p = Eigen::Vector3d::Zero();
-        for (std::size_t k = 0; k < el.properties.size(); ++k) {
-          const PlyProperty& prop = el.properties[k];
-          if (prop.list) {
-            const double n =
-                binaryValue(take(prop.count_bytes, el.name, row), prop.count_bytes, 'u', big);
-            const double bytes = n * prop.type_bytes;
-            if (bytes > static_cast<double>(text.size() - at_byte))
-              throwInputError(path, "element " + el.name + " " + std::to_string(row),
-                              "a list longer than the rest of the file");
-            at_byte += static_cast<std::size_t>(bytes);
-          } else {
-            const double v =
-                binaryValue(take(prop.type_bytes, el.name, row), prop.type_bytes, prop.type, big);
-            if (e == vertex)
-              for (int a = 0; a < 3; ++a)
-                if (static_cast<int>(k) == axis[a]) p[a] = v;
-          }
-        }
-        if (e == vertex) {
-          checkFinite(path, "vertex " + std::to_string(row), p);
-          points.push_back(p);
-        }
+      if (e == vertex) {
+        checkFinite(path, "vertex " + std::to_string(row), p);
+        points.push_back(p);
       }
     }
   }
@@ -369,7 +340,7 @@ std::vector<Eigen::Vector3d> readPly(const std::string& path) {
 }  // namespace
 
 std::vector<Eigen::Vector3d> readPointCloudFile(const std::string& path) {
-  const std::string ext = lowerExtension(path);
+  const std::string ext = detail::lowerExtension(path);
   std::vector<Eigen::Vector3d> points;
   if (ext == "ply") {
     points = readPly(path);

@@ -44,15 +44,6 @@ constexpr std::uint64_t kUint32Max = std::numeric_limits<std::uint32_t>::max();
 // Longest PLY or OFF header read before its counts (comments included).
 constexpr std::size_t kMaxHeaderBytes = 1 << 20;
 
-std::string lowerExtension(const std::string& path) {
-  const auto dot = path.find_last_of('.');
-  const auto slash = path.find_last_of('/');
-  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
-  std::string ext = path.substr(dot + 1);
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext;
-}
-
 std::string readPrefix(const std::string& path, std::size_t n) {
   std::ifstream in(path, std::ios::binary);
   std::string bytes(n, '\0');
@@ -380,7 +371,7 @@ std::string describeDeath(int status) {
 }  // namespace
 
 void checkMeshHeader(const std::string& path, std::uint64_t size) {
-  const std::string ext = lowerExtension(path);
+  const std::string ext = detail::lowerExtension(path);
   if (ext == "stl") checkStl(path, size);
   if (ext == "ply") checkPly(path, size);
   if (ext == "off") checkOff(path, size);

@@ -24,15 +24,6 @@ namespace {
 
 using Vec3 = Eigen::Vector3d;
 
-std::string lowerExtension(const std::string& path) {
-  const auto dot = path.find_last_of('.');
-  const auto slash = path.find_last_of('/');
-  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
-  std::string ext = path.substr(dot + 1);
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext;
-}
-
 /// The file as lines of whitespace-separated tokens, with line numbers for
 /// messages. `comment` starts a comment running to the end of the line.
 class Lines {
@@ -511,7 +502,7 @@ TetMesh readVtk(const std::string& path) {
 }  // namespace
 
 TetMesh readTetMeshFile(const std::string& path) {
-  const std::string ext = lowerExtension(path);
+  const std::string ext = detail::lowerExtension(path);
   if (ext == "msh") return readGmsh(path);
   if (ext == "node" || ext == "ele") return readTetGen(path, ext);
   if (ext == "vtk") return readVtk(path);

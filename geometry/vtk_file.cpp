@@ -24,15 +24,6 @@ std::string upper(std::string s) {
   return s;
 }
 
-std::string lowerExtensionOf(const std::string& path) {
-  const auto dot = path.find_last_of('.');
-  const auto slash = path.find_last_of('/');
-  if (dot == std::string::npos || (slash != std::string::npos && dot < slash)) return "";
-  std::string ext = path.substr(dot + 1);
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  return ext;
-}
-
 // ---------------------------------------------------------------------------
 // Scalars as stored in a file: a type and a byte order.
 
@@ -1092,7 +1083,7 @@ VtkDataSet readVtkXmlFile(const std::string& path) { return Xml(path).read(); }
 bool isVtkExtension(const std::string& ext) { return ext == "vtk" || ext == "vtp" || ext == "vtu"; }
 
 VtkDataSet readVtkFile(const std::string& path) {
-  const std::string ext = lowerExtensionOf(path);
+  const std::string ext = detail::lowerExtension(path);
   if (ext == "vtk") return readVtkLegacyFile(path);
   if (ext == "vtp" || ext == "vtu") return readVtkXmlFile(path);
   checkReadable(path);
