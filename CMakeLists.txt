@@ -61,7 +61,6 @@ add_library(cannula_geometry
   geometry/octree_obstacle.cpp
   geometry/labelmap_obstacle.cpp
   geometry/labelmap_file.cpp
-  geometry/labelmap_itk.cpp
   geometry/mesh_obstacle.cpp
   geometry/mesh_topology.cpp
   geometry/triangle_bvh.cpp
@@ -92,14 +91,26 @@ find_package(EXPAT REQUIRED)
 target_link_libraries(cannula_geometry PRIVATE EXPAT::EXPAT)
 # Label volumes (labelmap_itk.cpp, the only file including ITK, and no
 # Eigen: ITK's headers carry their own) through ITK's image reader: NIfTI,
-# NRRD and MetaImage.
+# NRRD and MetaImage. Debian's ITK 5.2 headers accept GCC only
+# ("Unsupported compiler" for clang), so a build with another compiler (the
+# clang fuzz build) has no labelmap obstacles: labelmap_no_itk.cpp refuses
+# each one with that reason.
 set(CANNULA_ITK_COMPONENTS ITKCommon ITKIOImageBase ITKIONIFTI ITKIONRRD ITKIOMeta)
-# ITK's config loads every module's config first, HDF5's among them, whose
-# FindHDF5 compiles a C test: C must be enabled (nothing of cannula is C).
-enable_language(C)
-find_package(ITK 5 REQUIRED COMPONENTS ${CANNULA_ITK_COMPONENTS})
-target_include_directories(cannula_geometry SYSTEM PRIVATE ${ITK_INCLUDE_DIRS})
-target_link_libraries(cannula_geometry PRIVATE ${ITK_LIBRARIES})
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  set(CANNULA_WITH_ITK ON)
+  # ITK's config loads every module's config first, HDF5's among them, whose
+  # FindHDF5 compiles a C test: C must be enabled (nothing of cannula is C).
+  enable_language(C)
+  find_package(ITK 5 REQUIRED COMPONENTS ${CANNULA_ITK_COMPONENTS})
+  target_sources(cannula_geometry PRIVATE geometry/labelmap_itk.cpp)
+  target_include_directories(cannula_geometry SYSTEM PRIVATE ${ITK_INCLUDE_DIRS})
+  target_link_libraries(cannula_geometry PRIVATE ${ITK_LIBRARIES})
+else()
+  set(CANNULA_WITH_ITK OFF)
+  message(STATUS "cannula: no labelmap obstacles in this build: Debian's ITK headers accept "
+                 "GCC only, not ${CMAKE_CXX_COMPILER_ID}")
+  target_sources(cannula_geometry PRIVATE geometry/labelmap_no_itk.cpp)
+endif()
 # zlib: the compressed arrays of VTK XML files, and gzip-compressed label
 # volumes checked whole before ITK reads them.
 find_package(ZLIB REQUIRED)

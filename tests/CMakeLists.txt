@@ -82,6 +82,8 @@ cannula_add_test(test_anatomy
 # Labelmap obstacles: volumes written at test time by ITK itself and by
 # nibabel (the system's python3, where python3-nibabel is installed).
 find_program(CANNULA_SYSTEM_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH)
+# (Builds without ITK, see the top-level CMakeLists.txt, have no labelmaps.)
+if(CANNULA_WITH_ITK)
 cannula_add_test(test_labelmap
   SOURCES geometry/test_labelmap.cpp geometry/labelmap_itk_writer.cpp
   LIBS cannula_evaluation nlohmann_json::nlohmann_json ${ITK_LIBRARIES})
@@ -92,6 +94,8 @@ target_compile_definitions(test_labelmap PRIVATE
   CANNULA_SYSTEM_PYTHON="${CANNULA_SYSTEM_PYTHON}"
   CANNULA_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
 add_dependencies(test_labelmap cannula)
+endif()
+target_compile_definitions(test_anatomy PRIVATE CANNULA_WITH_ITK=$<BOOL:${CANNULA_WITH_ITK}>)
 # Hostile and malformed files (issue 10): regular files only, header counts,
 # the isolated assimp import (its private header), overflow-safe parsing.
 cannula_add_test(test_malformed

@@ -171,6 +171,9 @@ TEST(AnatomyScenes, GeneratedObstaclesAgreeWithTheirSourceMasks) {
 // came from (the same probe points; voxel boxes stand up to half a voxel
 // diagonal beyond a mask's voxel centres, so the bounds are as there).
 TEST(AnatomyScenes, LabelmapBrainSceneAgreesWithTheMeshScene) {
+#if !CANNULA_WITH_ITK
+  GTEST_SKIP() << "this build has no ITK (Debian's ITK headers accept GCC only): no labelmaps";
+#endif
   const io::Scene mesh = io::loadScene(kAnatomyDir + "/brain-deep-targets.json");
   const io::Scene labels = io::loadScene(kAnatomyDir + "/brain-deep-targets-labelmap.json");
   ASSERT_EQ(labels.obstacles.size(), mesh.obstacles.size());
