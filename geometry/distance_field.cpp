@@ -680,6 +680,12 @@ std::uint64_t distanceFieldKey(const Obstacle& obstacle, const ObstacleSpec& spe
       constexpr char kVoxels[] = "voxels-1";
       h = fnv(h, kVoxels, sizeof kVoxels);
     }
+  // A point cloud is its file's points with the balls' radius.
+  if (obstacle.kind() == ObstacleKind::kPoints) {
+    constexpr char kPoints[] = "points-1";
+    h = fnv(h, kPoints, sizeof kPoints);
+    h = fnvValue(h, file->radius);
+  }
   // A labelmap is its file's selected labels in its space: another
   // selection of the same file is another obstacle.
   if (obstacle.kind() == ObstacleKind::kLabelmap) {

@@ -12,6 +12,7 @@
 #include <random>
 
 #include "cannula/core/error.h"
+#include "cannula/geometry/distance_field.h"
 #include "cannula/geometry/loader.h"
 #include "cannula/geometry/point_cloud.h"
 #include "geometry/mesh_test_util.h"
@@ -261,6 +262,21 @@ TEST(PointCloudFile, LoaderPlacesPointsAndKeepsTheRadiusInSceneUnits) {
   EXPECT_EQ(obstacle->type(), "points");
   EXPECT_NEAR(obstacle->signedDistance(Vec3(15, 0, 0)), -1.5, 1e-12);
   EXPECT_NEAR(obstacle->signedDistance(Vec3(5, 20, 4)), 2.5, 1e-12);
+}
+
+// The field cache tells clouds of one file with other radii apart (a field
+// of 1 mm balls served for 2 mm ones would be wrong everywhere).
+TEST(PointCloudFile, FieldCacheKeyHoldsTheRadius) {
+  test::TempDir dir;
+  ObstacleSpec spec =
+      ObstacleSpec::fromFile(ObstacleKind::kPoints, dir.write("c.xyz", "1 0 0\n0 2 0\n"));
+  spec.file()->radius = 1.0;
+  const auto one = loadObstacle(spec);
+  const std::uint64_t key_one = distanceFieldKey(*one, spec, DistanceFieldOptions{});
+  EXPECT_EQ(key_one, distanceFieldKey(*one, spec, DistanceFieldOptions{}));
+  spec.file()->radius = 2.0;
+  const auto two = loadObstacle(spec);
+  EXPECT_NE(key_one, distanceFieldKey(*two, spec, DistanceFieldOptions{}));
 }
 
 }  // namespace
