@@ -39,8 +39,9 @@ bool isSeparator(char c) { return c == ' ' || c == '\t' || c == ',' || c == ';' 
 std::vector<Eigen::Vector3d> readXyz(const std::string& path) {
   const std::string text = detail::readRegularFile(path);
   std::vector<Eigen::Vector3d> points;
-  // At least 6 bytes a point ("0 0 0\n"): a bound for the reservation only.
-  points.reserve(text.size() / 6 + 1);
+  // A guess (a point of 3 coordinates with a few digits each), never more
+  // than the file's own size in memory; the vector grows past it if need be.
+  points.reserve(text.size() / 24 + 1);
   const char* data = text.data();
   const std::size_t size = text.size();
   std::size_t line = 0;
