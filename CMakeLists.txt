@@ -91,12 +91,12 @@ find_package(EXPAT REQUIRED)
 target_link_libraries(cannula_geometry PRIVATE EXPAT::EXPAT)
 # Label volumes (labelmap_itk.cpp, the only file including ITK, and no
 # Eigen: ITK's headers carry their own) through ITK's image reader: NIfTI,
-# NRRD and MetaImage. Debian's ITK 5.2 headers accept GCC only
-# ("Unsupported compiler" for clang), so a build with another compiler (the
-# clang fuzz build) has no labelmap obstacles: labelmap_no_itk.cpp refuses
-# each one with that reason.
+# NRRD and MetaImage. Debian's ITK 5.2 headers accept GCC only; clang (the
+# fuzz build) includes them through geometry/itk_headers.h, which gives
+# them GCC's feature table. Another compiler has no labelmap obstacles:
+# labelmap_no_itk.cpp refuses each one with that reason.
 set(CANNULA_ITK_COMPONENTS ITKCommon ITKIOImageBase ITKIONIFTI ITKIONRRD ITKIOMeta)
-if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+if(CMAKE_CXX_COMPILER_ID MATCHES "^(GNU|Clang)$")
   set(CANNULA_WITH_ITK ON)
   # ITK's config loads every module's config first, HDF5's among them, whose
   # FindHDF5 compiles a C test: C must be enabled (nothing of cannula is C).
@@ -108,7 +108,7 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
 else()
   set(CANNULA_WITH_ITK OFF)
   message(STATUS "cannula: no labelmap obstacles in this build: Debian's ITK headers accept "
-                 "GCC only, not ${CMAKE_CXX_COMPILER_ID}")
+                 "GCC and (through geometry/itk_headers.h) clang, not ${CMAKE_CXX_COMPILER_ID}")
   target_sources(cannula_geometry PRIVATE geometry/labelmap_no_itk.cpp)
 endif()
 # zlib: the compressed arrays of VTK XML files, and gzip-compressed label

@@ -5,11 +5,6 @@
 // types against another Eigen version than the rest of the program.
 #include "labelmap_itk.h"
 
-#include <itkImage.h>
-#include <itkImageFileReader.h>
-#include <itkMetaImageIO.h>
-#include <itkNiftiImageIO.h>
-#include <itkNrrdImageIO.h>
 #include <zlib.h>
 
 #include <algorithm>
@@ -19,6 +14,8 @@
 #include <optional>
 #include <sstream>
 #include <vector>
+
+#include "itk_headers.h"
 
 namespace cannula::geometry::detail {
 namespace {

@@ -35,7 +35,7 @@ jobs=${FUZZ_JOBS:-$(nproc)}
 keep_going=${FUZZ_KEEP_GOING:-0}
 all_targets=(scene_parse scene_plan mesh_stl mesh_ply mesh_off mesh_obj mesh_vtk mesh_vtp
              tetmesh_tetgen tetmesh_msh tetmesh_vtk tetmesh_vtu octree_bt octree_ot
-             points_ply points_xyz)
+             points_ply points_xyz labelmap_nii labelmap_niigz labelmap_nrrd labelmap_mha)
 if [ $# -gt 0 ]; then targets=("$@"); else targets=("${all_targets[@]}"); fi
 
 cxx=${FUZZ_CXX:-clang++-14}
@@ -73,6 +73,7 @@ fixed_runs() {
     tetmesh_*) echo 12000 ;;
     octree_*) echo 20000 ;;
     points_*) echo 20000 ;;
+    labelmap_*) echo 3000 ;;
   esac
 }
 
@@ -92,6 +93,7 @@ fuzz_one() {
     tetmesh_*) dict=${t#tetmesh_} ;;
     octree_*) dict=octree ;;
     points_*) dict=${t#points_} ;;
+    labelmap_*) dict=${t#labelmap_} ;;
   esac
   [ -f "$top/tests/fuzz/dictionaries/$dict.dict" ] && extra+=(-dict="$top/tests/fuzz/dictionaries/$dict.dict")
   local code=0

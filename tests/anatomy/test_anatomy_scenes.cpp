@@ -172,7 +172,8 @@ TEST(AnatomyScenes, GeneratedObstaclesAgreeWithTheirSourceMasks) {
 // diagonal beyond a mask's voxel centres, so the bounds are as there).
 TEST(AnatomyScenes, LabelmapBrainSceneAgreesWithTheMeshScene) {
 #if !CANNULA_WITH_ITK
-  GTEST_SKIP() << "this build has no ITK (Debian's ITK headers accept GCC only): no labelmaps";
+  GTEST_SKIP()
+      << "this build has no ITK (Debian's ITK headers accept GCC and clang only): no labelmaps";
 #endif
   const io::Scene mesh = io::loadScene(kAnatomyDir + "/brain-deep-targets.json");
   const io::Scene labels = io::loadScene(kAnatomyDir + "/brain-deep-targets-labelmap.json");

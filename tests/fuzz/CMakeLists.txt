@@ -17,7 +17,8 @@ set(CANNULA_FUZZ_TARGETS
   mesh_stl mesh_ply mesh_off mesh_obj mesh_vtk mesh_vtp
   tetmesh_tetgen tetmesh_msh tetmesh_vtk tetmesh_vtu
   octree_bt octree_ot
-  points_ply points_xyz)
+  points_ply points_xyz
+  labelmap_nii labelmap_niigz labelmap_nrrd labelmap_mha)
 
 add_library(cannula_fuzz_entry STATIC fuzz_targets.cpp)
 target_link_libraries(cannula_fuzz_entry PUBLIC cannula_evaluation PRIVATE ${OCTOMAP_LIBRARIES})
@@ -28,6 +29,15 @@ target_compile_options(cannula_fuzz_entry PRIVATE ${CANNULA_WARNINGS})
 
 add_executable(cannula_fuzz_seeds make_seeds.cpp)
 target_link_libraries(cannula_fuzz_seeds PRIVATE cannula_fuzz_entry nlohmann_json::nlohmann_json)
+# Label volume seeds are written by ITK itself (without ITK, none: the
+# labelmap targets then only see inputs the build refuses).
+if(CANNULA_WITH_ITK)
+  target_sources(cannula_fuzz_seeds PRIVATE ../geometry/labelmap_itk_writer.cpp)
+  target_include_directories(cannula_fuzz_seeds PRIVATE ${PROJECT_SOURCE_DIR}/geometry)
+  target_include_directories(cannula_fuzz_seeds SYSTEM PRIVATE ${ITK_INCLUDE_DIRS})
+  target_link_libraries(cannula_fuzz_seeds PRIVATE ${ITK_LIBRARIES})
+endif()
+target_compile_definitions(cannula_fuzz_seeds PRIVATE CANNULA_WITH_ITK=$<BOOL:${CANNULA_WITH_ITK}>)
 target_include_directories(cannula_fuzz_seeds PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 target_compile_options(cannula_fuzz_seeds PRIVATE ${CANNULA_WARNINGS})
 target_compile_definitions(cannula_fuzz_seeds PRIVATE CANNULA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -46,6 +46,8 @@ constexpr TargetInfo kTargets[] = {
     {"tetmesh_vtk", "vtk", "tetmesh"},     {"tetmesh_vtu", "vtu", "tetmesh"},
     {"octree_bt", "bt", "octomap"},        {"octree_ot", "ot", "octomap"},
     {"points_ply", "ply", "points"},       {"points_xyz", "xyz", "points"},
+    {"labelmap_nii", "nii", "labelmap"},   {"labelmap_niigz", "nii.gz", "labelmap"},
+    {"labelmap_nrrd", "nrrd", "labelmap"}, {"labelmap_mha", "mha", "labelmap"},
 };
 
 const TargetInfo* findTarget(const std::string& name) {

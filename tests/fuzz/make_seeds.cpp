@@ -21,6 +21,9 @@
 
 #include "fuzz_targets.h"
 #include "geometry/mesh_test_util.h"
+#if CANNULA_WITH_ITK
+#include "geometry/labelmap_itk_writer.h"
+#endif
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -150,6 +153,32 @@ int main(int argc, char** argv) {
     writeBinaryPly(out / "points_ply/ico0-binary.ply", ico0);
     write(out / "points_xyz/cloud.xyz",
           "# x y z nx ny nz\n0 0 0 0 0 1\n1.5,-2.25,3\n\n-7.125;8.5;+1e-3\r\n4 5 6 # last\n");
+
+#if CANNULA_WITH_ITK
+    // Label volumes written by ITK itself: two labels in a 6 x 5 x 4 grid,
+    // anisotropic and oblique, as each format and pixel type ITK writes.
+    {
+      cannula::test::ItkVolume v;
+      v.size[0] = 6, v.size[1] = 5, v.size[2] = 4;
+      v.spacing[0] = 0.5, v.spacing[1] = 0.75, v.spacing[2] = 1.25;
+      v.origin[0] = -1.0, v.origin[1] = 2.0, v.origin[2] = 0.5;
+      const double c = 0.8, sn = 0.6;  // a rotation about z
+      const double direction[9] = {c, -sn, 0, sn, c, 0, 0, 0, 1};
+      std::copy(direction, direction + 9, v.direction);
+      v.labels.assign(6 * 5 * 4, 0);
+      for (int z = 1; z < 3; ++z)
+        for (int y = 1; y < 4; ++y)
+          for (int x = 1; x < 5; ++x) v.labels[(z * 5 + y) * 6 + x] = x < 3 ? 1 : 7;
+      using cannula::test::ItkPixel;
+      using cannula::test::writeItkVolume;
+      writeItkVolume(v, (out / "labelmap_nii/two-labels-u8.nii").string(), ItkPixel::kUInt8);
+      writeItkVolume(v, (out / "labelmap_nii/two-labels-i16.nii").string(), ItkPixel::kInt16);
+      writeItkVolume(v, (out / "labelmap_niigz/two-labels.nii.gz").string(), ItkPixel::kUInt16);
+      writeItkVolume(v, (out / "labelmap_nrrd/two-labels.nrrd").string(), ItkPixel::kUInt8);
+      writeItkVolume(v, (out / "labelmap_mha/two-labels.mha").string(), ItkPixel::kInt16);
+      writeItkVolume(v, (out / "labelmap_mha/two-labels-z.mha").string(), ItkPixel::kUInt8);
+    }
+#endif
 
     // Tetrahedral meshes: the real tools' output in tests/data and ours.
     const fs::path data = source / "tests/data/tetmesh";

@@ -1,11 +1,9 @@
 #include "labelmap_itk_writer.h"
 
-#include <itkImage.h>
 #include <itkImageFileWriter.h>
-#include <itkMetaImageIO.h>
-#include <itkNiftiImageIO.h>
-#include <itkNrrdImageIO.h>
 #include <itkVector.h>
+
+#include "itk_headers.h"  // geometry/: lets clang include ITK's headers too
 
 namespace cannula::test {
 namespace {
