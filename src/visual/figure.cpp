@@ -11,6 +11,7 @@
 #include "cannula/core/math.h"
 #include "cannula/core/xml.h"
 #include "cannula/geometry/sphere.h"
+#include "cannula/visual/cloud_sample.h"
 #include "figure_steps.h"
 
 namespace cannula::visual {
@@ -76,6 +77,16 @@ std::string tubeColour(std::size_t i) {
   return buf;
 }
 
+// A mesh's or point cloud's colour, by its index in the figure's obstacle list.
+const char* obstacleColour(std::size_t index) {
+  static const char* kColours[] = {"#b08d6e", "#8fa876", "#c08a8a", "#c2a65a", "#7fa3b0"};
+  return kColours[index % 5];
+}
+
+// The smallest disc radius a point cloud is drawn with (pixels), so that balls
+// far smaller than a pixel still show.
+constexpr double kMinDiscRadius = 0.75;
+
 geometry::TriangleMesh boxMesh(const geometry::Aabb& b) {
   geometry::TriangleMesh m;
   for (int i = 0; i < 8; ++i)
@@ -106,7 +117,8 @@ std::vector<ViewDef> figureViews() {
   return out;
 }
 
-std::vector<DrawnObstacle> drawnObstacles(const geometry::ObstacleSet& obstacles) {
+std::vector<DrawnObstacle> drawnObstacles(const geometry::ObstacleSet& obstacles,
+                                          std::size_t max_cloud_points) {
   std::vector<DrawnObstacle> out;
   for (const auto& o : obstacles.obstacles()) {
     DrawnObstacle d;
@@ -115,6 +127,16 @@ std::vector<DrawnObstacle> drawnObstacles(const geometry::ObstacleSet& obstacles
       d.sphere = sphere;
       d.kind = "sphere";
       d.centre = sphere->center();
+    } else if (const auto* cloud = dynamic_cast<const geometry::PointCloudObstacle*>(o.get())) {
+      const auto& all = cloud->points();
+      d.cloud = cloud;
+      d.kind = "points";
+      d.radius = cloud->radius();
+      d.total_points = all.size();
+      for (const std::size_t i : cloudSample(all.size(), max_cloud_points))
+        d.points.push_back(all[i]);
+      const geometry::Aabb b = cloud->bounds();
+      d.centre = 0.5 * (b.min + b.max);
     } else {
       const geometry::Aabb b = o->bounds();
       if (auto mesh = o->boundaryMesh(); mesh && !mesh->triangles.empty()) {
@@ -128,6 +150,7 @@ std::vector<DrawnObstacle> drawnObstacles(const geometry::ObstacleSet& obstacles
       }
       d.centre = 0.5 * (b.min + b.max);
     }
+    d.index = out.size();
     out.push_back(std::move(d));
   }
   return out;
@@ -141,7 +164,7 @@ std::vector<Eigen::Vector3d> arcPoints(const kinematics::Arc& arc) {
   return pts;
 }
 
-FigureContent figureContent(const PlanView& view) {
+FigureContent figureContent(const PlanView& view, std::size_t max_cloud_points) {
   FigureContent c;
   c.start = view.model.base().p_WB;
   c.target = view.target;
@@ -153,7 +176,7 @@ FigureContent figureContent(const PlanView& view) {
     auto& into = c.tube_points[arc.tube];
     into.insert(into.end(), pts.begin() + (into.empty() ? 0 : 1), pts.end());
   }
-  c.obstacles = drawnObstacles(view.obstacles);
+  c.obstacles = drawnObstacles(view.obstacles, max_cloud_points);
   return c;
 }
 
@@ -175,6 +198,8 @@ Extent viewExtent(const ViewDef& view, const FigureContent& content) {
   for (const auto& o : content.obstacles) {
     if (o.sphere) {
       add(o.sphere->center(), o.sphere->radius());
+    } else if (o.cloud) {
+      for (const auto& p : o.cloud->points()) add(p, o.radius);
     } else {
       for (const auto& p : o.mesh.vertices) add(p);
     }
@@ -289,6 +314,23 @@ std::string silhouettePath(const geometry::TriangleMesh& mesh,
   return d;
 }
 
+std::string discsPath(const std::vector<Eigen::Vector3d>& points,
+                      const std::function<Eigen::Vector2d(const Eigen::Vector3d&)>& project,
+                      double radius_px) {
+  const std::string r = f(radius_px), d = f(2 * radius_px);
+  // Each circle: move to its left end, then two half circles.
+  const std::string arcs =
+      "a" + r + " " + r + " 0 1 0 " + d + " 0a" + r + " " + r + " 0 1 0 -" + d + " 0";
+  std::string out;
+  out.reserve(points.size() * (arcs.size() + 16));
+  for (const auto& p : points) {
+    const Eigen::Vector2d s = project(p);
+    if (!s.allFinite()) continue;
+    out += "M" + f(s.x() - radius_px, 1) + " " + f(s.y(), 1) + arcs;
+  }
+  return out;
+}
+
 }  // namespace detail
 
 namespace {
@@ -376,13 +418,20 @@ void writeObstacles(std::ostream& o, const ViewDef& vd, const Panel& panel,
       o << "<path class=\"obstacle box\" data-name=\"" << xmlEscape(ob->name) << "\" d=\""
         << boxEdgesPath(*ob, panel)
         << "\" fill=\"none\" stroke=\"#6d5a48\" stroke-width=\"1\" stroke-dasharray=\"4 3\"/>\n";
+    } else if (ob->kind == "points") {
+      // One disc of the ball radius per drawn point, all in one path: the
+      // projection of a union of balls is the union of their discs.
+      o << "<path class=\"obstacle points\" data-name=\"" << xmlEscape(ob->name)
+        << "\" data-points=\"" << ob->total_points << "\" data-drawn=\"" << ob->points.size()
+        << "\" d=\""
+        << detail::discsPath(ob->points, project,
+                             std::max(kMinDiscRadius, ob->radius * panel.scale))
+        << "\" fill=\"" << obstacleColour(ob->index) << "\" fill-opacity=\"0.55\"/>\n";
     } else {
-      static const char* kMeshColours[] = {"#b08d6e", "#8fa876", "#c08a8a", "#c2a65a", "#7fa3b0"};
-      const std::size_t colour = static_cast<std::size_t>(ob - obstacles.data()) % 5;
       o << "<path class=\"obstacle mesh\" data-name=\"" << xmlEscape(ob->name) << "\" d=\""
         << detail::silhouettePath(ob->mesh, project, panel.x0, panel.y0, options.panel_width,
                                   options.panel_height, options.mesh_cell)
-        << "\" fill=\"" << kMeshColours[colour] << "\" fill-opacity=\"0.45\"/>\n";
+        << "\" fill=\"" << obstacleColour(ob->index) << "\" fill-opacity=\"0.45\"/>\n";
     }
   }
   for (const DrawnObstacle* ob : order) {
@@ -513,7 +562,8 @@ double writeTubeLegend(std::ostream& o, const PlanView& pv, double ly, double wi
 }
 
 // The markers' legend line at height `my`, and the closing note.
-void writeMarkerLegend(std::ostream& o, double my, double tolerance, const std::string& units) {
+void writeMarkerLegend(std::ostream& o, double my, double tolerance, const std::string& units,
+                       const std::vector<DrawnObstacle>& obstacles) {
   o << "<rect x=\"" << f(kGap + 1) << "\" y=\"" << f(my - 4.5)
     << "\" width=\"9\" height=\"9\" fill=\"#fff\" "
     << "stroke=\"#000\" stroke-width=\"1.5\"/><text x=\"" << f(kGap + 16) << "\" y=\"" << f(my + 4)
@@ -536,24 +586,52 @@ void writeMarkerLegend(std::ostream& o, double my, double tolerance, const std::
     << "\" width=\"12\" height=\"10\" fill=\"#b08d6e\" "
     << "fill-opacity=\"0.45\"/><text x=\"" << f(kGap + 518) << "\" y=\"" << f(my + 4)
     << "\">mesh obstacle (silhouette)</text>\n";
+  const bool clouds = std::any_of(obstacles.begin(), obstacles.end(),
+                                  [](const DrawnObstacle& ob) { return ob.kind == "points"; });
+  if (clouds) {
+    o << "<path d=\"M" << f(kGap + 700) << " " << f(my)
+      << "a3 3 0 1 0 6 0a3 3 0 1 0 -6 0m4 -3a3 3 0 1 0 6 0a3 3 0 1 0 -6 0m0 5a3 3 0 1 0 6 0a3 3 0 "
+         "1 0 -6 0\" fill=\"#b08d6e\" fill-opacity=\"0.55\"/><text x=\""
+      << f(kGap + 716) << "\" y=\"" << f(my + 4) << "\">point cloud obstacle (its balls)</text>\n";
+  }
   o << "<text x=\"" << f(kGap) << "\" y=\"" << f(my + 22) << "\" fill=\"#666\" font-size=\"10\">"
     << "Each tube is drawn along the part it extends beyond the tube outside it, its width to "
        "scale (at least 1.5 px).</text>\n";
+  // Per point cloud: how many of its points are drawn, and their radius.
+  std::string note;
+  for (const DrawnObstacle& ob : obstacles) {
+    if (ob.kind != "points") continue;
+    note += std::string(note.empty() ? "" : "  \xC2\xB7  ") + "point cloud " + ob.name + ": " +
+            (ob.points.size() == ob.total_points
+                 ? "all " + std::to_string(ob.total_points) + " points drawn"
+                 : std::to_string(ob.points.size()) + " of " + std::to_string(ob.total_points) +
+                       " points drawn (an even subsample in file order)") +
+            ", discs of the ball radius " + g(ob.radius) + " " + units;
+  }
+  if (!note.empty())
+    o << "<text class=\"points-note\" x=\"" << f(kGap) << "\" y=\"" << f(my + 36)
+      << "\" fill=\"#666\" font-size=\"10\">"
+      << xmlEscape(note + " (at least " + g(kMinDiscRadius) + " px).") << "</text>\n";
 }
 
-void writeLegend(std::ostream& o, const PlanView& pv, const FigureOptions& options) {
+void writeLegend(std::ostream& o, const PlanView& pv, const FigureContent& content,
+                 const FigureOptions& options) {
   const double ly = kHeader + 2 * options.panel_height + kGap + kGap + 4;
   o << "<g class=\"legend\" font-size=\"11\" fill=\"#222\">\n";
   const double row = writeTubeLegend(o, pv, ly, pageWidth(options));
-  writeMarkerLegend(o, ly + row + 32, pv.scene.planner.tolerance, pv.scene.units);
+  writeMarkerLegend(o, ly + row + 32, pv.scene.planner.tolerance, pv.scene.units,
+                    content.obstacles);
   o << "</g>\n";
 }
 
 }  // namespace
 
 std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
-  const double width = pageWidth(options), height = pageHeight(options);
-  const FigureContent content = detail::figureContent(pv);
+  const FigureContent content = detail::figureContent(pv, options.max_cloud_points);
+  // A line more for the point clouds' note.
+  const bool clouds = std::any_of(content.obstacles.begin(), content.obstacles.end(),
+                                  [](const DrawnObstacle& ob) { return ob.kind == "points"; });
+  const double width = pageWidth(options), height = pageHeight(options) + (clouds ? 14 : 0);
   // One scale for every view: the largest that fits each view's content.
   const std::vector<ViewDef> defs = detail::figureViews();
   std::vector<detail::Extent> extents;
@@ -575,7 +653,7 @@ std::string renderFigure(const PlanView& pv, const FigureOptions& options) {
         o, defs[k],
         detail::panelAt(k, defs[k], extents[k], scale, options.panel_width, options.panel_height),
         content, pv, options);
-  writeLegend(o, pv, options);
+  writeLegend(o, pv, content, options);
   o << "</svg>\n";
   return o.str();
 }

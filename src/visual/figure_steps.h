@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "cannula/geometry/obstacle_set.h"
+#include "cannula/geometry/point_cloud.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/geometry/triangle_mesh.h"
 #include "cannula/kinematics/backbone.h"
@@ -29,19 +30,31 @@ struct ViewDef {
 /// "top", "front", "side", "oblique", in panel order (row by row).
 std::vector<ViewDef> figureViews();
 
-/// One obstacle as drawn: a sphere (exact circle) or a triangle surface.
+/// One obstacle as drawn: a sphere (exact circle), a triangle surface or a
+/// point cloud (a disc of the ball radius per drawn point).
 struct DrawnObstacle {
   std::string name;
   const geometry::Sphere* sphere = nullptr;
   geometry::TriangleMesh mesh;
-  std::string kind;  // "sphere", "mesh", "box"
+  std::string kind;  // "sphere", "mesh", "points", "box"
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  /// Its index in drawnObstacles' list (the colour of a mesh or point cloud).
+  std::size_t index = 0;
+  /// A point cloud: the points drawn (all of them, or cloudSample's subsample
+  /// when there are more than the budget), the ball radius and the cloud's
+  /// point count.
+  const geometry::PointCloudObstacle* cloud = nullptr;
+  std::vector<Eigen::Vector3d> points;
+  double radius = 0.0;
+  std::size_t total_points = 0;
 };
 
-/// Every obstacle that can be drawn: spheres as spheres; others as their
-/// boundary mesh, else as their bounding box (12 triangles, the corners in
-/// bit order x, y, z) when it is finite; the rest are left out.
-std::vector<DrawnObstacle> drawnObstacles(const geometry::ObstacleSet& obstacles);
+/// Every obstacle that can be drawn: spheres as spheres; point clouds as
+/// their points (at most `max_cloud_points` of each, see cloudSample); others
+/// as their boundary mesh, else as their bounding box (12 triangles, the
+/// corners in bit order x, y, z) when it is finite; the rest are left out.
+std::vector<DrawnObstacle> drawnObstacles(const geometry::ObstacleSet& obstacles,
+                                          std::size_t max_cloud_points = 2000);
 
 /// Points along an arc, at most 2 degrees of bending apart (both ends included).
 std::vector<Eigen::Vector3d> arcPoints(const kinematics::Arc& arc);
@@ -54,10 +67,11 @@ struct FigureContent {
   std::vector<std::vector<Eigen::Vector3d>> tube_points;  ///< arcPoints per tube
   std::vector<DrawnObstacle> obstacles;
 };
-FigureContent figureContent(const PlanView& view);
+FigureContent figureContent(const PlanView& view, std::size_t max_cloud_points = 2000);
 
 /// The bounds of a view's content in its screen axes (u right, v up; scene
-/// units), grown by the radius of a sphere or of the target's tolerance.
+/// units), grown by the radius of a sphere or of the target's tolerance; a
+/// point cloud counts with all its points (drawn or not) grown by its radius.
 /// Non-finite points are skipped; empty: u0 > u1.
 struct Extent {
   double u0 = 1e300, u1 = -1e300, v0 = 1e300, v1 = -1e300;
@@ -97,5 +111,12 @@ double niceLength(double at_most);
 std::string silhouettePath(const geometry::TriangleMesh& mesh,
                            const std::function<Eigen::Vector2d(const Eigen::Vector3d&)>& project,
                            double x0, double y0, double w, double h, double cell);
+
+/// The discs of a point cloud projected into a panel, as one path (so
+/// overlapping discs fill once): a circle of `radius_px` around each
+/// projected point, written as two arcs.
+std::string discsPath(const std::vector<Eigen::Vector3d>& points,
+                      const std::function<Eigen::Vector2d(const Eigen::Vector3d&)>& project,
+                      double radius_px);
 
 }  // namespace cannula::visual::detail

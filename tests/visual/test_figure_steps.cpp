@@ -8,8 +8,10 @@
 #include <limits>
 #include <memory>
 
+#include "cannula/geometry/point_cloud.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/geometry/sphere_mesh.h"
+#include "cannula/visual/cloud_sample.h"
 #include "visual/figure_steps.h"
 #include "visual/visual_test_util.h"
 
@@ -62,6 +64,54 @@ TEST(FigureSteps, DrawnObstaclesAreSpheresMeshesOrFiniteBoxes) {
   EXPECT_NEAR((drawn[2].mesh.vertices[7] - Eigen::Vector3d(2, 4, 6)).norm(), 0.0, 0.0);
   EXPECT_NEAR((drawn[2].centre - Eigen::Vector3d(1, 2, 3)).norm(), 0.0, 0.0);
   EXPECT_TRUE(test::closedAndConsistent(drawn[2].mesh));
+}
+
+TEST(FigureSteps, CloudSampleIsAllOrAnEvenStride) {
+  EXPECT_EQ(cloudSample(3, 5), (std::vector<std::size_t>{0, 1, 2}));
+  EXPECT_EQ(cloudSample(5, 5), (std::vector<std::size_t>{0, 1, 2, 3, 4}));
+  EXPECT_EQ(cloudSample(10, 4), (std::vector<std::size_t>{0, 2, 5, 7}));
+  EXPECT_TRUE(cloudSample(10, 0).empty());
+  const auto big = cloudSample(1000000, 2000);
+  ASSERT_EQ(big.size(), 2000u);
+  EXPECT_EQ(big[1], 500u);
+  EXPECT_EQ(big.back(), 999500u);
+}
+
+TEST(FigureSteps, PointCloudIsDrawnAsItsPointsWithinTheBudget) {
+  std::vector<Eigen::Vector3d> points;
+  for (int k = 0; k < 10; ++k) points.emplace_back(k, 0, 0);
+  auto cloud = std::make_shared<geometry::PointCloudObstacle>(points, 0.25);
+  cloud->setName("scan");
+  const geometry::ObstacleSet set({cloud});
+  const auto all = drawnObstacles(set);
+  ASSERT_EQ(all.size(), 1u);
+  EXPECT_EQ(all[0].kind, "points");
+  EXPECT_EQ(all[0].name, "scan");
+  EXPECT_TRUE(all[0].mesh.triangles.empty());  // not its box
+  EXPECT_EQ(all[0].points.size(), 10u);
+  EXPECT_EQ(all[0].total_points, 10u);
+  EXPECT_EQ(all[0].radius, 0.25);
+  EXPECT_NEAR((all[0].centre - Eigen::Vector3d(4.5, 0, 0)).norm(), 0.0, 1e-12);
+  const auto few = drawnObstacles(set, 4);
+  ASSERT_EQ(few[0].points.size(), 4u);
+  EXPECT_EQ(few[0].total_points, 10u);
+  EXPECT_EQ(few[0].points[1], points[2]);
+  EXPECT_EQ(few[0].points[3], points[7]);
+  // The extent holds every point, drawn or not, grown by the radius.
+  FigureContent content;
+  content.obstacles = few;
+  const Extent e = viewExtent(figureViews()[0], content);
+  EXPECT_NEAR(e.u0, -0.25, 1e-12);
+  EXPECT_NEAR(e.u1, 9.25, 1e-12);
+  EXPECT_NEAR(e.v1, 0.25, 1e-12);
+}
+
+TEST(FigureSteps, DiscsPathIsOneCircleAPoint) {
+  const auto project = [](const Eigen::Vector3d& p) { return Eigen::Vector2d(10 * p.x(), 5); };
+  EXPECT_EQ(discsPath({{1, 0, 0}, {2, 0, 0}}, project, 1.5),
+            "M8.5 5.0a1.50 1.50 0 1 0 3.00 0a1.50 1.50 0 1 0 -3.00 0"
+            "M18.5 5.0a1.50 1.50 0 1 0 3.00 0a1.50 1.50 0 1 0 -3.00 0");
+  EXPECT_EQ(discsPath({}, project, 1.5), "");
 }
 
 TEST(FigureSteps, ExtentHoldsStartTargetToleranceTubesAndSphereRadii) {

@@ -4,10 +4,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <map>
 #include <set>
 #include <sstream>
 
+#include "cannula/geometry/point_cloud.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/geometry/sphere_mesh.h"
 #include "cannula/visual/figure.h"
@@ -267,6 +269,108 @@ TEST(Figure, ObstacleWithoutSurfaceIsItsBoxOutline) {
     EXPECT_EQ(std::count(d.begin(), d.end(), 'M'), 12) << v;  // the 12 edges
     EXPECT_EQ(boxes[0]->attributes.at("fill"), "none");
   }
+}
+
+// The circles of a discs path: "Mx y" then "aR R 0 1 0 2R 0aR R 0 1 0 -2R 0".
+struct Disc {
+  double x, y, r;
+};
+std::vector<Disc> discs(const std::string& d) {
+  std::vector<Disc> out;
+  std::size_t at = 0;
+  while ((at = d.find('M', at)) != std::string::npos) {
+    Disc c{};
+    const char* p = d.c_str() + at + 1;
+    char* end = nullptr;
+    c.x = std::strtod(p, &end);
+    c.y = std::strtod(end, &end);
+    EXPECT_EQ(*end, 'a');
+    c.r = std::strtod(end + 1, &end);
+    c.x += c.r;  // the path starts at the disc's left end
+    out.push_back(c);
+    ++at;
+  }
+  return out;
+}
+
+std::shared_ptr<geometry::PointCloudObstacle> cloud(std::vector<Eigen::Vector3d> points, double r,
+                                                    const std::string& name) {
+  auto c = std::make_shared<geometry::PointCloudObstacle>(std::move(points), r);
+  c->setName(name);
+  return c;
+}
+
+TEST(Figure, PointCloudIsDiscsOfTheBallRadiusNotABox) {
+  // Five balls of radius 0.5 on a line, beside a sphere of the same radius.
+  std::vector<Eigen::Vector3d> points;
+  for (int k = 0; k < 5; ++k) points.emplace_back(6 + 1.5 * k, 12, 6);
+  const geometry::ObstacleSet set({cloud(points, 0.5, "scan"), std::make_shared<geometry::Sphere>(
+                                                                   Eigen::Vector3d(8, 8, 8), 0.5)});
+  const Fixture fx;
+  const std::string svg = fx.render(&set);
+  const Document doc = parseXml(svg);
+  ASSERT_TRUE(doc.well_formed) << doc.error;
+  EXPECT_TRUE(doc.find("path", "box").empty());
+  EXPECT_TRUE(doc.find("path", "mesh").empty());
+  for (const std::string& v : kViews) {
+    const auto paths = doc.find("path", "points", v);
+    ASSERT_EQ(paths.size(), 1u) << v;
+    EXPECT_EQ(paths[0]->attributes.at("data-name"), "scan");
+    EXPECT_EQ(paths[0]->attributes.at("data-points"), "5");
+    EXPECT_EQ(paths[0]->attributes.at("data-drawn"), "5");
+    EXPECT_NE(paths[0]->attributes.at("fill"), "none");
+    const auto sphere = doc.find("circle", "sphere", v);
+    ASSERT_EQ(sphere.size(), 1u);
+    const double R = sphere[0]->number("r");  // 0.5 * scale
+    const std::vector<Disc> d = discs(paths[0]->attributes.at("d"));
+    ASSERT_EQ(d.size(), 5u) << v;
+    for (const Disc& c : d) EXPECT_NEAR(c.r, R, 0.01) << v;  // the ball radius, to scale
+  }
+  // The top view looks down z: consecutive centres 1.5 = 3 radii apart along x.
+  const std::vector<Disc> top =
+      discs(doc.find("path", "points", "view-top")[0]->attributes.at("d"));
+  EXPECT_NEAR(top[1].x - top[0].x, 3.0 * doc.find("circle", "sphere", "view-top")[0]->number("r"),
+              0.15);
+  EXPECT_NEAR(top[1].y, top[0].y, 0.1);
+  const auto note = doc.find("text", "points-note");
+  ASSERT_EQ(note.size(), 1u);
+  EXPECT_NE(note[0]->text.find("point cloud scan: all 5 points drawn"), std::string::npos)
+      << note[0]->text;
+}
+
+TEST(Figure, MillionPointCloudDrawsTheBudgetAndSaysSo) {
+  // 1M points on a 100 x 100 x 100 grid filling a cube of side 4.
+  std::vector<Eigen::Vector3d> points;
+  points.reserve(1000000);
+  for (int i = 0; i < 100; ++i)
+    for (int j = 0; j < 100; ++j)
+      for (int k = 0; k < 100; ++k) points.emplace_back(6 + 0.04 * i, 6 + 0.04 * j, 4 + 0.04 * k);
+  const geometry::ObstacleSet set({cloud(std::move(points), 0.05, "dense")});
+  const Fixture fx;
+  const std::string svg = fx.render(&set);
+  const Document doc = parseXml(svg);
+  ASSERT_TRUE(doc.well_formed) << doc.error;
+  const std::size_t budget = FigureOptions{}.max_cloud_points;
+  EXPECT_LT(svg.size(), 80u * 1024u + 4 * 60 * budget) << "the budget bounds the file";
+  for (const std::string& v : kViews) {
+    const auto paths = doc.find("path", "points", v);
+    ASSERT_EQ(paths.size(), 1u) << v;
+    EXPECT_EQ(paths[0]->attributes.at("data-points"), "1000000");
+    EXPECT_EQ(paths[0]->attributes.at("data-drawn"), std::to_string(budget));
+    EXPECT_EQ(discs(paths[0]->attributes.at("d")).size(), budget) << v;
+  }
+  const auto note = doc.find("text", "points-note");
+  ASSERT_EQ(note.size(), 1u);
+  EXPECT_NE(note[0]->text.find("point cloud dense: " + std::to_string(budget) +
+                               " of 1000000 points drawn"),
+            std::string::npos)
+      << note[0]->text;
+  // A smaller budget draws fewer.
+  FigureOptions options;
+  options.max_cloud_points = 10;
+  const Document small = parseXml(renderFigure(
+      makePlanView(fx.problem->scene, fx.problem->model, set, fx.plan, "plan.json"), options));
+  EXPECT_EQ(small.find("path", "points", "view-top")[0]->attributes.at("data-drawn"), "10");
 }
 
 TEST(Figure, FailedPlanWithoutConfigurationStillDrawsTheScene) {
