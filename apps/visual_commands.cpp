@@ -27,6 +27,7 @@ const evaluation::ProblemOptions kNoFields = [] {
 struct ExportArgs {
   std::string plan, scene, output;
   bool backbone = false, obstacles = false, split = false, quiet = false;
+  std::size_t cloud_points = visual::ExportOptions{}.max_cloud_points;
 };
 
 struct RenderArgs {
@@ -66,14 +67,17 @@ int runExport(const ExportArgs& args) {
   visual::ExportOptions options;
   options.backbone = args.backbone;
   options.obstacles = args.obstacles;
-  std::vector<std::string> skipped;
-  const auto objects = visual::exportObjects(view, options, args.plan, &skipped);
+  options.max_cloud_points = args.cloud_points;
+  std::vector<std::string> skipped, warnings;
+  const auto objects = visual::exportObjects(view, options, args.plan, &skipped, &warnings);
   const auto files =
       visual::exportFiles(args.output, objects, *format, problem->scene.units, args.split);
   for (const auto& [path, content] : files) io::writeFileAtomically(path, content);
+  // Said even with --quiet: the file does not hold everything asked for.
+  for (const std::string& line : warnings) std::cerr << "cannula: warning: " << line << "\n";
+  for (const std::string& name : skipped)
+    std::cerr << "cannula: note: obstacle " << name << " has no surface to export (skipped)\n";
   if (!args.quiet) {
-    for (const std::string& name : skipped)
-      std::cerr << "cannula: note: obstacle " << name << " has no surface to export (skipped)\n";
     std::cerr << "cannula: wrote "
               << (files.size() == 1 ? files[0].first : std::to_string(files.size()) + " files")
               << " (" << formatName(*format) << ", " << problem->scene.units << "):";
@@ -122,9 +126,16 @@ void addExportCommand(CLI::App& app, Run& run) {
   cmd->add_option("-o,--output", args->output, "Mesh file: .ply, .stl, .obj or .vtk")->required();
   cmd->add_flag("--backbone", args->backbone,
                 "Add the backbone as a polyline (.vtk and .obj only)");
-  cmd->add_flag(
-      "--obstacles", args->obstacles,
-      "Add the obstacles (spheres tessellated, file meshes as loaded, after units and transform)");
+  cmd->add_flag("--obstacles", args->obstacles,
+                "Add the obstacles (spheres tessellated, file meshes as loaded, after units and "
+                "transform; a point cloud as one object of a 24-triangle sphere of its radius per "
+                "point, at most --cloud-points of them); an obstacle without a surface (octree) "
+                "is skipped with a note");
+  cmd->add_option("--cloud-points", args->cloud_points,
+                  "Most points of one point cloud exported with --obstacles; a larger cloud is "
+                  "exported as an even subsample, with a warning naming it")
+      ->capture_default_str()
+      ->check(CLI::Range(std::size_t{1}, std::size_t{10000000}));
   cmd->add_flag("--split", args->split, "One file per object: STEM.NAME.EXT beside -o");
   cmd->add_flag("-q,--quiet", args->quiet, "No summary on standard error");
   cmd->callback([args, &run] { run = [args] { return runExport(*args); }; });

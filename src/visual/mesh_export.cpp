@@ -12,9 +12,11 @@
 
 #include "cannula/core/bytes.h"
 #include "cannula/core/error.h"
+#include "cannula/geometry/point_cloud.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/geometry/sphere_mesh.h"
 #include "cannula/geometry/stl_writer.h"
+#include "cannula/visual/cloud_sample.h"
 
 namespace cannula::visual {
 
@@ -95,6 +97,7 @@ std::string encodeObj(const std::vector<ExportObject>& objects, const std::strin
     s += "o " + o.name + "\n";
     for (const auto& p : o.mesh.vertices) s += "v " + point(p) + "\n";
     for (const auto& p : o.polyline) s += "v " + point(p) + "\n";
+    for (const auto& p : o.points) s += "v " + point(p) + "\n";
     for (const auto& t : o.mesh.triangles)
       s += "f " + std::to_string(base + t[0]) + " " + std::to_string(base + t[1]) + " " +
            std::to_string(base + t[2]) + "\n";
@@ -105,15 +108,25 @@ std::string encodeObj(const std::vector<ExportObject>& objects, const std::strin
       s += "\n";
     }
     base += o.polyline.size();
+    if (!o.points.empty()) {
+      s += "p";
+      for (std::size_t i = 0; i < o.points.size(); ++i) s += " " + std::to_string(base + i);
+      s += "\n";
+    }
+    base += o.points.size();
   }
   return s;
 }
 
 std::string encodeVtk(const std::vector<ExportObject>& objects, const std::string& units) {
-  std::size_t np = 0, nl = 0, nl_size = 0, nf = 0;
+  std::size_t np = 0, nv = 0, nv_size = 0, nl = 0, nl_size = 0, nf = 0;
   for (const auto& o : objects) {
-    np += o.mesh.vertices.size() + o.polyline.size();
+    np += o.mesh.vertices.size() + o.polyline.size() + o.points.size();
     nf += o.mesh.triangles.size();
+    if (!o.points.empty()) {
+      ++nv;
+      nv_size += 1 + o.points.size();
+    }
     if (o.polyline.size() >= 2) {
       ++nl;
       nl_size += 1 + o.polyline.size();
@@ -128,10 +141,26 @@ std::string encodeVtk(const std::vector<ExportObject>& objects, const std::strin
   for (const auto& o : objects) {
     for (const auto& p : o.mesh.vertices) s += point(p) + "\n";
     for (const auto& p : o.polyline) s += point(p) + "\n";
+    for (const auto& p : o.points) s += point(p) + "\n";
   }
   // Cell data follows VTK's cell order: vertices, lines, polygons.
   std::string ids;
   std::size_t base = 0;
+  if (nv > 0) {
+    s += "VERTICES " + std::to_string(nv) + " " + std::to_string(nv_size) + "\n";
+    for (std::size_t i = 0; i < objects.size(); ++i) {
+      const auto& o = objects[i];
+      base += o.mesh.vertices.size() + o.polyline.size();
+      if (!o.points.empty()) {
+        s += std::to_string(o.points.size());
+        for (std::size_t k = 0; k < o.points.size(); ++k) s += " " + std::to_string(base + k);
+        s += "\n";
+        ids += std::to_string(i) + "\n";
+      }
+      base += o.points.size();
+    }
+  }
+  base = 0;
   if (nl > 0) {
     s += "LINES " + std::to_string(nl) + " " + std::to_string(nl_size) + "\n";
     for (std::size_t i = 0; i < objects.size(); ++i) {
@@ -143,7 +172,7 @@ std::string encodeVtk(const std::vector<ExportObject>& objects, const std::strin
         s += "\n";
         ids += std::to_string(i) + "\n";
       }
-      base += o.polyline.size();
+      base += o.polyline.size() + o.points.size();
     }
   }
   if (nf > 0) {
@@ -156,13 +185,29 @@ std::string encodeVtk(const std::vector<ExportObject>& objects, const std::strin
              std::to_string(base + t[2]) + "\n";
         ids += std::to_string(i) + "\n";
       }
-      base += o.mesh.vertices.size() + o.polyline.size();
+      base += o.mesh.vertices.size() + o.polyline.size() + o.points.size();
     }
   }
-  if (nl + nf > 0)
-    s += "CELL_DATA " + std::to_string(nl + nf) +
+  if (nv + nl + nf > 0)
+    s += "CELL_DATA " + std::to_string(nv + nl + nf) +
          "\nSCALARS object_id int 1\nLOOKUP_TABLE default\n" + ids;
   return s;
+}
+
+// One sphere mesh of `rings` rings and radius r around each kept point, merged.
+geometry::TriangleMesh cloudSpheres(const std::vector<Eigen::Vector3d>& points,
+                                    const std::vector<std::size_t>& kept, double r, int rings) {
+  const geometry::TriangleMesh unit = geometry::sphereMesh(Eigen::Vector3d::Zero(), r, rings);
+  geometry::TriangleMesh out;
+  out.vertices.reserve(kept.size() * unit.vertices.size());
+  out.triangles.reserve(kept.size() * unit.triangles.size());
+  for (const std::size_t i : kept) {
+    const int offset = static_cast<int>(out.vertices.size());
+    for (const auto& v : unit.vertices) out.vertices.push_back(points[i] + v);
+    for (const auto& t : unit.triangles)
+      out.triangles.push_back({t[0] + offset, t[1] + offset, t[2] + offset});
+  }
+  return out;
 }
 
 }  // namespace
@@ -182,7 +227,8 @@ bool formatHasLines(MeshFormat format) {
 
 std::vector<ExportObject> exportObjects(const PlanView& view, const ExportOptions& options,
                                         const std::string& plan_file,
-                                        std::vector<std::string>* skipped) {
+                                        std::vector<std::string>* skipped,
+                                        std::vector<std::string>* warnings) {
   if (!view.plan.hasAttempt())
     throwInputError(plan_file, "tubes", "the plan holds no configuration to export");
   std::vector<ExportObject> objects;
@@ -223,6 +269,18 @@ std::vector<ExportObject> exportObjects(const PlanView& view, const ExportOption
       o.name = "obstacle_" + safeName(obstacle->name());
       if (const auto* sphere = dynamic_cast<const geometry::Sphere*>(obstacle.get())) {
         o.mesh = geometry::sphereMesh(sphere->center(), sphere->radius(), options.sphere_rings);
+      } else if (const auto* cloud =
+                     dynamic_cast<const geometry::PointCloudObstacle*>(obstacle.get())) {
+        const auto& points = cloud->points();
+        const std::vector<std::size_t> kept = cloudSample(points.size(), options.max_cloud_points);
+        o.mesh = cloudSpheres(points, kept, cloud->radius(), options.cloud_sphere_rings);
+        for (const std::size_t i : kept) o.points.push_back(points[i]);
+        if (kept.size() < points.size() && warnings)
+          warnings->push_back("obstacle " + obstacle->name() + ": " + std::to_string(kept.size()) +
+                              " of " + std::to_string(points.size()) +
+                              " points exported as spheres (an even subsample in file order; "
+                              "the budget is " +
+                              std::to_string(options.max_cloud_points) + " points)");
       } else if (auto mesh = obstacle->boundaryMesh()) {
         o.mesh = std::move(*mesh);
       }

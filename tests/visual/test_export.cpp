@@ -14,6 +14,7 @@
 #include "cannula/core/math.h"
 #include "cannula/geometry/loader.h"
 #include "cannula/geometry/mesh_file.h"
+#include "cannula/geometry/point_cloud.h"
 #include "cannula/geometry/sphere.h"
 #include "cannula/geometry/sphere_mesh.h"
 #include "cannula/visual/mesh_export.h"
@@ -207,6 +208,62 @@ TEST(ExportObjects, MeshObstaclesAsLoadedAfterUnitsAndTransform) {
     EXPECT_NEAR(nearest, 0.0, 1e-12) << expected.transpose();
   }
   EXPECT_NEAR(enclosedVolume(mesh), 1.0 / 6.0, 1e-12);  // 1 cm^3 / 6, outward
+}
+
+TEST(ExportObjects, PointCloudIsOneObjectOfASmallSpherePerPoint) {
+  std::vector<Eigen::Vector3d> points;
+  for (int k = 0; k < 12; ++k) points.emplace_back(6 + 0.5 * k, 12, 6);
+  auto cloud = std::make_shared<geometry::PointCloudObstacle>(points, 0.3);
+  cloud->setName("scan");
+  const geometry::ObstacleSet set({cloud});
+  const Fixture fx;
+  ExportOptions options;
+  options.obstacles = true;
+  std::vector<std::string> skipped, warnings;
+  const auto objects = exportObjects(fx.view(&set), options, "plan.json", &skipped, &warnings);
+  EXPECT_TRUE(skipped.empty());
+  EXPECT_TRUE(warnings.empty());
+  ASSERT_EQ(objects.size(), 4u);
+  EXPECT_EQ(objects[3].name, "obstacle_scan");
+  const auto& mesh = objects[3].mesh;
+  // cloud_sphere_rings 3: 24 triangles and 14 vertices a point.
+  EXPECT_EQ(options.cloud_sphere_rings, 3);
+  EXPECT_EQ(mesh.triangles.size(), 12u * 24u);
+  ASSERT_EQ(mesh.vertices.size(), 12u * 14u);
+  EXPECT_TRUE(closedAndConsistent(mesh));
+  for (std::size_t i = 0; i < mesh.vertices.size(); ++i)
+    EXPECT_NEAR((mesh.vertices[i] - points[i / 14]).norm(), 0.3, 1e-12) << i;
+  EXPECT_GT(enclosedVolume(mesh), 0.0);  // outward
+  // The points themselves too, where the format holds points.
+  ASSERT_EQ(objects[3].points.size(), 12u);
+  EXPECT_EQ(objects[3].points[5], points[5]);
+  std::size_t triangles = 0, vertices = 0;
+  for (const auto& o : objects) {
+    triangles += o.mesh.triangles.size();
+    vertices += o.mesh.vertices.size();
+  }
+  const std::string vtk = encodeMeshes(objects, MeshFormat::kVtk, "cm");
+  const std::size_t at = vtk.find("\nVERTICES 1 13\n12 " + std::to_string(vertices) + " ");
+  ASSERT_NE(at, std::string::npos);
+  EXPECT_LT(at, vtk.find("\nPOLYGONS "));
+  EXPECT_NE(vtk.find("POINTS " + std::to_string(vertices + 12) + " double"), std::string::npos);
+  EXPECT_NE(vtk.find("CELL_DATA " + std::to_string(triangles + 1) + "\n"), std::string::npos);
+  const std::string obj = encodeMeshes(objects, MeshFormat::kObj, "cm");
+  EXPECT_NE(obj.find("\np " + std::to_string(vertices + 1) + " "), std::string::npos);
+  // PLY holds the spheres only.
+  EXPECT_NE(encodeMeshes(objects, MeshFormat::kPly, "cm")
+                .find("element vertex " + std::to_string(vertices) + "\n"),
+            std::string::npos);
+
+  // Over the budget: an even subsample, and a warning naming the obstacle.
+  options.max_cloud_points = 5;
+  const auto few = exportObjects(fx.view(&set), options, "plan.json", &skipped, &warnings);
+  ASSERT_EQ(few.size(), 4u);
+  EXPECT_EQ(few[3].mesh.triangles.size(), 5u * 24u);
+  EXPECT_NEAR((few[3].mesh.vertices[14] - points[2]).norm(), 0.3, 1e-12);  // points 0, 2, 4, 7, 9
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_NE(warnings[0].find("obstacle scan: 5 of 12 points"), std::string::npos) << warnings[0];
+  EXPECT_TRUE(skipped.empty());
 }
 
 TEST(ExportObjects, PlanWithoutConfigurationOrWrongTubeCountIsBadInput) {

@@ -24,40 +24,58 @@ std::optional<MeshFormat> formatFromPath(const std::string& path);
 /// hold triangles only.
 bool formatHasLines(MeshFormat format);
 
-/// One exported object: triangles, or a polyline (the backbone).
+/// One exported object: triangles, or a polyline (the backbone); a point
+/// cloud's object also holds its exported points (the spheres' centres).
 struct ExportObject {
   /// Unique, file-name safe: "tube_NAME", "backbone", "obstacle_NAME".
   std::string name;
   geometry::TriangleMesh mesh;
   std::vector<Eigen::Vector3d> polyline;
+  /// Written as points by the formats that hold them (VTK: one VERTICES
+  /// cell; OBJ: a `p` element), dropped by PLY and STL.
+  std::vector<Eigen::Vector3d> points;
 };
 
 struct ExportOptions {
   /// Add the backbone as a polyline (formats with lines only).
   bool backbone = false;
   /// Add the obstacles: spheres as geometry::sphereMesh, file meshes as
-  /// loaded (after units and transform), via Obstacle::boundaryMesh.
+  /// loaded (after units and transform), via Obstacle::boundaryMesh, point
+  /// clouds as a sphere per point (below).
   bool obstacles = false;
   TubeSurfaceOptions tube;
   /// Rings of a sphere obstacle's mesh (geometry::sphereMesh): 18 gives 1224 triangles.
   int sphere_rings = 18;
+  /// A point cloud obstacle is exported as one object: a small sphere mesh
+  /// of the ball radius and `cloud_sphere_rings` rings (3: 24 triangles, 14
+  /// vertices) around each point, merged, for at most `max_cloud_points`
+  /// points; a larger cloud is exported as an even subsample in file order
+  /// (cloudSample) with a warning. 20000 points give 480k triangles, about
+  /// the size of a CT skull surface.
+  std::size_t max_cloud_points = 20000;
+  int cloud_sphere_rings = 3;
 };
 
 /// The objects to export: one closed tube surface per tube with a positive
 /// length (drawn diameter, see PlanView), then the backbone, then the
-/// obstacles that have a surface (an obstacle without one, e.g. an octree, is
-/// skipped and listed in `skipped` when given). Throws cannula::InputError
-/// when the plan holds no configuration.
+/// obstacles that have a surface or points (an obstacle without either, e.g.
+/// an octree, is skipped and its name listed in `skipped` when given). A
+/// point cloud exported as a subsample adds a line to `warnings` (when given)
+/// naming the obstacle and the counts. Throws cannula::InputError when the
+/// plan holds no configuration.
 std::vector<ExportObject> exportObjects(const PlanView& view, const ExportOptions& options,
                                         const std::string& plan_file,
-                                        std::vector<std::string>* skipped = nullptr);
+                                        std::vector<std::string>* skipped = nullptr,
+                                        std::vector<std::string>* warnings = nullptr);
 
 /// The file content of `objects` in `format`. PLY is binary little endian and
 /// STL binary (both merge all objects into one surface); OBJ writes an
 /// `o NAME` group per object; VTK writes ASCII POLYDATA with POINTS, LINES
 /// and POLYGONS and a cell scalar "object_id" (the object's index in
 /// `objects`). `units` goes into the header or a comment. Polylines are
-/// dropped by formats without lines (check formatHasLines first).
+/// dropped by formats without lines (check formatHasLines first), points
+/// (ExportObject::points) by PLY and STL; VTK writes them as a VERTICES cell
+/// per object (before the LINES, in VTK's cell order), OBJ as a `p` element.
 std::string encodeMeshes(const std::vector<ExportObject>& objects, MeshFormat format,
                          const std::string& units);
 
