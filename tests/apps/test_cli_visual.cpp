@@ -73,6 +73,52 @@ TEST(CliVisual, ExportBackboneAndSplit) {
     EXPECT_TRUE(exists(dir.file(std::string("m.") + name + ".ply"))) << name;
 }
 
+// The example's robot with one sphere and a point cloud of 5 points (an XYZ file).
+std::string writeCloudScene(cannula::test::TempDir& dir) {
+  dir.write("cloud.xyz", "6 12 6\n7 12 6\n8 12 6\n9 12 6\n10 12 6\n");
+  return dir.write("cloud.json", R"({
+  "name": "cloud", "units": "cm",
+  "robot": {"tubes": [
+    {"name": "outer", "radius_of_curvature": 10.0, "max_length": 20.0},
+    {"name": "middle", "radius_of_curvature": 5.0, "max_length": 20.0},
+    {"name": "inner", "radius_of_curvature": 2.0, "max_length": 20.0}]},
+  "start": {"position": [10, 10, 0], "direction": [0, 0, 1], "reference": [1, 0, 0]},
+  "obstacles": [
+    {"type": "sphere", "center": [10.0, 10.5, 6.0], "radius": 1.6, "name": "vessel"},
+    {"type": "points", "file": "cloud.xyz", "radius": 0.4, "name": "scan"}],
+  "target": [11.0, 9.0, 14.0],
+  "planner": {"tolerance": 0.3}})");
+}
+
+TEST(CliVisual, PointCloudIsExportedAsSpheresAndDrawnAsDiscs) {
+  cannula::test::TempDir dir;
+  const std::string plan = dir.write("plan.json", kPlan);
+  const std::string scene = writeCloudScene(dir);
+  Outcome r =
+      runCli("export " + plan + " --scene " + scene + " --obstacles -o " + dir.file("all.obj"));
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err.find("warning"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("obstacle_scan (120 triangles)"), std::string::npos) << r.err;
+  EXPECT_NE(cannula::test::readText(dir.file("all.obj")).find("\no obstacle_scan\n"),
+            std::string::npos);
+  // Over the budget: said even with -q, one line naming the obstacle.
+  r = runCli("export " + plan + " --scene " + scene + " --obstacles --cloud-points 2 -q -o " +
+             dir.file("few.stl"));
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(r.err,
+            "cannula: warning: obstacle scan: 2 of 5 points exported as spheres (an even "
+            "subsample in file order; the budget is 2 points)\n");
+  r = runCli("export " + plan + " --scene " + scene + " --obstacles --cloud-points 0 -o " +
+             dir.file("none.stl"));
+  EXPECT_EQ(r.code, 2) << r.err;
+  r = runCli("render " + plan + " --scene " + scene + " -o " + dir.file("fig.svg"));
+  EXPECT_EQ(r.code, 0) << r.err;
+  const std::string svg = cannula::test::readText(dir.file("fig.svg"));
+  EXPECT_NE(svg.find("class=\"obstacle points\" data-name=\"scan\" data-points=\"5\""),
+            std::string::npos);
+  EXPECT_EQ(svg.find("class=\"obstacle box\""), std::string::npos);
+}
+
 TEST(CliVisual, BadExportInputIsOneLineExitTwoNothingWritten) {
   cannula::test::TempDir dir;
   const std::string plan = dir.write("plan.json", kPlan);

@@ -22,8 +22,8 @@ struct FigureOptions {
   /// Point cloud obstacles are drawn as a filled disc of the ball radius (at
   /// least 0.75 px) around each point, for at most this many points of each
   /// cloud; a larger cloud is drawn as an even subsample in file order
-  /// (cloudSample) and the legend says "n of N points drawn". About 55 bytes a
-  /// disc a panel: 2000 points add at most about 450 kB, whatever the cloud's size.
+  /// (cloudSample) and the legend says "n of N points drawn". About 60 bytes a
+  /// disc a panel: 2000 points add at most about 500 kB, whatever the cloud's size.
   std::size_t max_cloud_points = 2000;
   /// Title; empty: "cannula plan: SCENE NAME".
   std::string title;
