@@ -167,7 +167,8 @@ if(CANNULA_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_executable(bench_geometry
     benchmarks/bench_octree.cpp
-    benchmarks/bench_mesh.cpp)
+    benchmarks/bench_mesh.cpp
+    benchmarks/bench_labelmap.cpp)
   target_link_libraries(bench_geometry PRIVATE cannula_geometry benchmark::benchmark)
   target_include_directories(bench_geometry PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_options(bench_geometry PRIVATE ${CANNULA_WARNINGS})
