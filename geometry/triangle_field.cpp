@@ -216,17 +216,17 @@ void correctNodes(const TriangleMesh& tm, const VertexRings& rings, const Grid& 
   }
 }
 
-// The exact signed distance at each seed (threads take shares for the
-// winding number, a tree walk each); sign[]: 1 outside, 2 inside.
-void signSeeds(const MeshObstacle& mesh, const Grid& g, const std::vector<std::uint32_t>& seeds,
-               std::size_t begin, std::size_t end, TriangleField& field,
-               std::vector<std::uint8_t>& sign) {
+// The exact signed distance at each seed (threads take shares where a sign
+// costs a tree walk); sign[]: 1 outside, 2 inside.
+void signSeeds(const TriangleFieldSource& source, const Grid& g,
+               const std::vector<std::uint32_t>& seeds, std::size_t begin, std::size_t end,
+               TriangleField& field, std::vector<std::uint8_t>& sign) {
   for (std::size_t s = begin; s < end; ++s) {
     const std::size_t idx = seeds[s];
     const double d = field.nearest[idx] >= 0
-                         ? mesh.signedDistanceToTriangle(
+                         ? source.signedDistanceToTriangle(
                                g.point(idx), static_cast<std::size_t>(field.nearest[idx]))
-                         : mesh.signedDistance(g.point(idx));
+                         : source.signedDistance(g.point(idx));
     field.dist[idx] = static_cast<float>(d);
     sign[idx] = d < 0.0 ? 2 : 1;
   }
@@ -347,40 +347,41 @@ void propagate(const TriangleMesh& tm, const Grid& g, const std::vector<std::uin
   }
 }
 
-void fillUnreached(const MeshObstacle& mesh, const Grid& g, TriangleField& field) {
+void fillUnreached(const TriangleFieldSource& source, const Grid& g, TriangleField& field) {
   // Every neighbour's triangle answered a non-finite distance, as rounding
   // can make a sliver triangle do.
   for (std::size_t idx = 0; idx < field.dist.size(); ++idx)
     if (!std::isfinite(field.dist[idx])) {
-      field.dist[idx] = static_cast<float>(std::abs(mesh.signedDistance(g.point(idx))));
+      field.dist[idx] = static_cast<float>(std::abs(source.signedDistance(g.point(idx))));
       field.nearest[idx] = -1;
     }
 }
 
-void assignSigns(const MeshObstacle& mesh, const Grid& g, const std::vector<std::uint8_t>& exact,
-                 TriangleField& field, unsigned workers_wanted) {
-  // The mesh's own sign at the node, from its nearest triangle: the
+void assignSigns(const TriangleFieldSource& source, const Grid& g,
+                 const std::vector<std::uint8_t>& exact, TriangleField& field,
+                 unsigned workers_wanted) {
+  // The source's own sign at the node, from its nearest triangle: a mesh's
   // pseudonormal, or the winding number of the triangles and caps (which
-  // the boundary mesh includes). A node outside the band is more than 1.5
-  // cells from the surface, so it and any neighbour (one cell away) are on
-  // the same side.
+  // the boundary mesh includes); a label map's voxel. A node outside the
+  // band is more than a cell from the surface (the band is at least that),
+  // so it and any neighbour (one cell away) are on the same side.
   const std::size_t count = field.dist.size();
   std::vector<std::uint8_t> sign(count, 0);  // 0 unknown, 1 outside, 2 inside
   std::vector<std::uint32_t> seeds;
   for (std::size_t idx = 0; idx < count; ++idx)
     if (exact[idx] || field.nearest[idx] < 0) seeds.push_back(static_cast<std::uint32_t>(idx));
-  if (mesh.sign() == MeshSign::kWindingNumber) {
+  if (source.costlySign()) {
     const std::size_t workers =
         std::min<std::size_t>(workers_wanted, std::max<std::size_t>(seeds.size(), 1));
     std::vector<std::thread> pool;
     for (std::size_t w = 0; w < workers; ++w)
       pool.emplace_back([&, w] {
-        signSeeds(mesh, g, seeds, seeds.size() * w / workers, seeds.size() * (w + 1) / workers,
+        signSeeds(source, g, seeds, seeds.size() * w / workers, seeds.size() * (w + 1) / workers,
                   field, sign);
       });
     for (std::thread& t : pool) t.join();
   } else {
-    signSeeds(mesh, g, seeds, 0, seeds.size(), field, sign);
+    signSeeds(source, g, seeds, 0, seeds.size(), field, sign);
   }
   std::deque<std::uint32_t> front(seeds.begin(), seeds.end());
   while (!front.empty()) {
@@ -395,16 +396,19 @@ void assignSigns(const MeshObstacle& mesh, const Grid& g, const std::vector<std:
   }
 }
 
-std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g, unsigned workers) {
-  const TriangleMesh tm = *mesh.boundaryMesh();
-  const double band = 1.5 * g.cell;
+std::vector<float> buildFromTriangles(const TriangleMesh& tm, const TriangleFieldSource& source,
+                                      const Grid& g, double band, unsigned workers) {
   TriangleField field = seedBand(tm, g, band, workers);
   const std::vector<std::uint8_t> exact = markExact(field.dist, band);
   propagate(tm, g, exact, field, workers);
-  fillUnreached(mesh, g, field);
+  fillUnreached(source, g, field);
   // A surface: unsigned, like the mesh's own distance.
-  if (mesh.sign() != MeshSign::kUnsigned) assignSigns(mesh, g, exact, field, workers);
+  if (source.isSigned()) assignSigns(source, g, exact, field, workers);
   return std::move(field.dist);
+}
+
+std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g, unsigned workers) {
+  return buildFromTriangles(*mesh.boundaryMesh(), MeshFieldSource(mesh), g, 1.5 * g.cell, workers);
 }
 
 }  // namespace cannula::geometry::detail

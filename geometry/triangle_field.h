@@ -1,9 +1,13 @@
 // Private to the geometry layer: DistanceField's "triangles" build (see the
 // class comment) as named steps, each tested on its own
 // (tests/geometry/test_triangle_field.cpp): seedBand, markExact,
-// propagate, fillUnreached, assignSigns.
+// propagate, fillUnreached, assignSigns. One build for every obstacle with
+// triangles: what it asks of the obstacle beyond them (its distance where
+// no triangle reached a node, its sign near the surface) is a
+// TriangleFieldSource, a mesh's (MeshFieldSource).
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <cstddef>
 #include <cstdint>
@@ -14,6 +18,39 @@
 #include "field_grid.h"
 
 namespace cannula::geometry::detail {
+
+/// What the build asks of the obstacle whose triangles it propagates.
+class TriangleFieldSource {
+ public:
+  virtual ~TriangleFieldSource() = default;
+  /// The obstacle's exact signed distance at p (>= 0 when unsigned).
+  virtual double signedDistance(const Eigen::Vector3d& p) const = 0;
+  /// The distance from p to triangle f of the triangles the build is given,
+  /// with the obstacle's sign at p (exact where f is p's nearest triangle).
+  virtual double signedDistanceToTriangle(const Eigen::Vector3d& p, std::size_t f) const = 0;
+  /// False: the field is left unsigned (a surface).
+  virtual bool isSigned() const = 0;
+  /// Whether a sign costs a tree walk (the seeds are then shared among the
+  /// threads).
+  virtual bool costlySign() const = 0;
+};
+
+/// A mesh's own rule: its pseudonormal, or the winding number of its
+/// triangles and caps, or unsigned; for the triangles of its boundaryMesh().
+class MeshFieldSource final : public TriangleFieldSource {
+ public:
+  explicit MeshFieldSource(const MeshObstacle& mesh) : mesh_(mesh) {}
+  double signedDistance(const Eigen::Vector3d& p) const override { return mesh_.signedDistance(p); }
+  double signedDistanceToTriangle(const Eigen::Vector3d& p, std::size_t f) const override {
+    return mesh_.signedDistanceToTriangle(p, f);
+  }
+  bool isSigned() const override { return mesh_.sign() != MeshSign::kUnsigned; }
+  bool costlySign() const override { return mesh_.sign() == MeshSign::kWindingNumber; }
+
+ private:
+  const MeshObstacle& mesh_;
+};
+
 
 /// Per node: a distance (unsigned until assignSigns) and the triangle it is
 /// the distance to (-1: none yet, or asked of the mesh itself).
@@ -86,19 +123,24 @@ std::vector<std::uint8_t> markExact(const std::vector<float>& dist, double band)
 void propagate(const TriangleMesh& tm, const Grid& g, const std::vector<std::uint8_t>& exact,
                TriangleField& field, unsigned workers = 1);
 
-/// A node left without a finite value asks the mesh (|signedDistance|),
+/// A node left without a finite value asks the source (|signedDistance|),
 /// nearest -1.
-void fillUnreached(const MeshObstacle& mesh, const Grid& g, TriangleField& field);
+void fillUnreached(const TriangleFieldSource& source, const Grid& g, TriangleField& field);
 
-/// 3. Signs (not for an unsigned mesh): exact at the exact nodes and those
-/// with nearest -1 (the mesh's own signed distance, from their nearest
-/// triangle), then carried breadth first to every other node from a
-/// neighbour.
-void assignSigns(const MeshObstacle& mesh, const Grid& g, const std::vector<std::uint8_t>& exact,
-                 TriangleField& field, unsigned workers = workerCount());
+/// 3. Signs (for a signed source): exact at the exact nodes and those with
+/// nearest -1 (the source's signed distance, from their nearest triangle),
+/// then carried breadth first to every other node from a neighbour.
+void assignSigns(const TriangleFieldSource& source, const Grid& g,
+                 const std::vector<std::uint8_t>& exact, TriangleField& field,
+                 unsigned workers = workerCount());
 
-/// All of it: the field's values, x fastest, on `workers` threads (the
-/// values do not depend on their number).
+/// All of it for triangles `tm` of `source`, exact within `band` of them:
+/// the field's values, x fastest, on `workers` threads (the values do not
+/// depend on their number).
+std::vector<float> buildFromTriangles(const TriangleMesh& tm, const TriangleFieldSource& source,
+                                      const Grid& g, double band, unsigned workers);
+
+/// A mesh's field (its boundaryMesh()), exact within 1.5 cells.
 std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g,
                                       unsigned workers = workerCount());
 

@@ -132,7 +132,7 @@ TEST(TriangleField, UnreachedNodesAskTheMesh) {
   const std::size_t inside = g.index(6, 5, 5), far = g.index(0, 0, 0);
   field.dist[inside] = std::numeric_limits<float>::infinity();
   field.dist[far] = std::numeric_limits<float>::quiet_NaN();
-  detail::fillUnreached(mesh, g, field);
+  detail::fillUnreached(detail::MeshFieldSource(mesh), g, field);
   EXPECT_EQ(field.dist[inside], static_cast<float>(-mesh.signedDistance(g.point(inside))));
   EXPECT_EQ(field.dist[far], static_cast<float>(mesh.signedDistance(g.point(far))));
   EXPECT_EQ(field.nearest[inside], -1);
@@ -151,9 +151,9 @@ void expectSignsOfTheMesh(const TriangleMesh& m) {
   detail::TriangleField field = detail::seedBand(boundary, g, band, 2);
   const std::vector<std::uint8_t> exact = detail::markExact(field.dist, band);
   detail::propagate(boundary, g, exact, field);
-  detail::fillUnreached(mesh, g, field);
+  detail::fillUnreached(detail::MeshFieldSource(mesh), g, field);
   const detail::TriangleField unsigned_field = field;
-  detail::assignSigns(mesh, g, exact, field);
+  detail::assignSigns(detail::MeshFieldSource(mesh), g, exact, field);
   std::size_t inside = 0;
   for (std::size_t idx = 0; idx < g.count(); ++idx) {
     const double d = mesh.signedDistance(g.point(idx));
