@@ -451,11 +451,12 @@ std::shared_ptr<const DistanceField> DistanceField::build(const Obstacle& source
   const auto* mesh = dynamic_cast<const MeshObstacle*>(&source);
   std::size_t samples = 0;
   FieldMethod method = FieldMethod::kSampled;
+  const auto* labels = dynamic_cast<const LabelmapObstacle*>(&source);
   std::optional<detail::VoxelField> voxels;
   if (const auto* octree = dynamic_cast<const OctreeObstacle*>(&source)) {
     if (const std::optional<OctreeObstacle::Lattice> lattice = octree->alignedLattice())
       voxels = detail::buildFromVoxels(*lattice, options, workerCount(options.threads));
-  } else if (const auto* labels = dynamic_cast<const LabelmapObstacle*>(&source)) {
+  } else if (labels != nullptr) {
     if (const std::optional<OctreeObstacle::Lattice> lattice = labels->alignedLattice())
       voxels = detail::buildFromVoxels(*lattice, options, workerCount(options.threads));
   }
@@ -466,6 +467,11 @@ std::shared_ptr<const DistanceField> DistanceField::build(const Obstacle& source
     g = voxels->grid;
     field->values_ = std::move(voxels->values);
     method = FieldMethod::kVoxels;
+  } else if (labels != nullptr) {
+    // Any other label map (oblique, anisotropic, a lattice beyond
+    // max_nodes): its boundary faces' triangles, signed by its voxels.
+    field->values_ = detail::buildFromTriangles(*labels, g, workerCount(options.threads));
+    method = FieldMethod::kTriangles;
   } else {
     // A coarser grid refined fully is far more accurate than a fine one the
     // budget cuts short, so the cell grows until the refinement is expected
@@ -687,9 +693,12 @@ std::uint64_t distanceFieldKey(const Obstacle& obstacle, const ObstacleSpec& spe
     h = fnvValue(h, file->radius);
   }
   // A labelmap is its file's selected labels in its space: another
-  // selection of the same file is another obstacle.
+  // selection of the same file is another obstacle. Version 2: label maps
+  // not aligned with the scene are built from their triangles (other values
+  // and cell than version 1's sampled fields, which are so rebuilt, not
+  // served).
   if (obstacle.kind() == ObstacleKind::kLabelmap) {
-    constexpr char kLabelmap[] = "labelmap-1";
+    constexpr char kLabelmap[] = "labelmap-2";
     h = fnv(h, kLabelmap, sizeof kLabelmap);
     h = fnvValue(h, static_cast<std::uint64_t>(file->ras));
     h = fnvValue(h, static_cast<std::uint64_t>(file->labels.size()));

@@ -252,6 +252,8 @@ std::optional<TriangleMesh> LabelmapObstacle::boundaryMesh() const {
   return mesh;
 }
 
+bool LabelmapObstacle::contains(const Eigen::Vector3d& p_W) const { return impl_->inside(p_W); }
+
 std::size_t LabelmapObstacle::voxelCount() const { return impl_->voxels; }
 
 bool LabelmapObstacle::selected(const std::array<int, 3>& index) const {

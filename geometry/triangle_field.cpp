@@ -411,4 +411,21 @@ std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g, u
   return buildFromTriangles(*mesh.boundaryMesh(), MeshFieldSource(mesh), g, 1.5 * g.cell, workers);
 }
 
+double LabelmapFieldSource::signedDistanceToTriangle(const Eigen::Vector3d& p,
+                                                     std::size_t f) const {
+  const std::array<int, 3>& t = tm_.triangles[f];
+  const Vec3& a = tm_.vertices[static_cast<std::size_t>(t[0])];
+  const Vec3& b = tm_.vertices[static_cast<std::size_t>(t[1])];
+  const Vec3& c = tm_.vertices[static_cast<std::size_t>(t[2])];
+  const double d = (p - closestOnTriangle(p, a, b, c).point).norm();
+  return labels_.contains(p) ? -d : d;
+}
+
+std::vector<float> buildFromTriangles(const LabelmapObstacle& labels, const Grid& g,
+                                      unsigned workers) {
+  const TriangleMesh tm = *labels.boundaryMesh();
+  return buildFromTriangles(tm, LabelmapFieldSource(labels, tm), g, std::sqrt(3.0) * g.cell,
+                            workers);
+}
+
 }  // namespace cannula::geometry::detail

@@ -4,7 +4,8 @@
 // propagate, fillUnreached, assignSigns. One build for every obstacle with
 // triangles: what it asks of the obstacle beyond them (its distance where
 // no triangle reached a node, its sign near the surface) is a
-// TriangleFieldSource, a mesh's (MeshFieldSource).
+// TriangleFieldSource, a mesh's (MeshFieldSource) or a label map's
+// (LabelmapFieldSource).
 #pragma once
 
 #include <Eigen/Core>
@@ -13,6 +14,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "cannula/geometry/labelmap_obstacle.h"
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/geometry/triangle_mesh.h"
 #include "field_grid.h"
@@ -51,6 +53,25 @@ class MeshFieldSource final : public TriangleFieldSource {
   const MeshObstacle& mesh_;
 };
 
+/// A label map: the sign of the voxel p falls in (LabelmapObstacle::
+/// contains), not of the triangles, whose surface is not a manifold where
+/// voxels touch at an edge or a corner; for the triangles `tm` of its
+/// boundaryMesh().
+class LabelmapFieldSource final : public TriangleFieldSource {
+ public:
+  LabelmapFieldSource(const LabelmapObstacle& labels, const TriangleMesh& tm)
+      : labels_(labels), tm_(tm) {}
+  double signedDistance(const Eigen::Vector3d& p) const override {
+    return labels_.signedDistance(p);
+  }
+  double signedDistanceToTriangle(const Eigen::Vector3d& p, std::size_t f) const override;
+  bool isSigned() const override { return true; }
+  bool costlySign() const override { return false; }
+
+ private:
+  const LabelmapObstacle& labels_;
+  const TriangleMesh& tm_;
+};
 
 /// Per node: a distance (unsigned until assignSigns) and the triangle it is
 /// the distance to (-1: none yet, or asked of the mesh itself).
@@ -142,6 +163,11 @@ std::vector<float> buildFromTriangles(const TriangleMesh& tm, const TriangleFiel
 
 /// A mesh's field (its boundaryMesh()), exact within 1.5 cells.
 std::vector<float> buildFromTriangles(const MeshObstacle& mesh, const Grid& g,
+                                      unsigned workers = workerCount());
+
+/// A label map's field (its boundary faces, signed by its voxels), exact
+/// within sqrt(3) cells: at every corner of a cell the surface crosses.
+std::vector<float> buildFromTriangles(const LabelmapObstacle& labels, const Grid& g,
                                       unsigned workers = workerCount());
 
 }  // namespace cannula::geometry::detail

@@ -436,13 +436,126 @@ TEST(Labelmap, AlignedVolumesGetExactVoxelFields) {
       }
   EXPECT_GT(checked, 1000u);
 
-  // Oblique: sampled.
+  // Oblique: from the boundary's triangles.
   const std::string oblique = dir.file("oblique.nrrd");
   writeVolume<std::uint8_t>(sampleVolume(), oblique);
   const auto tilted = load(labelmapSpec(oblique));
   EXPECT_FALSE(tilted->alignedWithScene());
   DistanceField::build(*tilted, options, &info);
-  EXPECT_EQ(info.method, FieldMethod::kSampled);
+  EXPECT_EQ(info.method, FieldMethod::kTriangles);
+}
+
+// What the "triangles" field of a label volume promises, at every node
+// against the obstacle's exact signed distance: the sign everywhere; the
+// value within sqrt(3) cells of the surface (float precision); beyond, no
+// less in magnitude (the distance to some boundary triangle); and
+// 1-Lipschitz between neighbours. `worst`: the largest excess beyond the
+// band (scene units); `inside_nodes`: the nodes inside.
+void expectTriangleFieldOfLabels(const LabelmapObstacle& o, double cell, double margin,
+                                 double* worst_excess, std::size_t* inside_nodes) {
+  DistanceFieldOptions options;
+  options.cell = cell;
+  options.margin = margin;
+  options.threads = 2;
+  DistanceFieldInfo info;
+  const auto field = DistanceField::build(o, options, &info);
+  EXPECT_EQ(info.method, FieldMethod::kTriangles);
+  EXPECT_EQ(field->cell(), cell);  // as asked: not coarsened
+  EXPECT_EQ(info.samples, 0u);
+  const auto& n = field->nodes();
+  const double band = std::sqrt(3.0) * cell;
+  double worst = 0.0;
+  std::size_t in_band = 0, inside = 0, far = 0;
+  for (int k = 0; k < n[2]; ++k)
+    for (int j = 0; j < n[1]; ++j)
+      for (int i = 0; i < n[0]; ++i) {
+        const Vec3 p = field->origin() + cell * Vec3(i, j, k);
+        const double exact = o.signedDistance(p);
+        const double value = field->node(i, j, k);
+        const double tol = 1e-5 * (1.0 + std::abs(exact));
+        // The sign is the voxel's, at every node (0 on a face either way).
+        if (exact != 0.0) {
+          ASSERT_EQ(value < 0.0, exact < 0.0) << p.transpose() << ": " << value << " " << exact;
+          ASSERT_EQ(value < 0.0, o.contains(p)) << p.transpose();
+        }
+        inside += exact < 0.0;
+        if (std::abs(exact) <= band * (1.0 - 1e-9)) {
+          ++in_band;
+          ASSERT_NEAR(value, exact, tol) << p.transpose();
+        } else {
+          ++far;
+          ASSERT_GE(std::abs(value), std::abs(exact) - tol) << p.transpose();
+          worst = std::max(worst, std::abs(value) - std::abs(exact));
+        }
+        // 1-Lipschitz: neighbours along each axis differ by at most a cell.
+        if (i > 0) ASSERT_LE(std::abs(value - field->node(i - 1, j, k)), cell + tol);
+        if (j > 0) ASSERT_LE(std::abs(value - field->node(i, j - 1, k)), cell + tol);
+        if (k > 0) ASSERT_LE(std::abs(value - field->node(i, j, k - 1)), cell + tol);
+      }
+  EXPECT_GT(in_band, 100u);
+  EXPECT_GT(far, 100u);
+  *worst_excess = worst;
+  *inside_nodes = inside;
+}
+
+// An oblique, anisotropic volume (written by ITK, read back): its field
+// comes from the boundary's triangles at the cell asked for, exact near
+// the surface, signed by the voxels.
+TEST(Labelmap, ObliqueAnisotropicFieldsAreExactNearTheSurfaceAndSignedByTheVoxels) {
+  test::TempDir dir;
+  const std::string path = dir.file("oblique.nrrd");
+  writeVolume<std::uint8_t>(sampleVolume(), path);
+  const auto o = load(labelmapSpec(path));
+  ASSERT_FALSE(o->alignedWithScene());
+  std::size_t inside = 0;
+  double worst = 0.0;
+  expectTriangleFieldOfLabels(*o, 0.4, 3.0, &worst, &inside);
+  EXPECT_GT(inside, 100u);
+  // Far from the surface the distance to some triangle, and close.
+  EXPECT_LE(worst, 0.25 * 0.4);
+  // A scene transform with shear (any affine map): the same promises.
+  ObstacleSpec spec = labelmapSpec(path, {1, 4}, true);
+  Eigen::Matrix4d X = Eigen::Matrix4d::Identity();
+  X(0, 1) = 0.4;
+  X(2, 0) = -0.3;
+  X.topRightCorner<3, 1>() = Vec3(1, 2, 3);
+  spec.file()->transform = X;
+  const auto sheared = load(spec);
+  expectTriangleFieldOfLabels(*sheared, 0.5, 2.0, &worst, &inside);
+  EXPECT_LE(worst, 0.25 * 0.5);
+}
+
+// Voxels that touch only along an edge, or only at a corner: the boundary
+// is not a manifold there (four faces meet at the edge), so no triangle's
+// normal can say which side a node near it is on. The voxels do, at every
+// node, and the band is exact.
+TEST(Labelmap, FieldSignsAreRightWhereVoxelsTouchAtAnEdgeOrACorner) {
+  for (const bool corner : {false, true}) {
+    SCOPED_TRACE(corner ? "corner" : "edge");
+    LabelVolume v;
+    v.size = {3, 3, 3};
+    v.spacing = Vec3(0.9, 1.2, 1.6);
+    v.origin = Vec3(1.0, -2.0, 0.5);
+    v.direction = obliqueDirection();
+    v.labels.assign(v.voxelCount(), 0);
+    v.labels[0] = 1;                           // voxel (0, 0, 0)
+    v.labels[corner ? 1 + 3 + 9 : 1 + 3] = 1;  // (1, 1, 1) or (1, 1, 0)
+    const LabelmapObstacle o(v, labelmapSpec("touching.nrrd"));
+    ASSERT_EQ(o.voxelCount(), 2u);
+    std::size_t inside = 0;
+    double worst = 0.0;
+    expectTriangleFieldOfLabels(o, 0.1, 0.5, &worst, &inside);
+    EXPECT_GT(inside, 100u);
+    // Nodes beside the shared edge or corner, in the two empty voxels that
+    // also touch it: outside, though surrounded by faces.
+    const Eigen::Matrix4d M = o.indexToWorld();
+    const double z = corner ? 0.45 : 0.0;
+    for (const Vec3& x : {Vec3(0.45, 0.55, z), Vec3(0.55, 0.45, z)}) {
+      const Vec3 p = (M * x.homogeneous()).head<3>();
+      EXPECT_FALSE(o.contains(p));
+      EXPECT_GT(o.signedDistance(p), 0.0);
+    }
+  }
 }
 
 // --- bad input -------------------------------------------------------------------

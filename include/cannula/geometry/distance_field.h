@@ -39,8 +39,9 @@ struct DistanceFieldOptions {
   unsigned threads = 0;
 };
 
-/// How a distance field was made: from the mesh's triangles (exact at the
-/// nodes), from an octomap's voxels by distance transforms (exact at the
+/// How a distance field was made: from the triangles of a mesh or of a
+/// label map's boundary (exact at the nodes near the surface), from an
+/// octomap's or label map's voxels by distance transforms (exact at the
 /// nodes; maps aligned with the scene's axes), by sampling the obstacle's
 /// distance (other octomaps), or read from the field cache.
 enum class FieldMethod { kTriangles, kVoxels, kSampled, kCache };
@@ -73,10 +74,16 @@ struct DistanceFieldInfo {
 /// finite differences); outside, d(c) + |p - c| with c the nearest grid point,
 /// an upper bound of the exact distance's growth, with the matching gradient.
 /// Node values are exact where they matter most and close elsewhere:
-/// - "triangles" (meshes and tetrahedral meshes' boundaries): every node
-///   within 1.5 cells of the surface gets its exact distance to the nearest
-///   triangle, signed by that triangle's pseudonormal (MeshObstacle's own
-///   rule); farther nodes take the nearest of their 26 neighbours' triangles,
+/// - "triangles" (meshes and tetrahedral meshes' boundaries; label volumes
+///   that "voxels" does not take, e.g. oblique or anisotropic ones, from the
+///   faces between selected and unselected voxels): every node within 1.5
+///   cells of the surface (a label map's: sqrt(3) cells, every corner of a
+///   cell the surface crosses) gets its exact distance to the nearest
+///   triangle, signed by the obstacle's own rule: a mesh's is that
+///   triangle's pseudonormal (MeshObstacle's), a label map's the voxel the
+///   node falls in (LabelmapObstacle::contains; its boundary is not a
+///   manifold where voxels touch at an edge or a corner, so its normals
+///   would not do); farther nodes take the nearest of their 26 neighbours' triangles,
 ///   propagated outward breadth first (closest-point propagation, as in
 ///   Batty's level-set builder; in a fixed number of z slabs, one thread
 ///   each), each then improved by walking to nearer triangles across edges
@@ -96,9 +103,9 @@ struct DistanceFieldInfo {
 ///   distance of the voxel set, from two Euclidean distance transforms of
 ///   the lattice (Felzenszwalb and Huttenlocher): the nearest point of a
 ///   voxel cube to a lattice point is a lattice point. The grid is not
-///   coarsened: a lattice beyond max_nodes is "sampled" instead.
-/// - "sampled" (any other obstacle, e.g. rotated OctoMap grids, oblique or
-///   anisotropic label volumes): the exact
+///   coarsened: a lattice beyond max_nodes is "sampled" instead (a label
+///   volume's, "triangles").
+/// - "sampled" (any other obstacle, e.g. rotated OctoMap grids): the exact
 ///   signedDistance at the corners of blocks of 8^3 cells; a block (or half,
 ///   quarter, ... of one) is interpolated from its corners when no surface
 ///   can cross it and no node in it is within sqrt(3) cells of the surface

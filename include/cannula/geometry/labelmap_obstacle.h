@@ -91,6 +91,12 @@ class LabelmapObstacle final : public Obstacle {
   std::optional<TriangleMesh> boundaryMesh() const override;
   ObstacleKind kind() const override { return ObstacleKind::kLabelmap; }
 
+  /// Whether p_W lies in a selected voxel: the sign of signedDistance (-
+  /// inside), the voxel of p's continuous index rounded to the nearest
+  /// centre (on a face either side, where the distance is 0). Authoritative
+  /// where the boundary is not a manifold (voxels touching at an edge or a
+  /// corner), unlike the boundary mesh's normals.
+  bool contains(const Eigen::Vector3d& p_W) const;
   /// Selected voxels.
   std::size_t voxelCount() const;
   /// Whether voxel (i, j, k) of the volume is selected (false outside it).
