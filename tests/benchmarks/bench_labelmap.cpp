@@ -1,7 +1,8 @@
 // Distance field of a dense label volume whose voxels are not cubes along
 // the scene's axes (anisotropic spacing, oblique direction): build time,
-// the cell the field got (counter cell_mm; asked: 1 mm), its nodes, the
-// label map's boundary triangles and the method (the label).
+// the cell the field got (counter cell_mm; asked: cell_um), its nodes, the
+// label map's boundary triangles and the method (the label). 2.14 mm is the
+// cell the "sampled" build of earlier versions coarsened 1 mm to.
 //
 // The volume: 240 x 240 x 80 voxels of 0.8 x 0.8 x 2 mm, rotated 0.5 rad
 // about (1, 2, 3); selected where a ball of radius 80 mm meets a folded
@@ -12,8 +13,10 @@
 //   cmake --build BUILD --target bench_geometry && BUILD/tests/bench_geometry
 //   --benchmark_filter=Labelmap
 #include <benchmark/benchmark.h>
+#include <sys/resource.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <memory>
 
@@ -51,17 +54,46 @@ const LabelmapObstacle& denseObliqueVolume() {
   return *obstacle;
 }
 
+double processCpuSeconds() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<double>(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
+}
+
 void BM_LabelmapFieldOblique(benchmark::State& state) {
   const LabelmapObstacle& labels = denseObliqueVolume();
   cannula::geometry::DistanceFieldOptions options;
-  options.cell = 1.0;  // mm
+  options.cell = static_cast<double>(state.range(1)) * 1e-3;  // asked, mm
   options.margin = 10.0;
   options.threads = static_cast<unsigned>(state.range(0));
   cannula::geometry::DistanceFieldInfo info;
+  const double cpu_before = processCpuSeconds();
+  std::shared_ptr<const cannula::geometry::DistanceField> field;
   for (auto _ : state) {
-    const auto field = cannula::geometry::DistanceField::build(labels, options, &info);
+    field = cannula::geometry::DistanceField::build(labels, options, &info);
     benchmark::DoNotOptimize(field.get());
   }
+  // Every thread's CPU time (the shared machine's wall time varies with its load).
+  state.counters["cpu_s"] =
+      (processCpuSeconds() - cpu_before) / static_cast<double>(state.iterations());
+  // Against the exact distance at some 20000 nodes, evenly spread: the worst
+  // excess in cells and the nodes of another sign.
+  double worst = 0.0;
+  std::size_t wrong_sign = 0;
+  const auto nx = static_cast<std::size_t>(field->nodes()[0]),
+             ny = static_cast<std::size_t>(field->nodes()[1]),
+             nz = static_cast<std::size_t>(field->nodes()[2]);
+  for (std::size_t idx = 0; idx < nx * ny * nz; idx += nx * ny * nz / 20000) {
+    const int i = static_cast<int>(idx % nx), j = static_cast<int>(idx / nx % ny),
+              k = static_cast<int>(idx / nx / ny);
+    const double exact = labels.signedDistance(field->origin() + field->cell() * Vec3(i, j, k));
+    const double value = field->node(i, j, k);
+    worst = std::max(worst, (std::abs(value) - std::abs(exact)) / field->cell());
+    wrong_sign += exact != 0.0 && (value < 0.0) != (exact < 0.0);
+  }
+  state.counters["worst_excess_cells"] = worst;
+  state.counters["wrong_signs"] = static_cast<double>(wrong_sign);
   state.counters["voxels"] = static_cast<double>(labels.voxelCount());
   state.counters["triangles"] = static_cast<double>(labels.boundaryMesh()->triangles.size());
   state.counters["cell_mm"] = info.cell;
@@ -70,8 +102,9 @@ void BM_LabelmapFieldOblique(benchmark::State& state) {
   state.SetLabel(cannula::geometry::fieldMethodName(info.method));
 }
 BENCHMARK(BM_LabelmapFieldOblique)
-    ->ArgName("threads")
-    ->Arg(2)
+    ->ArgNames({"threads", "cell_um"})
+    ->Args({2, 1000})
+    ->Args({2, 2140})
     ->Unit(benchmark::kSecond)
     ->Iterations(1);
 
