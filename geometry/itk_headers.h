@@ -1,4 +1,5 @@
-// Private to the geometry layer: ITK's headers, for labelmap_itk.cpp only.
+// Private to the geometry layer: the ITK headers cannula uses (the reader's
+// in labelmap_itk.cpp, the test suite's writer's), included only from here.
 //
 // Debian's ITK 5.2 ships the compiler feature table of GCC only
 // (itk_compiler_detection.h includes compilers/ITK_COMPILER_INFO_GNU_CXX.h
@@ -53,6 +54,8 @@
 
 #include <itkImage.h>
 #include <itkImageFileReader.h>
+#include <itkImageFileWriter.h>
 #include <itkMetaImageIO.h>
 #include <itkNiftiImageIO.h>
 #include <itkNrrdImageIO.h>
+#include <itkVector.h>

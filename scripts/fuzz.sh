@@ -63,7 +63,8 @@ mkdir -p "$TMPDIR"
 
 # Inputs per target of a fixed campaign: about 30 s each on one core of the
 # CI machine (the assimp mesh targets import every input in a forked child;
-# the VTK ones are read in process, by our own reader).
+# the VTK ones are read in process, by our own reader; ITK reads the label
+# volumes in a forked child too).
 fixed_runs() {
   case $1 in
     scene_parse) echo 40000 ;;
@@ -73,7 +74,7 @@ fixed_runs() {
     tetmesh_*) echo 12000 ;;
     octree_*) echo 20000 ;;
     points_*) echo 20000 ;;
-    labelmap_*) echo 3000 ;;
+    labelmap_*) echo 300 ;;
   esac
 }
 

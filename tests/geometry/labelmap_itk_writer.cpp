@@ -1,9 +1,6 @@
 #include "labelmap_itk_writer.h"
 
-#include <itkImageFileWriter.h>
-#include <itkVector.h>
-
-#include "itk_headers.h"  // geometry/: lets clang include ITK's headers too
+#include "itk_headers.h"  // geometry/: every ITK header, clang included
 
 namespace cannula::test {
 namespace {
