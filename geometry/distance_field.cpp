@@ -680,9 +680,11 @@ std::uint64_t distanceFieldKey(const Obstacle& obstacle, const ObstacleSpec& spe
       constexpr char kVoxels[] = "voxels-1";
       h = fnv(h, kVoxels, sizeof kVoxels);
     }
-  // A point cloud is its file's points with the balls' radius.
+  // A point cloud is its file's points with the balls' radius; "points-2":
+  // the exact depth inside (fields of earlier versions sampled a shallower
+  // value there).
   if (obstacle.kind() == ObstacleKind::kPoints) {
-    constexpr char kPoints[] = "points-1";
+    constexpr char kPoints[] = "points-2";
     h = fnv(h, kPoints, sizeof kPoints);
     h = fnvValue(h, file->radius);
   }

@@ -1,11 +1,13 @@
 #include "cannula/geometry/point_cloud.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <nanoflann.hpp>
 #include <stdexcept>
 
@@ -357,6 +359,48 @@ std::vector<Eigen::Vector3d> readPointCloudFile(const std::string& path) {
   return points;
 }
 
+namespace {
+
+// ---- Depth inside the union of balls -----------------------------------------
+//
+// See the header for the argument. Coordinates here are relative to the
+// query point p (p is the origin), so that far-from-origin clouds keep their
+// digits.
+
+// A candidate is covered by ball k when |q - c_k|^2 < (1 - kCoverTolerance) r^2,
+// i.e. strictly inside it by more than about 5e-11 r: the candidates lie on
+// their spheres up to rounding (some 1e-15 r relative), so a point on three
+// or more spheres at once (exact grids) is not taken as covered by them.
+constexpr double kCoverTolerance = 1e-10;
+
+struct Ball {
+  Eigen::Vector3d c;  // centre minus p
+  double n;           // |c|
+  double s;           // |r - n|: the sphere's points are at least that far from p
+  std::uint32_t id;
+};
+
+struct DepthScratch {
+  std::vector<std::pair<std::uint32_t, double>> found;
+  std::vector<Ball> balls;           // by increasing n (for the cover check)
+  std::vector<std::uint32_t> order;  // indices into balls, by increasing s
+};
+
+struct Best {
+  double d = std::numeric_limits<double>::infinity();
+  Eigen::Vector3d q = Eigen::Vector3d::Zero();
+  std::uint32_t id = 0;
+};
+
+// Any unit vector normal to the unit vector u.
+Eigen::Vector3d anyNormal(const Eigen::Vector3d& u) {
+  const Eigen::Vector3d a =
+      std::abs(u.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+  return u.cross(a).normalized();
+}
+
+}  // namespace
+
 struct PointCloudObstacle::Impl {
   struct Adaptor {
     const std::vector<Eigen::Vector3d>* points = nullptr;
@@ -377,7 +421,142 @@ struct PointCloudObstacle::Impl {
   Aabb box;
   Adaptor adaptor;
   std::unique_ptr<Tree> tree;
+
+  // The exact depth of p, strictly inside the union: the distance from p to
+  // the nearest point q of the complement, q - p (offset) and the index of a
+  // ball q lies on.
+  double depth(const Eigen::Vector3d& p, Eigen::Vector3d* offset, std::uint32_t* id) const;
 };
+
+double PointCloudObstacle::Impl::depth(const Eigen::Vector3d& p, Eigen::Vector3d* offset,
+                                       std::uint32_t* id) const {
+  thread_local DepthScratch scratch;
+  std::vector<std::pair<std::uint32_t, double>>& found = scratch.found;
+  std::vector<Ball>& balls = scratch.balls;
+  std::vector<std::uint32_t>& order = scratch.order;
+  const double r = radius;
+  const double r2 = r * r;
+  const double cover2 = (1.0 - kCoverTolerance) * r2;
+  const double two_r2 = 4.0 * r2;  // (2 r)^2: spheres closer than 2 r intersect
+  nanoflann::SearchParams params;
+  params.sorted = true;
+  double R = 3.0 * r;
+  for (;;) {
+    // Every ball whose centre is within R of p, by increasing distance.
+    tree->radiusSearch(p.data(), R * R, found, params);
+    balls.clear();
+    for (const auto& [i, d2] : found) {
+      Ball b;
+      b.c = points[i] - p;
+      b.n = b.c.norm();
+      b.s = std::abs(r - b.n);
+      b.id = i;
+      balls.push_back(b);
+    }
+    order.resize(balls.size());
+    for (std::uint32_t k = 0; k < order.size(); ++k) order[k] = k;
+    std::sort(order.begin(), order.end(),
+              [&](std::uint32_t a, std::uint32_t b) { return balls[a].s < balls[b].s; });
+
+    // Whether q (relative to p, |q| = d) is strictly inside a gathered ball:
+    // only centres within d + r of p can hold it.
+    const auto covered = [&](const Eigen::Vector3d& q, double d) {
+      const double reach = d + r * (1.0 + 1e-9);
+      for (const Ball& b : balls) {
+        if (b.n > reach) break;
+        if ((q - b.c).squaredNorm() < cover2) return true;
+      }
+      return false;
+    };
+    Best best;
+    const auto offer = [&](const Eigen::Vector3d& q, std::uint32_t ball) {
+      const double d = q.norm();
+      if (d < best.d && !covered(q, d)) {
+        best.d = d;
+        best.q = q;
+        best.id = ball;
+      }
+    };
+
+    for (std::size_t oj = 0; oj < order.size(); ++oj) {
+      const Ball& bj = balls[order[oj]];
+      // Every feature left (sphere j, its circles and triple points with the
+      // spheres before it in this order) is at least s_j away.
+      if (bj.s >= best.d) break;
+      // (a) The radial projection onto sphere j.
+      offer(bj.n > 0.0 ? Eigen::Vector3d(bj.c * (1.0 - r / bj.n)) : Eigen::Vector3d(r, 0.0, 0.0),
+            bj.id);
+      for (std::size_t oi = 0; oi < oj; ++oi) {
+        if (bj.s >= best.d) break;
+        const Ball& bi = balls[order[oi]];
+        // (b) The point of circle (i, j) nearest p.
+        const Eigen::Vector3d a = bj.c - bi.c;
+        const double L2 = a.squaredNorm();
+        if (!(L2 > 0.0) || L2 > two_r2) continue;  // the same sphere, or disjoint
+        const double L = std::sqrt(L2);
+        const Eigen::Vector3d u = a / L;
+        const Eigen::Vector3d m = 0.5 * (bi.c + bj.c);
+        const double h = std::sqrt(std::max(0.0, r2 - 0.25 * L2));
+        // p's offset from the axis, in the circle's plane (again made normal
+        // to u: near the axis the first difference is rounding, any
+        // direction). On the axis (to 1e-12 of the scale), any normal: every
+        // point of the circle is as near.
+        Eigen::Vector3d w = -m + m.dot(u) * u;
+        w -= w.dot(u) * u;
+        const double wn = w.norm();
+        w = wn > 1e-12 * (m.norm() + r) ? Eigen::Vector3d(w / wn) : anyNormal(u);
+        const Eigen::Vector3d qc = m + h * w;
+        const double e = qc.norm();
+        // The circle's points, its triple points too, are at least e away.
+        if (e >= best.d) continue;
+        if (!covered(qc, e)) {
+          best.d = e;
+          best.q = qc;
+          best.id = bj.id;
+          continue;
+        }
+        // (c) The triple points of spheres i, k, j on that circle, k between
+        // i and j in the order (each triple once).
+        for (std::size_t ok = oi + 1; ok < oj; ++ok) {
+          const Ball& bk = balls[order[ok]];
+          const Eigen::Vector3d b = bk.c - bi.c;
+          if (b.squaredNorm() > two_r2 || (bk.c - bj.c).squaredNorm() > two_r2) continue;
+          const Eigen::Vector3d axb = a.cross(b);
+          const double axb2 = axb.squaredNorm();
+          // Collinear (or coincident) centres: no common point of three
+          // distinct spheres; a repeated one is served by its pair.
+          if (!(axb2 > 1e-24 * L2 * L2)) continue;
+          const Eigen::Vector3d o = (L2 * b - b.squaredNorm() * a).cross(axb) / (2.0 * axb2);
+          const double t2 = r2 - o.squaredNorm();
+          if (t2 < 0.0) continue;
+          const Eigen::Vector3d centre = bi.c + o;
+          const Eigen::Vector3d nrm = axb * (std::sqrt(t2) / std::sqrt(axb2));
+          offer(centre + nrm, bj.id);
+          offer(centre - nrm, bj.id);
+        }
+      }
+    }
+    // Valid among the gathered balls and final when no ungathered ball
+    // (centre R or more away) reaches within best.d of p.
+    // (Never unset: the gathered balls' complement has a nearest point, a
+    // candidate; the guard is for a cover test lost to rounding, which would
+    // otherwise grow R for ever: the deepest single ball's depth then.)
+    if (!std::isfinite(best.d) && found.size() == points.size()) {
+      const Ball& b = *std::min_element(balls.begin(), balls.end(),
+                                        [](const Ball& x, const Ball& y) { return x.n < y.n; });
+      if (offset != nullptr)
+        *offset = b.n > 0.0 ? Eigen::Vector3d(b.c * (1.0 - r / b.n)) : Eigen::Vector3d(r, 0.0, 0.0);
+      if (id != nullptr) *id = b.id;
+      return r - b.n;
+    }
+    if (best.d + r < R) {
+      if (offset != nullptr) *offset = best.q;
+      if (id != nullptr) *id = best.id;
+      return best.d;
+    }
+    R = std::max(best.d + 1.5 * r, 1.5 * R);
+  }
+}
 
 PointCloudObstacle::PointCloudObstacle(std::vector<Eigen::Vector3d> points, double radius) {
   if (points.empty()) throw std::invalid_argument("PointCloudObstacle: no points");
@@ -420,7 +599,9 @@ double PointCloudObstacle::signedDistance(const Eigen::Vector3d& p_W) const {
   // The norm of the difference, not the root of the tree's squared
   // distance: the same digits as a brute-force reference.
   const std::size_t i = nearest(p_W, nullptr);
-  return (p_W - impl_->points[i]).norm() - impl_->radius;
+  const double d = (p_W - impl_->points[i]).norm() - impl_->radius;
+  if (d >= 0.0 || !p_W.allFinite()) return d;
+  return -impl_->depth(p_W, nullptr, nullptr);
 }
 
 DistanceResult PointCloudObstacle::distance(const Eigen::Vector3d& p_W) const {
@@ -429,6 +610,19 @@ DistanceResult PointCloudObstacle::distance(const Eigen::Vector3d& p_W) const {
   const Eigen::Vector3d v = p_W - impl_->points[i];
   const double n = v.norm();
   r.distance = n - impl_->radius;
+  if (r.distance < 0.0) {
+    // Inside: d = -|p - q| for the nearest point q of the complement, so
+    // the gradient is (q - p) / |q - p|, away from the deepest point.
+    std::uint32_t id = 0;
+    Eigen::Vector3d offset;
+    const double depth = impl_->depth(p_W, &offset, &id);
+    r.distance = -depth;
+    r.nearest_W = p_W + offset;
+    r.gradient_W = offset.normalized();
+    r.has_nearest = r.has_gradient = true;
+    r.primitive_id = static_cast<int>(std::min<std::uint32_t>(id, 0x7fffffff));
+    return r;
+  }
   r.gradient_W = n > 0.0 ? Eigen::Vector3d(v / n) : Eigen::Vector3d::Zero();
   r.nearest_W =
       impl_->points[i] + impl_->radius * (n > 0.0 ? r.gradient_W : Eigen::Vector3d::UnitX());

@@ -28,19 +28,54 @@ std::vector<Eigen::Vector3d> readPointCloudFile(const std::string& path);
 /// The union of the closed balls of radius r around points c_i (world frame,
 /// scene units).
 ///
-/// Signed distance: min_i |p - c_i| - r, from the nearest point (a k-d
-/// tree, nanoflann). Outside the union and on its boundary that is the
-/// exact distance. Inside it is negative but may be shallower than the
-/// exact depth (the distance to the nearest point outside every ball, which
-/// can exceed r - |p - c_i| where balls overlap): -max_i (r - |p - c_i|), the
-/// depth of p in its deepest single ball, a lower bound on the true depth.
-/// Inside is invalid for the planner whatever its depth; negated
-/// (`free_inside`), the value stays a lower bound on the true clearance, so
-/// the verdicts stay conservative. It is 1-Lipschitz (a minimum of
-/// 1-Lipschitz functions).
+/// Signed distance, exact everywhere:
+/// - outside and on the boundary: min_i |p - c_i| - r, from the nearest
+///   point (a k-d tree, nanoflann);
+/// - inside (min_i |p - c_i| < r only, so outside queries cost what they
+///   did): minus the depth D, the distance from p to the nearest point q of
+///   the complement C = {x : |x - c_i| >= r for all i}, i.e. of the union's
+///   boundary. It can exceed r - |p - c_i| for every i where balls overlap.
+///
+/// Why the candidates below hold q. Let A = {i : |q - c_i| = r} (not empty:
+/// q is on the boundary). Near q, C is the set where the constraints of A
+/// hold, and q minimises |x - p| there, so also on S_A, the intersection of
+/// A's spheres (a subset holding q). S_A is a sphere, a circle (two centres
+/// less than 2r apart; a point when tangent) or at most two triple points
+/// (three or more centres: never collinear, three spheres with collinear
+/// distinct centres have no common point); the local minima of |x - p| on
+/// them are: (a) the radial projection c_i + r (p - c_i) / |p - c_i|;
+/// (b) on circle (i, j), p projected onto its plane and pushed radially to
+/// it; (c) the triple points (on the normal of the centres' triangle
+/// through its circumcentre, sqrt(r^2 - R_circ^2) either side). Where every
+/// point of a sphere or circle is as near (p at c_i, or on the circle's
+/// axis) one point of it is taken: when that one is covered the exposed part
+/// is bounded by circles or triple points at the same distance, themselves
+/// candidates. D is the least distance of a candidate not covered, that is
+/// not inside a ball by more than 5e-11 r (|q - c_k|^2 < (1 - 1e-10) r^2;
+/// the candidates lie on their spheres to rounding, so points where four or
+/// more spheres meet, as on exact grids, stay valid).
+///
+/// Search: the balls with centres within R of p (R = 3r first). A candidate
+/// at distance d can only be covered by balls within d + r of p, and the
+/// boundary within D of p comes from such balls, so the answer among the
+/// gathered balls (never more than the true one: their complement holds C)
+/// is final when D + r < R; otherwise R grows (to
+/// max(D + 1.5r, 1.5R)) and the search is done again. Candidates are
+/// visited by increasing lower bound (sphere i's points are |r - |p - c_i||
+/// or more away; a circle's and its triple points' at least its nearest
+/// point's distance) and the search stops when the bound reaches the best
+/// valid distance.
+///
+/// The signed distance dist(p, U) - dist(p, C) is continuous (0 on the
+/// boundary) and 1-Lipschitz. With `free_inside` it is negated as for any
+/// obstacle: the exact clearance inside the lumen. distance() gives the
+/// nearest boundary point q, the gradient (p - q) / |p - q| outside and
+/// (q - p) / |q - p| inside (both the direction of increasing signed
+/// distance, unit length: p is never at q off the boundary) and as
+/// primitive_id the index of a ball q lies on.
 ///
 /// Thread safety: immutable after construction; queries are const and safe
-/// from many threads.
+/// from many threads (an inside query's buffers are thread_local).
 class PointCloudObstacle final : public Obstacle {
  public:
   /// Throws std::invalid_argument for no points, a point that is not finite,
@@ -49,8 +84,8 @@ class PointCloudObstacle final : public Obstacle {
   ~PointCloudObstacle() override;
 
   double signedDistance(const Eigen::Vector3d& p_W) const override;
-  /// With the nearest boundary point of the nearest ball and the unit
-  /// gradient (zero at a point's centre); primitive_id is the point's index.
+  /// With the nearest boundary point of the union and the unit gradient;
+  /// primitive_id is the index of a point whose sphere holds it.
   DistanceResult distance(const Eigen::Vector3d& p_W) const override;
   DistanceResult distance(const Eigen::Vector3d& p_W,
                           const DistanceRequest& request) const override;
