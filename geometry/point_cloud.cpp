@@ -380,7 +380,15 @@ struct Ball {
   std::uint32_t id;
 };
 
+// A covered circle of spheres order[oi], order[oj] and its nearest point's
+// distance e.
+struct Circle {
+  double e;
+  std::uint32_t oi, oj;
+};
+
 struct DepthScratch {
+  std::vector<Circle> circles;
   std::vector<std::pair<std::uint32_t, double>> found;
   std::vector<Ball> balls;           // by increasing n (for the cover check)
   std::vector<std::uint32_t> order;  // indices into balls, by increasing s
@@ -434,6 +442,7 @@ double PointCloudObstacle::Impl::depth(const Eigen::Vector3d& p, Eigen::Vector3d
   std::vector<std::pair<std::uint32_t, double>>& found = scratch.found;
   std::vector<Ball>& balls = scratch.balls;
   std::vector<std::uint32_t>& order = scratch.order;
+  std::vector<Circle>& circles = scratch.circles;
   const double r = radius;
   const double r2 = r * r;
   const double cover2 = (1.0 - kCoverTolerance) * r2;
@@ -460,12 +469,17 @@ double PointCloudObstacle::Impl::depth(const Eigen::Vector3d& p, Eigen::Vector3d
 
     // Whether q (relative to p, |q| = d) is strictly inside a gathered ball:
     // only centres within d + r of p can hold it.
+    // The ball that covered the last candidate is tried first: neighbouring
+    // candidates are mostly covered by the same ball.
+    std::size_t last_cover = 0;
     const auto covered = [&](const Eigen::Vector3d& q, double d) {
+      if ((q - balls[last_cover].c).squaredNorm() < cover2) return true;
       const double reach = d + r * (1.0 + 1e-9);
-      for (const Ball& b : balls) {
-        if (b.n > reach) break;
-        if ((q - b.c).squaredNorm() < cover2) return true;
-      }
+      for (std::size_t k = 0; k < balls.size() && balls[k].n <= reach; ++k)
+        if ((q - balls[k].c).squaredNorm() < cover2) {
+          last_cover = k;
+          return true;
+        }
       return false;
     };
     Best best;
@@ -478,18 +492,23 @@ double PointCloudObstacle::Impl::depth(const Eigen::Vector3d& p, Eigen::Vector3d
       }
     };
 
-    for (std::size_t oj = 0; oj < order.size(); ++oj) {
-      const Ball& bj = balls[order[oj]];
-      // Every feature left (sphere j, its circles and triple points with the
-      // spheres before it in this order) is at least s_j away.
+    // (a) The radial projections, by increasing distance s_j (every feature
+    // of the spheres later in the order is at least s_j away).
+    for (std::uint32_t j : order) {
+      const Ball& bj = balls[j];
       if (bj.s >= best.d) break;
-      // (a) The radial projection onto sphere j.
       offer(bj.n > 0.0 ? Eigen::Vector3d(bj.c * (1.0 - r / bj.n)) : Eigen::Vector3d(r, 0.0, 0.0),
             bj.id);
+    }
+    // (b) The point of each circle (i, j) nearest p (i before j in the
+    // order: at least s_j away); the covered ones kept with that distance,
+    // which bounds the triple points on them.
+    circles.clear();
+    for (std::size_t oj = 1; oj < order.size(); ++oj) {
+      const Ball& bj = balls[order[oj]];
+      if (bj.s >= best.d) break;
       for (std::size_t oi = 0; oi < oj; ++oi) {
-        if (bj.s >= best.d) break;
         const Ball& bi = balls[order[oi]];
-        // (b) The point of circle (i, j) nearest p.
         const Eigen::Vector3d a = bj.c - bi.c;
         const double L2 = a.squaredNorm();
         if (!(L2 > 0.0) || L2 > two_r2) continue;  // the same sphere, or disjoint
@@ -507,33 +526,43 @@ double PointCloudObstacle::Impl::depth(const Eigen::Vector3d& p, Eigen::Vector3d
         w = wn > 1e-12 * (m.norm() + r) ? Eigen::Vector3d(w / wn) : anyNormal(u);
         const Eigen::Vector3d qc = m + h * w;
         const double e = qc.norm();
-        // The circle's points, its triple points too, are at least e away.
         if (e >= best.d) continue;
         if (!covered(qc, e)) {
           best.d = e;
           best.q = qc;
           best.id = bj.id;
-          continue;
+        } else {
+          circles.push_back({e, static_cast<std::uint32_t>(oi), static_cast<std::uint32_t>(oj)});
         }
-        // (c) The triple points of spheres i, k, j on that circle, k between
-        // i and j in the order (each triple once).
-        for (std::size_t ok = oi + 1; ok < oj; ++ok) {
-          const Ball& bk = balls[order[ok]];
-          const Eigen::Vector3d b = bk.c - bi.c;
-          if (b.squaredNorm() > two_r2 || (bk.c - bj.c).squaredNorm() > two_r2) continue;
-          const Eigen::Vector3d axb = a.cross(b);
-          const double axb2 = axb.squaredNorm();
-          // Collinear (or coincident) centres: no common point of three
-          // distinct spheres; a repeated one is served by its pair.
-          if (!(axb2 > 1e-24 * L2 * L2)) continue;
-          const Eigen::Vector3d o = (L2 * b - b.squaredNorm() * a).cross(axb) / (2.0 * axb2);
-          const double t2 = r2 - o.squaredNorm();
-          if (t2 < 0.0) continue;
-          const Eigen::Vector3d centre = bi.c + o;
-          const Eigen::Vector3d nrm = axb * (std::sqrt(t2) / std::sqrt(axb2));
-          offer(centre + nrm, bj.id);
-          offer(centre - nrm, bj.id);
-        }
+      }
+    }
+    // (c) The triple points of spheres i, k, j on the covered circles (i, j),
+    // k between i and j in the order (each triple once), circles by
+    // increasing distance.
+    std::sort(circles.begin(), circles.end(),
+              [](const Circle& x, const Circle& y) { return x.e < y.e; });
+    for (const Circle& circle : circles) {
+      if (circle.e >= best.d) break;
+      const Ball& bi = balls[order[circle.oi]];
+      const Ball& bj = balls[order[circle.oj]];
+      const Eigen::Vector3d a = bj.c - bi.c;
+      const double L2 = a.squaredNorm();
+      for (std::size_t ok = circle.oi + 1; ok < circle.oj; ++ok) {
+        const Ball& bk = balls[order[ok]];
+        const Eigen::Vector3d b = bk.c - bi.c;
+        if (b.squaredNorm() > two_r2 || (bk.c - bj.c).squaredNorm() > two_r2) continue;
+        const Eigen::Vector3d axb = a.cross(b);
+        const double axb2 = axb.squaredNorm();
+        // Collinear (or coincident) centres: no common point of three
+        // distinct spheres; a repeated one is served by its pair.
+        if (!(axb2 > 1e-24 * L2 * L2)) continue;
+        const Eigen::Vector3d o = (L2 * b - b.squaredNorm() * a).cross(axb) / (2.0 * axb2);
+        const double t2 = r2 - o.squaredNorm();
+        if (t2 < 0.0) continue;
+        const Eigen::Vector3d centre = bi.c + o;
+        const Eigen::Vector3d nrm = axb * (std::sqrt(t2) / std::sqrt(axb2));
+        offer(centre + nrm, bj.id);
+        offer(centre - nrm, bj.id);
       }
     }
     // Valid among the gathered balls and final when no ungathered ball

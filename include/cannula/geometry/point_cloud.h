@@ -60,11 +60,20 @@ std::vector<Eigen::Vector3d> readPointCloudFile(const std::string& path);
 /// boundary within D of p comes from such balls, so the answer among the
 /// gathered balls (never more than the true one: their complement holds C)
 /// is final when D + r < R; otherwise R grows (to
-/// max(D + 1.5r, 1.5R)) and the search is done again. Candidates are
-/// visited by increasing lower bound (sphere i's points are |r - |p - c_i||
-/// or more away; a circle's and its triple points' at least its nearest
-/// point's distance) and the search stops when the bound reaches the best
-/// valid distance.
+/// max(D + 1.5r, 1.5R)) and the search is done again. Pruning by lower
+/// bounds against the best valid distance so far: sphere i's points are
+/// s_i = |r - |p - c_i|| or more away (the radial projections by increasing
+/// s_i, then the circles of spheres with s below the best), a circle's points
+/// and so its triple points at least its nearest point's distance (the
+/// triple points only of covered circles, by increasing distance). The cover
+/// test tries the ball that covered the last candidate first.
+///
+/// Cost: outside, one nearest-point query as before. Inside, a radius search
+/// and work growing with the number of balls within about D + r (quadratic in
+/// the circles, cubic at worst in the triple points): a few microseconds
+/// where balls overlap little, about 0.1 ms on a random cloud of spacing r,
+/// and far more in solid blobs many radii deep, where D + r holds thousands
+/// of balls.
 ///
 /// The signed distance dist(p, U) - dist(p, C) is continuous (0 on the
 /// boundary) and 1-Lipschitz. With `free_inside` it is negated as for any
