@@ -362,4 +362,32 @@ void BM_PointCloudDistance(benchmark::State& state) {
 }
 BENCHMARK(BM_PointCloudDistance);
 
+// Queries inside the million-point cloud (within 0.9 r of a point): the
+// exact depth's search. The argument is the radius in tenths: 0.5 (a few
+// overlaps) and 1 (heavy overlap: some 33 neighbours within 2r). At 2 the
+// cloud is a solid block, tens of radii deep, and a query takes seconds.
+void BM_PointCloudInsideQuery(benchmark::State& state) {
+  const double radius = static_cast<double>(state.range(0)) / 10.0;
+  const std::vector<Eigen::Vector3d> points = millionPoints();
+  const cannula::geometry::PointCloudObstacle cloud(points, radius);
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<std::size_t> pick(0, points.size() - 1);
+  std::normal_distribution<double> g(0.0, 1.0);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<Eigen::Vector3d> queries(4096);
+  for (auto& q : queries) {
+    const Eigen::Vector3d dir = Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
+    q = points[pick(rng)] + 0.9 * radius * std::cbrt(u(rng)) * dir;
+  }
+  std::size_t i = 0;
+  double depth = 0.0;
+  for (auto _ : state) {
+    const double d = cloud.signedDistance(queries[i++ & 4095]);
+    benchmark::DoNotOptimize(d);
+    depth -= d;
+  }
+  state.counters["mean_depth"] = depth / static_cast<double>(state.iterations());
+}
+BENCHMARK(BM_PointCloudInsideQuery)->Arg(5)->Arg(10)->Unit(benchmark::kMicrosecond);
+
 }  // namespace
