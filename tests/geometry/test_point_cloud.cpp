@@ -200,15 +200,16 @@ std::vector<std::vector<Vec3>> testClouds(double r) {
     c.push_back(c[3]);
     clouds.push_back(c);
   }
-  {  // a solid blob: depth about 3 r at its centre
+  {  // a solid blob (spacing 0.9 r < 2 r / sqrt 3): depth about 4 r at its
+     // centre, where the first search (3 r) is too short
     std::uniform_real_distribution<double> jitter(-0.05 * r, 0.05 * r);
     std::vector<Vec3> c;
-    const double h = 0.8 * r;
-    for (int x = -3; x <= 3; ++x)
-      for (int y = -3; y <= 3; ++y)
-        for (int z = -3; z <= 3; ++z) {
+    const double h = 0.9 * r;
+    for (int x = -4; x <= 4; ++x)
+      for (int y = -4; y <= 4; ++y)
+        for (int z = -4; z <= 4; ++z) {
           const Vec3 g = h * Vec3(x, y, z);
-          if (g.norm() <= 2.5 * r) c.push_back(g + Vec3(jitter(rng), jitter(rng), jitter(rng)));
+          if (g.norm() <= 3.5 * r) c.push_back(g + Vec3(jitter(rng), jitter(rng), jitter(rng)));
         }
     clouds.push_back(c);
   }
