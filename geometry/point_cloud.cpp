@@ -372,6 +372,13 @@ namespace {
 // their spheres up to rounding (some 1e-15 r relative), so a point on three
 // or more spheres at once (exact grids) is not taken as covered by them.
 constexpr double kCoverTolerance = 1e-10;
+// The work one inside query may do (balls gathered and cover tests count 1,
+// pairs and triples tried kPairWork) and the balls it gathers; past either, its answer is a
+// lower bound on the depth (see the header).
+constexpr std::size_t kMaxWork = std::size_t{1} << 23;
+// A pair or triple tried costs about as much as this many cover tests.
+constexpr std::size_t kPairWork = 16;
+constexpr std::size_t kMaxGathered = 4096;
 
 struct Ball {
   Eigen::Vector3d c;  // centre minus p
@@ -450,9 +457,20 @@ double PointCloudObstacle::Impl::depth(const Eigen::Vector3d& p, Eigen::Vector3d
   nanoflann::SearchParams params;
   params.sorted = true;
   double R = 3.0 * r;
+  std::size_t work = 0;    // balls gathered, cover tests, pairs and triples tried
+  bool truncated = false;  // a search kept only the nearest kMaxGathered balls
   for (;;) {
     // Every ball whose centre is within R of p, by increasing distance.
     tree->radiusSearch(p.data(), R * R, found, params);
+    // Too many balls: keep the nearest kMaxGathered; every ball nearer than
+    // the first one dropped is kept, so that distance is the reach.
+    double reach_of_search = R;
+    if (found.size() > kMaxGathered) {
+      reach_of_search = std::sqrt(found[kMaxGathered].second);
+      found.resize(kMaxGathered);
+      truncated = true;
+    }
+    work += found.size();
     balls.clear();
     for (const auto& [i, d2] : found) {
       Ball b;
@@ -475,7 +493,7 @@ double PointCloudObstacle::Impl::depth(const Eigen::Vector3d& p, Eigen::Vector3d
     const auto covered = [&](const Eigen::Vector3d& q, double d) {
       if ((q - balls[last_cover].c).squaredNorm() < cover2) return true;
       const double reach = d + r * (1.0 + 1e-9);
-      for (std::size_t k = 0; k < balls.size() && balls[k].n <= reach; ++k)
+      for (std::size_t k = 0; k < balls.size() && balls[k].n <= reach; ++k, ++work)
         if ((q - balls[k].c).squaredNorm() < cover2) {
           last_cover = k;
           return true;
@@ -494,9 +512,16 @@ double PointCloudObstacle::Impl::depth(const Eigen::Vector3d& p, Eigen::Vector3d
 
     // (a) The radial projections, by increasing distance s_j (every feature
     // of the spheres later in the order is at least s_j away).
+    // Past the work budget, each phase stops where its lower bound says no
+    // feature not yet offered lies nearer than `unseen`.
+    double unseen = std::numeric_limits<double>::infinity();
     for (std::uint32_t j : order) {
       const Ball& bj = balls[j];
       if (bj.s >= best.d) break;
+      if (work > kMaxWork) {
+        unseen = bj.s;
+        break;
+      }
       offer(bj.n > 0.0 ? Eigen::Vector3d(bj.c * (1.0 - r / bj.n)) : Eigen::Vector3d(r, 0.0, 0.0),
             bj.id);
     }
@@ -504,9 +529,17 @@ double PointCloudObstacle::Impl::depth(const Eigen::Vector3d& p, Eigen::Vector3d
     // order: at least s_j away); the covered ones kept with that distance,
     // which bounds the triple points on them.
     circles.clear();
-    for (std::size_t oj = 1; oj < order.size(); ++oj) {
+    // Circles wait for (a) to finish: its features are on no circle.
+    const std::size_t circle_end = std::isfinite(unseen) ? 0 : order.size();
+    if (std::isfinite(unseen) && !order.empty()) unseen = balls[order.front()].s;
+    for (std::size_t oj = 1; oj < circle_end; ++oj) {
       const Ball& bj = balls[order[oj]];
       if (bj.s >= best.d) break;
+      if (work > kMaxWork) {
+        unseen = bj.s;
+        break;
+      }
+      work += kPairWork * oj;
       for (std::size_t oi = 0; oi < oj; ++oi) {
         const Ball& bi = balls[order[oi]];
         const Eigen::Vector3d a = bj.c - bi.c;
@@ -542,7 +575,12 @@ double PointCloudObstacle::Impl::depth(const Eigen::Vector3d& p, Eigen::Vector3d
     std::sort(circles.begin(), circles.end(),
               [](const Circle& x, const Circle& y) { return x.e < y.e; });
     for (const Circle& circle : circles) {
-      if (circle.e >= best.d) break;
+      if (circle.e >= best.d || circle.e >= unseen) break;
+      if (work > kMaxWork) {
+        unseen = circle.e;
+        break;
+      }
+      work += kPairWork * (circle.oj - circle.oi);
       const Ball& bi = balls[order[circle.oi]];
       const Ball& bj = balls[order[circle.oj]];
       const Eigen::Vector3d a = bj.c - bi.c;
@@ -578,10 +616,29 @@ double PointCloudObstacle::Impl::depth(const Eigen::Vector3d& p, Eigen::Vector3d
       if (id != nullptr) *id = b.id;
       return r - b.n;
     }
-    if (best.d + r < R) {
+    if (!std::isfinite(unseen) && !truncated && best.d + r < R) {
       if (offset != nullptr) *offset = best.q;
       if (id != nullptr) *id = best.id;
       return best.d;
+    }
+    if (std::isfinite(unseen) || truncated || work > kMaxWork) {
+      // Out of budget: a lower bound. No feature nearer than `unseen` was
+      // left out, none nearer than reach - r comes from a ball not
+      // gathered, and the deepest single ball lies whole in the union.
+      const Ball& nearest = *std::min_element(
+          balls.begin(), balls.end(), [](const Ball& x, const Ball& y) { return x.n < y.n; });
+      const double bound = std::max(r - nearest.n, std::min({best.d, unseen, reach_of_search - r}));
+      if (offset != nullptr) {
+        // Towards the best candidate (else the deepest ball's radial point),
+        // at the bound's distance.
+        const Eigen::Vector3d q = std::isfinite(best.d) ? best.q
+                                  : nearest.n > 0.0
+                                      ? Eigen::Vector3d(nearest.c * (1.0 - r / nearest.n))
+                                      : Eigen::Vector3d(r, 0.0, 0.0);
+        *offset = q.normalized() * bound;
+      }
+      if (id != nullptr) *id = std::isfinite(best.d) ? best.id : nearest.id;
+      return bound;
     }
     R = std::max(best.d + 1.5 * r, 1.5 * R);
   }

@@ -370,6 +370,42 @@ TEST(PointCloudDepth, NoSampledBoundaryPointIsNearerThanTheDepth) {
 // distance is -|x - q| exactly, 0 at q; it is
 // 1-Lipschitz across the boundary; the gradient points to increasing
 // signed distance (a finite difference agrees).
+// A solid block far denser than r (21^3 points 0.2 r apart): every inside
+// query is past the budget (more than 4096 balls within 3 r), so the answer
+// is a lower bound on the depth: at least the deepest single ball's depth
+// and never more than the distance to a boundary point found here by hand
+// (the radial point beyond a face's centre ball, checked against every
+// ball). It comes back, and deep inside it is far below r - |p - c|'s r.
+TEST(PointCloudDepth, PastTheBudgetALowerBoundBetweenKnownBounds) {
+  const double r = 1.0, step = 0.2;
+  std::vector<Vec3> c;
+  for (int i = 0; i <= 20; ++i)
+    for (int j = 0; j <= 20; ++j)
+      for (int k = 0; k <= 20; ++k) c.emplace_back(i * step, j * step, k * step);
+  const PointCloudObstacle cloud(c, r);
+  const auto covered = [&](const Vec3& q) {
+    for (const Vec3& ci : c)
+      if ((q - ci).squaredNorm() < (1.0 - 1e-10) * r * r) return true;
+    return false;
+  };
+  std::mt19937 rng(500);
+  std::uniform_real_distribution<double> u(0.5, 3.5);
+  for (int n = 0; n < 20; ++n) {
+    const Vec3 p(u(rng), u(rng), u(rng));
+    double nearest = 1e9;
+    for (const Vec3& ci : c) nearest = std::min(nearest, (p - ci).norm());
+    // A boundary point: beyond the face x = 0 from p's projection onto it.
+    const Vec3 face(-r, std::round(p.y() / step) * step, std::round(p.z() / step) * step);
+    ASSERT_FALSE(covered(face));
+    const double d = -cloud.signedDistance(p);
+    EXPECT_GE(d, r - nearest - 1e-12) << p.transpose();
+    EXPECT_LE(d, (face - p).norm() + 1e-12) << p.transpose();
+    const geometry::DistanceResult full = cloud.distance(p);
+    EXPECT_DOUBLE_EQ(full.distance, -d);
+    EXPECT_NEAR(full.gradient_W.norm(), 1.0, 1e-12);
+  }
+}
+
 TEST(PointCloudDepth, ContinuousAndLipschitzAcrossTheBoundary) {
   const double r = 1.0;
   std::mt19937 rng(500);

@@ -71,13 +71,24 @@ std::vector<Eigen::Vector3d> readPointCloudFile(const std::string& path);
 /// Cost: outside, one nearest-point query as before. Inside, a radius search
 /// and work growing with the number of balls within about D + r (quadratic in
 /// the circles, cubic at worst in the triple points): a few microseconds
-/// where balls overlap little, about 0.1 ms on a random cloud of spacing r,
-/// and far more in solid blobs many radii deep, where D + r holds thousands
-/// of balls.
+/// where balls overlap little, about 0.1 ms on a random cloud of spacing r.
 ///
-/// The signed distance dist(p, U) - dist(p, C) is continuous (0 on the
-/// boundary) and 1-Lipschitz. With `free_inside` it is negated as for any
-/// obstacle: the exact clearance inside the lumen. distance() gives the
+/// Budget: so that no cloud makes a query (or a distance field's thousands
+/// of them) run for seconds, an inside query gathers at most the 4096
+/// nearest balls and does at most 2^23 units of work (a ball gathered or a
+/// cover test 1, a pair or triple tried 16), about 50 ms at worst here. Past either (solid
+/// blobs many radii deep, or clouds far denser than r), its answer is a
+/// lower bound on the depth instead of the exact depth: the least of the
+/// best candidate's distance, the lower bound of the features not yet tried
+/// and the reach of the gathered balls less r, and never less than the depth
+/// in the deepest single ball. Inside is a violation whatever the depth; with
+/// `free_inside` the value is a lower bound on the clearance; so verdicts stay
+/// conservative either way. distance() then points at the best candidate (or
+/// the deepest ball's radial point) at that bound's distance.
+///
+/// Within the budget the signed distance dist(p, U) - dist(p, C) is
+/// continuous (0 on the boundary) and 1-Lipschitz. With `free_inside` it is
+/// negated as for any obstacle: the exact clearance inside the lumen. distance() gives the
 /// nearest boundary point q, the gradient (p - q) / |p - q| outside and
 /// (q - p) / |q - p| inside (both the direction of increasing signed
 /// distance, unit length: p is never at q off the boundary) and as
