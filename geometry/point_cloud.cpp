@@ -1,11 +1,13 @@
 #include "cannula/geometry/point_cloud.h"
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <nanoflann.hpp>
 #include <stdexcept>
 
@@ -357,6 +359,63 @@ std::vector<Eigen::Vector3d> readPointCloudFile(const std::string& path) {
   return points;
 }
 
+namespace {
+
+// ---- Depth inside the union of balls -----------------------------------------
+//
+// See the header for the argument. Coordinates here are relative to the
+// query point p (p is the origin), so that far-from-origin clouds keep their
+// digits.
+
+// A candidate is covered by ball k when |q - c_k|^2 < (1 - kCoverTolerance) r^2,
+// i.e. strictly inside it by more than about 5e-11 r: the candidates lie on
+// their spheres up to rounding (some 1e-15 r relative), so a point on three
+// or more spheres at once (exact grids) is not taken as covered by them.
+constexpr double kCoverTolerance = 1e-10;
+// The work one inside query may do (balls gathered and cover tests count 1,
+// pairs and triples tried kPairWork) and the balls it gathers; past either, its answer is a
+// lower bound on the depth (see the header).
+constexpr std::size_t kMaxWork = std::size_t{1} << 23;
+// A pair or triple tried costs about as much as this many cover tests.
+constexpr std::size_t kPairWork = 16;
+constexpr std::size_t kMaxGathered = 4096;
+
+struct Ball {
+  Eigen::Vector3d c;  // centre minus p
+  double n;           // |c|
+  double s;           // |r - n|: the sphere's points are at least that far from p
+  std::uint32_t id;
+};
+
+// A covered circle of spheres order[oi], order[oj] and its nearest point's
+// distance e.
+struct Circle {
+  double e;
+  std::uint32_t oi, oj;
+};
+
+struct DepthScratch {
+  std::vector<Circle> circles;
+  std::vector<std::pair<std::uint32_t, double>> found;
+  std::vector<Ball> balls;           // by increasing n (for the cover check)
+  std::vector<std::uint32_t> order;  // indices into balls, by increasing s
+};
+
+struct Best {
+  double d = std::numeric_limits<double>::infinity();
+  Eigen::Vector3d q = Eigen::Vector3d::Zero();
+  std::uint32_t id = 0;
+};
+
+// Any unit vector normal to the unit vector u.
+Eigen::Vector3d anyNormal(const Eigen::Vector3d& u) {
+  const Eigen::Vector3d a =
+      std::abs(u.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
+  return u.cross(a).normalized();
+}
+
+}  // namespace
+
 struct PointCloudObstacle::Impl {
   struct Adaptor {
     const std::vector<Eigen::Vector3d>* points = nullptr;
@@ -377,7 +436,213 @@ struct PointCloudObstacle::Impl {
   Aabb box;
   Adaptor adaptor;
   std::unique_ptr<Tree> tree;
+
+  // The exact depth of p, strictly inside the union: the distance from p to
+  // the nearest point q of the complement, q - p (offset) and the index of a
+  // ball q lies on.
+  double depth(const Eigen::Vector3d& p, Eigen::Vector3d* offset, std::uint32_t* id) const;
 };
+
+double PointCloudObstacle::Impl::depth(const Eigen::Vector3d& p, Eigen::Vector3d* offset,
+                                       std::uint32_t* id) const {
+  thread_local DepthScratch scratch;
+  std::vector<std::pair<std::uint32_t, double>>& found = scratch.found;
+  std::vector<Ball>& balls = scratch.balls;
+  std::vector<std::uint32_t>& order = scratch.order;
+  std::vector<Circle>& circles = scratch.circles;
+  const double r = radius;
+  const double r2 = r * r;
+  const double cover2 = (1.0 - kCoverTolerance) * r2;
+  const double two_r2 = 4.0 * r2;  // (2 r)^2: spheres closer than 2 r intersect
+  nanoflann::SearchParams params;
+  params.sorted = true;
+  double R = 3.0 * r;
+  std::size_t work = 0;    // balls gathered, cover tests, pairs and triples tried
+  bool truncated = false;  // a search kept only the nearest kMaxGathered balls
+  for (;;) {
+    // Every ball whose centre is within R of p, by increasing distance.
+    tree->radiusSearch(p.data(), R * R, found, params);
+    // Too many balls: keep the nearest kMaxGathered; every ball nearer than
+    // the first one dropped is kept, so that distance is the reach.
+    double reach_of_search = R;
+    if (found.size() > kMaxGathered) {
+      reach_of_search = std::sqrt(found[kMaxGathered].second);
+      found.resize(kMaxGathered);
+      truncated = true;
+    }
+    work += found.size();
+    balls.clear();
+    for (const auto& [i, d2] : found) {
+      Ball b;
+      b.c = points[i] - p;
+      b.n = b.c.norm();
+      b.s = std::abs(r - b.n);
+      b.id = i;
+      balls.push_back(b);
+    }
+    order.resize(balls.size());
+    for (std::uint32_t k = 0; k < order.size(); ++k) order[k] = k;
+    std::sort(order.begin(), order.end(),
+              [&](std::uint32_t a, std::uint32_t b) { return balls[a].s < balls[b].s; });
+
+    // Whether q (relative to p, |q| = d) is strictly inside a gathered ball:
+    // only centres within d + r of p can hold it.
+    // The ball that covered the last candidate is tried first: neighbouring
+    // candidates are mostly covered by the same ball.
+    std::size_t last_cover = 0;
+    const auto covered = [&](const Eigen::Vector3d& q, double d) {
+      if ((q - balls[last_cover].c).squaredNorm() < cover2) return true;
+      const double reach = d + r * (1.0 + 1e-9);
+      for (std::size_t k = 0; k < balls.size() && balls[k].n <= reach; ++k, ++work)
+        if ((q - balls[k].c).squaredNorm() < cover2) {
+          last_cover = k;
+          return true;
+        }
+      return false;
+    };
+    Best best;
+    const auto offer = [&](const Eigen::Vector3d& q, std::uint32_t ball) {
+      const double d = q.norm();
+      if (d < best.d && !covered(q, d)) {
+        best.d = d;
+        best.q = q;
+        best.id = ball;
+      }
+    };
+
+    // (a) The radial projections, by increasing distance s_j (every feature
+    // of the spheres later in the order is at least s_j away).
+    // Past the work budget, each phase stops where its lower bound says no
+    // feature not yet offered lies nearer than `unseen`.
+    double unseen = std::numeric_limits<double>::infinity();
+    for (std::uint32_t j : order) {
+      const Ball& bj = balls[j];
+      if (bj.s >= best.d) break;
+      if (work > kMaxWork) {
+        unseen = bj.s;
+        break;
+      }
+      offer(bj.n > 0.0 ? Eigen::Vector3d(bj.c * (1.0 - r / bj.n)) : Eigen::Vector3d(r, 0.0, 0.0),
+            bj.id);
+    }
+    // (b) The point of each circle (i, j) nearest p (i before j in the
+    // order: at least s_j away); the covered ones kept with that distance,
+    // which bounds the triple points on them.
+    circles.clear();
+    // Circles wait for (a) to finish: its features are on no circle.
+    const std::size_t circle_end = std::isfinite(unseen) ? 0 : order.size();
+    if (std::isfinite(unseen) && !order.empty()) unseen = balls[order.front()].s;
+    for (std::size_t oj = 1; oj < circle_end; ++oj) {
+      const Ball& bj = balls[order[oj]];
+      if (bj.s >= best.d) break;
+      if (work > kMaxWork) {
+        unseen = bj.s;
+        break;
+      }
+      work += kPairWork * oj;
+      for (std::size_t oi = 0; oi < oj; ++oi) {
+        const Ball& bi = balls[order[oi]];
+        const Eigen::Vector3d a = bj.c - bi.c;
+        const double L2 = a.squaredNorm();
+        if (!(L2 > 0.0) || L2 > two_r2) continue;  // the same sphere, or disjoint
+        const double L = std::sqrt(L2);
+        const Eigen::Vector3d u = a / L;
+        const Eigen::Vector3d m = 0.5 * (bi.c + bj.c);
+        const double h = std::sqrt(std::max(0.0, r2 - 0.25 * L2));
+        // p's offset from the axis, in the circle's plane (again made normal
+        // to u: near the axis the first difference is rounding, any
+        // direction). On the axis (to 1e-12 of the scale), any normal: every
+        // point of the circle is as near.
+        Eigen::Vector3d w = -m + m.dot(u) * u;
+        w -= w.dot(u) * u;
+        const double wn = w.norm();
+        w = wn > 1e-12 * (m.norm() + r) ? Eigen::Vector3d(w / wn) : anyNormal(u);
+        const Eigen::Vector3d qc = m + h * w;
+        const double e = qc.norm();
+        if (e >= best.d) continue;
+        if (!covered(qc, e)) {
+          best.d = e;
+          best.q = qc;
+          best.id = bj.id;
+        } else {
+          circles.push_back({e, static_cast<std::uint32_t>(oi), static_cast<std::uint32_t>(oj)});
+        }
+      }
+    }
+    // (c) The triple points of spheres i, k, j on the covered circles (i, j),
+    // k between i and j in the order (each triple once), circles by
+    // increasing distance.
+    std::sort(circles.begin(), circles.end(),
+              [](const Circle& x, const Circle& y) { return x.e < y.e; });
+    for (const Circle& circle : circles) {
+      if (circle.e >= best.d || circle.e >= unseen) break;
+      if (work > kMaxWork) {
+        unseen = circle.e;
+        break;
+      }
+      work += kPairWork * (circle.oj - circle.oi);
+      const Ball& bi = balls[order[circle.oi]];
+      const Ball& bj = balls[order[circle.oj]];
+      const Eigen::Vector3d a = bj.c - bi.c;
+      const double L2 = a.squaredNorm();
+      for (std::size_t ok = circle.oi + 1; ok < circle.oj; ++ok) {
+        const Ball& bk = balls[order[ok]];
+        const Eigen::Vector3d b = bk.c - bi.c;
+        if (b.squaredNorm() > two_r2 || (bk.c - bj.c).squaredNorm() > two_r2) continue;
+        const Eigen::Vector3d axb = a.cross(b);
+        const double axb2 = axb.squaredNorm();
+        // Collinear (or coincident) centres: no common point of three
+        // distinct spheres; a repeated one is served by its pair.
+        if (!(axb2 > 1e-24 * L2 * L2)) continue;
+        const Eigen::Vector3d o = (L2 * b - b.squaredNorm() * a).cross(axb) / (2.0 * axb2);
+        const double t2 = r2 - o.squaredNorm();
+        if (t2 < 0.0) continue;
+        const Eigen::Vector3d centre = bi.c + o;
+        const Eigen::Vector3d nrm = axb * (std::sqrt(t2) / std::sqrt(axb2));
+        offer(centre + nrm, bj.id);
+        offer(centre - nrm, bj.id);
+      }
+    }
+    // Valid among the gathered balls and final when no ungathered ball
+    // (centre R or more away) reaches within best.d of p.
+    // (Never unset: the gathered balls' complement has a nearest point, a
+    // candidate; the guard is for a cover test lost to rounding, which would
+    // otherwise grow R for ever: the deepest single ball's depth then.)
+    if (!std::isfinite(best.d) && found.size() == points.size()) {
+      const Ball& b = *std::min_element(balls.begin(), balls.end(),
+                                        [](const Ball& x, const Ball& y) { return x.n < y.n; });
+      if (offset != nullptr)
+        *offset = b.n > 0.0 ? Eigen::Vector3d(b.c * (1.0 - r / b.n)) : Eigen::Vector3d(r, 0.0, 0.0);
+      if (id != nullptr) *id = b.id;
+      return r - b.n;
+    }
+    if (!std::isfinite(unseen) && !truncated && best.d + r < R) {
+      if (offset != nullptr) *offset = best.q;
+      if (id != nullptr) *id = best.id;
+      return best.d;
+    }
+    if (std::isfinite(unseen) || truncated || work > kMaxWork) {
+      // Out of budget: a lower bound. No feature nearer than `unseen` was
+      // left out, none nearer than reach - r comes from a ball not
+      // gathered, and the deepest single ball lies whole in the union.
+      const Ball& nearest = *std::min_element(
+          balls.begin(), balls.end(), [](const Ball& x, const Ball& y) { return x.n < y.n; });
+      const double bound = std::max(r - nearest.n, std::min({best.d, unseen, reach_of_search - r}));
+      if (offset != nullptr) {
+        // Towards the best candidate (else the deepest ball's radial point),
+        // at the bound's distance.
+        const Eigen::Vector3d q = std::isfinite(best.d) ? best.q
+                                  : nearest.n > 0.0
+                                      ? Eigen::Vector3d(nearest.c * (1.0 - r / nearest.n))
+                                      : Eigen::Vector3d(r, 0.0, 0.0);
+        *offset = q.normalized() * bound;
+      }
+      if (id != nullptr) *id = std::isfinite(best.d) ? best.id : nearest.id;
+      return bound;
+    }
+    R = std::max(best.d + 1.5 * r, 1.5 * R);
+  }
+}
 
 PointCloudObstacle::PointCloudObstacle(std::vector<Eigen::Vector3d> points, double radius) {
   if (points.empty()) throw std::invalid_argument("PointCloudObstacle: no points");
@@ -420,7 +685,9 @@ double PointCloudObstacle::signedDistance(const Eigen::Vector3d& p_W) const {
   // The norm of the difference, not the root of the tree's squared
   // distance: the same digits as a brute-force reference.
   const std::size_t i = nearest(p_W, nullptr);
-  return (p_W - impl_->points[i]).norm() - impl_->radius;
+  const double d = (p_W - impl_->points[i]).norm() - impl_->radius;
+  if (d >= 0.0 || !p_W.allFinite()) return d;
+  return -impl_->depth(p_W, nullptr, nullptr);
 }
 
 DistanceResult PointCloudObstacle::distance(const Eigen::Vector3d& p_W) const {
@@ -429,6 +696,19 @@ DistanceResult PointCloudObstacle::distance(const Eigen::Vector3d& p_W) const {
   const Eigen::Vector3d v = p_W - impl_->points[i];
   const double n = v.norm();
   r.distance = n - impl_->radius;
+  if (r.distance < 0.0) {
+    // Inside: d = -|p - q| for the nearest point q of the complement, so
+    // the gradient is (q - p) / |q - p|, away from the deepest point.
+    std::uint32_t id = 0;
+    Eigen::Vector3d offset;
+    const double depth = impl_->depth(p_W, &offset, &id);
+    r.distance = -depth;
+    r.nearest_W = p_W + offset;
+    r.gradient_W = offset.normalized();
+    r.has_nearest = r.has_gradient = true;
+    r.primitive_id = static_cast<int>(std::min<std::uint32_t>(id, 0x7fffffff));
+    return r;
+  }
   r.gradient_W = n > 0.0 ? Eigen::Vector3d(v / n) : Eigen::Vector3d::Zero();
   r.nearest_W =
       impl_->points[i] + impl_->radius * (n > 0.0 ? r.gradient_W : Eigen::Vector3d::UnitX());
