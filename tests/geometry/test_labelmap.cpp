@@ -488,9 +488,15 @@ void expectTriangleFieldOfLabels(const LabelmapObstacle& o, double cell, double 
           worst = std::max(worst, std::abs(value) - std::abs(exact));
         }
         // 1-Lipschitz: neighbours along each axis differ by at most a cell.
-        if (i > 0) ASSERT_LE(std::abs(value - field->node(i - 1, j, k)), cell + tol);
-        if (j > 0) ASSERT_LE(std::abs(value - field->node(i, j - 1, k)), cell + tol);
-        if (k > 0) ASSERT_LE(std::abs(value - field->node(i, j, k - 1)), cell + tol);
+        if (i > 0) {
+          ASSERT_LE(std::abs(value - field->node(i - 1, j, k)), cell + tol);
+        }
+        if (j > 0) {
+          ASSERT_LE(std::abs(value - field->node(i, j - 1, k)), cell + tol);
+        }
+        if (k > 0) {
+          ASSERT_LE(std::abs(value - field->node(i, j, k - 1)), cell + tol);
+        }
       }
   EXPECT_GT(in_band, 100u);
   EXPECT_GT(far, 100u);
