@@ -28,7 +28,7 @@ std::vector<Eigen::Vector3d> readPointCloudFile(const std::string& path);
 /// The union of the closed balls of radius r around points c_i (world frame,
 /// scene units).
 ///
-/// Signed distance, exact everywhere:
+/// Signed distance, exact (inside, within the work budget below):
 /// - outside and on the boundary: min_i |p - c_i| - r, from the nearest
 ///   point (a k-d tree, nanoflann);
 /// - inside (min_i |p - c_i| < r only, so outside queries cost what they
