@@ -97,16 +97,20 @@ def write_mha(balls, path):
     return {"type": "labelmap", "file": path, "units": "mm"}
 
 
+def sphere_source(c, r, resolution):
+    s = vtk.vtkSphereSource()
+    s.SetCenter(*c)
+    s.SetRadius(r)
+    s.SetThetaResolution(resolution)
+    s.SetPhiResolution(resolution)
+    s.Update()
+    return s.GetOutput()
+
+
 def sphere_surfaces(balls):
     append = vtk.vtkAppendPolyData()
     for c, r in balls:
-        s = vtk.vtkSphereSource()
-        s.SetCenter(*c)
-        s.SetRadius(r)
-        s.SetThetaResolution(48)
-        s.SetPhiResolution(48)
-        s.Update()
-        append.AddInputData(s.GetOutput())
+        append.AddInputData(sphere_source(c, r, 48))
     append.Update()
     return append.GetOutput()
 
@@ -145,13 +149,7 @@ def write_vtu(balls, path, jitter):
     rng = np.random.default_rng(14)
     append = vtk.vtkAppendFilter()
     for c, r in balls:
-        s = vtk.vtkSphereSource()
-        s.SetCenter(*c)
-        s.SetRadius(r)
-        s.SetThetaResolution(32)
-        s.SetPhiResolution(32)
-        s.Update()
-        xyz = numpy_support.vtk_to_numpy(s.GetOutput().GetPoints().GetData()).astype(float)
+        xyz = numpy_support.vtk_to_numpy(sphere_source(c, r, 32).GetPoints().GetData()).astype(float)
         if jitter:
             u = xyz - c
             xyz = c + u * (1.0 + 1e-3 * rng.uniform(-1.0, 1.0, (len(u), 1)))
