@@ -456,6 +456,11 @@ double PointCloudObstacle::Impl::depth(const Eigen::Vector3d& p, Eigen::Vector3d
   const double two_r2 = 4.0 * r2;  // (2 r)^2: spheres closer than 2 r intersect
   nanoflann::SearchParams params;
   params.sorted = true;
+  // The point of ball b's sphere nearest p (any, when p is b's centre).
+  const auto radial = [r](const Ball& b) {
+    return b.n > 0.0 ? Eigen::Vector3d(b.c * (1.0 - r / b.n)) : Eigen::Vector3d(r, 0.0, 0.0);
+  };
+  // Never empty below: p lies in a ball, whose centre is within r.
   double R = 3.0 * r;
   std::size_t work = 0;    // balls gathered, cover tests, pairs and triples tried
   bool truncated = false;  // a search kept only the nearest kMaxGathered balls
@@ -522,8 +527,7 @@ double PointCloudObstacle::Impl::depth(const Eigen::Vector3d& p, Eigen::Vector3d
         unseen = bj.s;
         break;
       }
-      offer(bj.n > 0.0 ? Eigen::Vector3d(bj.c * (1.0 - r / bj.n)) : Eigen::Vector3d(r, 0.0, 0.0),
-            bj.id);
+      offer(radial(bj), bj.id);
     }
     // (b) The point of each circle (i, j) nearest p (i before j in the
     // order: at least s_j away); the covered ones kept with that distance,
@@ -608,13 +612,11 @@ double PointCloudObstacle::Impl::depth(const Eigen::Vector3d& p, Eigen::Vector3d
     // (Never unset: the gathered balls' complement has a nearest point, a
     // candidate; the guard is for a cover test lost to rounding, which would
     // otherwise grow R for ever: the deepest single ball's depth then.)
+    const Ball& nearest = balls.front();  // balls are by increasing n
     if (!std::isfinite(best.d) && found.size() == points.size()) {
-      const Ball& b = *std::min_element(balls.begin(), balls.end(),
-                                        [](const Ball& x, const Ball& y) { return x.n < y.n; });
-      if (offset != nullptr)
-        *offset = b.n > 0.0 ? Eigen::Vector3d(b.c * (1.0 - r / b.n)) : Eigen::Vector3d(r, 0.0, 0.0);
-      if (id != nullptr) *id = b.id;
-      return r - b.n;
+      if (offset != nullptr) *offset = radial(nearest);
+      if (id != nullptr) *id = nearest.id;
+      return r - nearest.n;
     }
     if (!std::isfinite(unseen) && !truncated && best.d + r < R) {
       if (offset != nullptr) *offset = best.q;
@@ -625,16 +627,11 @@ double PointCloudObstacle::Impl::depth(const Eigen::Vector3d& p, Eigen::Vector3d
       // Out of budget: a lower bound. No feature nearer than `unseen` was
       // left out, none nearer than reach - r comes from a ball not
       // gathered, and the deepest single ball lies whole in the union.
-      const Ball& nearest = *std::min_element(
-          balls.begin(), balls.end(), [](const Ball& x, const Ball& y) { return x.n < y.n; });
       const double bound = std::max(r - nearest.n, std::min({best.d, unseen, reach_of_search - r}));
       if (offset != nullptr) {
         // Towards the best candidate (else the deepest ball's radial point),
         // at the bound's distance.
-        const Eigen::Vector3d q = std::isfinite(best.d) ? best.q
-                                  : nearest.n > 0.0
-                                      ? Eigen::Vector3d(nearest.c * (1.0 - r / nearest.n))
-                                      : Eigen::Vector3d(r, 0.0, 0.0);
+        const Eigen::Vector3d q = std::isfinite(best.d) ? best.q : radial(nearest);
         *offset = q.normalized() * bound;
       }
       if (id != nullptr) *id = std::isfinite(best.d) ? best.id : nearest.id;

@@ -194,6 +194,15 @@ std::string encodeVtk(const std::vector<ExportObject>& objects, const std::strin
   return s;
 }
 
+// Appends `piece`, moved by `shift`, to `into`.
+void appendMesh(geometry::TriangleMesh& into, const geometry::TriangleMesh& piece,
+                const Eigen::Vector3d& shift = Eigen::Vector3d::Zero()) {
+  const int offset = static_cast<int>(into.vertices.size());
+  for (const auto& v : piece.vertices) into.vertices.push_back(v + shift);
+  for (const auto& t : piece.triangles)
+    into.triangles.push_back({t[0] + offset, t[1] + offset, t[2] + offset});
+}
+
 // One sphere mesh of `rings` rings and radius r around each kept point, merged.
 geometry::TriangleMesh cloudSpheres(const std::vector<Eigen::Vector3d>& points,
                                     const std::vector<std::size_t>& kept, double r, int rings) {
@@ -201,12 +210,7 @@ geometry::TriangleMesh cloudSpheres(const std::vector<Eigen::Vector3d>& points,
   geometry::TriangleMesh out;
   out.vertices.reserve(kept.size() * unit.vertices.size());
   out.triangles.reserve(kept.size() * unit.triangles.size());
-  for (const std::size_t i : kept) {
-    const int offset = static_cast<int>(out.vertices.size());
-    for (const auto& v : unit.vertices) out.vertices.push_back(points[i] + v);
-    for (const auto& t : unit.triangles)
-      out.triangles.push_back({t[0] + offset, t[1] + offset, t[2] + offset});
-  }
+  for (const std::size_t i : kept) appendMesh(out, unit, points[i]);
   return out;
 }
 
@@ -237,15 +241,9 @@ std::vector<ExportObject> exportObjects(const PlanView& view, const ExportOption
   // One object per tube: the surfaces of the arcs it is the outer wall of
   // (one arc per tube in the circular model, several in a physical one).
   std::vector<ExportObject> tubes(view.model.tubeCount());
-  for (const auto& arc : arcs) {
-    const geometry::TriangleMesh piece =
-        tubeSurface(arc, 0.5 * view.diameters[arc.tube], options.tube);
-    geometry::TriangleMesh& mesh = tubes[arc.tube].mesh;
-    const int offset = static_cast<int>(mesh.vertices.size());
-    mesh.vertices.insert(mesh.vertices.end(), piece.vertices.begin(), piece.vertices.end());
-    for (const auto& t : piece.triangles)
-      mesh.triangles.push_back({t[0] + offset, t[1] + offset, t[2] + offset});
-  }
+  for (const auto& arc : arcs)
+    appendMesh(tubes[arc.tube].mesh,
+               tubeSurface(arc, 0.5 * view.diameters[arc.tube], options.tube));
   for (std::size_t i = 0; i < tubes.size(); ++i) {
     tubes[i].name = "tube_" + safeName(view.model.tube(i).name);
     if (!tubes[i].mesh.triangles.empty()) addUnique(objects, used, std::move(tubes[i]));
