@@ -88,7 +88,8 @@ bool sameTarget(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 namespace detail {
 
 Resumed readResumed(const std::vector<std::string>& files, const std::vector<BatchScene>& scenes,
-                    const std::vector<BatchJob>& all_jobs, const Shard& shard) {
+                    const std::vector<BatchJob>& all_jobs, const Shard& shard,
+                    const std::vector<std::string>& flags) {
   Resumed out;
   for (const std::string& file : files) {
     std::error_code ec;
@@ -118,6 +119,16 @@ Resumed readResumed(const std::vector<std::string>& files, const std::vector<Bat
         throwInputError(where, "job",
                         "job " + std::to_string(job) + " is not in shard " +
                             std::to_string(shard.index) + "/" + std::to_string(shard.count));
+      if (!flags.empty() && row.planner_flags != flags[expected.scene])
+        throwInputError(where, "planner",
+                        row.planner_flags.empty()
+                            ? std::string("missing: the row does not say which planner flags "
+                                          "planned it (an older cannula wrote it); start a new "
+                                          "output instead of --resume")
+                            : "planned with other planner settings: " + row.planner_flags +
+                                  " there, " + flags[expected.scene] +
+                                  " here (resume with the same --seed, --time-limit and "
+                                  "--max-restarts as the run it continues)");
       if (!out.rows.emplace(job, row.line).second) ++out.duplicates;
     }
   }
@@ -156,18 +167,43 @@ void checkBatchOptions(const BatchOptions& options) {
     throwInputError("", "--time-limit", "expected a finite number of seconds >= 0");
 }
 
+// A scene's planner options with the run's overrides.
+PlannerOptions batchPlannerOptions(const BatchScene& scene, const BatchOptions& options) {
+  PlannerOptions o = scene.problem->planner.options();
+  if (options.time_limit) o.time_limit = *options.time_limit;
+  if (options.seed) o.seed = *options.seed;
+  if (options.max_restarts) o.max_restarts = *options.max_restarts;
+  return o;
+}
+
 // Planners with the run's overrides; they refer into the scenes' problems.
 std::vector<std::unique_ptr<Planner>> batchPlanners(const std::vector<BatchScene>& scenes,
                                                     const BatchOptions& options) {
   std::vector<std::unique_ptr<Planner>> planners;
-  for (const BatchScene& s : scenes) {
-    PlannerOptions o = s.problem->planner.options();
-    if (options.time_limit) o.time_limit = *options.time_limit;
-    if (options.seed) o.seed = *options.seed;
-    if (options.max_restarts) o.max_restarts = *options.max_restarts;
-    planners.push_back(std::make_unique<Planner>(s.problem->plannerWith(o)));
-  }
+  for (const BatchScene& s : scenes)
+    planners.push_back(
+        std::make_unique<Planner>(s.problem->plannerWith(batchPlannerOptions(s, options))));
   return planners;
+}
+
+// What each scene's rows record under "planner" (io::PlannerFlags): the
+// full text, or (`with_overrides` false) the settings --resume compares.
+std::vector<std::string> batchFlags(const std::vector<BatchScene>& scenes,
+                                    const BatchOptions& options, bool with_overrides) {
+  std::vector<std::string> flags;
+  for (const BatchScene& s : scenes) {
+    const PlannerOptions o = batchPlannerOptions(s, options);
+    io::PlannerFlags f;
+    f.method = planner::methodName(o.method);
+    f.seed = o.seed;
+    f.time_limit = o.time_limit;
+    f.max_restarts = o.max_restarts;
+    if (options.seed) f.overrides.push_back("seed");
+    if (options.time_limit) f.overrides.push_back("time_limit");
+    if (options.max_restarts) f.overrides.push_back("max_restarts");
+    flags.push_back(io::plannerFlagsJson(f, with_overrides));
+  }
+  return flags;
 }
 
 // Where rows go as they finish: standard output, or the partial file, which
@@ -198,10 +234,12 @@ class JobRunner {
  public:
   JobRunner(const std::vector<BatchScene>& scenes,
             const std::vector<std::unique_ptr<Planner>>& planners,
-            const std::vector<BatchJob>& todo, const RowSink& sink, bool keep_rows,
-            const BatchProgressFn& progress, std::chrono::steady_clock::time_point started)
+            const std::vector<std::string>& flags, const std::vector<BatchJob>& todo,
+            const RowSink& sink, bool keep_rows, const BatchProgressFn& progress,
+            std::chrono::steady_clock::time_point started)
       : scenes_(scenes),
         planners_(planners),
+        flags_(flags),
         todo_(todo),
         sink_(sink),
         keep_rows_(keep_rows),
@@ -228,8 +266,8 @@ class JobRunner {
       try {
         const BatchJob& job = todo_[i];
         const planner::PlanResult plan = planners_[job.scene]->plan(job.target);
-        std::string line =
-            io::batchRowJson(plan, scenes_[job.scene].path, job.target_index, job.job);
+        std::string line = io::batchRowJson(plan, scenes_[job.scene].path, job.target_index,
+                                            job.job, flags_[job.scene]);
         const std::lock_guard<std::mutex> lock(mutex_);
         pending_.emplace(i, std::make_pair(std::move(line), plan.success()));
         flushInOrder();
@@ -259,6 +297,7 @@ class JobRunner {
 
   const std::vector<BatchScene>& scenes_;
   const std::vector<std::unique_ptr<Planner>>& planners_;
+  const std::vector<std::string>& flags_;
   const std::vector<BatchJob>& todo_;
   const RowSink& sink_;
   const bool keep_rows_;
@@ -347,9 +386,11 @@ BatchSummary runBatch(const std::vector<BatchScene>& scenes, const BatchOptions&
   summary.in_shard = shard_jobs.size();
 
   const std::string partial = options.output.empty() ? "" : options.output + ".partial";
+  const std::vector<std::string> flags = batchFlags(scenes, options, true);
   detail::Resumed resumed;
   if (options.resume)
-    resumed = detail::readResumed({options.output, partial}, scenes, all_jobs, options.shard);
+    resumed = detail::readResumed({options.output, partial}, scenes, all_jobs, options.shard,
+                                  batchFlags(scenes, options, false));
   summary.resumed = resumed.rows.size();
   summary.dropped_torn_line = resumed.torn;
   summary.duplicates = resumed.duplicates;
@@ -358,7 +399,7 @@ BatchSummary runBatch(const std::vector<BatchScene>& scenes, const BatchOptions&
   const std::vector<std::unique_ptr<Planner>> planners = batchPlanners(scenes, options);
   const RowSink sink = openRowSink(partial, resumed);
   summary.threads = detail::workerCount(options.threads, todo.size());
-  JobRunner runner(scenes, planners, todo, sink, !partial.empty(), progress, started);
+  JobRunner runner(scenes, planners, flags, todo, sink, !partial.empty(), progress, started);
   runner.run(summary.threads);
   if (sink.fd != STDOUT_FILENO) ::close(sink.fd);
   if (runner.error()) std::rethrow_exception(runner.error());

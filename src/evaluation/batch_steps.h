@@ -21,10 +21,12 @@ struct Resumed {
 
 /// The rows of `files` (missing files are skipped, a torn last line
 /// dropped), each checked to be a job of this run (`all_jobs`: same scene,
-/// target index and target) in `shard`; throws InputError naming the file
-/// and row otherwise.
+/// target index and target) in `shard`, planned with this run's planner
+/// flags (`flags[scene]`, io::plannerFlagsJson's text; no check when
+/// `flags` is empty); throws InputError naming the file and row otherwise.
 Resumed readResumed(const std::vector<std::string>& files, const std::vector<BatchScene>& scenes,
-                    const std::vector<BatchJob>& all_jobs, const Shard& shard);
+                    const std::vector<BatchJob>& all_jobs, const Shard& shard,
+                    const std::vector<std::string>& flags = {});
 
 /// The jobs of the shard without a kept row, in job order.
 std::vector<BatchJob> jobsToDo(const std::vector<BatchJob>& shard_jobs, const Resumed& resumed);

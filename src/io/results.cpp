@@ -18,14 +18,27 @@ double numberOrNaN(const JsonReader& r, const Json& row, const char* key) {
 
 }  // namespace
 
+std::string plannerFlagsJson(const PlannerFlags& flags, bool with_overrides) {
+  Json j = Json::object();
+  j["method"] = flags.method;
+  j["seed"] = flags.seed;
+  j["time_limit"] = flags.time_limit;
+  j["max_restarts"] = flags.max_restarts;
+  if (with_overrides) j["overrides"] = flags.overrides;
+  // nlohmann's objects keep their keys sorted and its numbers round-trip, so
+  // a parsed and re-dumped copy of this text is this text.
+  return j.dump();
+}
+
 std::string batchRowJson(const planner::PlanResult& plan, const std::string& scene,
-                         std::size_t target_index, std::size_t job) {
+                         std::size_t target_index, std::size_t job, const std::string& flags_json) {
   std::string line = planToJson(plan, scene);
   // planToJson ends the object with '}': splice the identifying keys in
   // rather than re-serialising, so the contract's key order is kept.
   line.pop_back();
-  line +=
-      ",\"target_index\":" + std::to_string(target_index) + ",\"job\":" + std::to_string(job) + "}";
+  line += ",\"target_index\":" + std::to_string(target_index) + ",\"job\":" + std::to_string(job);
+  if (!flags_json.empty()) line += ",\"planner\":" + flags_json;
+  line += "}";
   return line;
 }
 
@@ -50,6 +63,11 @@ ResultRow parseResultRow(const std::string& line, const std::string& where) {
   row.cost = numberOrNaN(r, j, "cost");
   row.min_clearance = numberOrNaN(r, j, "min_clearance");
   row.tip_error = numberOrNaN(r, j, "tip_error");
+  if (const Json* v = r.find(j, "planner")) {
+    Json settings = r.object(*v, "planner");
+    settings.erase("overrides");
+    row.planner_flags = settings.dump();
+  }
   return row;
 }
 

@@ -92,6 +92,55 @@ TEST_F(CliBatch, ShardAndResumeMerge) {
   for (std::size_t i = 0; i < rows.size(); ++i) EXPECT_EQ(nlohmann::json::parse(rows[i])["job"], i);
 }
 
+// Rows record the planner settings they were planned with; --resume with
+// other flags is refused (exit 2, the files untouched) instead of mixing rows.
+TEST_F(CliBatch, ResumeWithOtherPlannerFlagsIsRefused) {
+  const std::string out = dir_.file("r.jsonl");
+  ASSERT_EQ(runCli("batch --manifest " + manifest_ + " --shard 0/2 --seed 5 -q -o " + out).code, 0);
+  const std::string text = cannula::test::readText(out);
+  const auto rows = lines(text);
+  ASSERT_EQ(rows.size(), 3u);
+  const auto flags = nlohmann::json::parse(rows[0])["planner"];
+  EXPECT_EQ(flags["seed"], 5);
+  EXPECT_EQ(flags["method"], "paper");
+  EXPECT_EQ(flags["time_limit"], 0.0);
+  EXPECT_EQ(flags["max_restarts"], 0);
+  EXPECT_EQ(flags["overrides"], nlohmann::json::array({"seed"}));
+
+  for (const std::string& other :
+       {std::string(" --seed 6"), std::string(""), std::string(" --seed 5 --time-limit 9"),
+        std::string(" --seed 5 --max-restarts 4")}) {
+    const Outcome r =
+        runCli("batch --manifest " + manifest_ + " --shard 0/2 --resume -o " + out + other);
+    EXPECT_EQ(r.code, 2) << other << "\n" << r.err;
+    EXPECT_EQ(lines(r.err).size(), 1u) << r.err;
+    EXPECT_NE(r.err.find("r.jsonl: row 1: planner: planned with other planner settings"),
+              std::string::npos)
+        << r.err;
+    EXPECT_EQ(cannula::test::readText(out), text) << other;
+    EXPECT_FALSE(std::filesystem::exists(out + ".partial")) << other;
+  }
+  // The same settings resume, with or without the flag that set them.
+  const Outcome same =
+      runCli("batch --manifest " + manifest_ + " --shard 0/2 --seed 5 --resume -o " + out);
+  EXPECT_EQ(same.code, 0) << same.err;
+  EXPECT_NE(same.err.find("3 kept from an earlier run"), std::string::npos) << same.err;
+
+  // A row without its settings (an older cannula's) cannot be told apart.
+  std::string stripped;
+  for (const std::string& row : rows) {
+    auto j = nlohmann::json::parse(row);
+    j.erase("planner");
+    stripped += j.dump() + "\n";
+  }
+  const std::string old = dir_.write("old.jsonl", stripped);
+  const Outcome r =
+      runCli("batch --manifest " + manifest_ + " --shard 0/2 --seed 5 --resume -o " + old);
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("planner: missing"), std::string::npos) << r.err;
+  EXPECT_EQ(cannula::test::readText(old), stripped);
+}
+
 TEST_F(CliBatch, BadInputExitsTwoWithOneLineAndNoOutput) {
   const std::string out = dir_.file("never.jsonl");
   const std::string broken = dir_.write("broken.txt", "scenes/paper-a.json\nscenes/missing.json\n");

@@ -331,5 +331,46 @@ TEST(BatchSteps, ReadResumedKeepsTheFirstOfDuplicatesAndSkipsMissingFiles) {
   EXPECT_THROW(readResumed({file}, scenes, all, Shard{1, 2}), InputError);
 }
 
+TEST(BatchSteps, ReadResumedChecksThePlannerSettingsOfEveryRow) {
+  test::TempDir dir;
+  const std::string scene = dir.write("s.json", sceneJson("s", "[[11, 9, 14], [9, 11, 13]]"));
+  const std::vector<BatchScene> scenes = loadBatchScenes({scene});
+  const std::vector<BatchJob> all = batchJobs(scenes);
+  io::PlannerFlags flags;
+  flags.method = "sqp";
+  flags.seed = 3;
+  flags.time_limit = 2.5;
+  flags.overrides = {"seed"};
+  auto rowLine = [&](std::size_t job, const std::string& flags_json) {
+    planner::PlanResult plan;
+    plan.target = all[job].target;
+    return io::batchRowJson(plan, scene, all[job].target_index, all[job].job, flags_json);
+  };
+  const std::string file = dir.write("r.jsonl", rowLine(0, io::plannerFlagsJson(flags)) + "\n");
+  const std::string settings = io::plannerFlagsJson(flags, false);
+  EXPECT_EQ(settings.find("overrides"), std::string::npos);
+  EXPECT_EQ(readResumed({file}, scenes, all, Shard{}, {settings}).rows.size(), 1u);
+  // Which flag set a value does not matter; every value does.
+  io::PlannerFlags same = flags;
+  same.overrides.clear();
+  EXPECT_EQ(
+      readResumed({file}, scenes, all, Shard{}, {io::plannerFlagsJson(same, false)}).rows.size(),
+      1u);
+  for (int field = 0; field < 4; ++field) {
+    io::PlannerFlags other = flags;
+    if (field == 0) other.method = "paper";
+    if (field == 1) other.seed = 4;
+    if (field == 2) other.time_limit = 2.5000001;
+    if (field == 3) other.max_restarts = 10;
+    EXPECT_THROW(readResumed({file}, scenes, all, Shard{}, {io::plannerFlagsJson(other, false)}),
+                 InputError)
+        << field;
+  }
+  // No check without the run's settings; a row without any fails the check.
+  const std::string bare = dir.write("bare.jsonl", rowLine(0, "") + "\n");
+  EXPECT_EQ(readResumed({bare}, scenes, all, Shard{}).rows.size(), 1u);
+  EXPECT_THROW(readResumed({bare}, scenes, all, Shard{}, {settings}), InputError);
+}
+
 }  // namespace
 }  // namespace cannula::evaluation::detail

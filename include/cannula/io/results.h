@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <cstddef>
+#include <cstdint>
 #include <limits>
 #include <string>
 #include <vector>
@@ -30,12 +31,39 @@ struct ResultRow {
   double cost = std::numeric_limits<double>::quiet_NaN();
   double min_clearance = std::numeric_limits<double>::quiet_NaN();
   double tip_error = std::numeric_limits<double>::quiet_NaN();
+  /// "planner" without its "overrides": the settings the row was planned
+  /// with, as canonical JSON text (plannerFlagsJson's with_overrides false);
+  /// empty when the row has none (rows written before batch recorded them).
+  std::string planner_flags;
 };
 
+/// The planner settings a batch row records under "planner", so that
+/// --resume can refuse to mix rows planned with different flags: the
+/// effective method, seed, time limit (s, 0: none) and max_restarts (0: the
+/// automatic cap) of the row's scene after the command line's overrides, and
+/// which of them the command line overrode ("seed", "time_limit",
+/// "max_restarts", in that order).
+struct PlannerFlags {
+  std::string method;
+  std::uint64_t seed = 0;
+  double time_limit = 0.0;
+  int max_restarts = 0;
+  std::vector<std::string> overrides;
+};
+
+/// `{"max_restarts":0,"method":"sqp","overrides":[],"seed":1,"time_limit":0.0}`:
+/// canonical text (the same flags give the same text). Without
+/// `with_overrides`, the settings alone: what parseResultRow's planner_flags
+/// of a row holding the full text is, and what --resume compares (a flag
+/// that sets a scene's own value changes no setting).
+std::string plannerFlagsJson(const PlannerFlags& flags, bool with_overrides = true);
+
 /// io::planToJson's line (no newline) extended by "target_index" and "job",
-/// the keys that identify a row for --resume and merging.
+/// the keys that identify a row for --resume and merging, and by
+/// "planner": `flags_json` (plannerFlagsJson's text) unless it is empty.
 std::string batchRowJson(const planner::PlanResult& plan, const std::string& scene,
-                         std::size_t target_index, std::size_t job);
+                         std::size_t target_index, std::size_t job,
+                         const std::string& flags_json = {});
 
 /// Parses one row; `where` names it in messages ("results.jsonl:12").
 /// Requires `scene`, `target` and `status`. Throws InputError.
