@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Sanitizer runs (docs/robustness.md), each in its own build folder:
-#   asan: the whole test suite built with gcc -fsanitize=address,undefined
+#   asan: the whole test suite (but the Slurm test, label slurm) built with
+#         gcc -fsanitize=address,undefined
 #         -fno-sanitize-recover=undefined (build-asan), run by ctest;
 #   tsan: the threaded tests built with gcc -fsanitize=thread (build-tsan):
 #         every test of test_geometry that builds a distance field or
@@ -68,8 +69,10 @@ run_asan() {
   rm -rf "$logs"
   mkdir -p "$logs"
   start=$SECONDS
-  local filter=()
-  [ -n "${SANITIZE_ASAN_TESTS:-}" ] && filter=(-R "$SANITIZE_ASAN_TESTS")
+  # Not the Slurm test (label slurm): it starts Debian's daemons and runs
+  # cannula batch under them, whose code test_cli_batch covers here already.
+  local filter=(-LE slurm)
+  [ -n "${SANITIZE_ASAN_TESTS:-}" ] && filter+=(-R "$SANITIZE_ASAN_TESTS")
   local code=0
   (cd "$dir" &&
     ASAN_OPTIONS="detect_leaks=1:log_path=$logs/asan:suppressions=$supp/asan.supp" \

@@ -153,6 +153,15 @@ cannula_add_test(test_regression
 target_compile_definitions(test_regression PRIVATE
   CANNULA_REGRESSION_DIR="${CMAKE_CURRENT_SOURCE_DIR}/regression")
 
+# cannula batch as a Slurm job array on a single-node Slurm started by the
+# test (tests/slurm/slurm_array_test.sh, scripts/batch.slurm): needs root and
+# Debian's slurmctld, slurmd, slurm-client and munge; skipped (exit 77)
+# without them or when the daemons cannot start.
+add_test(NAME Slurm.JobArrayShardsMergeAndResume
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm/slurm_array_test.sh $<TARGET_FILE:cannula>)
+set_tests_properties(Slurm.JobArrayShardsMergeAndResume PROPERTIES
+  SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS slurm)
+
 # The layers stay a stack: every source's includes go down it (layering/).
 add_test(NAME Layering.IncludesGoDownTheStack
   COMMAND ${CMAKE_COMMAND} -DROOT=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layers.cmake)
