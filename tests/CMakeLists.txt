@@ -160,7 +160,7 @@ target_compile_definitions(test_regression PRIVATE
 add_test(NAME Slurm.JobArrayShardsMergeAndResume
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm/slurm_array_test.sh $<TARGET_FILE:cannula>)
 set_tests_properties(Slurm.JobArrayShardsMergeAndResume PROPERTIES
-  SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS slurm)
+  SKIP_RETURN_CODE 77 TIMEOUT 400 LABELS slurm)
 
 # The layers stay a stack: every source's includes go down it (layering/).
 add_test(NAME Layering.IncludesGoDownTheStack

@@ -54,10 +54,7 @@ munged_pid="" slurmctld_pid="" slurmd_pid=""
 # (slurmstepd, the jobs' shells and cannula).
 mark="CANNULA_SLURM_TEST=$tmp"
 ours() {
-  local p
-  for p in /proc/[0-9]*; do
-    { tr '\0' '\n' <"$p/environ"; } 2>/dev/null | grep -qxF "$mark" && echo "${p#/proc/}"
-  done
+  grep -lzxF "$mark" /proc/[0-9]*/environ 2>/dev/null | sed 's|^/proc/\([0-9]*\)/environ$|\1|'
   return 0
 }
 alive() { [ -n "$1" ] && kill -0 "$1" 2>/dev/null; }
@@ -198,11 +195,11 @@ print(f"{what}: {len(a)} rows equal to the one-process run (every key but time_s
 PY
 }
 count() { if [ -f "$1" ]; then grep -c '' "$1" || true; else echo 0; fi; }
-submit() {  # sbatch args...: submits and waits (at most 120 s); prints the job id
+submit() {  # sbatch args...: submits and waits (at most 90 s); prints the job id
   local out
-  out=$(env "$mark" timeout 120 sbatch --parsable --wait --cpus-per-task=1 --time=00:05:00 \
+  out=$(env "$mark" timeout 90 sbatch --parsable --wait --cpus-per-task=1 --time=00:05:00 \
           --output="$tmp/jobs/job-%A_%a.out" "$@") ||
-    fail "sbatch $* did not complete successfully within 120 s (sbatch said: '$out')"
+    fail "sbatch $* did not complete successfully within 90 s (sbatch said: '$out')"
   echo "${out%%;*}"
 }
 export CANNULA="$cannula" CANNULA_TIME_LIMIT=600
