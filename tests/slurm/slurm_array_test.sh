@@ -195,12 +195,26 @@ print(f"{what}: {len(a)} rows equal to the one-process run (every key but time_s
 PY
 }
 count() { if [ -f "$1" ]; then grep -c '' "$1" || true; else echo 0; fi; }
-submit() {  # sbatch args...: submits and waits (at most 90 s); prints the job id
-  local out
-  out=$(env "$mark" timeout 90 sbatch --parsable --wait --cpus-per-task=1 --time=00:05:00 \
-          --output="$tmp/jobs/job-%A_%a.out" "$@") ||
-    fail "sbatch $* did not complete successfully within 90 s (sbatch said: '$out')"
-  echo "${out%%;*}"
+# Submits a job (sbatch args...) and waits for it, at most 90 s (polling
+# squeue: sbatch --wait's own polling backs off to tens of seconds); prints
+# the job id; fails unless every task COMPLETED (exit code 0).
+submit() {
+  local job states
+  job=$(env "$mark" sbatch --parsable --cpus-per-task=1 --time=00:05:00 \
+          --output="$tmp/jobs/job-%A_%a.out" "$@") || fail "sbatch $* failed: '$job'"
+  job=${job%%;*}
+  wait_gone "$job" 90
+  states=$(squeue -h -j "$job" -t all -o '%i %T' 2>/dev/null | sort | tr '\n' ' ')
+  grep -qvE '^([^ ]+ COMPLETED )+$' <<<"$states" && fail "job $job ended as: $states"
+  echo "$job"
+}
+wait_gone() {  # job seconds: until the job is neither pending nor running
+  local i
+  for ((i = 0; i < $2 * 5; i++)); do
+    [ -z "$(squeue -h -j "$1" 2>/dev/null)" ] && return 0
+    sleep 0.2
+  done
+  fail "job $1 still pending or running after $2 s: $(squeue -h -j "$1" -o '%i %T %r' 2>/dev/null | tr '\n' ' ')"
 }
 export CANNULA="$cannula" CANNULA_TIME_LIMIT=600
 
@@ -259,11 +273,7 @@ done
 [ -e "$out" ] && fail "shard 1 finished before it could be cancelled (make its share bigger)"
 [ "$(count "$out.partial")" -ge 3 ] || fail "shard 1 wrote no rows to $out.partial within 30 s"
 scancel "$job"
-for _ in $(seq 150); do
-  [ -z "$(squeue -h -j "$job" 2>/dev/null)" ] && break
-  sleep 0.2
-done
-[ -z "$(squeue -h -j "$job" 2>/dev/null)" ] || fail "job $job still in the queue 30 s after scancel"
+wait_gone "$job" 30
 [ ! -e "$out" ] || fail "a cancelled shard published $out"
 kept=$(count "$out.partial")
 cp "$out.partial" "$tmp/before-resume.jsonl"
