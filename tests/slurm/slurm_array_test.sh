@@ -16,10 +16,9 @@
 # Needs root and Debian's slurmctld, slurmd, slurm-client and munge
 # (scripts/debian-packages.txt). Exits 77 (ctest: skipped) with the reason
 # when it is not root, a program is missing or the daemons do not come up;
-# with CANNULA_REQUIRE_SLURM=1 those are failures instead.
-# CANNULA_SLURM_TEST_KEEP=1 keeps the folder (logs, results) for a look. Every wait has a
+# with CANNULA_REQUIRE_SLURM=1 those are failures instead. Every wait has a
 # timeout, and the daemons and jobs are stopped and the folder removed on
-# every exit.
+# every exit (CANNULA_SLURM_TEST_KEEP=1 keeps the folder: logs, results).
 set -euo pipefail
 
 cannula=${1:?usage: slurm_array_test.sh CANNULA_BINARY}
@@ -268,10 +267,12 @@ job=${job%%;*}
 for _ in $(seq 300); do
   [ "$(count "$out.partial")" -ge 3 ] && break
   [ -e "$out" ] && break
+  [ -z "$(squeue -h -j "$job" 2>/dev/null)" ] && [ "$(count "$out.partial")" -eq 0 ] && [ -e "$tmp/jobs/job-${job}_1.out" ] &&
+    fail "job $job ended before writing a row"
   sleep 0.1
 done
 [ -e "$out" ] && fail "shard 1 finished before it could be cancelled (make its share bigger)"
-[ "$(count "$out.partial")" -ge 3 ] || fail "shard 1 wrote no rows to $out.partial within 30 s"
+[ "$(count "$out.partial")" -ge 3 ] || fail "shard 1 wrote fewer than 3 rows to $out.partial within 30 s"
 scancel "$job"
 wait_gone "$job" 30
 [ ! -e "$out" ] || fail "a cancelled shard published $out"
