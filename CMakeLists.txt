@@ -184,7 +184,8 @@ add_executable(cannula
   apps/generate_command.cpp
   apps/report_command.cpp
   apps/bench_command.cpp)
-target_link_libraries(cannula PRIVATE cannula_evaluation cannula_visual CLI11::CLI11 Threads::Threads)
+target_link_libraries(cannula PRIVATE cannula_evaluation cannula_visual CLI11::CLI11
+                                      nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_definitions(cannula PRIVATE CANNULA_VERSION="${PROJECT_VERSION}")
 target_compile_options(cannula PRIVATE ${CANNULA_WARNINGS})
 

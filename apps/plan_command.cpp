@@ -1,7 +1,12 @@
+#include <unistd.h>
+
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
+#include <mutex>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <sstream>
 
@@ -22,6 +27,7 @@ struct PlanArgs {
   std::string target;
   std::string output;
   std::string figure;
+  std::string json_summary;
   long long seed = -1;
   double time_limit = -1.0;
   int max_restarts = -1;
@@ -65,13 +71,75 @@ void printSummary(const evaluation::Problem& problem, const planner::PlanResult&
   if (!output.empty()) out << "  plan written to " << output << "\n";
 }
 
+// What a slow plan is doing, on one redrawn line of a terminal's standard
+// error ("cannula: distance field 2 of 3 (skull) ..."); silent when standard
+// error is not a terminal or with --quiet, so logs and pipes get only the
+// summary. Cleared before anything else is printed.
+class StatusLine {
+ public:
+  explicit StatusLine(bool on) : on_(on) {}
+  ~StatusLine() { clear(); }
+  void show(const std::string& text) {
+    if (!on_) return;
+    const std::lock_guard<std::mutex> lock(mutex_);
+    std::cerr << "\rcannula: " << text << " ...\033[K" << std::flush;
+    shown_ = true;
+  }
+  void clear() {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    if (shown_) std::cerr << "\r\033[K" << std::flush;
+    shown_ = false;
+  }
+  bool on() const { return on_; }
+
+ private:
+  bool on_;
+  bool shown_ = false;
+  std::mutex mutex_;
+};
+
+// --json-summary: the run's numbers for scripts (the plan itself is the
+// plan file's).
+std::string jsonSummary(const std::string& scene_file, const evaluation::Problem& problem,
+                        const planner::PlanResult& plan, double load_s, const PlanArgs& args) {
+  nlohmann::json j;
+  j["scene"] = scene_file;
+  j["status"] = plan.success() ? "success" : "failed";
+  if (!plan.success()) j["reason"] = plan.reason;
+  j["load_s"] = load_s;
+  j["plan_s"] = plan.time_s;
+  j["restarts"] = plan.restarts;
+  j["checked_restarts"] = plan.checked_restarts;
+  j["valid_restarts"] = plan.valid_restarts;
+  nlohmann::json fields = nlohmann::json::array();
+  for (const geometry::DistanceFieldInfo& f : problem.fields)
+    fields.push_back({{"obstacle", f.obstacle},
+                      {"nodes", f.nodes},
+                      {"cell", f.cell},
+                      {"from_cache", f.from_cache},
+                      {"seconds", f.seconds}});
+  j["fields"] = fields;
+  j["output"] = args.output.empty() ? "-" : args.output;
+  if (!args.figure.empty()) j["figure"] = args.figure;
+  return j.dump() + "\n";
+}
+
 int runPlan(const PlanArgs& args) {
   std::unique_ptr<evaluation::Problem> problem;
   Eigen::Vector3d target;
   std::optional<Eigen::Vector3d> given;
   if (!args.target.empty()) given = parseVector3(args.target, "--target");
   if (!args.figure.empty()) checkSvgOutput(args.figure, "--figure");
-  problem = evaluation::loadProblem(args.scene, planningProblemOptions(args.no_field_cache));
+  if (!args.json_summary.empty() && args.json_summary == args.output)
+    throwInputError("", "--json-summary", "must not be the plan's output file");
+  StatusLine status(!args.quiet && ::isatty(STDERR_FILENO) != 0);
+  evaluation::ProblemOptions load = planningProblemOptions(args.no_field_cache);
+  if (status.on()) load.progress = [&status](const std::string& step) { status.show(step); };
+  const auto load_started = std::chrono::steady_clock::now();
+  status.show("reading " + args.scene);
+  problem = evaluation::loadProblem(args.scene, load);
+  const double load_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - load_started).count();
   if (given) {
     target = *given;
   } else if (problem->scene.target) {
@@ -90,7 +158,9 @@ int runPlan(const PlanArgs& args) {
   if (args.time_limit >= 0) options.time_limit = args.time_limit;
   if (args.max_restarts >= 0) options.max_restarts = args.max_restarts;
   const planner::Planner planner = problem->plannerWith(options);
+  status.show("planning");
   const planner::PlanResult plan = planner.plan(target);
+  status.clear();
   const std::string json = io::planToJson(plan, args.scene) + "\n";
   if (args.output.empty() || args.output == "-") {
     std::cout << json << std::flush;
@@ -102,6 +172,13 @@ int runPlan(const PlanArgs& args) {
                                              problem->scene, problem->model, problem->obstacles,
                                              plan, args.output.empty() ? "-" : args.output)));
   if (!args.quiet) printSummary(*problem, plan, args.output == "-" ? "" : args.output);
+  if (!args.json_summary.empty()) {
+    const std::string summary = jsonSummary(args.scene, *problem, plan, load_s, args);
+    if (args.json_summary == "-")
+      std::cerr << summary << std::flush;
+    else
+      io::writeFileAtomically(args.json_summary, summary);
+  }
   if (!args.quiet && !args.figure.empty())
     std::cerr << "  figure written to " << args.figure << "\n";
   return plan.success() ? kExitOk : kExitNoPlan;
@@ -190,7 +267,11 @@ void addPlanCommand(CLI::App& app, Run& run) {
                   "Most restarts when the first planner.restarts find no valid plan, replacing "
                   "planner.max_restarts (0: 100, or until the time limit when one is set)")
       ->check(CLI::Range(0, 1000000));
-  cmd->add_flag("-q,--quiet", args->quiet, "No human summary on standard error");
+  cmd->add_option("--json-summary", args->json_summary,
+                  "Also write the run's numbers for scripts as one JSON object to FILE (\"-\": "
+                  "standard error): status, load and plan seconds, restarts, distance fields");
+  cmd->add_flag("-q,--quiet", args->quiet,
+                "No status line (a terminal's) or human summary on standard error");
   addNoFieldCacheFlag(cmd, args->no_field_cache);
   cmd->callback([args, &run] { run = [args] { return runPlan(*args); }; });
 }

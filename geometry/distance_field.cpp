@@ -11,6 +11,7 @@
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <mutex>
 #include <optional>
 #include <sstream>
 #include <stdexcept>
@@ -752,7 +753,8 @@ ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<Obsta
 
 ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<ObstacleSpec>& specs,
                                const DistanceFieldOptions& options, const DiskCache& cache,
-                               std::vector<DistanceFieldInfo>* info) {
+                               std::vector<DistanceFieldInfo>* info,
+                               const FieldProgress& progress) {
   std::vector<std::shared_ptr<const Obstacle>> out(exact.obstacles().begin(),
                                                    exact.obstacles().end());
   std::vector<std::size_t> todo;  // the obstacles that get a field, in scene order
@@ -771,8 +773,17 @@ ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<Obsta
   each.threads = std::max(1u, threads / concurrent);
   std::vector<DistanceFieldInfo> entries(todo.size());
   std::vector<std::exception_ptr> failures(todo.size());
+  std::mutex progress_mutex;
+  std::size_t done = 0;
+  auto tell = [&](const std::string& obstacle) {
+    if (!progress) return;
+    const std::lock_guard<std::mutex> lock(progress_mutex);
+    if (obstacle.empty()) ++done;
+    progress(done, todo.size(), obstacle);
+  };
   auto one = [&](std::size_t t) {
     const std::size_t j = todo[t];
+    tell(exact.obstacles()[j]->name());
     // A lumen's field is its solid's, negated: the same grid, build and
     // cache entry as the solid's own.
     const auto* lumen = dynamic_cast<const ComplementObstacle*>(exact.obstacles()[j].get());
@@ -809,6 +820,7 @@ ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<Obsta
       } catch (...) {
         failures[t] = std::current_exception();
       }
+      tell("");
     }
   };
   std::vector<std::thread> pool;

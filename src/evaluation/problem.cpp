@@ -20,6 +20,9 @@ bool buildsFields(const io::Scene& scene, const ProblemOptions& options) {
 
 geometry::ObstacleSet exactObstacles(const io::Scene& scene, const ProblemOptions& options) {
   const DiskCache cache = problemCache(scene, options);
+  if (options.progress && !scene.obstacles.empty())
+    options.progress("loading " + std::to_string(scene.obstacles.size()) +
+                     (scene.obstacles.size() == 1 ? " obstacle" : " obstacles"));
   geometry::ObstacleSet obstacles = geometry::loadObstacles(scene.obstacles, &cache);
   // A lumen (free_inside) is entered from inside: an entry outside it, or on
   // its wall, is a mistake in the scene (a sign or a file the wrong way
@@ -48,15 +51,22 @@ geometry::ObstacleSet costObstacles(const io::Scene& scene, const ProblemOptions
   field.cell = o.field_cell;
   field.margin = o.field_margin;
   field.max_nodes = static_cast<std::size_t>(o.field_max_nodes);
+  geometry::FieldProgress progress;
+  if (options.progress)
+    progress = [&](std::size_t done, std::size_t total, const std::string& obstacle) {
+      const std::string count = std::to_string(done) + " of " + std::to_string(total) + " done";
+      options.progress(obstacle.empty() ? "distance fields: " + count
+                                        : "distance field of " + obstacle + " (" + count + ")");
+    };
   return geometry::withDistanceFields(exact, scene.obstacles, field, problemCache(scene, options),
-                                      fields);
+                                      fields, progress);
 }
 
 // The scene's planner options with the global stage's table of this robot:
 // read from the cache (kind "tips") when there, else built and stored (so
 // every later scene of the robot starts from it).
 PlannerOptions withTipTable(const io::Scene& scene, const kinematics::KinematicModel& model,
-                            const DiskCache& cache) {
+                            const DiskCache& cache, const ProblemOptions& options) {
   PlannerOptions o = scene.planner;
   if (!planner::usesGlobalStage(o) || o.tip_table != nullptr) return o;
   const planner::TipTableOptions table = planner::tipTableOptions(o);
@@ -69,6 +79,9 @@ PlannerOptions withTipTable(const io::Scene& scene, const kinematics::KinematicM
     }
     cache.remove(name, "tips");  // stale or corrupt: rebuilt below
   }
+  if (options.progress)
+    options.progress("the global stage's table of " + std::to_string(table.samples) +
+                     " configurations");
   auto built = std::make_shared<const planner::TipTable>(
       planner::TipTable::build(model, table, std::max(1, o.threads)));
   if (cache.enabled()) cache.write(name, "tips", built->serialize());
@@ -117,7 +130,7 @@ Problem::Problem(io::Scene s, const ProblemOptions& options)
       fields(),
       cost_obstacles(costObstacles(scene, options, obstacles, &fields)),
       planner(model, obstacles, cost_obstacles, scene.clearance,
-              withTipTable(scene, model, tableCache(scene, options))) {}
+              withTipTable(scene, model, tableCache(scene, options), options)) {}
 
 std::unique_ptr<Problem> loadProblem(const std::string& path, const ProblemOptions& options) {
   return std::make_unique<Problem>(io::loadScene(path), options);

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
@@ -202,6 +203,61 @@ TEST(Cli, PlanAndBatchAgreeOnAMeshSceneWithADistanceField) {
   EXPECT_EQ(a["evaluations"], b["evaluations"]);
   EXPECT_EQ(a["tubes"], b["tubes"]);
   EXPECT_EQ(a["cost"], b["cost"]);
+
+  // Piped, `plan` prints no status line; on a terminal (util-linux's
+  // `script` gives it one) it says what it is doing, on one redrawn line.
+  EXPECT_EQ(plan.err.find('\r'), std::string::npos) << plan.err;
+  EXPECT_EQ(plan.err.find("planning ..."), std::string::npos) << plan.err;
+  const std::string typescript = dir.file("typescript");
+  const std::string command = std::string(CANNULA_EXECUTABLE) + " plan " + dir.file("mesh.json") +
+                              " --target=11,9,14 --no-field-cache -o " + dir.file("p.json");
+  const int status = std::system(
+      ("script -qec '" + command + "' " + typescript + " </dev/null >/dev/null").c_str());
+  if (status == -1 || !WIFEXITED(status) || WEXITSTATUS(status) == 127)
+    GTEST_SKIP() << "util-linux's script is not available";
+  const std::string seen = cannula::test::readText(typescript);
+  for (const char* step :
+       {"\rcannula: loading 1 obstacle ...", "\rcannula: distance field of box (0 of 1 done) ...",
+        "\rcannula: distance fields: 1 of 1 done ...", "\rcannula: planning ..."})
+    EXPECT_NE(seen.find(step), std::string::npos) << step << "\n" << seen;
+  // Cleared before the summary.
+  EXPECT_NE(seen.find("\r\033[Kcannula: mesh: success"), std::string::npos) << seen;
+  // -q: neither.
+  std::system(
+      ("script -qec '" + command + " -q' " + typescript + " </dev/null >/dev/null").c_str());
+  EXPECT_EQ(cannula::test::readText(typescript).find("cannula:"), std::string::npos);
+}
+
+// --json-summary: the run's numbers as one JSON object for scripts.
+TEST(Cli, PlanWritesAJsonSummary) {
+  cannula::test::TempDir dir;
+  const std::string summary = dir.file("summary.json");
+  Outcome r =
+      runCli("plan " + kExample + " -q -o " + dir.file("plan.json") + " --json-summary " + summary);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(r.err.empty()) << r.err;
+  const auto j = nlohmann::json::parse(cannula::test::readText(summary));
+  const auto plan = nlohmann::json::parse(cannula::test::readText(dir.file("plan.json")));
+  EXPECT_EQ(j["status"], "success");
+  EXPECT_EQ(j["scene"], kExample);
+  EXPECT_EQ(j["output"], dir.file("plan.json"));
+  EXPECT_EQ(j["restarts"], plan["restarts"]);
+  EXPECT_EQ(j["plan_s"], plan["time_s"]);
+  EXPECT_GE(j["load_s"].get<double>(), 0.0);
+  EXPECT_TRUE(j["fields"].is_array());
+  // "-": standard error, one line; a failed plan says so and why.
+  r = runCli("plan " + kExample + " -q --target=-30,10,-40 --json-summary -");
+  EXPECT_EQ(r.code, 3);
+  ASSERT_EQ(lines(r.err), 1) << r.err;
+  const auto failed = nlohmann::json::parse(r.err);
+  EXPECT_EQ(failed["status"], "failed");
+  EXPECT_FALSE(failed["reason"].get<std::string>().empty());
+  // Not the plan's own file.
+  r = runCli("plan " + kExample + " -o " + dir.file("x.json") + " --json-summary " +
+             dir.file("x.json"));
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--json-summary"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("x.json")));
 }
 
 }  // namespace

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -41,6 +42,12 @@ struct ProblemOptions {
   /// render), where a cosserat robot's table would cost a shooting solve
   /// per sample.
   bool global_stage = true;
+  /// Told, in a short phrase, what loading is doing as each slow step starts
+  /// ("loading 3 obstacles", "distance field of skull (1 of 3 done)", "the global
+  /// stage's table of 16384 configurations"): the command line's status
+  /// line. Called from the loading threads, one call at a time; empty:
+  /// nothing is told.
+  std::function<void(const std::string&)> progress;
 };
 
 /// The cache a Problem of `scene` uses under `options`: disabled when the

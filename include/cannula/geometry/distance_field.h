@@ -6,7 +6,9 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -201,10 +203,17 @@ inline constexpr const char* kFieldCacheKind = "sdf";
 /// present and valid, else built and written there (an entry that does not
 /// check out is removed and rebuilt; the write may evict the least recently
 /// used entries, see DiskCache). `info` receives one entry per field.
+/// `progress`, when given, is told as each field starts (`done` of the
+/// `total` fields finished so far, `obstacle` the name of the one starting)
+/// and once more as each finishes (`obstacle` empty); it is called from the
+/// building threads, one call at a time.
 /// Throws cannula::InputError when the cache folder cannot be written.
+using FieldProgress =
+    std::function<void(std::size_t done, std::size_t total, const std::string& obstacle)>;
 ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<ObstacleSpec>& specs,
                                const DistanceFieldOptions& options, const DiskCache& cache,
-                               std::vector<DistanceFieldInfo>* info = nullptr);
+                               std::vector<DistanceFieldInfo>* info = nullptr,
+                               const FieldProgress& progress = {});
 /// As above with DiskCache(cache_dir) (its default size bound); "" for none.
 ObstacleSet withDistanceFields(const ObstacleSet& exact, const std::vector<ObstacleSpec>& specs,
                                const DistanceFieldOptions& options, const std::string& cache_dir,
