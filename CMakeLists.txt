@@ -156,9 +156,10 @@ add_library(cannula_visual
   src/visual/tube_surface.cpp
   src/visual/plan_view.cpp
   src/visual/mesh_export.cpp
-  src/visual/figure.cpp)
+  src/visual/figure.cpp
+  src/visual/plan_page.cpp)
 add_library(cannula::visual ALIAS cannula_visual)
-target_link_libraries(cannula_visual PUBLIC cannula_io)
+target_link_libraries(cannula_visual PUBLIC cannula_io PRIVATE nlohmann_json::nlohmann_json)
 target_compile_options(cannula_visual PRIVATE ${CANNULA_WARNINGS})
 
 # --- evaluation: problems from scenes, batch, bench, reports, the paper's protocol

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "cannula/evaluation/problem.h"
+#include "cannula/visual/plan_page.h"
 
 namespace cannula::app {
 
@@ -16,6 +17,7 @@ using Run = std::function<int()>;
 void addPlanCommand(CLI::App& app, Run& run);
 void addExportCommand(CLI::App& app, Run& run);
 void addRenderCommand(CLI::App& app, Run& run);
+void addViewCommand(CLI::App& app, Run& run);
 void addBatchCommand(CLI::App& app, Run& run);
 void addGenerateCommand(CLI::App& app, Run& run);
 void addReportCommand(CLI::App& app, Run& run);
@@ -23,6 +25,11 @@ void addBenchCommand(CLI::App& app, Run& run);
 
 /// Throws InputError naming `option` unless `path` ends in .svg (visual_commands.cpp).
 void checkSvgOutput(const std::string& path, const std::string& option);
+/// Throws InputError naming `option` unless `path` ends in .html or .htm.
+void checkHtmlOutput(const std::string& path, const std::string& option);
+/// The three.js `cannula view` inlines: $CANNULA_THREE_JS (a folder), else
+/// libjs-three's. Throws InputError when it cannot be read.
+visual::ThreeJs viewLibrary();
 
 /// Parses "X,Y,Z" (three finite numbers); throws InputError naming `option`.
 Eigen::Vector3d parseVector3(const std::string& text, const std::string& option);

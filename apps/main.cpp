@@ -12,6 +12,7 @@ int main(int argc, char** argv) {
   cannula::app::addPlanCommand(app, run);
   cannula::app::addExportCommand(app, run);
   cannula::app::addRenderCommand(app, run);
+  cannula::app::addViewCommand(app, run);
   cannula::app::addBatchCommand(app, run);
   cannula::app::addGenerateCommand(app, run);
   cannula::app::addReportCommand(app, run);

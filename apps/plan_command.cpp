@@ -27,6 +27,7 @@ struct PlanArgs {
   std::string target;
   std::string output;
   std::string figure;
+  std::string view;
   std::string json_summary;
   long long seed = -1;
   double time_limit = -1.0;
@@ -121,6 +122,7 @@ std::string jsonSummary(const std::string& scene_file, const evaluation::Problem
   j["fields"] = fields;
   j["output"] = args.output.empty() ? "-" : args.output;
   if (!args.figure.empty()) j["figure"] = args.figure;
+  if (!args.view.empty()) j["view"] = args.view;
   return j.dump() + "\n";
 }
 
@@ -130,6 +132,11 @@ int runPlan(const PlanArgs& args) {
   std::optional<Eigen::Vector3d> given;
   if (!args.target.empty()) given = parseVector3(args.target, "--target");
   if (!args.figure.empty()) checkSvgOutput(args.figure, "--figure");
+  if (!args.view.empty()) checkHtmlOutput(args.view, "--view");
+  // Read before planning, so a missing library is bad input, not a plan
+  // without its page.
+  const std::optional<visual::ThreeJs> view_js =
+      args.view.empty() ? std::nullopt : std::optional<visual::ThreeJs>(viewLibrary());
   if (!args.json_summary.empty() && args.json_summary == args.output)
     throwInputError("", "--json-summary", "must not be the plan's output file");
   StatusLine status(!args.quiet && ::isatty(STDERR_FILENO) != 0);
@@ -172,6 +179,15 @@ int runPlan(const PlanArgs& args) {
                                              problem->scene, problem->model, problem->obstacles,
                                              plan, args.output.empty() ? "-" : args.output)));
   if (!args.quiet) printSummary(*problem, plan, args.output == "-" ? "" : args.output);
+  visual::PageSummary page;
+  if (view_js) {
+    const visual::PlanView view =
+        visual::makePlanView(problem->scene, problem->model, problem->obstacles, plan,
+                             args.output.empty() ? "-" : args.output);
+    io::writeFileAtomically(
+        args.view,
+        visual::renderPlanPage(view, args.output.empty() ? "-" : args.output, *view_js, {}, &page));
+  }
   if (!args.json_summary.empty()) {
     const std::string summary = jsonSummary(args.scene, *problem, plan, load_s, args);
     if (args.json_summary == "-")
@@ -181,6 +197,10 @@ int runPlan(const PlanArgs& args) {
   }
   if (!args.quiet && !args.figure.empty())
     std::cerr << "  figure written to " << args.figure << "\n";
+  if (view_js) {
+    for (const std::string& note : page.notes) std::cerr << "cannula: note: " << note << "\n";
+    if (!args.quiet) std::cerr << "  3D view written to " << args.view << "\n";
+  }
   return plan.success() ? kExitOk : kExitNoPlan;
 }
 
@@ -267,6 +287,9 @@ void addPlanCommand(CLI::App& app, Run& run) {
                   "Most restarts when the first planner.restarts find no valid plan, replacing "
                   "planner.max_restarts (0: 100, or until the time limit when one is set)")
       ->check(CLI::Range(0, 1000000));
+  cmd->add_option("--view", args->view,
+                  "Also write the plan (or the failed attempt) as an interactive 3D page (.html, "
+                  "see `cannula view`)");
   cmd->add_option("--json-summary", args->json_summary,
                   "Also write the run's numbers for scripts as one JSON object to FILE (\"-\": "
                   "standard error): status, load and plan seconds, restarts, distance fields");

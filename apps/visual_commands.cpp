@@ -1,5 +1,6 @@
 // `cannula export` (plan as surface meshes) and `cannula render` (SVG figure).
 #include <cctype>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -9,6 +10,7 @@
 #include "cannula/io/plan_io.h"
 #include "cannula/visual/figure.h"
 #include "cannula/visual/mesh_export.h"
+#include "cannula/visual/plan_page.h"
 #include "commands.h"
 
 namespace cannula::app {
@@ -32,6 +34,12 @@ struct ExportArgs {
 
 struct RenderArgs {
   std::string plan, scene, output;
+};
+
+struct ViewArgs {
+  std::string plan, scene, output;
+  std::size_t max_triangles = visual::PageOptions{}.max_obstacle_triangles;
+  bool quiet = false;
 };
 
 const char* formatName(visual::MeshFormat format) {
@@ -106,7 +114,40 @@ int runRender(const RenderArgs& args) {
   return kExitOk;
 }
 
+int runView(const ViewArgs& args) {
+  checkHtmlOutput(args.output, "-o");
+  const visual::ThreeJs js = viewLibrary();
+  const planner::PlanResult plan = io::loadPlan(args.plan);
+  const std::unique_ptr<evaluation::Problem> problem =
+      evaluation::loadProblem(args.scene, kNoFields);
+  const visual::PlanView view =
+      visual::makePlanView(problem->scene, problem->model, problem->obstacles, plan, args.plan);
+  visual::PageOptions options;
+  options.max_obstacle_triangles = args.max_triangles;
+  visual::PageSummary summary;
+  io::writeFileAtomically(args.output,
+                          visual::renderPlanPage(view, args.plan, js, options, &summary));
+  for (const std::string& note : summary.notes) std::cerr << "cannula: note: " << note << "\n";
+  if (!args.quiet)
+    std::cerr << "cannula: wrote " << args.output << " (" << summary.triangles
+              << " triangles; open it in a browser, it needs no network)\n";
+  return kExitOk;
+}
+
 }  // namespace
+
+void checkHtmlOutput(const std::string& path, const std::string& option) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext != ".html" && ext != ".htm")
+    throwInputError("", option, "expected a .html file name, got \"" + path + "\"");
+}
+
+visual::ThreeJs viewLibrary() {
+  const char* folder = std::getenv("CANNULA_THREE_JS");
+  return visual::loadThreeJs(folder != nullptr && *folder != '\0' ? std::string(folder)
+                                                                  : visual::defaultThreeJsFolder());
+}
 
 void checkSvgOutput(const std::string& path, const std::string& option) {
   std::string ext = std::filesystem::path(path).extension().string();
@@ -152,6 +193,26 @@ void addRenderCommand(CLI::App& app, Run& run) {
   cmd->add_option("--scene", args->scene, "The scene the plan was made for")->required();
   cmd->add_option("-o,--output", args->output, "Figure file (.svg)")->required();
   cmd->callback([args, &run] { run = [args] { return runRender(*args); }; });
+}
+
+void addViewCommand(CLI::App& app, Run& run) {
+  auto args = std::make_shared<ViewArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "view",
+      "Write a plan as one self-contained HTML page with an interactive 3D view (three.js, "
+      "inlined: it works offline): the obstacles with a visibility toggle each, the tubes at "
+      "their diameters, the backbone, target and tolerance sphere, entry and tip, and the "
+      "plan's numbers; orbit, zoom and pan with the mouse. Exit 0 written, 2 bad input.");
+  cmd->add_option("plan", args->plan, "Plan file (JSON, as written by `cannula plan`)")->required();
+  cmd->add_option("--scene", args->scene, "The scene the plan was made for")->required();
+  cmd->add_option("-o,--output", args->output, "Page file (.html)")->required();
+  cmd->add_option("--max-triangles", args->max_triangles,
+                  "Most triangles drawn for all obstacles together; larger surfaces are "
+                  "decimated (vertex clustering) to their share, and the page says so")
+      ->capture_default_str()
+      ->check(CLI::Range(std::size_t{1000}, std::size_t{50000000}));
+  cmd->add_flag("-q,--quiet", args->quiet, "No summary on standard error");
+  cmd->callback([args, &run] { run = [args] { return runView(*args); }; });
 }
 
 }  // namespace cannula::app

@@ -121,6 +121,12 @@ cannula_add_test(test_cli_visual
   SOURCES apps/test_cli_visual.cpp
   LIBS cannula_io)
 add_dependencies(test_cli_visual cannula)
+# cannula view: the page's content, and headless Chromium's view of it
+# (screenshots decoded with zlib).
+cannula_add_test(test_cli_view
+  SOURCES apps/test_cli_view.cpp
+  LIBS cannula_io nlohmann_json::nlohmann_json ZLIB::ZLIB)
+add_dependencies(test_cli_view cannula)
 
 # Batch planning, reports, the paper's protocol and the sphere regression suite.
 cannula_add_test(test_batch
