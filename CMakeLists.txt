@@ -127,7 +127,8 @@ add_library(cannula_planner
   planner/validation.cpp
   planner/restart_schedule.cpp
   planner/tip_table.cpp
-  planner/planner.cpp)
+  planner/planner.cpp
+  planner/entry_space.cpp)
 add_library(cannula::planner ALIAS cannula_planner)
 target_link_libraries(cannula_planner PUBLIC cannula_geometry cannula_kinematics PRIVATE Threads::Threads)
 # SLSQP for the "sqp" method (planner/sqp_solver.cpp).

@@ -10,6 +10,7 @@
 #include "cannula/core/math.h"
 #include "cannula/evaluation/problem.h"
 #include "cannula/io/plan_io.h"
+#include "cannula/planner/entry_space.h"
 #include "cannula/visual/figure.h"
 #include "commands.h"
 
@@ -57,6 +58,12 @@ void printSummary(const evaluation::Problem& problem, const planner::PlanResult&
         << u;
     if (!plan.closest_obstacle.empty()) out << " (from " << plan.closest_obstacle << ")";
     out << ", cost " << plan.cost << "\n";
+    if (plan.start_position && plan.start_direction)
+      out << "  entry (" << fixed(plan.start_position->x(), 3) << ", "
+          << fixed(plan.start_position->y(), 3) << ", " << fixed(plan.start_position->z(), 3)
+          << ") " << u << ", direction (" << fixed(plan.start_direction->x(), 4) << ", "
+          << fixed(plan.start_direction->y(), 4) << ", " << fixed(plan.start_direction->z(), 4)
+          << ")\n";
     for (std::size_t i = 0; i < problem.model.tubeCount(); ++i)
       out << "  " << problem.model.tube(i).name << ": length "
           << fixed(kinematics::length(plan.q, i), 3) << " " << u << ", rotation "
@@ -97,10 +104,15 @@ int runPlan(const PlanArgs& args) {
   } else {
     io::writeFileAtomically(args.output, json);
   }
-  if (!args.figure.empty())
-    io::writeFileAtomically(args.figure, visual::renderFigure(visual::makePlanView(
-                                             problem->scene, problem->model, problem->obstacles,
-                                             plan, args.output.empty() ? "-" : args.output)));
+  if (!args.figure.empty()) {
+    // A free entry's plan is drawn at the pose it used.
+    const std::unique_ptr<kinematics::KinematicModel> moved =
+        planner::modelAtPlanEntry(problem->model, problem->scene.planner.entry.get(), plan);
+    io::writeFileAtomically(
+        args.figure, visual::renderFigure(visual::makePlanView(
+                         problem->scene, moved ? *moved : problem->model, problem->obstacles, plan,
+                         args.output.empty() ? "-" : args.output)));
+  }
   if (!args.quiet) printSummary(*problem, plan, args.output == "-" ? "" : args.output);
   if (!args.quiet && !args.figure.empty())
     std::cerr << "  figure written to " << args.figure << "\n";

@@ -7,6 +7,7 @@
 #include "cannula/core/error.h"
 #include "cannula/evaluation/problem.h"
 #include "cannula/io/plan_io.h"
+#include "cannula/planner/entry_space.h"
 #include "cannula/visual/figure.h"
 #include "cannula/visual/mesh_export.h"
 #include "commands.h"
@@ -62,8 +63,11 @@ int runExport(const ExportArgs& args) {
   const planner::PlanResult plan = io::loadPlan(args.plan);
   const std::unique_ptr<evaluation::Problem> problem =
       evaluation::loadProblem(args.scene, kNoFields);
-  const visual::PlanView view =
-      visual::makePlanView(problem->scene, problem->model, problem->obstacles, plan, args.plan);
+  // A free entry's plan is drawn at the pose it used.
+  const std::unique_ptr<kinematics::KinematicModel> moved =
+      planner::modelAtPlanEntry(problem->model, problem->scene.planner.entry.get(), plan);
+  const visual::PlanView view = visual::makePlanView(
+      problem->scene, moved ? *moved : problem->model, problem->obstacles, plan, args.plan);
   visual::ExportOptions options;
   options.backbone = args.backbone;
   options.obstacles = args.obstacles;
@@ -100,8 +104,11 @@ int runRender(const RenderArgs& args) {
   const planner::PlanResult plan = io::loadPlan(args.plan);
   const std::unique_ptr<evaluation::Problem> problem =
       evaluation::loadProblem(args.scene, kNoFields);
-  const visual::PlanView view =
-      visual::makePlanView(problem->scene, problem->model, problem->obstacles, plan, args.plan);
+  // A free entry's plan is drawn at the pose it used.
+  const std::unique_ptr<kinematics::KinematicModel> moved =
+      planner::modelAtPlanEntry(problem->model, problem->scene.planner.entry.get(), plan);
+  const visual::PlanView view = visual::makePlanView(
+      problem->scene, moved ? *moved : problem->model, problem->obstacles, plan, args.plan);
   io::writeFileAtomically(args.output, visual::renderFigure(view));
   return kExitOk;
 }

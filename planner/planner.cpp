@@ -6,7 +6,9 @@
 #include <exception>
 #include <functional>
 #include <limits>
+#include <memory>
 #include <mutex>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -14,6 +16,7 @@
 #include <vector>
 
 #include "cannula/core/math.h"
+#include "cannula/planner/entry_space.h"
 #include "cannula/planner/validation.h"
 #include "restart_schedule.h"
 #include "solvers.h"
@@ -36,6 +39,9 @@ struct Attempt {
   Eigen::VectorXd q;
   ValidationReport report;
   double cost = 0.0;
+  // A free entry's pose and the model based there; null: the planner's model.
+  std::optional<EntryPose> pose;
+  std::shared_ptr<const kinematics::KinematicModel> model;
 };
 
 // A failed attempt is better when it reaches the target (then: more
@@ -130,7 +136,8 @@ std::vector<Eigen::VectorXd> Planner::globalStarts(const Eigen::Vector3d& target
                                                    const CostFunction& cost) const {
   std::vector<Eigen::VectorXd> starts;
   if (tip_table_ == nullptr || !target_W.allFinite()) return starts;
-  const kinematics::BasePose& base = model_.base();
+  // The cost's model: the planner's, or one based at a free entry's pose.
+  const kinematics::BasePose& base = cost.model().base();
   const Eigen::Vector3d target_B = base.R_WB.transpose() * (target_W - base.p_WB);
   std::vector<std::size_t> near;
   tip_table_->nearest(
@@ -185,24 +192,139 @@ struct Search {
   // Restarts [0, seeds.size()) start from these (the global stage), restart
   // r past them from initialConfiguration's stream r.
   std::vector<Eigen::VectorXd> seeds;
+  // A free entry (null: fixed). Restart r then runs at entry->pose(seed, r),
+  // on a model based there, its global start ranked by globalStartsFor.
+  const EntrySpace* entry = nullptr;
+  FarFieldApproximation far_field;
+  std::function<std::vector<Eigen::VectorXd>(const CostFunction&)> global_starts_for;
 };
+
+const kinematics::KinematicModel& modelOf(const Search& search, const Attempt& attempt) {
+  return attempt.model != nullptr ? *attempt.model : search.model;
+}
 
 Eigen::VectorXd startOf(const Search& search, int r) {
   if (r < static_cast<int>(search.seeds.size())) return search.seeds[static_cast<std::size_t>(r)];
   return initialConfiguration(search.model, search.options, r);
 }
 
+// Local solves a free entry's restart spends moving the entry (see
+// freeEntryRestart), beyond its first.
+constexpr int kEntryMoveSolves = 16;
+
+// A solve of the tube variables at a held entry pose: the model based there,
+// its cost on the same obstacles, the same bounds; validated in full, so
+// trials at different poses compare.
+struct Trial {
+  Attempt attempt;
+  long evaluations = 0;
+  bool timed_out = false;
+};
+
+Trial solveAt(const Search& search, const EntryPose& pose, Eigen::VectorXd q0, int r) {
+  std::shared_ptr<const kinematics::KinematicModel> model =
+      search.model.withBase(search.entry->base(pose));
+  if (model == nullptr)
+    throw std::invalid_argument(std::string("a free entry needs a robot model that can move its "
+                                            "base; model '") +
+                                search.model.name() + "' cannot");
+  const CostFunction cost(*model, search.cost.obstacles(), search.options.spacing,
+                          search.options.barrier_distance, search.far_field);
+  detail::SolveContext context{*model,
+                               cost,
+                               search.context.bounds,
+                               search.target,
+                               search.options,
+                               search.context.now,
+                               search.context.deadline};
+  if (q0.size() == 0 && r < static_cast<int>(search.seeds.size()) && search.global_starts_for) {
+    const std::vector<Eigen::VectorXd> starts = search.global_starts_for(cost);
+    if (!starts.empty()) q0 = starts.front();
+  }
+  if (q0.size() == 0) q0 = initialConfiguration(*model, search.options, r);
+  detail::SolveOutcome solved =
+      (search.paper ? &detail::paperSolve : &detail::sqpSolve)(context, std::move(q0));
+  Trial t;
+  t.evaluations = solved.evaluations;
+  t.timed_out = solved.timed_out || context.pastDeadline();
+  t.attempt.q = std::move(solved.q);
+  t.attempt.cost = cost.cost(t.attempt.q);
+  t.attempt.report = validate(*model, search.obstacles, t.attempt.q, search.target, search.full);
+  t.attempt.pose = pose;
+  t.attempt.model = std::move(model);
+  return t;
+}
+
+// Valid before invalid, then lower cost; two failures by betterFailure.
+bool betterTrial(const Attempt& a, const Attempt& b) {
+  if (a.report.valid != b.report.valid) return a.report.valid;
+  if (a.report.valid) return a.cost < b.cost;
+  return betterFailure(a, b);
+}
+
+// A free entry's restart r: the tubes solved at the restart's pose
+// (EntrySpace::pose), then the entry moved with them by a compass search
+// over EntrySpace's moves: each coordinate stepped both ways, the tubes
+// re-solved from the best configuration so far at the moved pose, the
+// first better trial taken; a sweep without one halves the steps. At most
+// kEntryMoveSolves further solves, stopped by the deadline. Deterministic:
+// a function of the seed and r.
+void freeEntryRestart(const Search& search, int r, Slot& slot) {
+  const EntrySpace& entry = *search.entry;
+  Trial best = solveAt(search, entry.pose(search.options.seed, r), Eigen::VectorXd(), r);
+  long evaluations = best.evaluations;
+  bool timed_out = best.timed_out;
+  const int moves = entry.moveCount();
+  std::vector<double> step(static_cast<std::size_t>(moves));
+  for (int k = 0; k < moves; ++k) step[static_cast<std::size_t>(k)] = entry.initialStep(k);
+  int solves = 0, halvings = 0;
+  while (moves > 0 && solves < kEntryMoveSolves && !timed_out && halvings < 4) {
+    bool improved = false;
+    for (int k = 0; k < moves && !improved && solves < kEntryMoveSolves && !timed_out; ++k) {
+      for (const double sign : {1.0, -1.0}) {
+        if (solves >= kEntryMoveSolves || timed_out) break;
+        const EntryPose& at = *best.attempt.pose;
+        const EntryPose next = entry.moved(at, k, sign * step[static_cast<std::size_t>(k)]);
+        if ((next.position - at.position).norm() <= entry.positionTolerance() &&
+            (next.direction - at.direction).norm() <= EntrySpace::kAngleTolerance)
+          continue;  // the projection left it where it was
+        Trial trial = solveAt(search, next, best.attempt.q, r);
+        ++solves;
+        evaluations += trial.evaluations;
+        timed_out = timed_out || trial.timed_out;
+        if (betterTrial(trial.attempt, best.attempt)) {
+          best = std::move(trial);
+          improved = true;
+          break;
+        }
+      }
+    }
+    if (!improved) {
+      for (double& s : step) s *= 0.5;
+      ++halvings;
+    }
+  }
+  slot.attempt = std::move(best.attempt);
+  slot.evaluations = evaluations;
+  slot.timed_out = timed_out;
+  slot.checked = true;
+}
+
 // Restart r from its own initial configuration: solved, costed, and (the
 // paper method, the reference) validated in full.
 Slot runRestart(const Search& search, int r) {
   Slot slot;
-  detail::SolveOutcome solved =
-      (search.paper ? &detail::paperSolve : &detail::sqpSolve)(search.context, startOf(search, r));
-  slot.evaluations = solved.evaluations;
-  slot.timed_out = solved.timed_out || search.context.pastDeadline();
-  slot.attempt.q = std::move(solved.q);
-  slot.attempt.cost = search.cost.cost(slot.attempt.q);
-  if (search.paper) {
+  const auto solve = search.paper ? &detail::paperSolve : &detail::sqpSolve;
+  if (search.entry == nullptr) {
+    detail::SolveOutcome solved = solve(search.context, startOf(search, r));
+    slot.evaluations = solved.evaluations;
+    slot.timed_out = solved.timed_out || search.context.pastDeadline();
+    slot.attempt.q = std::move(solved.q);
+    slot.attempt.cost = search.cost.cost(slot.attempt.q);
+  } else {
+    freeEntryRestart(search, r, slot);
+  }
+  if (search.paper && !slot.checked) {
     slot.attempt.report =
         validate(search.model, search.obstacles, slot.attempt.q, search.target, search.full);
     slot.checked = true;
@@ -221,8 +343,8 @@ void judgeFinished(const Search& search, std::vector<Slot>& slots,
          slots[static_cast<std::size_t>(schedule.decided())].done) {
     Slot& slot = slots[static_cast<std::size_t>(schedule.decided())];
     if (!slot.checked && schedule.wouldImprove(slot.attempt.cost)) {
-      slot.attempt.report =
-          validate(search.model, search.obstacles, slot.attempt.q, search.target, search.certify);
+      slot.attempt.report = validate(modelOf(search, slot.attempt), search.obstacles,
+                                     slot.attempt.q, search.target, search.certify);
       slot.checked = true;
     }
     schedule.record(slot.checked && slot.attempt.report.valid, slot.attempt.cost, slot.timed_out);
@@ -292,7 +414,7 @@ Selection selectPlan(const Search& search, std::vector<Slot>& slots, int end, Pl
     if (slot.checked) ++result.checked_restarts;
     result.outcomes.push_back(
         {attempt.q, attempt.report.valid, slot.checked, attempt.cost,
-         (search.model.tip(attempt.q) - search.target).norm(),
+         (modelOf(search, attempt).tip(attempt.q) - search.target).norm(),
          slot.checked ? attempt.report.min_clearance : std::numeric_limits<double>::quiet_NaN()});
     if (!slot.checked) continue;
     if (attempt.report.valid) {
@@ -341,12 +463,23 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   const Bounds bounds = detail::configurationBounds(model_);
   detail::SolveContext context{model_, cost, bounds, target_W, options_, now, std::nullopt};
   if (options_.hasTimeLimit()) context.deadline = started + options_.time_limit;
-  Search search{model_, obstacles_, target_W, options_, cost, context, {}, {}, paper, {}};
+  Search search{model_, obstacles_, target_W, options_, cost, context, {},
+                {},     paper,      {},       nullptr,  {},   {}};
   if (!paper && tip_table_ != nullptr) search.seeds = globalStarts(target_W, cost);
   search.full.tolerance = options_.tolerance;
   search.full.clearance = clearance_;
   search.full.accuracy = options_.validation_tolerance;
   search.full.require_stable = !options_.allow_unstable;
+  const bool free_entry = options_.entry != nullptr && options_.entry->free();
+  if (free_entry) {
+    search.entry = options_.entry.get();
+    search.far_field = farField();
+    search.full.entry = search.entry;
+    if (!paper && tip_table_ != nullptr)
+      search.global_starts_for = [this, &target_W](const CostFunction& c) {
+        return globalStarts(target_W, c);
+      };
+  }
   search.certify = search.full;
   search.certify.certify_only = true;
 
@@ -360,17 +493,23 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
 
   Attempt* chosen = selection.chosen();
   if (chosen != nullptr) {
+    const kinematics::KinematicModel& chosen_model = modelOf(search, *chosen);
     if (!paper) {
       // The lazy checks only decided validity: report the chosen plan's
       // clearance to accuracy (the verdict is the same), and its exact cost.
-      chosen->report = validate(model_, obstacles_, chosen->q, target_W, search.full);
+      chosen->report = validate(chosen_model, obstacles_, chosen->q, target_W, search.full);
       // Stand-ins or the far-field approximation were used.
       if (optimized.obstacles() != obstacles_.obstacles() || cost.approximates())
-        chosen->cost = CostFunction(model_, obstacles_, options_.spacing, options_.barrier_distance)
-                           .cost(chosen->q);
+        chosen->cost =
+            CostFunction(chosen_model, obstacles_, options_.spacing, options_.barrier_distance)
+                .cost(chosen->q);
+    }
+    if (chosen->pose) {
+      result.start_position = chosen->pose->position;
+      result.start_direction = chosen->pose->direction;
     }
     result.q = chosen->q;
-    result.translations = model_.translations(result.q);
+    result.translations = chosen_model.translations(result.q);
     result.stable = chosen->report.stable;
     result.tip = chosen->report.tip;
     result.tip_error = chosen->report.tip_error;

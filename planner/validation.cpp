@@ -328,8 +328,18 @@ ValidationReport validate(const kinematics::KinematicModel& model,
     if (options.certify_only && !report.clearance_ok) break;
   }
 
-  report.valid = report.tip_ok && report.lengths_ok && report.clearance_ok && finite && stable_ok;
-  if (!finite) {
+  // A free entry (CONTRACT section 7): the base must lie in the region and
+  // point within the cone, whatever else holds.
+  std::string entry_why;
+  const bool entry_ok =
+      options.entry == nullptr ||
+      options.entry->contains(EntryPose{model.base().p_WB, model.base().R_WB.col(2)}, &entry_why);
+
+  report.valid =
+      report.tip_ok && report.lengths_ok && report.clearance_ok && finite && stable_ok && entry_ok;
+  if (!entry_ok) {
+    report.reason = entry_why;
+  } else if (!finite) {
     report.reason = "distance to obstacle '" + report.closest_obstacle + "' is not a finite number";
   } else if (!report.tip_ok) {
     report.reason = "tip is " + format(report.tip_error) + " from the target (tolerance " +

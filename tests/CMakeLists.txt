@@ -70,6 +70,7 @@ cannula_add_test(test_planner
           planner/test_tip_table.cpp
           planner/test_physical_planning.cpp
           planner/test_lumen_plans.cpp
+          planner/test_free_entry.cpp
   LIBS cannula_evaluation)
 # The stopping rule's private header (planner/restart_schedule.h).
 target_include_directories(test_planner PRIVATE ${PROJECT_SOURCE_DIR}/planner)

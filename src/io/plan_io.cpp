@@ -46,6 +46,10 @@ std::string planToJson(const planner::PlanResult& plan, const std::string& scene
     j["cost"] = finiteOrNull(plan.cost);
     j["min_clearance"] = finiteOrNull(plan.min_clearance);
     if (plan.stable) j["stable"] = *plan.stable;
+    // A free entry's pose (CONTRACT section 7); fixed entries add nothing.
+    if (plan.start_position && plan.start_direction)
+      j["start"] = {{"position", vec(*plan.start_position)},
+                    {"direction", vec(*plan.start_direction)}};
   }
   j["time_s"] = plan.time_s;
   if (!plan.success()) j["reason"] = plan.reason;
@@ -103,6 +107,11 @@ planner::PlanResult loadPlan(const std::string& path) {
     if (!plan.method) r.fail("method", planner::unknownMethodMessage(name));
   }
   if (const Json* v = r.find(root, "model")) plan.model = r.string(*v, "model");
+  if (const Json* v = r.find(root, "start")) {
+    const Json& start = r.object(*v, "start");
+    plan.start_position = r.vec3(r.require(start, "position", "start"), "start.position");
+    plan.start_direction = r.vec3(r.require(start, "direction", "start"), "start.direction");
+  }
   return plan;
 }
 

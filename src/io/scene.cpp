@@ -10,10 +10,13 @@
 #include <sstream>
 
 #include "cannula/core/error.h"
+#include "cannula/core/math.h"
 #include "cannula/core/units.h"
+#include "cannula/geometry/mesh_file.h"
 #include "cannula/io/plan_io.h"
 #include "cannula/kinematics/bending_model.h"
 #include "cannula/kinematics/cosserat_model.h"
+#include "cannula/planner/entry_space.h"
 #include "json_reader.h"
 
 namespace cannula::io {
@@ -424,6 +427,76 @@ void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o
   }
 }
 
+// start.region (CONTRACT section 7), in scene units.
+planner::EntryRegion parseRegion(const JsonReader& r, const Json& j, double scene_unit_in_cm,
+                                 const std::filesystem::path& folder) {
+  const std::string where = "start.region";
+  r.object(j, where);
+  const std::string key_type = JsonReader::child(where, "type");
+  const std::string type = r.string(r.require(j, "type", where), key_type);
+  planner::EntryRegion region;
+  auto radius = [&]() {
+    const std::string key = JsonReader::child(where, "radius");
+    const Json& v = r.require(j, "radius", where);
+    if (r.number(v, key) < 0.0) r.fail(key, "the radius is negative (" + describe(v) + ")");
+    return length(r, v, key);
+  };
+  if (type == "sphere") {
+    r.warnUnknown(j, where, {"type", "center", "radius"});
+    region.kind = planner::EntryRegion::Kind::kSphere;
+    region.center = point(r, r.require(j, "center", where), JsonReader::child(where, "center"));
+    region.radius = radius();
+  } else if (type == "disc") {
+    r.warnUnknown(j, where, {"type", "center", "normal", "radius"});
+    region.kind = planner::EntryRegion::Kind::kDisc;
+    region.center = point(r, r.require(j, "center", where), JsonReader::child(where, "center"));
+    const std::string key_normal = JsonReader::child(where, "normal");
+    region.normal = point(r, r.require(j, "normal", where), key_normal);
+    if (!(region.normal.norm() > 1e-12)) r.fail(key_normal, "the normal is zero");
+    region.normal.normalize();
+    region.radius = radius();
+  } else if (type == "points") {
+    r.warnUnknown(j, where, {"type", "points"});
+    region.kind = planner::EntryRegion::Kind::kPoints;
+    const std::string key = JsonReader::child(where, "points");
+    const Json& list = r.array(r.require(j, "points", where), key);
+    if (list.empty()) r.fail(key, "expected at least one point, got an empty list");
+    for (std::size_t i = 0; i < list.size(); ++i)
+      region.points.push_back(point(r, list[i], JsonReader::element(key, i)));
+  } else if (type == "mesh") {
+    r.warnUnknown(j, where, {"type", "file", "units", "transform"});
+    region.kind = planner::EntryRegion::Kind::kMesh;
+    const std::string key_file = JsonReader::child(where, "file");
+    const std::string written = r.string(r.require(j, "file", where), key_file);
+    if (written.empty()) r.fail(key_file, "empty path");
+    const std::filesystem::path p(written);
+    const std::string path = (p.is_absolute() ? p : folder / p).lexically_normal().string();
+    double file_unit_in_cm = scene_unit_in_cm;
+    if (const Json* v = r.find(j, "units"))
+      unitsOf(r, *v, JsonReader::child(where, "units"), file_unit_in_cm);
+    Eigen::Matrix4d transform = Eigen::Matrix4d::Identity();
+    if (const Json* v = r.find(j, "transform"))
+      transform = parseTransform(r, *v, JsonReader::child(where, "transform"));
+    geometry::TriangleMesh mesh;
+    try {
+      mesh = geometry::readMeshFile(path);
+    } catch (const InputError& e) {
+      r.fail(key_file, e.what());
+    }
+    geometry::transformMesh(mesh, file_unit_in_cm / scene_unit_in_cm, transform);
+    if (mesh.triangles.empty()) r.fail(key_file, path + ": the patch has no triangles");
+    for (const Eigen::Vector3d& v : mesh.vertices)
+      if (!(v.cwiseAbs().maxCoeff() <= kMaxSceneMagnitude))
+        r.fail(key_file, path + ": a vertex lies beyond 1e9 scene units once scaled");
+    region.points = std::move(mesh.vertices);
+    region.triangles = std::move(mesh.triangles);
+  } else {
+    r.fail(key_type, "unknown region type \"" + type +
+                         "\" (expected \"sphere\", \"disc\", \"points\" or \"mesh\")");
+  }
+  return region;
+}
+
 }  // namespace
 
 Scene parseScene(const std::string& text, const std::string& path) {
@@ -483,7 +556,7 @@ Scene parseScene(const std::string& text, const std::string& path) {
   }
 
   const Json& start = r.object(r.require(root, "start", ""), "start");
-  r.warnUnknown(start, "start", {"position", "direction", "reference"});
+  r.warnUnknown(start, "start", {"position", "direction", "reference", "region", "direction_cone"});
   const Eigen::Vector3d position =
       point(r, r.require(start, "position", "start"), "start.position");
   const Eigen::Vector3d direction =
@@ -499,6 +572,38 @@ Scene parseScene(const std::string& text, const std::string& path) {
     scene.base = kinematics::BasePose::fromDirection(position, direction, &reference);
   } else {
     scene.base = kinematics::BasePose::fromDirection(position, direction);
+  }
+  // A free entry (CONTRACT section 7): the pose left to the planner.
+  std::shared_ptr<const planner::EntrySpace> entry;
+  {
+    std::optional<planner::EntryRegion> region;
+    if (const Json* v = r.find(start, "region"))
+      region = parseRegion(r, *v, scene.unit_in_cm, std::filesystem::path(path).parent_path());
+    double cone = 0.0;
+    if (const Json* v = r.find(start, "direction_cone")) {
+      const double degrees = r.number(*v, "start.direction_cone");
+      if (!(degrees >= 0.0 && degrees < 180.0))
+        r.fail("start.direction_cone",
+               describe(*v) +
+                   " is outside [0, 180): the largest angle, in degrees, between the "
+                   "insertion direction and start.direction");
+      cone = degrees * kPi / 180.0;
+    }
+    std::optional<Eigen::Vector3d> reference;
+    if (const Json* v = r.find(start, "reference")) reference = point(r, *v, "start.reference");
+    if (region || cone > 0.0) {
+      entry = std::make_shared<const planner::EntrySpace>(planner::EntryPose{position, direction},
+                                                          reference, std::move(region), cone);
+      // The same tolerance validation allows (EntrySpace::positionTolerance).
+      const double off = entry->region() ? entry->region()->distance(position) : 0.0;
+      if (!(off <= entry->positionTolerance())) {
+        std::ostringstream what;
+        what << "the nominal entry (" << position.x() << ", " << position.y() << ", "
+             << position.z() << ") lies " << off << " " << scene.units
+             << " outside start.region; start.position must lie inside it";
+        r.fail("start.position", what.str());
+      }
+    }
   }
 
   if (const Json* v = r.find(root, "clearance")) scene.clearance = length(r, *v, "clearance");
@@ -520,6 +625,7 @@ Scene parseScene(const std::string& text, const std::string& path) {
 
   scene.planner = planner::PlannerOptions::forUnits(scene.unit_in_cm);
   if (const Json* v = r.find(root, "planner")) parsePlanner(r, *v, scene.planner);
+  scene.planner.entry = std::move(entry);
   return scene;
 }
 

@@ -202,6 +202,10 @@ Configuration PhysicalTubeSet::fromBaseValues(const std::vector<double>& beta,
 BendingModel::BendingModel(std::vector<PhysicalTube> tubes, BasePose base)
     : tubes_(std::move(tubes)), base_(std::move(base)) {}
 
+std::unique_ptr<KinematicModel> BendingModel::withBase(const BasePose& base) const {
+  return std::make_unique<BendingModel>(tubes_.physical(), base);
+}
+
 void BendingModel::segments(const Configuration& q, std::vector<Segment>& out) const {
   checkConfigurationSize(q, tubes_.size(), "BendingModel::segments");
   const std::size_t n = tubes_.size();

@@ -212,6 +212,10 @@ std::vector<Piece> piecesOf(const PhysicalTubeSet& tubes, const Configuration& q
 
 }  // namespace
 
+std::unique_ptr<KinematicModel> CosseratModel::withBase(const BasePose& base) const {
+  return std::make_unique<CosseratModel>(tubes_.physical(), base, options_);
+}
+
 CosseratModel::CosseratModel(std::vector<PhysicalTube> tubes, BasePose base,
                              CosseratOptions options)
     : tubes_(std::move(tubes)), base_(std::move(base)), options_(options) {

@@ -48,6 +48,12 @@ PointJacobian KinematicModel::tipJacobian(const Configuration& q, double length_
 
 std::vector<double> KinematicModel::translations(const Configuration&) const { return {}; }
 
+std::unique_ptr<KinematicModel> KinematicModel::withBase(const BasePose&) const { return nullptr; }
+
+std::unique_ptr<KinematicModel> CircularArcModel::withBase(const BasePose& base) const {
+  return std::make_unique<CircularArcModel>(tubes_, base);
+}
+
 const Eigen::MatrixXd& KinematicModel::constraintMatrix() const {
   static const Eigen::MatrixXd none;
   return none;

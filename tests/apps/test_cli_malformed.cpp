@@ -166,4 +166,43 @@ TEST_F(CliMalformed, SceneTooLargeToParseIsBadInput) {
       out_);
 }
 
+// A free entry's bad input (CONTRACT section 7, issue 15): each is one line
+// naming the scene and the key, exit 2, nothing written, for plan and batch.
+TEST_F(CliMalformed, BadFreeEntryIsBadInput) {
+  const auto with = [&](const nlohmann::json& start_keys) {
+    auto scene = nlohmann::json::parse(cannula::test::readText(kExample));
+    for (const auto& [k, v] : start_keys.items()) scene["start"][k] = v;
+    return dir_.write("entry-" + std::to_string(count_++) + ".json", scene.dump());
+  };
+  dir_.write("broken.stl", "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0\nendsolid x\n");
+  const std::vector<std::pair<nlohmann::json, std::vector<std::string>>> cases = {
+      {{{"region", {{"type", "cylinder"}, {"center", {10, 10, 0}}, {"radius", 1}}}},
+       {"start.region.type: ", "unknown region type \"cylinder\""}},
+      {{{"region", {{"type", "sphere"}, {"center", {10, 10, 0}}, {"radius", -1}}}},
+       {"start.region.radius: ", "negative"}},
+      {{{"region",
+         {{"type", "disc"}, {"center", {10, 10, 0}}, {"normal", {0, 0, 1}}, {"radius", -2}}}},
+       {"start.region.radius: ", "negative"}},
+      {{{"region", {{"type", "points"}, {"points", nlohmann::json::array()}}}},
+       {"start.region.points: ", "empty"}},
+      {{{"region", {{"type", "mesh"}, {"file", "missing.stl"}}}},
+       {"start.region.file: ", dir_.file("missing.stl")}},
+      {{{"region", {{"type", "mesh"}, {"file", "broken.stl"}}}},
+       {"start.region.file: ", dir_.file("broken.stl")}},
+      {{{"direction_cone", 180}}, {"start.direction_cone: ", "outside [0, 180)"}},
+      {{{"direction_cone", 270.5}}, {"start.direction_cone: ", "outside [0, 180)"}},
+      {{{"direction_cone", -3}}, {"start.direction_cone: ", "outside [0, 180)"}},
+      {{{"region", {{"type", "sphere"}, {"center", {0, 0, 0}}, {"radius", 1}}}},
+       {"start.position: ", "outside start.region"}},
+  };
+  for (const auto& [keys, fragments] : cases) {
+    const std::string scene = with(keys);
+    std::vector<std::string> expected = fragments;
+    expected.push_back(scene + ": ");
+    expectBadInput("plan " + scene + " -o " + out_, expected, out_);
+    expectBadInput("batch " + scene + " -o " + dir_.file("rows.jsonl"), expected,
+                   dir_.file("rows.jsonl"));
+  }
+}
+
 }  // namespace

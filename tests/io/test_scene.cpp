@@ -4,7 +4,9 @@
 #include <nlohmann/json.hpp>
 
 #include "cannula/core/error.h"
+#include "cannula/core/math.h"
 #include "cannula/io/scene.h"
+#include "cannula/planner/entry_space.h"
 #include "test_util.h"
 
 namespace cannula::io {
@@ -401,6 +403,110 @@ TEST(SceneErrors, TopLevelMustBeAnObject) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("top level"), std::string::npos);
   }
+}
+
+// start.region and start.direction_cone (CONTRACT section 7).
+TEST(Scene, ReadsAFreeEntry) {
+  json j = validScene();
+  EXPECT_EQ(parse(j).planner.entry, nullptr);  // fixed: nothing added
+  j["start"]["region"] = {
+      {"type", "disc"}, {"center", {10, 10, 0}}, {"normal", {0, 0, 3}}, {"radius", 2.0}};
+  j["start"]["direction_cone"] = 30.0;
+  Scene s = parse(j);
+  ASSERT_NE(s.planner.entry, nullptr);
+  const planner::EntrySpace& e = *s.planner.entry;
+  EXPECT_TRUE(e.free());
+  EXPECT_NEAR(e.cone(), kPi / 6.0, 1e-15);
+  ASSERT_TRUE(e.region().has_value());
+  EXPECT_EQ(e.region()->kind, planner::EntryRegion::Kind::kDisc);
+  EXPECT_NEAR((e.region()->normal - Eigen::Vector3d(0, 0, 1)).norm(), 0.0, 1e-15);
+  EXPECT_EQ(e.region()->radius, 2.0);
+  EXPECT_EQ(e.nominal().position, Eigen::Vector3d(10, 10, 0));
+  // The nominal pose's frame is the scene's base (the reference rule).
+  EXPECT_NEAR((e.base(e.nominal()).R_WB - s.base.R_WB).norm(), 0.0, 1e-15);
+
+  j["start"]["region"] = {{"type", "sphere"}, {"center", {10, 10, 1}}, {"radius", 1.0}};
+  j["start"].erase("direction_cone");
+  s = parse(j);
+  EXPECT_EQ(s.planner.entry->region()->kind, planner::EntryRegion::Kind::kSphere);
+  EXPECT_EQ(s.planner.entry->cone(), 0.0);
+
+  j["start"]["region"] = {{"type", "points"}, {"points", {{10, 10, 0}, {11, 10, 0}}}};
+  s = parse(j);
+  EXPECT_EQ(s.planner.entry->region()->points.size(), 2u);
+
+  // A cone alone frees the direction only.
+  j["start"].erase("region");
+  j["start"]["direction_cone"] = 5;
+  s = parse(j);
+  EXPECT_TRUE(s.planner.entry->free());
+  EXPECT_FALSE(s.planner.entry->region().has_value());
+  j["start"]["direction_cone"] = 0;
+  EXPECT_EQ(parse(j).planner.entry, nullptr);
+}
+
+TEST(Scene, ReadsAMeshRegionInItsUnits) {
+  test::TempDir dir;
+  // One triangle in mm; the scene is in cm.
+  dir.write("patch.obj", "v 100 100 0\nv 120 100 0\nv 100 120 0\nf 1 2 3\n");
+  json j = validScene();
+  j["obstacles"] = json::array();
+  j["start"]["region"] = {{"type", "mesh"}, {"file", "patch.obj"}, {"units", "mm"}};
+  j["start"]["position"] = {10.5, 10.5, 0};
+  const Scene s = parseScene(j.dump(), dir.file("s.json"));
+  ASSERT_NE(s.planner.entry, nullptr);
+  const planner::EntryRegion& g = *s.planner.entry->region();
+  EXPECT_EQ(g.kind, planner::EntryRegion::Kind::kMesh);
+  ASSERT_EQ(g.triangles.size(), 1u);
+  EXPECT_NEAR(g.distance({11, 10, 0}), 0.0, 1e-12);
+  EXPECT_NEAR(g.distance({10.5, 10.5, 2}), 2.0, 1e-12);
+  // A nominal entry off the patch is bad input.
+  j["start"]["position"] = {13, 13, 0};
+  try {
+    parseScene(j.dump(), dir.file("s.json"));
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("start.position: "), std::string::npos) << e.what();
+  }
+  // A patch that does not load names the file and the key.
+  j["start"]["position"] = {10.5, 10.5, 0};
+  j["start"]["region"]["file"] = "missing.stl";
+  try {
+    parseScene(j.dump(), dir.file("s.json"));
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("start.region.file: "), std::string::npos) << what;
+    EXPECT_NE(what.find("missing.stl"), std::string::npos) << what;
+    EXPECT_EQ(what.find('\n'), std::string::npos) << what;
+  }
+}
+
+TEST(Scene, RejectsBadFreeEntries) {
+  json j = validScene();
+  j["start"]["region"] = {{"type", "cube"}, {"center", {10, 10, 0}}, {"radius", 1.0}};
+  expectError(j, "start.region.type", "unknown region type \"cube\"");
+  j["start"]["region"] = {{"type", "sphere"}, {"center", {10, 10, 0}}, {"radius", -1.0}};
+  expectError(j, "start.region.radius", "negative");
+  j["start"]["region"] = {
+      {"type", "disc"}, {"center", {10, 10, 0}}, {"normal", {0, 0, 1}}, {"radius", -0.5}};
+  expectError(j, "start.region.radius", "negative");
+  j["start"]["region"] = {
+      {"type", "disc"}, {"center", {10, 10, 0}}, {"normal", {0, 0, 0}}, {"radius", 1.0}};
+  expectError(j, "start.region.normal", "zero");
+  j["start"]["region"] = {{"type", "points"}, {"points", json::array()}};
+  expectError(j, "start.region.points", "empty");
+  j["start"]["region"] = {{"type", "sphere"}, {"center", {10, 10, 5}}, {"radius", 1.0}};
+  expectError(j, "start.position", "outside start.region");
+  j["start"]["region"] = {{"type", "points"}, {"points", {{10, 10, 0.1}}}};
+  expectError(j, "start.position", "outside start.region");
+  j["start"].erase("region");
+  for (double bad : {180.0, 200.0, -1.0}) {
+    j["start"]["direction_cone"] = bad;
+    expectError(j, "start.direction_cone", "outside [0, 180)");
+  }
+  j["start"]["direction_cone"] = 179.0;
+  EXPECT_NO_THROW(parse(j));
 }
 
 }  // namespace

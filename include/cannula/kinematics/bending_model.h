@@ -133,6 +133,7 @@ class BendingModel final : public KinematicModel {
   const PhysicalTubeSet& tubes() const { return tubes_; }
   const BasePose& base() const override { return base_; }
   const char* name() const override { return "bending"; }
+  std::unique_ptr<KinematicModel> withBase(const BasePose& base) const override;
   Backbone backbone(const Configuration& q) const override;
 
   std::unique_ptr<Workspace> makeWorkspace() const override;

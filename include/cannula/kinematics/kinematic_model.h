@@ -131,6 +131,11 @@ class KinematicModel {
   /// whose tubes have them; empty for the circular model.
   virtual std::vector<double> translations(const Configuration& q) const;
 
+  /// The same model with its base at `base` (a free entry, CONTRACT section
+  /// 7), or null when the model cannot be moved (the default). The three
+  /// scene models override it.
+  virtual std::unique_ptr<KinematicModel> withBase(const BasePose& base) const;
+
   /// Linear constraints on q beyond the box bounds of tube(i)'s lengths:
   /// feasible q have A q <= b, A = constraintMatrix() (dof() columns),
   /// b = constraintBound(). None (0 rows) by default.
@@ -163,6 +168,7 @@ class CircularArcModel final : public KinematicModel {
   const std::vector<Tube>& tubes() const { return tubes_; }
   const BasePose& base() const override { return base_; }
   const char* name() const override { return "circular"; }
+  std::unique_ptr<KinematicModel> withBase(const BasePose& base) const override;
   Backbone backbone(const Configuration& q) const override;
 
   /// Holds a BackboneJacobian and a backbone, reused from call to call.

@@ -15,6 +15,7 @@
 namespace cannula::planner {
 
 class TipTable;
+class EntrySpace;
 
 /// The local method every restart runs (a scene's planner.method).
 enum class Method {
@@ -151,6 +152,11 @@ struct PlannerOptions {
   /// own at construction. Planner::options() holds the table the planner
   /// uses (null without a global stage), so a planner made from them shares it.
   std::shared_ptr<const TipTable> tip_table;
+
+  /// Where the planner may put the entry (CONTRACT section 7: start.region
+  /// and start.direction_cone); null, or an EntrySpace that is not free():
+  /// the model's base is the entry, exactly as without this option.
+  std::shared_ptr<const EntrySpace> entry;
 
   /// A plan the robot model reports elastically unstable (the cosserat
   /// model: it can snap) counts as valid (CONTRACT section 6). Off by default.

@@ -55,6 +55,10 @@ struct PlanResult {
   /// Obstacle closest to violating, by name (empty without obstacles).
   std::string closest_obstacle;
   double time_s = 0.0;
+  /// The entry pose the plan uses (world, scene units; direction unit) when
+  /// the scene leaves it free (CONTRACT section 7); nullopt for a fixed entry.
+  std::optional<Eigen::Vector3d> start_position;
+  std::optional<Eigen::Vector3d> start_direction;
 
   // Diagnostics.
   /// The method that planned it (none for a plan read without one).

@@ -10,6 +10,7 @@
 
 #include "cannula/geometry/obstacle_set.h"
 #include "cannula/kinematics/kinematic_model.h"
+#include "cannula/planner/entry_space.h"
 
 namespace cannula::planner {
 
@@ -33,6 +34,10 @@ struct ValidationOptions {
   /// (KinematicModel::stable) is invalid unless this is false
   /// (planner.allow_unstable).
   bool require_stable = true;
+  /// A free entry (CONTRACT section 7): the model's base must lie in its
+  /// region and its direction in its cone (EntrySpace::contains, with its
+  /// tolerances) before anything else counts. Null: no such check.
+  const EntrySpace* entry = nullptr;
 };
 
 struct ValidationReport {
