@@ -2,6 +2,7 @@
 // over restarts, validation of the pose, and plans that need the freedom.
 #include <gtest/gtest.h>
 
+#include <Eigen/Geometry>
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -67,7 +68,7 @@ TEST(EntrySpace, RegionDistances) {
   EXPECT_NEAR(m.distance({0.5, 0.5, 2.0}), 2.0, 1e-12);  // above a triangle
   EXPECT_NEAR(m.distance({4.0, 0.0, 0.0}), 3.0, 1e-12);  // beyond an edge
   EXPECT_NEAR(m.distance({4.0, 5.0, 0.0}), 5.0, 1e-12);  // beyond a corner (3, 4)
-  EXPECT_EQ(m.distance({-0.3, 0.9, 0.0}), 0.0);
+  EXPECT_NEAR(m.distance({-0.3, 0.9, 0.0}), 0.0, 1e-12);
 }
 
 // Every restart's pose lies in the region and the cone, restart 0 is the
@@ -384,6 +385,29 @@ TEST(FreeEntry, BendingModelPlansInsideTheRegion) {
   // The moved model is the same kind of model.
   EXPECT_STREQ(modelAtPlanEntry(problem->model, problem->scene.planner.entry.get(), plan)->name(),
                "bending");
+}
+
+// Every scene model moves its base: withBase(b) answers as the same model
+// built at b (the backbone bit for bit), whatever the model.
+TEST(FreeEntry, EveryModelMovesItsBase) {
+  for (const char* name :
+       {"nitinol-circular.json", "nitinol-bending.json", "nitinol-cosserat.json"}) {
+    const io::Scene scene = io::loadScene(std::string(CANNULA_ASSETS_DIR) + "/example/" + name);
+    const auto model = io::robotModel(scene);
+    const kinematics::BasePose b = kinematics::BasePose::fromDirection(
+        Eigen::Vector3d(1, 2, 3), Eigen::Vector3d(0.2, -0.1, 1.0), nullptr);
+    const auto moved = model->withBase(b);
+    ASSERT_NE(moved, nullptr) << name;
+    EXPECT_STREQ(moved->name(), model->name());
+    io::Scene there = scene;
+    there.base = b;
+    const auto built = io::robotModel(there);
+    Eigen::VectorXd q = initialConfiguration(*model, scene.planner, 3);
+    const kinematics::Backbone x = moved->backbone(q), y = built->backbone(q);
+    EXPECT_EQ(x.tip(), y.tip()) << name;
+    EXPECT_NE(x.tip(), model->backbone(q).tip()) << name;
+    EXPECT_EQ(moved->base().p_WB, b.p_WB);
+  }
 }
 
 }  // namespace
