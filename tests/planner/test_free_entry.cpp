@@ -410,5 +410,21 @@ TEST(FreeEntry, EveryModelMovesItsBase) {
   }
 }
 
+// The entry moves with the tubes within a restart: one restart, which
+// starts at the nominal pose (which cannot pass the wall), succeeds only
+// because the search moved its entry.
+TEST(FreeEntry, OneRestartMovesTheEntryOffTheNominalPose) {
+  const auto problem = load(kWall, Method::kSqp);
+  PlannerOptions o = problem->scene.planner;
+  o.restarts = 1;
+  o.max_restarts = 1;
+  o.global_starts = 0;
+  const PlanResult p = problem->plannerWith(o).plan(*problem->scene.target);
+  EXPECT_EQ(p.restarts, 1);
+  ASSERT_TRUE(p.success()) << p.reason;
+  expectValidAtItsPose(*problem, p);
+  EXPECT_GT((*p.start_position - problem->scene.base.p_WB).norm(), 5.0);
+}
+
 }  // namespace
 }  // namespace cannula::planner
