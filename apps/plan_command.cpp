@@ -181,25 +181,18 @@ int runPlan(const PlanArgs& args) {
   } else {
     io::writeFileAtomically(args.output, json);
   }
-  if (!args.figure.empty()) {
-    // A free entry's plan is drawn at the pose it used.
-    const std::unique_ptr<kinematics::KinematicModel> moved =
-        planner::modelAtPlanEntry(problem->model, problem->scene.planner.entry.get(), plan);
-    io::writeFileAtomically(
-        args.figure, visual::renderFigure(visual::makePlanView(
-                         problem->scene, moved ? *moved : problem->model, problem->obstacles, plan,
-                         args.output.empty() ? "-" : args.output)));
-  }
+  // A free entry's plan is drawn at the pose it used.
+  const std::unique_ptr<kinematics::KinematicModel> moved =
+      planner::modelAtPlanEntry(problem->model, problem->scene.planner.entry.get(), plan);
+  const std::string plan_name = args.output.empty() ? "-" : args.output;
+  const visual::PlanView view = visual::makePlanView(
+      problem->scene, moved ? *moved : problem->model, problem->obstacles, plan, plan_name);
+  if (!args.figure.empty()) io::writeFileAtomically(args.figure, visual::renderFigure(view));
   if (!args.quiet) printSummary(*problem, plan, args.output == "-" ? "" : args.output);
   visual::PageSummary page;
-  if (view_js) {
-    const visual::PlanView view =
-        visual::makePlanView(problem->scene, problem->model, problem->obstacles, plan,
-                             args.output.empty() ? "-" : args.output);
-    io::writeFileAtomically(
-        args.view,
-        visual::renderPlanPage(view, args.output.empty() ? "-" : args.output, *view_js, {}, &page));
-  }
+  if (view_js)
+    io::writeFileAtomically(args.view,
+                            visual::renderPlanPage(view, plan_name, *view_js, {}, &page));
   if (!args.json_summary.empty()) {
     const std::string summary = jsonSummary(args.scene, *problem, plan, load_s, args);
     if (args.json_summary == "-")

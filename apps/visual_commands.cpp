@@ -127,8 +127,11 @@ int runView(const ViewArgs& args) {
   const planner::PlanResult plan = io::loadPlan(args.plan);
   const std::unique_ptr<evaluation::Problem> problem =
       evaluation::loadProblem(args.scene, kNoFields);
-  const visual::PlanView view =
-      visual::makePlanView(problem->scene, problem->model, problem->obstacles, plan, args.plan);
+  // A free entry's plan is drawn at the pose it used.
+  const std::unique_ptr<kinematics::KinematicModel> moved =
+      planner::modelAtPlanEntry(problem->model, problem->scene.planner.entry.get(), plan);
+  const visual::PlanView view = visual::makePlanView(
+      problem->scene, moved ? *moved : problem->model, problem->obstacles, plan, args.plan);
   visual::PageOptions options;
   options.max_obstacle_triangles = args.max_triangles;
   visual::PageSummary summary;

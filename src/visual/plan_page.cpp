@@ -420,7 +420,9 @@ std::string renderPlanPage(const PlanView& view, const std::string& plan_file, c
   data["tolerance"] = scene.planner.tolerance;
   data["plan"] = Json::parse(io::planToJson(view.plan, scene.file));
   data["target"] = vec(view.target);
-  data["start"] = {{"position", vec(scene.base.p_WB)}, {"direction", vec(scene.base.R_WB.col(2))}};
+  // The pose the plan used (a free entry's chosen one: the view's model).
+  const kinematics::BasePose& base = view.model.base();
+  data["start"] = {{"position", vec(base.p_WB)}, {"direction", vec(base.R_WB.col(2))}};
   data["box"] = Json::array({vec(view.box.min), vec(view.box.max)});
   Json tube_names = Json::array();
   for (std::size_t i = 0; i < view.model.tubeCount(); ++i)
