@@ -237,6 +237,16 @@ function toggle(name, colour, objects, key) {
   document.getElementById('toggles').appendChild(label);
   groups.push({ name: name, key: key, objects: objects, box: box });
 }
+var obstacleMeshes = [];
+if (data.obstacles.length > 1) {
+  var all = el('label'), allBox = el('input');
+  allBox.type = 'checkbox'; allBox.checked = true;
+  allBox.addEventListener('change', function () {
+    groups.forEach(function (g) { if (g.obstacle) { g.box.checked = allBox.checked;
+      g.objects.forEach(function (o) { o.visible = allBox.checked; }); } }); draw(); });
+  all.appendChild(allBox); all.appendChild(document.createTextNode('all ' + data.obstacles.length + ' obstacles'));
+  document.getElementById('toggles').appendChild(all);
+}
 data.obstacles.forEach(function (o) {
   var mat = new THREE.MeshLambertMaterial({ color: o.colour, transparent: true, opacity: 0.4,
     side: THREE.DoubleSide, depthWrite: false });
@@ -244,6 +254,7 @@ data.obstacles.forEach(function (o) {
   mesh.renderOrder = 2;
   scene.add(mesh);
   toggle(o.name + ' (' + o.mesh.triangles.toLocaleString('en') + ' triangles' + (o.decimated ? ', decimated' : '') + ')', o.colour, [mesh], o.name);
+  groups[groups.length - 1].obstacle = true;
 });
 var tubes = [];
 data.tubes.forEach(function (t) {
