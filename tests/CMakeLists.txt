@@ -115,7 +115,8 @@ add_dependencies(test_cli cannula)
 # figure parsed as XML by expat.
 cannula_add_test(test_visual
   SOURCES visual/test_export.cpp visual/test_render.cpp visual/test_figure_steps.cpp
-  LIBS cannula_visual cannula_evaluation assimp::assimp EXPAT::EXPAT)
+          visual/test_plan_page.cpp
+  LIBS cannula_visual cannula_evaluation assimp::assimp EXPAT::EXPAT nlohmann_json::nlohmann_json)
 # The figure's steps are private to the visual library (src/visual/figure_steps.h).
 target_include_directories(test_visual PRIVATE ${PROJECT_SOURCE_DIR}/src)
 cannula_add_test(test_cli_visual

@@ -233,7 +233,7 @@ std::vector<ExportObject> exportObjects(const PlanView& view, const ExportOption
                                         const std::string& plan_file,
                                         std::vector<std::string>* skipped,
                                         std::vector<std::string>* warnings) {
-  if (!view.plan.hasAttempt())
+  if (!view.plan.hasAttempt() && !options.allow_no_attempt)
     throwInputError(plan_file, "tubes", "the plan holds no configuration to export");
   std::vector<ExportObject> objects;
   std::set<std::string> used;

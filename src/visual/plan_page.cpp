@@ -390,6 +390,8 @@ std::string renderPlanPage(const PlanView& view, const std::string& plan_file, c
                            const PageOptions& options, PageSummary* summary) {
   ExportOptions exported;
   exported.obstacles = true;
+  exported.backbone = true;
+  exported.allow_no_attempt = true;  // a failed plan without one: the scene alone
   exported.max_cloud_points = options.max_cloud_points;
   std::vector<std::string> skipped, warnings;
   const std::vector<ExportObject> objects =

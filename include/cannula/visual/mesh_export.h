@@ -54,6 +54,10 @@ struct ExportOptions {
   /// the size of a CT skull surface.
   std::size_t max_cloud_points = 20000;
   int cloud_sphere_rings = 3;
+  /// A plan without a configuration (a failed plan that made no attempt)
+  /// gives the obstacles alone instead of an error (the 3D page draws the
+  /// scene; export has nothing to write and refuses).
+  bool allow_no_attempt = false;
 };
 
 /// The objects to export: one closed tube surface per tube with a positive
@@ -62,7 +66,7 @@ struct ExportOptions {
 /// an octree, is skipped and its name listed in `skipped` when given). A
 /// point cloud exported as a subsample adds a line to `warnings` (when given)
 /// naming the obstacle and the counts. Throws cannula::InputError when the
-/// plan holds no configuration.
+/// plan holds no configuration (unless options.allow_no_attempt).
 std::vector<ExportObject> exportObjects(const PlanView& view, const ExportOptions& options,
                                         const std::string& plan_file,
                                         std::vector<std::string>* skipped = nullptr,

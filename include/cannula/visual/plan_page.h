@@ -47,8 +47,8 @@ struct PageSummary {
 
 /// The page: obstacles (toggle per obstacle), tubes at their drawn diameters
 /// (PlanView), the backbone, target with its tolerance sphere, entry and tip,
-/// orbit/zoom/pan, and the plan's numbers. Throws cannula::InputError when the
-/// plan holds no configuration.
+/// orbit/zoom/pan, and the plan's numbers (a failed plan that made no
+/// attempt: the scene, target and entry alone).
 std::string renderPlanPage(const PlanView& view, const std::string& plan_file, const ThreeJs& js,
                            const PageOptions& options = {}, PageSummary* summary = nullptr);
 
