@@ -27,18 +27,19 @@ const evaluation::ProblemOptions kNoFields = [] {
   return o;
 }();
 
-struct ExportArgs {
+// What export, render and view read and write.
+struct PlanInputs {
   std::string plan, scene, output;
+};
+
+struct ExportArgs : PlanInputs {
   bool backbone = false, obstacles = false, split = false, quiet = false;
   std::size_t cloud_points = visual::ExportOptions{}.max_cloud_points;
 };
 
-struct RenderArgs {
-  std::string plan, scene, output;
-};
+struct RenderArgs : PlanInputs {};
 
-struct ViewArgs {
-  std::string plan, scene, output;
+struct ViewArgs : PlanInputs {
   std::size_t max_triangles = visual::PageOptions{}.max_obstacle_triangles;
   bool quiet = false;
 };
@@ -57,6 +58,29 @@ const char* formatName(visual::MeshFormat format) {
   return "";
 }
 
+// A plan file placed in its scene (loaded without distance fields). Not
+// movable: the view refers into the rest.
+struct LoadedPlan {
+  planner::PlanResult plan;
+  std::unique_ptr<evaluation::Problem> problem;
+  std::unique_ptr<kinematics::KinematicModel> moved;  ///< a free entry's model at its pose
+  std::unique_ptr<visual::PlanView> view;
+};
+
+std::unique_ptr<LoadedPlan> loadPlanView(const PlanInputs& args) {
+  auto loaded = std::make_unique<LoadedPlan>();
+  loaded->plan = io::loadPlan(args.plan);
+  loaded->problem = evaluation::loadProblem(args.scene, kNoFields);
+  const evaluation::Problem& problem = *loaded->problem;
+  // A free entry's plan is drawn at the pose it used.
+  loaded->moved =
+      planner::modelAtPlanEntry(problem.model, problem.scene.planner.entry.get(), loaded->plan);
+  loaded->view = std::make_unique<visual::PlanView>(
+      visual::makePlanView(problem.scene, loaded->moved ? *loaded->moved : problem.model,
+                           problem.obstacles, loaded->plan, args.plan));
+  return loaded;
+}
+
 int runExport(const ExportArgs& args) {
   const auto format = visual::formatFromPath(args.output);
   if (!format)
@@ -68,14 +92,9 @@ int runExport(const ExportArgs& args) {
                     std::string(formatName(*format)) +
                         " holds triangles only, not lines: write the backbone to a "
                         ".vtk or .obj file");
-  const planner::PlanResult plan = io::loadPlan(args.plan);
-  const std::unique_ptr<evaluation::Problem> problem =
-      evaluation::loadProblem(args.scene, kNoFields);
-  // A free entry's plan is drawn at the pose it used.
-  const std::unique_ptr<kinematics::KinematicModel> moved =
-      planner::modelAtPlanEntry(problem->model, problem->scene.planner.entry.get(), plan);
-  const visual::PlanView view = visual::makePlanView(
-      problem->scene, moved ? *moved : problem->model, problem->obstacles, plan, args.plan);
+  const std::unique_ptr<LoadedPlan> loaded = loadPlanView(args);
+  const evaluation::Problem* problem = loaded->problem.get();
+  const visual::PlanView& view = *loaded->view;
   visual::ExportOptions options;
   options.backbone = args.backbone;
   options.obstacles = args.obstacles;
@@ -109,29 +128,16 @@ int runExport(const ExportArgs& args) {
 
 int runRender(const RenderArgs& args) {
   checkSvgOutput(args.output, "-o");
-  const planner::PlanResult plan = io::loadPlan(args.plan);
-  const std::unique_ptr<evaluation::Problem> problem =
-      evaluation::loadProblem(args.scene, kNoFields);
-  // A free entry's plan is drawn at the pose it used.
-  const std::unique_ptr<kinematics::KinematicModel> moved =
-      planner::modelAtPlanEntry(problem->model, problem->scene.planner.entry.get(), plan);
-  const visual::PlanView view = visual::makePlanView(
-      problem->scene, moved ? *moved : problem->model, problem->obstacles, plan, args.plan);
-  io::writeFileAtomically(args.output, visual::renderFigure(view));
+  const std::unique_ptr<LoadedPlan> loaded = loadPlanView(args);
+  io::writeFileAtomically(args.output, visual::renderFigure(*loaded->view));
   return kExitOk;
 }
 
 int runView(const ViewArgs& args) {
   checkHtmlOutput(args.output, "-o");
   const visual::ThreeJs js = viewLibrary();
-  const planner::PlanResult plan = io::loadPlan(args.plan);
-  const std::unique_ptr<evaluation::Problem> problem =
-      evaluation::loadProblem(args.scene, kNoFields);
-  // A free entry's plan is drawn at the pose it used.
-  const std::unique_ptr<kinematics::KinematicModel> moved =
-      planner::modelAtPlanEntry(problem->model, problem->scene.planner.entry.get(), plan);
-  const visual::PlanView view = visual::makePlanView(
-      problem->scene, moved ? *moved : problem->model, problem->obstacles, plan, args.plan);
+  const std::unique_ptr<LoadedPlan> loaded = loadPlanView(args);
+  const visual::PlanView& view = *loaded->view;
   visual::PageOptions options;
   options.max_obstacle_triangles = args.max_triangles;
   visual::PageSummary summary;
@@ -146,9 +152,23 @@ int runView(const ViewArgs& args) {
 
 }  // namespace
 
-void checkHtmlOutput(const std::string& path, const std::string& option) {
+namespace {
+
+std::string lowerExtension(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
   for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext;
+}
+
+}  // namespace
+
+void checkSvgOutput(const std::string& path, const std::string& option) {
+  if (lowerExtension(path) != ".svg")
+    throwInputError("", option, "expected a .svg file name, got \"" + path + "\"");
+}
+
+void checkHtmlOutput(const std::string& path, const std::string& option) {
+  const std::string ext = lowerExtension(path);
   if (ext != ".html" && ext != ".htm")
     throwInputError("", option, "expected a .html file name, got \"" + path + "\"");
 }
@@ -159,10 +179,11 @@ visual::ThreeJs viewLibrary() {
                                                                   : visual::defaultThreeJsFolder());
 }
 
-void checkSvgOutput(const std::string& path, const std::string& option) {
-  std::string ext = std::filesystem::path(path).extension().string();
-  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  if (ext != ".svg") throwInputError("", option, "expected a .svg file name, got \"" + path + "\"");
+// The plan, --scene and -o of export, render and view.
+void addPlanInputs(CLI::App* cmd, PlanInputs& args, const std::string& output) {
+  cmd->add_option("plan", args.plan, "Plan file (JSON, as written by `cannula plan`)")->required();
+  cmd->add_option("--scene", args.scene, "The scene the plan was made for")->required();
+  cmd->add_option("-o,--output", args.output, output)->required();
 }
 
 void addExportCommand(CLI::App& app, Run& run) {
@@ -172,9 +193,7 @@ void addExportCommand(CLI::App& app, Run& run) {
       "Write a plan's tubes (closed surfaces, each its outer diameter or a visible default) as a "
       "mesh in the scene's units, for 3D Slicer or ParaView; the format follows -o's extension "
       "(.ply binary, .stl binary, .obj, .vtk legacy polydata). Exit 0 written, 2 bad input.");
-  cmd->add_option("plan", args->plan, "Plan file (JSON, as written by `cannula plan`)")->required();
-  cmd->add_option("--scene", args->scene, "The scene the plan was made for")->required();
-  cmd->add_option("-o,--output", args->output, "Mesh file: .ply, .stl, .obj or .vtk")->required();
+  addPlanInputs(cmd, *args, "Mesh file: .ply, .stl, .obj or .vtk");
   cmd->add_flag("--backbone", args->backbone,
                 "Add the backbone as a polyline (.vtk and .obj only)");
   cmd->add_flag("--obstacles", args->obstacles,
@@ -199,9 +218,7 @@ void addRenderCommand(CLI::App& app, Run& run) {
       "Draw a plan as a self-contained SVG figure: top, front, side and oblique views of the "
       "obstacles, tubes, start, target and tip, with scale bars and the plan's numbers. "
       "Exit 0 written, 2 bad input.");
-  cmd->add_option("plan", args->plan, "Plan file (JSON, as written by `cannula plan`)")->required();
-  cmd->add_option("--scene", args->scene, "The scene the plan was made for")->required();
-  cmd->add_option("-o,--output", args->output, "Figure file (.svg)")->required();
+  addPlanInputs(cmd, *args, "Figure file (.svg)");
   cmd->callback([args, &run] { run = [args] { return runRender(*args); }; });
 }
 
@@ -213,9 +230,7 @@ void addViewCommand(CLI::App& app, Run& run) {
       "inlined: it works offline): the obstacles with a visibility toggle each, the tubes at "
       "their diameters, the backbone, target and tolerance sphere, entry and tip, and the "
       "plan's numbers; orbit, zoom and pan with the mouse. Exit 0 written, 2 bad input.");
-  cmd->add_option("plan", args->plan, "Plan file (JSON, as written by `cannula plan`)")->required();
-  cmd->add_option("--scene", args->scene, "The scene the plan was made for")->required();
-  cmd->add_option("-o,--output", args->output, "Page file (.html)")->required();
+  addPlanInputs(cmd, *args, "Page file (.html)");
   cmd->add_option("--max-triangles", args->max_triangles,
                   "Most triangles drawn for all obstacles together; larger surfaces are "
                   "decimated (vertex clustering) to their share, and the page says so")

@@ -11,6 +11,7 @@
 #include <unordered_map>
 
 #include "cannula/core/error.h"
+#include "cannula/core/xml.h"
 #include "cannula/io/plan_io.h"
 #include "cannula/kinematics/backbone.h"
 #include "cannula/visual/mesh_export.h"
@@ -309,29 +310,6 @@ void replaceAll(std::string& text, const std::string& key, const std::string& va
   if (at != std::string::npos) text.replace(at, key.size(), value);
 }
 
-std::string htmlEscape(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    switch (c) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      default:
-        out += c;
-    }
-  }
-  return out;
-}
-
 const char* kTubeColours[] = {"#d95f02", "#f28e2b", "#e6ab02", "#b3591f", "#ff9f40"};
 const char* kObstacleColours[] = {"#6b8fb5", "#8c9fb0", "#7f9f8f", "#9d8fb5", "#8fa9c4"};
 
@@ -491,7 +469,7 @@ std::string renderPlanPage(const PlanView& view, const std::string& plan_file, c
   const std::size_t three = page.find("@THREE@"), orbit = page.find("@ORBIT@"),
                     data_at = page.find("@DATA@");
   std::string head = page.substr(0, three);
-  replaceAll(head, "@TITLE@", htmlEscape("cannula: " + scene.name));
+  replaceAll(head, "@TITLE@", xmlEscape("cannula: " + scene.name));
   std::string result = head;
   result += scriptSafe(js.three);
   result += page.substr(three + 7, orbit - three - 7);
