@@ -240,10 +240,16 @@ std::vector<Slot> runRestarts(const Search& search, detail::RestartSchedule& sch
   std::exception_ptr failure;
   auto worker = [&]() {
     for (;;) {
+      // Asked outside the lock: the hook may wait (the Python module's takes the GIL).
+      const bool cancelled = search.options.cancel && search.options.cancel();
       int r;
       {
         std::lock_guard<std::mutex> lock(mutex);
         if (failure || next >= schedule.end()) return;
+        if (cancelled) {
+          failure = std::make_exception_ptr(Cancelled());
+          return;
+        }
         r = next++;
         if (static_cast<std::size_t>(r) >= slots.size())
           slots.resize(static_cast<std::size_t>(r) + 1);

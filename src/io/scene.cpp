@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
+#include <initializer_list>
 #include <limits>
 #include <sstream>
 
@@ -304,46 +305,50 @@ geometry::ObstacleSpec parseObstacle(const JsonReader& r, const Json& j, const s
   return spec;
 }
 
+// The keys of a scene's `planner` block (plannerKeys()).
+const std::initializer_list<const char*> kPlannerKeys = {
+    "method",
+    "tolerance",
+    "spacing",
+    "time_limit",
+    "restarts",
+    "max_restarts",
+    "seed",
+    "straight_initial_length",
+    "mu0",
+    "beta",
+    "mu_max_factor",
+    "max_penalty_iterations",
+    "initial_step",
+    "armijo_sigma",
+    "max_iterations",
+    "function_tolerance",
+    "gradient_step",
+    "gradient_step_rotation",
+    "barrier_distance",
+    "validation_tolerance",
+    "tip_fraction",
+    "cost_settle",
+    "sqp_evaluations",
+    "patience",
+    "global_samples",
+    "global_candidates",
+    "global_starts",
+    "far_field_opening",
+    "far_field_min_obstacles",
+    "threads",
+    "distance_fields",
+    "allow_unstable",
+    "field_cell",
+    "field_margin",
+    "field_max_nodes",
+    "field_cache",
+};
+
 void parsePlanner(const JsonReader& r, const Json& j, planner::PlannerOptions& o) {
   const std::string where = "planner";
   r.object(j, where);
-  r.warnUnknown(j, where,
-                {"method",
-                 "tolerance",
-                 "spacing",
-                 "time_limit",
-                 "restarts",
-                 "max_restarts",
-                 "seed",
-                 "straight_initial_length",
-                 "mu0",
-                 "beta",
-                 "mu_max_factor",
-                 "max_penalty_iterations",
-                 "initial_step",
-                 "armijo_sigma",
-                 "max_iterations",
-                 "function_tolerance",
-                 "gradient_step",
-                 "gradient_step_rotation",
-                 "barrier_distance",
-                 "validation_tolerance",
-                 "tip_fraction",
-                 "cost_settle",
-                 "sqp_evaluations",
-                 "patience",
-                 "global_samples",
-                 "global_candidates",
-                 "global_starts",
-                 "far_field_opening",
-                 "far_field_min_obstacles",
-                 "threads",
-                 "distance_fields",
-                 "allow_unstable",
-                 "field_cell",
-                 "field_margin",
-                 "field_max_nodes",
-                 "field_cache"});
+  r.warnUnknown(j, where, kPlannerKeys);
   auto key = [&](const char* k) { return JsonReader::child(where, k); };
   auto positive = [&](const char* k, double& out) {
     if (const Json* v = r.find(j, k)) out = r.positive(*v, key(k));
@@ -522,6 +527,8 @@ Scene parseScene(const std::string& text, const std::string& path) {
   if (const Json* v = r.find(root, "planner")) parsePlanner(r, *v, scene.planner);
   return scene;
 }
+
+std::vector<std::string> plannerKeys() { return {kPlannerKeys.begin(), kPlannerKeys.end()}; }
 
 Scene loadScene(const std::string& path) { return parseScene(readFile(path), path); }
 

@@ -158,5 +158,26 @@ TEST(Planner, TimeLimitStopsRestartsAndSaysSo) {
   EXPECT_EQ(all.restarts, 10);
 }
 
+TEST(Planner, CancelIsAskedBeforeEachRestartAndStopsThePlan) {
+  const auto problem = loadPaperExample();
+  const Eigen::Vector3d target = *problem->scene.target;
+  const PlanResult plain = problem->planner.plan(target);
+  PlannerOptions options = problem->planner.options();
+  int asked = 0;
+  // Never cancelling changes nothing; it is asked before each restart and
+  // once more when the restarts are done (one thread).
+  options.cancel = [&asked] { return ++asked < 0; };
+  const PlanResult same = problem->plannerWith(options).plan(target);
+  EXPECT_EQ(same.q, plain.q);  // bit for bit
+  EXPECT_EQ(same.cost, plain.cost);
+  EXPECT_EQ(same.restarts, 10);
+  EXPECT_EQ(asked, 11);
+  // Cancelling on the third ask: two restarts ran, then plan() throws.
+  asked = 0;
+  options.cancel = [&asked] { return ++asked >= 3; };
+  EXPECT_THROW(problem->plannerWith(options).plan(target), Cancelled);
+  EXPECT_EQ(asked, 3);
+}
+
 }  // namespace
 }  // namespace cannula::planner

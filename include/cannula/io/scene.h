@@ -58,6 +58,10 @@ Scene loadScene(const std::string& path);
 /// Same, from text; `path` is used for messages and to resolve obstacle files.
 Scene parseScene(const std::string& text, const std::string& path);
 
+/// The keys a scene's `planner` block may hold (every other one is reported
+/// and ignored), in the order the parser reads them.
+std::vector<std::string> plannerKeys();
+
 /// The scene's kinematic model: CircularArcModel, BendingModel or CosseratModel.
 std::unique_ptr<kinematics::KinematicModel> robotModel(const Scene& scene);
 

@@ -49,6 +49,13 @@ inline Method methodFromName(const std::string& name) {
   throw std::invalid_argument(unknownMethodMessage(name));
 }
 
+/// Thrown by Planner::plan() when PlannerOptions::cancel asked it to stop
+/// (a user's request, not bad input: no plan is returned).
+class Cancelled : public std::runtime_error {
+ public:
+  Cancelled() : std::runtime_error("planning cancelled") {}
+};
+
 struct PlannerOptions {
   /// The local method (see Method); scene files name it "sqp" or "paper".
   Method method = Method::kSqp;
@@ -71,6 +78,13 @@ struct PlannerOptions {
   /// passes its own (one that advances a fixed step per reading, say) to
   /// make the time limit's effect deterministic.
   std::function<double()> clock;
+
+  /// Asked before each restart starts (from the threads running restarts,
+  /// possibly several at once: it must be thread safe); true stops the plan:
+  /// plan() throws planner::Cancelled once the restarts under way end. The
+  /// Python module's Ctrl-C hook. Empty (the default): never asked, so it
+  /// cannot change a result.
+  std::function<bool()> cancel;
 
   // --- Restarts ---
   /// Restarts every target gets (the paper's 10): the minimum.
