@@ -14,6 +14,34 @@ endif()
 option(CANNULA_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(CANNULA_BUILD_BENCHMARKS "Build the Google Benchmark programs (tests/benchmarks)" ON)
 
+# The Python module `cannula` (python/, docs/python.md): on by default when
+# pybind11 and the Python headers are found (Debian: python3-pybind11,
+# pybind11-dev, python3-dev). The interpreter is Python_EXECUTABLE, by default
+# Debian's /usr/bin/python3 (the one with python3-numpy), not whichever
+# python3 comes first on PATH.
+if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "The Python the module is built for")
+endif()
+find_package(Python 3.7 QUIET COMPONENTS Interpreter Development.Module)
+if(Python_FOUND)
+  find_package(pybind11 2.6 CONFIG QUIET)
+endif()
+if(pybind11_FOUND)
+  set(CANNULA_PYTHON_DEFAULT ON)
+else()
+  set(CANNULA_PYTHON_DEFAULT OFF)
+endif()
+option(CANNULA_BUILD_PYTHON "Build the Python module (needs pybind11)" ${CANNULA_PYTHON_DEFAULT})
+if(CANNULA_BUILD_PYTHON AND NOT pybind11_FOUND)
+  message(FATAL_ERROR "CANNULA_BUILD_PYTHON is on but pybind11 or the Python ${Python_EXECUTABLE} "
+                      "headers were not found (Debian: pybind11-dev python3-dev)")
+endif()
+if(CANNULA_BUILD_PYTHON)
+  # The static layer libraries are linked into the module, a shared object.
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
+message(STATUS "cannula: Python module ${CANNULA_BUILD_PYTHON}")
+
 include(GNUInstallDirs)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -213,4 +241,8 @@ install(FILES ${PROJECT_BINARY_DIR}/cannulaConfig.cmake ${PROJECT_BINARY_DIR}/ca
 if(CANNULA_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+
+if(CANNULA_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()

@@ -2,6 +2,8 @@
 # Installs cannula from ./build into a scratch prefix, configures and builds
 # tests/consumer against it with find_package(cannula REQUIRED), and plans the
 # bundled example with it (exit 0 only when the plan is a checked success).
+# When the build has the Python module, the installed package plans the
+# example too, imported from the prefix alone.
 #
 #   bash scripts/consumer-test.sh [PREFIX]     (default: build/consumer-prefix)
 set -euo pipefail
@@ -20,3 +22,17 @@ cmake -S "$top/tests/consumer" -B "$work" -DCMAKE_BUILD_TYPE=Release \
 cmake --build "$work" -j "$(nproc)" >/dev/null
 "$work/plan_example" "$top/assets/example/example.json"
 "$prefix/bin/cannula" --version
+if grep -q '^CANNULA_BUILD_PYTHON:BOOL=ON' "$top/build/CMakeCache.txt"; then
+  python=$(sed -n 's/^Python_EXECUTABLE:FILEPATH=//p' "$top/build/CMakeCache.txt")
+  site=$(find "$prefix/lib" -path '*/cannula/__init__.py' | head -1)
+  [ -n "$site" ] || { echo "consumer-test.sh: the Python package was not installed" >&2; exit 1; }
+  site=$(dirname "$(dirname "$site")")
+  echo "consumer-test.sh: the Python package in ${site#"$prefix"/}:"
+  (cd / && PYTHONPATH="$site" "$python" -c '
+import sys, cannula
+assert cannula.__file__.startswith(sys.argv[2]), cannula.__file__
+plan, backbone = cannula.plan(sys.argv[1])
+assert plan["status"] == "success" and backbone.shape[1] == 3, plan
+print("  cannula.plan: %s, tip error %.4f, %d backbone points" % (plan["status"], plan["tip_error"], len(backbone)))
+' "$top/assets/example/example.json" "$site")
+fi

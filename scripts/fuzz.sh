@@ -46,7 +46,7 @@ flags="-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefin
 start=$SECONDS
 cmake -S "$top" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_COMPILER="$cxx" \
   -DCMAKE_CXX_FLAGS="$flags" -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g1" \
-  -DCANNULA_BUILD_FUZZ=ON "${launcher[@]}" >/dev/null
+  -DCANNULA_BUILD_FUZZ=ON -DCANNULA_BUILD_PYTHON=OFF "${launcher[@]}" >/dev/null
 cmake --build "$build" -j "$(nproc)" --target cannula_fuzz_seeds \
   $(printf 'fuzz_%s ' "${targets[@]}") >"$build/build.log" 2>&1 ||
   { tail -40 "$build/build.log" >&2; echo "fuzz.sh: build failed ($build/build.log)" >&2; exit 2; }

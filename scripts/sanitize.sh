@@ -26,9 +26,12 @@ command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
 jobs=$(nproc)
 status=0
 
+# No Python module (CANNULA_BUILD_PYTHON=OFF): an instrumented extension
+# loads only into a Python run with the sanitizer runtime in LD_PRELOAD, and
+# its pytest runs in the plain build (scripts/test.sh) only.
 configure() {  # build-dir, sanitizer flags
   cmake -S "$top" -B "$1" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS="$2" \
-    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" "${launcher[@]}" >/dev/null
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DCANNULA_BUILD_PYTHON=OFF "${launcher[@]}" >/dev/null
 }
 
 build() {  # build-dir, targets...

@@ -1,5 +1,5 @@
 # The layers form a stack (CMakeLists.txt, README "Layout"):
-#   core <- kinematics <- geometry <- planner <- io <- {visual, evaluation} <- apps
+#   core <- kinematics <- geometry <- planner <- io <- {visual, evaluation} <- {apps, python}
 # A source may include headers of its own layer and of layers below it, never
 # of a layer above or beside it. Public headers (include/cannula) include no
 # third-party header but Eigen's and the standard library's.
@@ -11,7 +11,7 @@ if(NOT DEFINED ROOT)
   message(FATAL_ERROR "check_layers.cmake: pass -DROOT=<source tree>")
 endif()
 
-set(layers core kinematics geometry planner io visual evaluation apps)
+set(layers core kinematics geometry planner io visual evaluation apps python)
 set(rank_core 0)
 set(rank_kinematics 1)
 set(rank_geometry 2)
@@ -20,6 +20,7 @@ set(rank_io 4)
 set(rank_visual 5)
 set(rank_evaluation 5)
 set(rank_apps 6)
+set(rank_python 6)  # the Python module (python/cannula/_cannula.cpp), beside apps
 
 # The layer of a source file from its path, or "" when it belongs to none.
 function(layer_of path out)
@@ -28,7 +29,7 @@ function(layer_of path out)
     set(layer ${CMAKE_MATCH_1})
   elseif(path MATCHES "^src/([a-z_]+)/")
     set(layer ${CMAKE_MATCH_1})
-  elseif(path MATCHES "^(geometry|planner|apps)/")
+  elseif(path MATCHES "^(geometry|planner|apps|python)/")
     set(layer ${CMAKE_MATCH_1})
   endif()
   set(${out} "${layer}" PARENT_SCOPE)
@@ -38,7 +39,8 @@ file(GLOB_RECURSE sources RELATIVE "${ROOT}"
   "${ROOT}/include/*.h" "${ROOT}/src/*.h" "${ROOT}/src/*.cpp"
   "${ROOT}/geometry/*.h" "${ROOT}/geometry/*.cpp"
   "${ROOT}/planner/*.h" "${ROOT}/planner/*.cpp"
-  "${ROOT}/apps/*.h" "${ROOT}/apps/*.cpp")
+  "${ROOT}/apps/*.h" "${ROOT}/apps/*.cpp"
+  "${ROOT}/python/*.h" "${ROOT}/python/*.cpp")
 list(SORT sources)
 
 set(bad 0)
@@ -73,7 +75,7 @@ foreach(source IN LISTS sources)
           math(EXPR bad "${bad} + 1")
         endif()
       endif()
-    elseif(source MATCHES "^include/" AND header MATCHES "^((nlohmann|fcl|assimp|octomap|nlopt|CLI|ccd|gtest|benchmark)[/.]|itk[A-Za-z0-9_]*\\.h|zlib\\.h)")
+    elseif(source MATCHES "^include/" AND header MATCHES "^((nlohmann|fcl|assimp|octomap|nlopt|CLI|ccd|gtest|benchmark|pybind11)[/.]|itk[A-Za-z0-9_]*\\.h|zlib\\.h)")
       message("${source}:${n}: public header includes the third-party ${header}")
       math(EXPR bad "${bad} + 1")
     endif()
