@@ -90,8 +90,9 @@ def main():
         ax.set_xlabel("environment")
         ax.set_title(label, fontsize=10)
     axes[1].set_yscale("log")
-    axes[0].set_ylim(0, 105)
-    axes[0].legend(loc="lower right")
+    axes[0].set_ylim(0, 120)
+    axes[0].set_yticks(range(0, 101, 20))
+    axes[0].legend(loc="upper center", ncol=2)
     fig.suptitle(f"The paper's protocol, seed {args.seed}: {args.environments} environments "
                  f"x {args.targets} targets", fontsize=11)
     fig.savefig(args.output, dpi=120)
