@@ -43,4 +43,6 @@ class CMakeBuild(build_ext):
         self.copy_file(str(built), str(target))
 
 
-setup(ext_modules=[CMakeExtension("cannula._cannula")], cmdclass={"build_ext": CMakeBuild})
+# setuptools' own build folder beside CMake's, not in CMake's `build`.
+setup(ext_modules=[CMakeExtension("cannula._cannula")], cmdclass={"build_ext": CMakeBuild},
+      options={"build": {"build_base": "build-pip/setuptools"}})

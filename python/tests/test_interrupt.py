@@ -68,11 +68,12 @@ def test_plan_releases_the_gil(example_path):
     try:
         started = time.monotonic()
         plans = 0
-        while time.monotonic() - started < 0.5:
-            cannula.plan(scene, restarts=20, max_restarts=20, patience=0)
+        while time.monotonic() - started < 1.0:
+            cannula.plan(scene, restarts=40, max_restarts=40, patience=0)
             plans += 1
     finally:
         done.set()
         counter.join()
-    # the counter ran while C++ planned: with the GIL held it would barely tick
-    assert ticks > 100, (ticks, plans)
+    # The counter ticked while C++ planned. Were the GIL held during a plan,
+    # the counter would get about one tick between two plans.
+    assert ticks > 5 * plans + 20, (ticks, plans)
