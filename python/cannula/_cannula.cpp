@@ -9,9 +9,12 @@
 #include <pybind11/stl.h>
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <atomic>
 #include <cstdint>
 #include <cstdlib>
+#include <exception>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -80,15 +83,19 @@ std::string problemKey(const planner::PlannerOptions& o) {
   return key.str();
 }
 
-// Ctrl-C while the GIL is released: PlannerOptions::cancel asks this between
-// restarts. On the thread that made the call (the only one allowed to touch
-// Python here) it takes the GIL and runs Python's signal handlers
-// (PyErr_CheckSignals; they only run on the main thread, so elsewhere this is
-// a flag that stays false); the exception they raise (KeyboardInterrupt) is
-// kept and raised again once the planner has stopped.
+// Ctrl-C while the GIL is released: PlannerOptions::cancel asks this before
+// each restart. On the thread that made the call, when that is Python's main
+// thread (the only one whose signal handlers run), it takes the GIL and runs
+// them (PyErr_CheckSignals); elsewhere it is a flag that stays false. The
+// exception a handler raises (KeyboardInterrupt) is kept and raised again
+// once the planner has stopped.
 class Interrupt {
  public:
-  Interrupt() : caller_(std::this_thread::get_id()) {}
+  // With the GIL held.
+  Interrupt() : caller_(std::this_thread::get_id()) {
+    const py::module_ threading = py::module_::import("threading");
+    main_ = threading.attr("current_thread")().is(threading.attr("main_thread")());
+  }
   Interrupt(const Interrupt&) = delete;
   Interrupt& operator=(const Interrupt&) = delete;
   ~Interrupt() {
@@ -103,7 +110,7 @@ class Interrupt {
   // Thread safe; the GIL must not be held.
   bool requested() {
     if (flag_.load()) return true;
-    if (std::this_thread::get_id() != caller_) return false;
+    if (!main_ || std::this_thread::get_id() != caller_) return false;
     py::gil_scoped_acquire gil;
     if (PyErr_CheckSignals() != 0) {
       PyErr_Fetch(&type_, &value_, &traceback_);
@@ -126,6 +133,7 @@ class Interrupt {
 
  private:
   const std::thread::id caller_;
+  bool main_ = false;  // the caller is Python's main thread
   std::atomic<bool> flag_{false};
   PyObject* type_ = nullptr;
   PyObject* value_ = nullptr;

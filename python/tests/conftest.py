@@ -2,14 +2,17 @@
 fields and tables, shared by the module and the command line), the scenes
 and the `cannula` executable (CANNULA_EXE, set by ctest)."""
 
+import atexit
 import os
 import pathlib
+import shutil
 import tempfile
 
 import pytest
 
 _cache = tempfile.mkdtemp(prefix="cannula-pytest-cache-")
 os.environ["CANNULA_FIELD_CACHE"] = _cache
+atexit.register(shutil.rmtree, _cache, True)
 
 SOURCE = pathlib.Path(os.environ.get("CANNULA_SOURCE_DIR",
                                      pathlib.Path(__file__).resolve().parents[2]))
