@@ -2,7 +2,8 @@
 build, python/CMakeLists.txt) for pip: see pyproject.toml and docs/python.md.
 
 Environment: CANNULA_CMAKE_BUILD_DIR, the CMake build folder to use (default
-build-pip in the source tree; an existing `build` is reused as it is);
+build-pip in the source tree; an existing folder, `build` say, is reused as
+it is, when it builds for the same interpreter);
 CANNULA_CMAKE_ARGS, extra arguments to CMake's configure step.
 """
 
@@ -24,14 +25,30 @@ class CMakeExtension(Extension):
 
 
 class CMakeBuild(build_ext):
+    @staticmethod
+    def _cached_python(build):
+        # the interpreter an existing build folder was configured for, or None
+        cache = build / "CMakeCache.txt"
+        if not cache.exists():
+            return None
+        for line in cache.read_text().splitlines():
+            if line.startswith("Python_EXECUTABLE:"):
+                return line.split("=", 1)[1]
+        return sys.executable
+
     def build_extension(self, ext):
         build = pathlib.Path(os.environ.get("CANNULA_CMAKE_BUILD_DIR", TOP / "build-pip"))
         if not build.is_absolute():
             build = TOP / build
-        configure = ["cmake", "-S", str(TOP), "-B", str(build), "-DCMAKE_BUILD_TYPE=Release",
-                     "-DCANNULA_BUILD_PYTHON=ON", f"-DPython_EXECUTABLE={sys.executable}"]
-        if not (build / "CMakeCache.txt").exists():
-            configure += ["-DCANNULA_BUILD_TESTS=OFF", "-DCANNULA_BUILD_BENCHMARKS=OFF"]
+        configure = ["cmake", "-S", str(TOP), "-B", str(build), "-DCANNULA_BUILD_PYTHON=ON"]
+        cached = self._cached_python(build)
+        if cached is None:  # a new build folder: the module only, for this Python
+            configure += ["-DCMAKE_BUILD_TYPE=Release", "-DCANNULA_BUILD_TESTS=OFF",
+                          "-DCANNULA_BUILD_BENCHMARKS=OFF", f"-DPython_EXECUTABLE={sys.executable}"]
+        elif os.path.realpath(cached) != os.path.realpath(sys.executable):
+            # never retarget someone's build folder (its tests run that Python)
+            raise RuntimeError(f"{build} builds for {cached}, not {sys.executable}: "
+                               "set CANNULA_CMAKE_BUILD_DIR to another folder")
         configure += shlex.split(os.environ.get("CANNULA_CMAKE_ARGS", ""))
         subprocess.run(configure, check=True)
         jobs = str(os.cpu_count() or 1)
