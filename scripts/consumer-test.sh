@@ -23,7 +23,8 @@ cmake --build "$work" -j "$(nproc)" >/dev/null
 "$work/plan_example" "$top/assets/example/example.json"
 "$prefix/bin/cannula" --version
 if grep -q '^CANNULA_BUILD_PYTHON:BOOL=ON' "$top/build/CMakeCache.txt"; then
-  python=$(sed -n 's/^Python_EXECUTABLE:FILEPATH=//p' "$top/build/CMakeCache.txt")
+  python=$(sed -n 's/^Python_EXECUTABLE:[A-Z]*=//p' "$top/build/CMakeCache.txt")
+  [ -n "$python" ] || { echo "consumer-test.sh: no Python_EXECUTABLE in build/CMakeCache.txt" >&2; exit 1; }
   site=$(find "$prefix/lib" -path '*/cannula/__init__.py' | head -1)
   [ -n "$site" ] || { echo "consumer-test.sh: the Python package was not installed" >&2; exit 1; }
   site=$(dirname "$(dirname "$site")")
