@@ -155,7 +155,8 @@ add_library(cannula_planner
   planner/validation.cpp
   planner/restart_schedule.cpp
   planner/tip_table.cpp
-  planner/planner.cpp)
+  planner/planner.cpp
+  planner/entry_space.cpp)
 add_library(cannula::planner ALIAS cannula_planner)
 target_link_libraries(cannula_planner PUBLIC cannula_geometry cannula_kinematics PRIVATE Threads::Threads)
 # SLSQP for the "sqp" method (planner/sqp_solver.cpp).
@@ -184,9 +185,10 @@ add_library(cannula_visual
   src/visual/tube_surface.cpp
   src/visual/plan_view.cpp
   src/visual/mesh_export.cpp
-  src/visual/figure.cpp)
+  src/visual/figure.cpp
+  src/visual/plan_page.cpp)
 add_library(cannula::visual ALIAS cannula_visual)
-target_link_libraries(cannula_visual PUBLIC cannula_io)
+target_link_libraries(cannula_visual PUBLIC cannula_io PRIVATE nlohmann_json::nlohmann_json)
 target_compile_options(cannula_visual PRIVATE ${CANNULA_WARNINGS})
 
 # --- evaluation: problems from scenes, batch, bench, reports, the paper's protocol
@@ -212,7 +214,8 @@ add_executable(cannula
   apps/generate_command.cpp
   apps/report_command.cpp
   apps/bench_command.cpp)
-target_link_libraries(cannula PRIVATE cannula_evaluation cannula_visual CLI11::CLI11 Threads::Threads)
+target_link_libraries(cannula PRIVATE cannula_evaluation cannula_visual CLI11::CLI11
+                                      nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_definitions(cannula PRIVATE CANNULA_VERSION="${PROJECT_VERSION}")
 target_compile_options(cannula PRIVATE ${CANNULA_WARNINGS})
 

@@ -70,6 +70,7 @@ cannula_add_test(test_planner
           planner/test_tip_table.cpp
           planner/test_physical_planning.cpp
           planner/test_lumen_plans.cpp
+          planner/test_free_entry.cpp
   LIBS cannula_evaluation)
 # The stopping rule's private header (planner/restart_schedule.h).
 target_include_directories(test_planner PRIVATE ${PROJECT_SOURCE_DIR}/planner)
@@ -121,6 +122,12 @@ cannula_add_test(test_cli_visual
   SOURCES apps/test_cli_visual.cpp
   LIBS cannula_io)
 add_dependencies(test_cli_visual cannula)
+# cannula view: the page's content, and headless Chromium's view of it
+# (screenshots decoded with zlib).
+cannula_add_test(test_cli_view
+  SOURCES apps/test_cli_view.cpp
+  LIBS cannula_io nlohmann_json::nlohmann_json ZLIB::ZLIB)
+add_dependencies(test_cli_view cannula)
 
 # Batch planning, reports, the paper's protocol and the sphere regression suite.
 cannula_add_test(test_batch
@@ -152,6 +159,15 @@ cannula_add_test(test_regression
   LIBS cannula_evaluation)
 target_compile_definitions(test_regression PRIVATE
   CANNULA_REGRESSION_DIR="${CMAKE_CURRENT_SOURCE_DIR}/regression")
+
+# cannula batch as a Slurm job array on a single-node Slurm started by the
+# test (tests/slurm/slurm_array_test.sh, scripts/batch.slurm): needs root and
+# Debian's slurmctld, slurmd, slurm-client and munge; skipped (exit 77)
+# without them or when the daemons cannot start.
+add_test(NAME Slurm.JobArrayShardsMergeAndResume
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm/slurm_array_test.sh $<TARGET_FILE:cannula>)
+set_tests_properties(Slurm.JobArrayShardsMergeAndResume PROPERTIES
+  SKIP_RETURN_CODE 77 TIMEOUT 400 LABELS slurm)
 
 # The layers stay a stack: every source's includes go down it (layering/).
 add_test(NAME Layering.IncludesGoDownTheStack
