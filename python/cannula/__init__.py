@@ -165,7 +165,10 @@ def batch(scenes, targets=None, threads=0, **planner_overrides):
     (n, 3) ``targets`` given. ``threads``: worker threads (0: one per
     core); the rows do not depend on it. Returns the rows (dicts with
     ``scene``, ``target_index`` and ``job``) in job order: scenes in the
-    order given, each scene's targets in order.
+    order given, each scene's targets in order. Like the command line's,
+    each row's ``planner`` records the method, seed, time limit and
+    max_restarts it was planned with, and which of the last three the call
+    overrode.
     """
     single = not isinstance(scenes, (list, tuple))
     scenes = [_scene(s) for s in ([scenes] if single else scenes)]
@@ -185,7 +188,7 @@ def batch(scenes, targets=None, threads=0, **planner_overrides):
         raise ValueError("threads: expected an integer >= 0")
     overridden = [s._overridden(planner_overrides) for s in scenes]
     rows = _cannula.batch([s._core for s in scenes], overridden, per_scene,
-                          [s.file for s in scenes], threads)
+                          [s.file for s in scenes], threads, list(planner_overrides))
     return [json.loads(r) for r in rows]
 
 

@@ -271,7 +271,8 @@ py::tuple plan(const std::shared_ptr<Scene>& scene, const py::handle& target_val
 std::vector<std::string> batch(const std::vector<std::shared_ptr<Scene>>& scenes,
                                const std::vector<std::optional<std::string>>& overridden,
                                const std::vector<std::vector<Eigen::Vector3d>>& targets,
-                               const std::vector<std::string>& names, unsigned threads) {
+                               const std::vector<std::string>& names, unsigned threads,
+                               const std::vector<std::string>& override_keys) {
   if (overridden.size() != scenes.size() || targets.size() != scenes.size() ||
       names.size() != scenes.size())
     throw py::value_error("batch: one override, target list and name per scene");
@@ -288,11 +289,23 @@ std::vector<std::string> batch(const std::vector<std::shared_ptr<Scene>>& scenes
     py::gil_scoped_release release;
     std::vector<Planned> planned;
     std::vector<std::unique_ptr<planner::Planner>> planners;
+    std::vector<std::string> flags;  // each scene's "planner" record, as `cannula batch` writes it
     for (std::size_t s = 0; s < scenes.size(); ++s) {
       planned.push_back(plannedFor(*scenes[s], overridden[s]));
       planned.back().options.cancel = interrupt.hook();
       planners.push_back(std::make_unique<planner::Planner>(
           planned.back().problem->plannerWith(planned.back().options)));
+      const planner::PlannerOptions& o = planned.back().options;
+      io::PlannerFlags f;
+      f.method = planner::methodName(o.method);
+      f.seed = o.seed;
+      f.time_limit = o.time_limit;
+      f.max_restarts = o.max_restarts;
+      // the overrides the command line has too, in its order
+      for (const char* key : {"seed", "time_limit", "max_restarts"})
+        if (std::find(override_keys.begin(), override_keys.end(), key) != override_keys.end())
+          f.overrides.push_back(key);
+      flags.push_back(io::plannerFlagsJson(f));
     }
     if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
     threads = static_cast<unsigned>(
@@ -309,7 +322,8 @@ std::vector<std::string> batch(const std::vector<std::shared_ptr<Scene>>& scenes
           const Job& job = jobs[i];
           const planner::PlanResult result =
               planners[job.scene]->plan(targets[job.scene][job.target_index]);
-          rows[i] = io::batchRowJson(result, names[job.scene], job.target_index, job.job);
+          rows[i] = io::batchRowJson(result, names[job.scene], job.target_index, job.job,
+                                     flags[job.scene]);
         } catch (...) {
           const std::lock_guard<std::mutex> lock(mutex);
           if (!failure) failure = std::current_exception();
@@ -417,7 +431,7 @@ PYBIND11_MODULE(_cannula, m) {
 
   m.def("plan", &plan, py::arg("scene"), py::arg("target"), py::arg("overridden"));
   m.def("batch", &batch, py::arg("scenes"), py::arg("overridden"), py::arg("targets"),
-        py::arg("names"), py::arg("threads"));
+        py::arg("names"), py::arg("threads"), py::arg("override_keys"));
   m.def(
       "paper_scenes",
       [](std::uint64_t seed, int environments, int targets, const std::string& model) {
