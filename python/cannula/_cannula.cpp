@@ -34,6 +34,7 @@
 #include "cannula/io/results.h"
 #include "cannula/io/scene.h"
 #include "cannula/kinematics/kinematic_model.h"
+#include "cannula/planner/entry_space.h"
 #include "cannula/planner/options.h"
 #include "cannula/planner/planner.h"
 
@@ -252,8 +253,13 @@ py::tuple plan(const std::shared_ptr<Scene>& scene, const py::handle& target_val
     try {
       const planner::PlanResult result = planner.plan(target);
       json = io::planToJson(result, scene->scene().file);
-      if (result.hasAttempt())
-        backbone = backbonePoints(planned.problem->model, result.q, planned.options.spacing);
+      if (result.hasAttempt()) {
+        // a free entry (CONTRACT section 7): the model at the entry the plan chose
+        const std::unique_ptr<kinematics::KinematicModel> moved =
+            planner::modelAtPlanEntry(planned.problem->model, planned.options.entry.get(), result);
+        backbone = backbonePoints(moved ? *moved : planned.problem->model, result.q,
+                                  planned.options.spacing);
+      }
     } catch (const planner::Cancelled&) {
       cancelled = true;
     }

@@ -108,3 +108,15 @@ def test_scene_from_dict_with_numpy_values(example_path):
     a, _ = cannula.plan(scene, seed=2)
     b, _ = cannula.plan(str(example_path), seed=2)
     assert without_timing(a) == without_timing(b)
+
+
+def test_free_entry_plan_equals_cli_and_starts_at_its_entry(cannula_exe):
+    # CONTRACT section 7: the planner chooses the entry; the backbone starts there
+    from conftest import SOURCE
+    wall = SOURCE / "assets" / "free_entry" / "wall.json"
+    mine, backbone = cannula.plan(str(wall), seed=2)
+    theirs = cli_plan(cannula_exe, wall, "--seed", "2")
+    assert without_timing(mine) == without_timing(theirs)
+    assert "start" in mine
+    np.testing.assert_allclose(backbone[0], mine["start"]["position"], atol=1e-9)
+    np.testing.assert_allclose(backbone[-1], mine["tip"], atol=1e-9)
