@@ -171,6 +171,12 @@ int runPlan(const PlanArgs& args) {
   }
   if (args.time_limit >= 0) options.time_limit = args.time_limit;
   if (args.max_restarts >= 0) options.max_restarts = args.max_restarts;
+  if (status.on())
+    options.on_restart = [&status, method = std::string(planner::methodName(options.method))](
+                             int restart, int planned) {
+      status.show("planning (" + method + " method): restart " + std::to_string(restart + 1) +
+                  " of " + std::to_string(planned));
+    };
   const planner::Planner planner = problem->plannerWith(options);
   status.show("planning");
   const planner::PlanResult plan = planner.plan(target);

@@ -375,6 +375,7 @@ std::vector<Slot> runRestarts(const Search& search, detail::RestartSchedule& sch
         r = next++;
         if (static_cast<std::size_t>(r) >= slots.size())
           slots.resize(static_cast<std::size_t>(r) + 1);
+        if (search.options.on_restart) search.options.on_restart(r, schedule.end());
       }
       try {
         Slot slot = runRestart(search, r);

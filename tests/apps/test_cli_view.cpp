@@ -218,7 +218,9 @@ TEST_F(CliView, DecimatesObstaclesToTheBudget) {
   EXPECT_GT(drawn, 10000u);
   // The six spheres (1224 triangles each) fit an equal share: drawn whole.
   for (const auto& o : data["obstacles"])
-    if (o["name"] != "fine box") EXPECT_EQ(o["mesh"]["triangles"], 1224) << o["name"];
+    if (o["name"] != "fine box") {
+      EXPECT_EQ(o["mesh"]["triangles"], 1224) << o["name"];
+    }
   ASSERT_EQ(data["notes"].size(), 1u);
   EXPECT_NE(data["notes"][0].get<std::string>().find("budget 12000"), std::string::npos);
 }

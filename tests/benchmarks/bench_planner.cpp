@@ -254,7 +254,7 @@ BENCHMARK(BM_ValidateNearMesh)
 void kinematicsBenchmark(benchmark::State& state, bool jacobian) {
   const auto problem =
       evaluation::loadProblem(std::string(CANNULA_ASSETS_DIR) + "/example/nitinol-bending.json",
-                              evaluation::ProblemOptions{false, "", false, 0, false});
+                              evaluation::ProblemOptions{false, "", false, 0, false, {}});
   const kinematics::KinematicModel& model = problem->model;
   std::mt19937_64 rng(3);
   std::vector<Eigen::VectorXd> qs;
@@ -288,7 +288,7 @@ void BM_CosseratBackbone(benchmark::State& state) {
   // The same tubes as the cosserat model: one shooting solve and its arcs.
   const auto problem =
       evaluation::loadProblem(std::string(CANNULA_ASSETS_DIR) + "/example/nitinol-bending.json",
-                              evaluation::ProblemOptions{false, "", false, 0, false});
+                              evaluation::ProblemOptions{false, "", false, 0, false, {}});
   const kinematics::CosseratModel model(problem->scene.physical_tubes, problem->scene.base);
   std::mt19937_64 rng(3);
   std::vector<Eigen::VectorXd> qs;

@@ -179,5 +179,29 @@ TEST(Planner, CancelIsAskedBeforeEachRestartAndStopsThePlan) {
   EXPECT_EQ(asked, 3);
 }
 
+TEST(Planner, OnRestartTellsEachRestartAndChangesNothing) {
+  const auto problem = loadPaperExample();
+  const Eigen::Vector3d target = *problem->scene.target;
+  const PlanResult plain = problem->planner.plan(target);
+  PlannerOptions options = problem->planner.options();
+  std::vector<std::pair<int, int>> told;
+  options.on_restart = [&told](int restart, int planned) { told.emplace_back(restart, planned); };
+  const PlanResult same = problem->plannerWith(options).plan(target);
+  EXPECT_EQ(same.q, plain.q);  // bit for bit
+  EXPECT_EQ(same.cost, plain.cost);
+  ASSERT_EQ(told.size(), static_cast<std::size_t>(same.restarts));
+  for (std::size_t k = 0; k < told.size(); ++k) {
+    EXPECT_EQ(told[k].first, static_cast<int>(k));
+    EXPECT_GE(told[k].second, options.restarts);
+  }
+  // An unreachable target runs past the minimum (sqp: up to 100 restarts;
+  // the paper method runs exactly `restarts`): the count planned grows.
+  told.clear();
+  options.method = Method::kSqp;
+  const PlanResult failed = problem->plannerWith(options).plan({10, 10, -30});
+  ASSERT_EQ(told.size(), static_cast<std::size_t>(failed.restarts));
+  EXPECT_GT(told.back().second, options.restarts);
+}
+
 }  // namespace
 }  // namespace cannula::planner

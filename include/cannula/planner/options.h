@@ -87,6 +87,14 @@ struct PlannerOptions {
   /// cannot change a result.
   std::function<bool()> cancel;
 
+  /// Told as each restart starts: its index (from 0) and how many restarts
+  /// the plan runs as far as known then (the minimum `restarts`, more once
+  /// they find no valid plan; the cap is max_restarts). Called from the
+  /// threads running restarts, one call at a time under the planner's lock:
+  /// it must be quick (the command line's status line). Empty (the default):
+  /// never called, so it cannot change a result.
+  std::function<void(int restart, int planned)> on_restart;
+
   // --- Restarts ---
   /// Restarts every target gets (the paper's 10): the minimum.
   int restarts = 10;
