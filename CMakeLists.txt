@@ -167,6 +167,7 @@ target_compile_options(cannula_visual PRIVATE ${CANNULA_WARNINGS})
 add_library(cannula_evaluation
   src/evaluation/problem.cpp
   src/evaluation/batch.cpp
+  src/evaluation/entry_map.cpp
   src/evaluation/bench.cpp
   src/evaluation/report.cpp
   src/evaluation/statistics.cpp
@@ -183,6 +184,8 @@ add_executable(cannula
   apps/plan_command.cpp
   apps/visual_commands.cpp
   apps/batch_command.cpp
+  apps/entries_command.cpp
+  apps/progress.cpp
   apps/generate_command.cpp
   apps/report_command.cpp
   apps/bench_command.cpp)

@@ -1,13 +1,12 @@
 #include <unistd.h>
 
-#include <cmath>
-#include <cstdio>
 #include <iostream>
 #include <thread>
 
 #include "cannula/core/error.h"
 #include "cannula/evaluation/batch.h"
 #include "commands.h"
+#include "progress.h"
 
 namespace cannula::app {
 
@@ -25,51 +24,6 @@ struct BatchArgs {
   bool resume = false;
   bool quiet = false;
   bool no_field_cache = false;
-};
-
-std::string duration(double s) {
-  if (!std::isfinite(s) || s < 0) return "--";
-  const long t = std::lround(s);
-  char buf[32];
-  if (t >= 3600)
-    std::snprintf(buf, sizeof buf, "%ldh%02ldm", t / 3600, (t / 60) % 60);
-  else if (t >= 60)
-    std::snprintf(buf, sizeof buf, "%ldm%02lds", t / 60, t % 60);
-  else
-    std::snprintf(buf, sizeof buf, "%lds", t);
-  return buf;
-}
-
-// Progress on stderr: a redrawn bar on a terminal, a plain line every
-// kLineInterval seconds otherwise (logs, Slurm output files).
-class ProgressPrinter {
- public:
-  explicit ProgressPrinter(bool terminal) : terminal_(terminal) {}
-
-  void operator()(const evaluation::BatchProgress& p) {
-    const bool last = p.done == p.total;
-    if (!last && p.elapsed_s - shown_ < (terminal_ ? 0.2 : kLineInterval)) return;
-    shown_ = p.elapsed_s;
-    const double rate = p.elapsed_s > 0 ? p.done / p.elapsed_s : 0.0;
-    const double eta = rate > 0 ? (p.total - p.done) / rate : NAN;
-    const double fraction = p.total > 0 ? double(p.done) / p.total : 1.0;
-    char text[160];
-    std::snprintf(text, sizeof text, "%zu/%zu targets (%.0f%%), %zu failed, %.2f targets/s, ETA %s",
-                  p.done, p.total, 100.0 * fraction, p.failed, rate, duration(eta).c_str());
-    if (terminal_) {
-      constexpr int kWidth = 30;
-      const int filled = static_cast<int>(fraction * kWidth);
-      std::cerr << "\r[" << std::string(filled, '#') << std::string(kWidth - filled, '.') << "] "
-                << text << "\033[K" << (last ? "\n" : "") << std::flush;
-    } else {
-      std::cerr << "cannula batch: " << text << "\n" << std::flush;
-    }
-  }
-
- private:
-  static constexpr double kLineInterval = 10.0;
-  bool terminal_;
-  double shown_ = -1e9;
 };
 
 int runBatchCommand(const BatchArgs& args) {

@@ -19,6 +19,7 @@ void addExportCommand(CLI::App& app, Run& run);
 void addRenderCommand(CLI::App& app, Run& run);
 void addViewCommand(CLI::App& app, Run& run);
 void addBatchCommand(CLI::App& app, Run& run);
+void addEntriesCommand(CLI::App& app, Run& run);
 void addGenerateCommand(CLI::App& app, Run& run);
 void addReportCommand(CLI::App& app, Run& run);
 void addBenchCommand(CLI::App& app, Run& run);

@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   cannula::app::addRenderCommand(app, run);
   cannula::app::addViewCommand(app, run);
   cannula::app::addBatchCommand(app, run);
+  cannula::app::addEntriesCommand(app, run);
   cannula::app::addGenerateCommand(app, run);
   cannula::app::addReportCommand(app, run);
   cannula::app::addBenchCommand(app, run);

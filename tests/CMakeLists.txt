@@ -154,6 +154,10 @@ cannula_add_test(test_cli_batch
   SOURCES apps/test_cli_batch.cpp
   LIBS cannula_io nlohmann_json::nlohmann_json)
 add_dependencies(test_cli_batch cannula)
+cannula_add_test(test_cli_entries
+  SOURCES apps/test_cli_entries.cpp
+  LIBS cannula_evaluation nlohmann_json::nlohmann_json assimp::assimp EXPAT::EXPAT)
+add_dependencies(test_cli_entries cannula)
 cannula_add_test(test_regression
   SOURCES regression/test_regression.cpp
   LIBS cannula_evaluation)

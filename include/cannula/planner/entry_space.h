@@ -58,6 +58,8 @@ class EntrySpace {
   bool free() const { return region_.has_value() || cone_ > 0.0; }
   const EntryPose& nominal() const { return nominal_; }
   const std::optional<EntryRegion>& region() const { return region_; }
+  /// start.reference, if the scene gives one.
+  const std::optional<Eigen::Vector3d>& reference() const { return reference_; }
   double cone() const { return cone_; }  ///< radians
 
   /// Restart `restart`'s pose under `seed`: restart 0 the nominal pose; the
