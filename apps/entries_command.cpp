@@ -97,7 +97,8 @@ void addEntriesCommand(CLI::App& app, Run& run) {
                   "Restarts per candidate, replacing planner.restarts")
       ->check(CLI::Range(1, 1000000));
   cmd->add_option("--max-restarts", args->max_restarts,
-                  "Most restarts per candidate, replacing planner.max_restarts")
+                  "Most restarts per candidate when the first --restarts find no valid plan "
+                  "(default: --restarts, no escalation; 0: 100)")
       ->check(CLI::Range(0, 1000000));
   cmd->add_flag("--resume", args->resume,
                 "Keep the rows of MAP.jsonl and MAP.jsonl.partial and plan only the missing "

@@ -570,11 +570,11 @@ std::string entryMapSvg(const EntrySpace& space, const EntryMapRun& run,
       << "\"/>\n";
   o << "</linearGradient></defs>\n";
   o << "<text x=\"" << lx << "\" y=\"" << ly << "\">cost (low = good)</text>\n";
-  o << "<rect x=\"" << lx << "\" y=\"" << ly + 10 << "\" width=\"22\" height=\"" << lh
+  o << "<rect x=\"" << lx << "\" y=\"" << ly + 20 << "\" width=\"22\" height=\"" << lh
     << "\" fill=\"url(#costscale)\" stroke=\"#888\"/>\n";
   for (int k = 0; k <= 4; ++k) {
     const double c = range.any ? range.lo + (range.hi - range.lo) * k / 4.0 : NAN;
-    o << "<text x=\"" << lx + 28 << "\" y=\"" << fixed(ly + 10 + lh - lh * k / 4.0 + 4, 2) << "\">"
+    o << "<text x=\"" << lx + 28 << "\" y=\"" << fixed(ly + 20 + lh - lh * k / 4.0 + 4, 2) << "\">"
       << (range.any ? fixed(c, 3) : std::string("--")) << "</text>\n";
   }
   const double fy = ly + lh + 50;
@@ -626,8 +626,10 @@ EntryMapSummary runEntryMap(const Problem& problem, const EntryMapOptions& optio
   PlannerOptions base = problem.planner.options();
   if (options.time_limit) base.time_limit = *options.time_limit;
   if (options.seed) base.seed = *options.seed;
-  if (options.max_restarts) base.max_restarts = *options.max_restarts;
   if (options.restarts) base.restarts = *options.restarts;
+  // No escalation by default: every candidate gets the same budget (a
+  // failing one would otherwise run up to 100 restarts).
+  base.max_restarts = options.max_restarts ? *options.max_restarts : base.restarts;
   const EntryMapRun run{scene.file, options.target, options.candidates, base.seed};
   const std::vector<Eigen::Vector3d> candidates =
       entryCandidates(*space, base.seed, options.candidates);

@@ -73,8 +73,10 @@ struct EntryMapOptions {
   bool resume = false;
   std::optional<double> time_limit;   ///< replaces planner.time_limit
   std::optional<std::uint64_t> seed;  ///< replaces planner.seed
-  std::optional<int> max_restarts;    ///< replaces planner.max_restarts
-  std::optional<int> restarts;        ///< replaces planner.restarts
+  /// Replaces planner.max_restarts; default: planner.restarts (no escalation,
+  /// every candidate the same budget).
+  std::optional<int> max_restarts;
+  std::optional<int> restarts;  ///< replaces planner.restarts
 };
 
 struct EntryMapSummary {
