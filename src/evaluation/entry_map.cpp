@@ -187,18 +187,23 @@ constexpr Rgb kFailureGrey{150, 150, 150};
 
 struct CostRange {
   double lo = 0.0, hi = 1.0;
-  bool any = false;
+  bool any = false, clipped = false;
   double t(double c) const { return hi > lo ? (c - lo) / (hi - lo) : 0.0; }
 };
+// The colour scale runs from the lowest success cost to the 95th percentile
+// (a few outliers would otherwise paint every other candidate the same);
+// costs above it take the top colour (`clipped`).
 CostRange costRange(const std::vector<EntryMapRow>& rows) {
   CostRange r;
-  for (const EntryMapRow& row : rows) {
-    if (!row.success || !std::isfinite(row.cost)) continue;
-    if (!r.any) r.lo = r.hi = row.cost;
-    r.lo = std::min(r.lo, row.cost);
-    r.hi = std::max(r.hi, row.cost);
-    r.any = true;
-  }
+  std::vector<double> costs;
+  for (const EntryMapRow& row : rows)
+    if (row.success && std::isfinite(row.cost)) costs.push_back(row.cost);
+  if (costs.empty()) return r;
+  std::sort(costs.begin(), costs.end());
+  r.any = true;
+  r.lo = costs.front();
+  r.hi = costs[static_cast<std::size_t>(std::floor(0.95 * static_cast<double>(costs.size() - 1)))];
+  r.clipped = r.hi < costs.back();
   return r;
 }
 
@@ -529,7 +534,7 @@ std::string entryMapSvg(const EntrySpace& space, const EntryMapRun& run,
       << "\" r=\"" << fixed(g.radius / (hi.x() - lo.x()) * kSide, 2)
       << "\" fill=\"none\" stroke=\"#555\" stroke-dasharray=\"6 4\"/>\n";
   }
-  const double dot = std::clamp(220.0 / std::sqrt(std::max<double>(rows.size(), 1.0)), 2.5, 9.0);
+  const double dot = std::clamp(120.0 / std::sqrt(std::max<double>(rows.size(), 1.0)), 2.5, 9.0);
   o << "<g id=\"failures\" stroke=\"#999\" stroke-width=\"1.4\">\n";
   for (std::size_t i = 0; i < rows.size(); ++i) {
     if (rows[i].success) continue;
@@ -575,7 +580,8 @@ std::string entryMapSvg(const EntrySpace& space, const EntryMapRun& run,
   for (int k = 0; k <= 4; ++k) {
     const double c = range.any ? range.lo + (range.hi - range.lo) * k / 4.0 : NAN;
     o << "<text x=\"" << lx + 28 << "\" y=\"" << fixed(ly + 20 + lh - lh * k / 4.0 + 4, 2) << "\">"
-      << (range.any ? fixed(c, 3) : std::string("--")) << "</text>\n";
+      << (range.any ? (k == 4 && range.clipped ? "&#8805; " : "") + fixed(c, 3) : std::string("--"))
+      << "</text>\n";
   }
   const double fy = ly + lh + 50;
   o << "<path d=\"M" << lx + 5 << " " << fy - 5 << "L" << lx + 15 << " " << fy + 5 << "M" << lx + 5
