@@ -70,7 +70,7 @@ TEST_F(CliEntries, RowsAreTheSameForAnyThreadCountAndSuccessesAreValid) {
   // Every success is a valid plan at its own entry.
   auto problem = cannula::evaluation::loadProblem(kWall);
   const auto& space = *problem->scene.planner.entry;
-  std::size_t checked = 0;
+  std::size_t checked = 0, invalid_at_nominal = 0;
   for (const json& row : one) {
     if (row["status"] != "success") continue;
     const Eigen::Vector3d p(row["position"][0], row["position"][1], row["position"][2]);
@@ -88,10 +88,16 @@ TEST_F(CliEntries, RowsAreTheSameForAnyThreadCountAndSuccessesAreValid) {
     const auto report =
         cannula::planner::validate(*moved, problem->obstacles, q, Eigen::Vector3d(15, 0, 40), v);
     EXPECT_TRUE(report.valid) << report.reason;
-    // The same model at the nominal entry would be another plan: the entry matters.
+    // The same tubes from the nominal entry do not reach: the entry matters.
+    cannula::planner::ValidationOptions nominal = v;
+    nominal.entry = nullptr;
+    invalid_at_nominal += !cannula::planner::validate(problem->model, problem->obstacles, q,
+                                                      Eigen::Vector3d(15, 0, 40), nominal)
+                               .valid;
     ++checked;
   }
   EXPECT_EQ(checked, successes);
+  EXPECT_EQ(invalid_at_nominal, successes);
 
   // The SVG parses, has one mark per candidate and rings the cheapest success.
   const std::string svg = cannula::test::readText(dir_.file("one.svg"));
