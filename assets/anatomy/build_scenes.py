@@ -50,6 +50,11 @@ TUBES = [
 CLEARANCE = 0.5  # mm, beyond each tube's radius
 PLANNER = {"tolerance": 1.0, "spacing": 2.0, "restarts": 10, "seed": 1}
 
+# Free-entry variants (CONTRACT section 7): disc radii (mm) and direction
+# cones (degrees) of the entry regions.
+BRAIN_DISC_MM, BRAIN_CONE_DEG = 10.0, 20.0
+SKULL_DISC_MM, SKULL_CONE_DEG = 4.0, 15.0
+
 
 def log(msg):
     print("anatomy: " + msg, flush=True)
@@ -241,6 +246,22 @@ def scene_json(name, start, obstacles, targets):
     }
 
 
+def free_entry_variant(scene, region, cone_deg):
+    """A copy of `scene` whose entry the planner may choose (CONTRACT section
+    7): `region` for the entry point, `cone_deg` for the direction; the
+    nominal pose stays the fixed scene's, inside the region."""
+    free = json.loads(json.dumps(scene))
+    free["name"] = scene["name"] + "-free-entry"
+    free["start"]["region"] = region
+    free["start"]["direction_cone"] = cone_deg
+    return free
+
+
+def disc_region(center, normal, radius):
+    return {"type": "disc", "center": [round(float(c), 3) for c in center],
+            "normal": [round(float(c), 6) for c in normal], "radius": radius}
+
+
 def write_json(path, obj):
     """Indented JSON with every array of numbers on one line; atomic."""
     text = json.dumps(obj, indent=2)
@@ -375,8 +396,17 @@ def build_brain(out, scenes_dir, summary):
     startj = {"position": [round(float(c), 3) for c in start],
               "direction": [round(float(c), 6) for c in direction],
               "reference": [1.0, 0.0, 0.0]}
-    write_json(os.path.join(scenes_dir, "brain-deep-targets.json"),
-               scene_json("brain-deep-targets", startj, obstacles, targets))
+    brain_scene = scene_json("brain-deep-targets", startj, obstacles, targets)
+    write_json(os.path.join(scenes_dir, "brain-deep-targets.json"), brain_scene)
+
+    # Free entry: a burr-hole region around the same Kocher's-point entry, a
+    # disc of radius BRAIN_DISC_MM in the plane normal to the nominal
+    # direction (the burr hole a surgeon may place anywhere over the right
+    # frontal area), insertion within BRAIN_CONE_DEG of the nominal direction.
+    region = disc_region(start, direction, BRAIN_DISC_MM)
+    write_json(os.path.join(scenes_dir, "brain-deep-targets-free-entry.json"),
+               free_entry_variant(brain_scene, region, BRAIN_CONE_DEG))
+    summary["brain-deep-targets-free-entry"] = {"region": region, "direction_cone": BRAIN_CONE_DEG}
 
     # The same structures as labelmaps: the atlases' labels read by cannula
     # itself (through ITK) from the package's files, each voxel a 1 mm box in
@@ -553,8 +583,19 @@ def build_skull(out, scenes_dir, summary):
     startj = {"position": [round(float(c), 3) for c in start],
               "direction": [round(float(c), 6) for c in direction],
               "reference": [1.0, 0.0, 0.0]}
-    write_json(os.path.join(scenes_dir, "skull-ct.json"),
-               scene_json("skull-ct", startj, obstacles, targets))
+    skull_scene = scene_json("skull-ct", startj, obstacles, targets)
+    write_json(os.path.join(scenes_dir, "skull-ct.json"), skull_scene)
+
+    # Free entry: a disc over the burr hole (not a patch of the skull's outer
+    # surface: the skull is the obstacle, and an entry on bone is inside its
+    # clearance; the tube can only pass through the hole). Centre the nominal
+    # entry on the skin, normal the hole's axis, radius SKULL_DISC_MM (the
+    # hole's radius is 7 mm, the outer tube's 1 mm plus 0.5 mm clearance),
+    # insertion within SKULL_CONE_DEG of the axis.
+    region = disc_region(start, direction, SKULL_DISC_MM)
+    write_json(os.path.join(scenes_dir, "skull-ct-free-entry.json"),
+               free_entry_variant(skull_scene, region, SKULL_CONE_DEG))
+    summary["skull-ct-free-entry"] = {"region": region, "direction_cone": SKULL_CONE_DEG}
 
 
 def main():
