@@ -4,17 +4,22 @@
 // wrote to generated/summary.json).
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "cannula/evaluation/problem.h"
 #include "cannula/geometry/complement_obstacle.h"
 #include "cannula/geometry/loader.h"
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/io/scene.h"
+#include "cannula/planner/entry_space.h"
+#include "cannula/planner/validation.h"
 
 namespace cannula {
 namespace {
@@ -162,6 +167,119 @@ TEST(AnatomyScenes, GeneratedObstaclesAgreeWithTheirSourceMasks) {
         EXPECT_GT(obstacles[0].signedDistance(vec(p)), 5.0) << p;
       EXPECT_GE(summary.at("skull.stl").at("triangles").get<int>(), 100000);
     }
+  }
+}
+
+// Free-entry variants (CONTRACT section 7, issue 15): the fixed scene's
+// robot, obstacles and targets, with a disc the entry may lie in and a cone
+// around the nominal direction.
+struct FreeCase {
+  std::string fixed, free;
+};
+
+const std::vector<FreeCase>& freeCases() {
+  static const std::vector<FreeCase> cases = {
+      {"skull-ct.json", "skull-ct-free-entry.json"},
+      {"brain-deep-targets.json", "brain-deep-targets-free-entry.json"},
+  };
+  return cases;
+}
+
+nlohmann::json readJson(const std::string& path) {
+  std::ifstream in(path);
+  return nlohmann::json::parse(in);
+}
+
+TEST(AnatomyScenes, FreeEntryVariantsMatchTheirFixedScenes) {
+  for (const FreeCase& c : freeCases()) {
+    SCOPED_TRACE(c.free);
+    const io::Scene fixed = io::loadScene(kAnatomyDir + "/" + c.fixed);
+    const io::Scene free = io::loadScene(kAnatomyDir + "/" + c.free);
+    EXPECT_EQ(fixed.planner.entry, nullptr);
+    ASSERT_NE(free.planner.entry, nullptr);
+    EXPECT_EQ(free.targets, fixed.targets);
+    EXPECT_EQ(free.base.p_WB, fixed.base.p_WB);
+    EXPECT_EQ(free.base.R_WB, fixed.base.R_WB);
+    ASSERT_EQ(free.obstacles.size(), fixed.obstacles.size());
+    for (std::size_t i = 0; i < free.obstacles.size(); ++i)
+      EXPECT_EQ(free.obstacles[i].path(), fixed.obstacles[i].path());
+    const nlohmann::json start = readJson(kAnatomyDir + "/" + c.free).at("start");
+    EXPECT_EQ(start.at("region").at("type"), "disc");
+    EXPECT_GT(start.at("region").at("radius").get<double>(), 0.0);
+    EXPECT_GT(start.at("direction_cone").get<double>(), 0.0);
+  }
+}
+
+// Each variant's targets planned with the default method, and the fixed
+// scene's too: every success re-validated at the pose it reports (region
+// and cone checked from the scene file's numbers, not the planner's
+// EntrySpace, then CONTRACT section 2 on the model moved there), and the
+// free entry reaches at least as many targets as the fixed one.
+TEST(AnatomyScenes, FreeEntryPlansAreValidAndReachAtLeastTheFixedTargets) {
+  for (const FreeCase& c : freeCases()) {
+    SCOPED_TRACE(c.free);
+    io::Scene free_scene = io::loadScene(kAnatomyDir + "/" + c.free);
+    const std::string missing = missingGenerated(free_scene);
+    if (!missing.empty()) {
+      if (std::getenv("CANNULA_REQUIRE_ANATOMY") != nullptr)
+        FAIL() << missing << " is missing although CANNULA_REQUIRE_ANATOMY is set";
+      GTEST_SKIP() << missing << " is missing: run assets/anatomy/build.sh";
+    }
+    const nlohmann::json start = readJson(kAnatomyDir + "/" + c.free).at("start");
+    const nlohmann::json& region = start.at("region");
+    const Eigen::Vector3d centre = vec(region.at("center"));
+    const Eigen::Vector3d normal = vec(region.at("normal")).normalized();
+    const double radius = region.at("radius").get<double>();
+    const Eigen::Vector3d nominal_dir = vec(start.at("direction")).normalized();
+    const double cone = start.at("direction_cone").get<double>() * M_PI / 180.0;
+
+    evaluation::ProblemOptions options;
+    options.field_cache = false;
+    io::Scene fixed_scene = io::loadScene(kAnatomyDir + "/" + c.fixed);
+    fixed_scene.planner.threads = 1;
+    free_scene.planner.threads = 1;
+    const evaluation::Problem fixed(std::move(fixed_scene), options);
+    const evaluation::Problem free(std::move(free_scene), options);
+    const planner::EntrySpace* entry = free.scene.planner.entry.get();
+    ASSERT_NE(entry, nullptr);
+    std::size_t fixed_ok = 0, free_ok = 0;
+    for (const Eigen::Vector3d& target : free.scene.targets) {
+      SCOPED_TRACE(target.transpose());
+      const planner::PlanResult f = fixed.planner.plan(target);
+      if (f.success()) {
+        ++fixed_ok;
+        planner::ValidationOptions v;
+        v.tolerance = fixed.scene.planner.tolerance;
+        v.clearance = fixed.scene.clearance;
+        EXPECT_TRUE(planner::validate(fixed.model, fixed.obstacles, f.q, target, v).valid);
+      }
+      const planner::PlanResult p = free.planner.plan(target);
+      if (!p.success()) continue;
+      ++free_ok;
+      ASSERT_TRUE(p.start_position && p.start_direction);
+      const Eigen::Vector3d off = *p.start_position - centre;
+      const double height = off.dot(normal);
+      EXPECT_LE(std::abs(height), 1e-6);
+      EXPECT_LE((off - height * normal).norm(), radius + 1e-6);
+      EXPECT_NEAR(p.start_direction->norm(), 1.0, 1e-9);
+      EXPECT_LE(std::acos(std::min(1.0, p.start_direction->normalized().dot(nominal_dir))),
+                cone + 1e-6);
+      const auto moved = planner::modelAtPlanEntry(free.model, entry, p);
+      ASSERT_NE(moved, nullptr);
+      EXPECT_NEAR((moved->base().p_WB - *p.start_position).norm(), 0.0, 1e-9);
+      planner::ValidationOptions v;
+      v.tolerance = free.scene.planner.tolerance;
+      v.clearance = free.scene.clearance;
+      v.entry = entry;
+      const planner::ValidationReport report =
+          planner::validate(*moved, free.obstacles, p.q, target, v);
+      EXPECT_TRUE(report.valid) << report.reason;
+      EXPECT_NEAR(report.tip_error, p.tip_error, 1e-9);
+    }
+    EXPECT_GE(free_ok, fixed_ok);
+    EXPECT_GT(free_ok, 0u);
+    std::cout << c.free << ": free entry " << free_ok << " / " << free.scene.targets.size()
+              << ", fixed " << fixed_ok << "\n";
   }
 }
 
