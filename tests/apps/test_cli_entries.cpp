@@ -132,6 +132,66 @@ TEST_F(CliEntries, RowsAreTheSameForAnyThreadCountAndSuccessesAreValid) {
   EXPECT_GT(coloured, 0u);
 }
 
+// The other region types: a ball, a point list and a mesh patch (a flat
+// 40 mm square of 128 triangles around the nominal entry) each give a row
+// per candidate inside their region, a chart that parses and a coloured PLY.
+TEST_F(CliEntries, EveryRegionTypeGivesRowsInsideItAndBothPictures) {
+  std::string stl = "solid patch\n";
+  for (int i = 0; i < 8; ++i)
+    for (int j = 0; j < 8; ++j) {
+      const double x = -20 + 5.0 * i, y = -20 + 5.0 * j;
+      const auto v = [](double a, double b) {
+        return "vertex " + std::to_string(a) + " " + std::to_string(b) + " 0\n";
+      };
+      stl += "facet normal 0 0 1\nouter loop\n" + v(x, y) + v(x + 5, y) + v(x + 5, y + 5) +
+             "endloop\nendfacet\n";
+      stl += "facet normal 0 0 1\nouter loop\n" + v(x, y) + v(x + 5, y + 5) + v(x, y + 5) +
+             "endloop\nendfacet\n";
+    }
+  dir_.write("patch.stl", stl + "endsolid patch\n");
+  json points = json::array();
+  for (double x : {-18.0, -9.0, 0.0, 9.0, 18.0})
+    for (double y : {-9.0, 0.0, 9.0}) points.push_back({x, y, 0.0});
+  const std::vector<std::pair<std::string, json>> regions = {
+      {"sphere", {{"type", "sphere"}, {"center", {0, 0, 0}}, {"radius", 20}}},
+      {"points", {{"type", "points"}, {"points", points}}},
+      {"mesh", {{"type", "mesh"}, {"file", "patch.stl"}, {"units", "mm"}}}};
+  for (const auto& [kind, region] : regions) {
+    json scene = json::parse(cannula::test::readText(kWall));
+    scene["start"]["region"] = region;
+    const std::string path = dir_.write("wall-" + kind + ".json", scene.dump());
+    const std::string out = dir_.file("map-" + kind);
+    const Outcome r = runCli("entries " + path + " --target " + kTarget +
+                             " --candidates 6 --threads 2 --quiet -o " + out);
+    ASSERT_EQ(r.code, 0) << kind << "\n" << r.err;
+    const std::vector<json> rows = rowsOf(out + ".jsonl");
+    ASSERT_EQ(rows.size(), 6u) << kind;
+    for (const json& row : rows) {
+      const Eigen::Vector3d p(row["position"][0], row["position"][1], row["position"][2]);
+      if (kind == "sphere") EXPECT_LE(p.norm(), 20.0 + 1e-9) << kind;
+      if (kind == "mesh") {
+        EXPECT_NEAR(p.z(), 0.0, 1e-9);
+        EXPECT_LE(p.cwiseAbs().maxCoeff(), 20.0 + 1e-9);
+      }
+      if (kind == "points") {
+        bool listed = false;
+        for (const json& q : points)
+          listed = listed || (p - Eigen::Vector3d(q[0], q[1], q[2])).norm() < 1e-9;
+        EXPECT_TRUE(listed) << p.transpose();
+      }
+    }
+    std::string error;
+    EXPECT_TRUE(cannula::test::expatParses(cannula::test::readText(out + ".svg"), &error))
+        << kind << ": " << error;
+    Assimp::Importer importer;
+    const aiScene* ply = importer.ReadFile(out + ".ply", 0);
+    ASSERT_NE(ply, nullptr) << kind << ": " << importer.GetErrorString();
+    ASSERT_GE(ply->mNumMeshes, 1u);
+    EXPECT_TRUE(ply->mMeshes[0]->HasVertexColors(0)) << kind;
+    EXPECT_GT(ply->mMeshes[0]->mNumFaces, 0u) << kind;
+  }
+}
+
 TEST_F(CliEntries, ResumeKeepsRowsOfATruncatedPartialAndRefusesAnotherRun) {
   constexpr int kN = 10;
   const std::string out = dir_.file("map");
