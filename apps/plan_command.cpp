@@ -187,18 +187,21 @@ int runPlan(const PlanArgs& args) {
   } else {
     io::writeFileAtomically(args.output, json);
   }
-  // A free entry's plan is drawn at the pose it used.
-  const std::unique_ptr<kinematics::KinematicModel> moved =
-      planner::modelAtPlanEntry(problem->model, problem->scene.planner.entry.get(), plan);
-  const std::string plan_name = args.output.empty() ? "-" : args.output;
-  const visual::PlanView view = visual::makePlanView(
-      problem->scene, moved ? *moved : problem->model, problem->obstacles, plan, plan_name);
-  if (!args.figure.empty()) io::writeFileAtomically(args.figure, visual::renderFigure(view));
-  if (!args.quiet) printSummary(*problem, plan, args.output == "-" ? "" : args.output);
+  // Pictures only when asked for; a free entry's plan is drawn at the pose
+  // it used.
   visual::PageSummary page;
-  if (view_js)
-    io::writeFileAtomically(args.view,
-                            visual::renderPlanPage(view, plan_name, *view_js, {}, &page));
+  if (!args.figure.empty() || view_js) {
+    const std::unique_ptr<kinematics::KinematicModel> moved =
+        planner::modelAtPlanEntry(problem->model, problem->scene.planner.entry.get(), plan);
+    const std::string plan_name = args.output.empty() ? "-" : args.output;
+    const visual::PlanView view = visual::makePlanView(
+        problem->scene, moved ? *moved : problem->model, problem->obstacles, plan, plan_name);
+    if (!args.figure.empty()) io::writeFileAtomically(args.figure, visual::renderFigure(view));
+    if (view_js)
+      io::writeFileAtomically(args.view,
+                              visual::renderPlanPage(view, plan_name, *view_js, {}, &page));
+  }
+  if (!args.quiet) printSummary(*problem, plan, args.output == "-" ? "" : args.output);
   if (!args.json_summary.empty()) {
     const std::string summary = jsonSummary(args.scene, *problem, plan, load_s, args);
     if (args.json_summary == "-")
@@ -218,27 +221,8 @@ int runPlan(const PlanArgs& args) {
 }  // namespace
 
 evaluation::ProblemOptions planningProblemOptions(bool no_field_cache) {
-  evaluation::ProblemOptions options;
-  const auto env = [](const char* name) {
-    const char* v = std::getenv(name);
-    return std::string(v != nullptr ? v : "");
-  };
-  const std::string folder = env("CANNULA_FIELD_CACHE");
-  if (folder == "off") {
-    options.field_cache = false;
-  } else {
-    options.default_field_cache =
-        folder.empty() ? defaultCacheFolder(env("XDG_CACHE_HOME"), env("HOME")) : folder;
-  }
+  evaluation::ProblemOptions options = evaluation::environmentProblemOptions();
   if (no_field_cache) options.field_cache = false;
-  if (const std::string size = env("CANNULA_CACHE_SIZE"); !size.empty()) {
-    const std::optional<std::uint64_t> bytes = parseByteSize(size);
-    if (!bytes)
-      throwInputError(
-          "", "CANNULA_CACHE_SIZE",
-          "expected a positive size such as 2G, 512M or 1073741824, got \"" + size + "\"");
-    options.field_cache_max_bytes = *bytes;
-  }
   return options;
 }
 

@@ -46,33 +46,6 @@ namespace {
 
 using Points = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
-// The command line's problem options (apps/plan_command.cpp,
-// planningProblemOptions): the same cache folder, so the module and
-// `cannula plan` share distance fields and tables.
-evaluation::ProblemOptions problemOptions() {
-  evaluation::ProblemOptions options;
-  const auto env = [](const char* name) {
-    const char* v = std::getenv(name);
-    return std::string(v != nullptr ? v : "");
-  };
-  const std::string folder = env("CANNULA_FIELD_CACHE");
-  if (folder == "off") {
-    options.field_cache = false;
-  } else {
-    options.default_field_cache =
-        folder.empty() ? defaultCacheFolder(env("XDG_CACHE_HOME"), env("HOME")) : folder;
-  }
-  if (const std::string size = env("CANNULA_CACHE_SIZE"); !size.empty()) {
-    const std::optional<std::uint64_t> bytes = parseByteSize(size);
-    if (!bytes)
-      throwInputError(
-          "", "CANNULA_CACHE_SIZE",
-          "expected a positive size such as 2G, 512M or 1073741824, got \"" + size + "\"");
-    options.field_cache_max_bytes = *bytes;
-  }
-  return options;
-}
-
 // What of the planner options goes into a Problem (its distance fields and
 // their cache): scenes that agree on these share one Problem.
 std::string problemKey(const planner::PlannerOptions& o) {
@@ -201,7 +174,9 @@ class Scene {
     const std::string key = problemKey(with.planner);
     const std::lock_guard<std::mutex> lock(mutex_);
     std::shared_ptr<const evaluation::Problem>& p = problems_[key];
-    if (!p) p = std::make_shared<const evaluation::Problem>(with, problemOptions());
+    if (!p)
+      p = std::make_shared<const evaluation::Problem>(with,
+                                                      evaluation::environmentProblemOptions());
     return p;
   }
   std::shared_ptr<const evaluation::Problem> problem() { return problem(scene_); }

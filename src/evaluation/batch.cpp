@@ -63,8 +63,10 @@ BatchScene loadOne(const std::string& path, const ProblemOptions& problem) {
   return s;
 }
 
-// One complete line per write(2) call, so an interrupted run leaves whole
-// lines; a short write (disk full, a signal) is continued.
+}  // namespace
+
+namespace detail {
+
 void writeLine(int fd, const std::string& line, const std::string& name) {
   const char* data = line.data();
   std::size_t left = line.size();
@@ -79,13 +81,9 @@ void writeLine(int fd, const std::string& line, const std::string& name) {
   }
 }
 
-bool sameTarget(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-  return (a - b).norm() <= 1e-9 * (1.0 + b.norm());
+bool sameTarget(const Eigen::Vector3d& a, const Eigen::Vector3d& expected) {
+  return (a - expected).norm() <= 1e-9 * (1.0 + expected.norm());
 }
-
-}  // namespace
-
-namespace detail {
 
 Resumed readResumed(const std::vector<std::string>& files, const std::vector<BatchScene>& scenes,
                     const std::vector<BatchJob>& all_jobs, const Shard& shard,
@@ -109,7 +107,7 @@ Resumed readResumed(const std::vector<std::string>& files, const std::vector<Bat
       const BatchJob& expected = all_jobs[job];
       if (row.scene != scenes[expected.scene].path ||
           static_cast<std::size_t>(row.target_index) != expected.target_index ||
-          !sameTarget(row.target, expected.target))
+          !detail::sameTarget(row.target, expected.target))
         throwInputError(where, "job",
                         "row of another run: job " + std::to_string(job) + " is target " +
                             std::to_string(expected.target_index) + " of " +
@@ -284,7 +282,7 @@ class JobRunner {
     while (!pending_.empty() && pending_.begin()->first == next_to_write_) {
       auto node = pending_.extract(pending_.begin());
       const BatchJob& done = todo_[next_to_write_];
-      writeLine(sink_.fd, node.mapped().first + "\n", sink_.name);
+      detail::writeLine(sink_.fd, node.mapped().first + "\n", sink_.name);
       if (keep_rows_) written_.emplace(done.job, std::move(node.mapped().first));
       ++state_.done;
       node.mapped().second ? ++state_.succeeded : ++state_.failed;

@@ -3,6 +3,7 @@
 // tests/evaluation can check each one on its own.
 #pragma once
 
+#include <Eigen/Core>
 #include <cstddef>
 #include <map>
 #include <string>
@@ -11,6 +12,14 @@
 #include "cannula/evaluation/batch.h"
 
 namespace cannula::evaluation::detail {
+
+/// Writes `line` to `fd` with as few write(2) calls as it takes (one, unless
+/// interrupted), so an interrupted run leaves whole lines; InputError naming
+/// `name` when it cannot. Shared with the entry maps (entry_map.cpp).
+void writeLine(int fd, const std::string& line, const std::string& name);
+
+/// Whether a row's target is `expected` (to 1e-9 relative).
+bool sameTarget(const Eigen::Vector3d& a, const Eigen::Vector3d& expected);
 
 /// Rows of earlier attempts at a run.
 struct Resumed {

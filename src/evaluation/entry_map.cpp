@@ -21,8 +21,10 @@
 #include <sstream>
 #include <thread>
 
+#include "batch_steps.h"
 #include "cannula/core/error.h"
 #include "cannula/core/files.h"
+#include "cannula/core/xml.h"
 
 namespace cannula::evaluation {
 
@@ -68,24 +70,6 @@ Eigen::Vector3d vecOf(const nlohmann::json& j, const char* key) {
   return {(*it)[0].get<double>(), (*it)[1].get<double>(), (*it)[2].get<double>()};
 }
 
-bool sameVec(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
-  return (a - b).norm() <= 1e-9 * (1.0 + b.norm());
-}
-
-void writeLine(int fd, const std::string& line, const std::string& name) {
-  const char* data = line.data();
-  std::size_t left = line.size();
-  while (left > 0) {
-    const ssize_t n = ::write(fd, data, left);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      throwInputError(name, "", std::string("cannot write: ") + std::strerror(errno));
-    }
-    data += n;
-    left -= static_cast<std::size_t>(n);
-  }
-}
-
 void escapeInto(std::string& out, const std::string& s) { out += nlohmann::json(s).dump(); }
 
 // A row read back from a file of an earlier run (`where` names it in errors).
@@ -96,8 +80,8 @@ EntryMapRow parseRow(const nlohmann::json& j, const EntryMapRun& run, const std:
     const Eigen::Vector3d target = vecOf(j, "target");
     const auto candidates = j.at("candidates").get<std::size_t>();
     const auto seed = j.at("seed").get<std::uint64_t>();
-    if (scene != run.scene || !sameVec(target, run.target) || candidates != run.candidates ||
-        seed != run.seed) {
+    if (scene != run.scene || !detail::sameTarget(target, run.target) ||
+        candidates != run.candidates || seed != run.seed) {
       std::ostringstream what;
       what << "row of another run (scene " << scene << ", target " << target.x() << ","
            << target.y() << "," << target.z() << ", " << candidates << " candidates, seed " << seed
@@ -266,29 +250,6 @@ double niceStep(double span) {
   for (double m : {1.0, 2.0, 5.0, 10.0})
     if (m * p >= raw) return m * p;
   return 10.0 * p;
-}
-
-std::string xmlEscape(const std::string& s) {
-  std::string out;
-  for (char ch : s) {
-    switch (ch) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      default:
-        out += ch;
-    }
-  }
-  return out;
 }
 
 // Vertex colour of surface point p: grey when its nearest candidate failed,
@@ -699,7 +660,7 @@ EntryMapSummary runEntryMap(const Problem& problem, const EntryMapOptions& optio
         pending.emplace(k, std::move(row));
         while (!pending.empty() && pending.begin()->first == next_to_write) {
           auto node = pending.extract(pending.begin());
-          writeLine(fd, entryMapRowJson(node.mapped(), run) + "\n", partial);
+          detail::writeLine(fd, entryMapRowJson(node.mapped(), run) + "\n", partial);
           ++state.done;
           node.mapped().success ? ++state.succeeded : ++state.failed;
           written.emplace(node.mapped().candidate, std::move(node.mapped()));

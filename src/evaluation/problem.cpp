@@ -1,6 +1,7 @@
 #include "cannula/evaluation/problem.h"
 
 #include <algorithm>
+#include <cstdlib>
 #include <memory>
 #include <optional>
 #include <sstream>
@@ -90,6 +91,30 @@ PlannerOptions withTipTable(const io::Scene& scene, const kinematics::KinematicM
 }
 
 }  // namespace
+
+ProblemOptions environmentProblemOptions() {
+  ProblemOptions options;
+  const auto env = [](const char* name) {
+    const char* v = std::getenv(name);
+    return std::string(v != nullptr ? v : "");
+  };
+  const std::string folder = env("CANNULA_FIELD_CACHE");
+  if (folder == "off") {
+    options.field_cache = false;
+  } else {
+    options.default_field_cache =
+        folder.empty() ? defaultCacheFolder(env("XDG_CACHE_HOME"), env("HOME")) : folder;
+  }
+  if (const std::string size = env("CANNULA_CACHE_SIZE"); !size.empty()) {
+    const std::optional<std::uint64_t> bytes = parseByteSize(size);
+    if (!bytes)
+      throwInputError(
+          "", "CANNULA_CACHE_SIZE",
+          "expected a positive size such as 2G, 512M or 1073741824, got \"" + size + "\"");
+    options.field_cache_max_bytes = *bytes;
+  }
+  return options;
+}
 
 // Only planning work caches: export and render (no fields) load meshes
 // once and would only fill the cache.

@@ -168,7 +168,9 @@ TEST_F(CliEntries, EveryRegionTypeGivesRowsInsideItAndBothPictures) {
     ASSERT_EQ(rows.size(), 6u) << kind;
     for (const json& row : rows) {
       const Eigen::Vector3d p(row["position"][0], row["position"][1], row["position"][2]);
-      if (kind == "sphere") EXPECT_LE(p.norm(), 20.0 + 1e-9) << kind;
+      if (kind == "sphere") {
+        EXPECT_LE(p.norm(), 20.0 + 1e-9) << kind;
+      }
       if (kind == "mesh") {
         EXPECT_NEAR(p.z(), 0.0, 1e-9);
         EXPECT_LE(p.cwiseAbs().maxCoeff(), 20.0 + 1e-9);

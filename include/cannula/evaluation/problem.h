@@ -50,6 +50,14 @@ struct ProblemOptions {
   std::function<void(const std::string&)> progress;
 };
 
+/// The problem options of a planning program (the command line, the Python
+/// module): the field cache in $CANNULA_FIELD_CACHE ("off": none), else the
+/// user's cache folder ($XDG_CACHE_HOME/cannula, else ~/.cache/cannula),
+/// bounded by $CANNULA_CACHE_SIZE when set. The one place that reads those
+/// variables. Throws InputError naming CANNULA_CACHE_SIZE when it is not a
+/// size.
+ProblemOptions environmentProblemOptions();
+
 /// The cache a Problem of `scene` uses under `options`: disabled when the
 /// options or the scene turn it off (or the method builds no fields), else
 /// the scene's planner.field_cache folder, else options.default_field_cache.
