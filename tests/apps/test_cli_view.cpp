@@ -10,9 +10,12 @@
 #include <nlohmann/json.hpp>
 
 #include "test_util.h"
+#include "visual/page_data.h"
 #include "visual/png_read.h"
 
 namespace {
+
+using cannula::test::pageData;
 
 using cannula::test::readText;
 using cannula::test::runCannula;
@@ -33,16 +36,6 @@ std::string withoutScripts(const std::string& page) {
     at = close + 9;
   }
   return out + page.substr(at);
-}
-
-nlohmann::json pageData(const std::string& page) {
-  const std::string open = "<script id=\"cannula-data\" type=\"application/json\">";
-  const std::size_t at = page.find(open);
-  if (at == std::string::npos) return {};
-  std::string text = page.substr(at + open.size(), page.find("</script>", at) - at - open.size());
-  for (std::size_t p = text.find("<\\/"); p != std::string::npos; p = text.find("<\\/", p))
-    text.replace(p, 3, "</");
-  return nlohmann::json::parse(text);
 }
 
 std::string chromium() {

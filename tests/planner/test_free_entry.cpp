@@ -14,6 +14,7 @@
 #include "cannula/io/scene.h"
 #include "cannula/planner/entry_space.h"
 #include "cannula/planner/validation.h"
+#include "geometry/mesh_test_util.h"
 #include "test_util.h"
 
 namespace cannula::planner {
@@ -426,22 +427,11 @@ TEST(FreeEntry, OneRestartMovesTheEntryOffTheNominalPose) {
   EXPECT_GT((*p.start_position - problem->scene.base.p_WB).norm(), 5.0);
 }
 
-// An axis-aligned box as a closed, outward-wound triangle mesh.
-geometry::TriangleMesh boxMesh(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
-  geometry::TriangleMesh m;
-  for (int i = 0; i < 8; ++i)
-    m.vertices.emplace_back(i & 1 ? hi.x() : lo.x(), i & 2 ? hi.y() : lo.y(),
-                            i & 4 ? hi.z() : lo.z());
-  m.triangles = {{0, 2, 1}, {1, 2, 3}, {4, 5, 6}, {5, 7, 6}, {0, 1, 4}, {1, 5, 4},
-                 {2, 6, 3}, {3, 6, 7}, {0, 4, 2}, {2, 4, 6}, {1, 3, 5}, {3, 7, 5}};
-  return m;
-}
-
 // The same wall as a mesh obstacle (distance fields for the sqp cost, the
 // triangles for validation): fixed fails, free succeeds, valid at its pose.
 TEST(FreeEntry, MeshWall) {
   test::TempDir dir;
-  dir.write("wall.stl", geometry::binaryStl(boxMesh({-15, -15, 18}, {11, 15, 22}), "wall"));
+  dir.write("wall.stl", geometry::binaryStl(test::boxMesh({-15, -15, 18}, {11, 15, 22}), "wall"));
   json j = json::parse(test::readText(kWall));
   j["obstacles"] = {{{"type", "mesh"}, {"file", "wall.stl"}, {"name", "wall"}}};
   const auto free = load(dir.write("mesh-free.json", j.dump()), Method::kSqp);

@@ -8,9 +8,12 @@
 #include "cannula/evaluation/problem.h"
 #include "cannula/geometry/sphere_mesh.h"
 #include "cannula/visual/plan_page.h"
+#include "visual/page_data.h"
 
 namespace cannula::visual {
 namespace {
+
+using cannula::test::pageData;
 
 TEST(DecimateMesh, FitsTheBudgetAndStaysOnTheSurface) {
   const geometry::TriangleMesh sphere = geometry::sphereMesh({1, 2, 3}, 2.0, 60);
@@ -37,15 +40,6 @@ TEST(DecimateMesh, FitsTheBudgetAndStaysOnTheSurface) {
   const geometry::TriangleMesh same = decimateMesh(sphere, sphere.triangles.size(), &cell);
   EXPECT_EQ(same.triangles, sphere.triangles);
   EXPECT_EQ(cell, 0.0);
-}
-
-nlohmann::json pageData(const std::string& page) {
-  const std::string open = "<script id=\"cannula-data\" type=\"application/json\">";
-  const std::size_t at = page.find(open) + open.size();
-  std::string text = page.substr(at, page.find("</script>", at) - at);
-  for (std::size_t p = text.find("<\\/"); p != std::string::npos; p = text.find("<\\/", p))
-    text.replace(p, 3, "</");
-  return nlohmann::json::parse(text);
 }
 
 TEST(PlanPage, HoldsTheLibraryOnceAndThePlansData) {
