@@ -11,16 +11,9 @@
 
 namespace cannula::planner {
 
-double barrierPotential(double d, double eps) {
-  if (d >= eps) return 1.0 / (d * d);
-  const double inv = 1.0 / eps;
-  return inv * inv + 2.0 * (eps - d) * inv * inv * inv;
-}
+double barrierPotential(double d, double eps) { return detail::barrier(d, eps); }
 
-double barrierDerivative(double d, double eps) {
-  const double x = d >= eps ? d : eps;
-  return -2.0 / (x * x * x);
-}
+double barrierDerivative(double d, double eps) { return detail::barrierSlope(d, eps); }
 
 CostFunction::CostFunction(const kinematics::KinematicModel& model,
                            const geometry::ObstacleSet& obstacles, double spacing,
@@ -28,7 +21,8 @@ CostFunction::CostFunction(const kinematics::KinematicModel& model,
     : model_(model),
       obstacles_(obstacles),
       spacing_(spacing),
-      barrier_distance_(barrier_distance) {}
+      barrier_distance_(barrier_distance),
+      exact_(std::make_shared<const detail::ExactTerms>(obstacles)) {}
 
 CostFunction::CostFunction(const kinematics::KinematicModel& model,
                            const geometry::ObstacleSet& obstacles, double spacing,
@@ -83,8 +77,7 @@ double CostFunction::costOfPoints(const std::vector<kinematics::BackbonePoint>& 
     if (far_field_ != nullptr) {
       at_point = far_field_->potential(point.p_W);
     } else {
-      for (std::size_t j = 0; j < obstacles_.size(); ++j)
-        at_point += barrierPotential(obstacles_[j].signedDistance(point.p_W), barrier_distance_);
+      at_point = exact_->potentialSum(point.p_W, barrier_distance_);
     }
     sum += point.weight * at_point;
   }
@@ -97,13 +90,11 @@ using detail::PointPotential;
 
 // Sum over obstacles of barrierPotential(d(p)) and its gradient in p: exact,
 // or through the far field when there is one.
-PointPotential pointPotential(const detail::FarField* far_field,
-                              const geometry::ObstacleSet& obstacles, const Eigen::Vector3d& p,
-                              double eps, double fd_step) {
+PointPotential pointPotential(const detail::FarField* far_field, const detail::ExactTerms& exact,
+                              const Eigen::Vector3d& p, double eps, double fd_step) {
   if (far_field != nullptr) return far_field->potentialAndGradient(p, fd_step);
   PointPotential out;
-  for (std::size_t j = 0; j < obstacles.size(); ++j)
-    detail::addExactPotential(obstacles[j], p, eps, fd_step, out);
+  exact.addSum(p, eps, fd_step, out);
   return out;
 }
 
@@ -152,8 +143,8 @@ double CostFunction::evaluate(const kinematics::Configuration& q, Eigen::VectorX
   // d l_i / d q.
   double S = 0.0, W = 0.0;
   PointPotential shared =
-      pointPotential(far_field_.get(), obstacles_,
-                     arcs.empty() ? backbone.tip() : arcs.front().p_WS, barrier_distance_, fd_step);
+      pointPotential(far_field_.get(), *exact_, arcs.empty() ? backbone.tip() : arcs.front().p_WS,
+                     barrier_distance_, fd_step);
   for (std::size_t i = 0; i < arcs.size(); ++i) {
     const kinematics::Arc& arc = arcs[i];
     const double l = arc.length > 0.0 ? arc.length : 0.0;
@@ -168,7 +159,7 @@ double CostFunction::evaluate(const kinematics::Configuration& q, Eigen::VectorX
       const Eigen::Vector3d p = steps.point(), tangent = steps.tangent();
       const PointPotential here =
           j == 0 ? shared
-                 : pointPotential(far_field_.get(), obstacles_, p, barrier_distance_, fd_step);
+                 : pointPotential(far_field_.get(), *exact_, p, barrier_distance_, fd_step);
       const double w = share * h;
       S += w * here.value;
       W += w;

@@ -1,10 +1,12 @@
 #include "far_field.h"
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <numeric>
 
+#include "cannula/geometry/sphere.h"
 #include "cannula/planner/cost.h"
 
 namespace cannula::planner::detail {
@@ -24,6 +26,68 @@ void addExactPotential(const geometry::Obstacle& obstacle, const Eigen::Vector3d
     }
   }
   out.gradient += barrierDerivative(r.distance, eps) * grad;
+}
+
+ExactTerms::ExactTerms(const geometry::ObstacleSet& obstacles) {
+  terms_.resize(obstacles.size());
+  for (std::size_t j = 0; j < obstacles.size(); ++j) {
+    if (const auto* sphere = dynamic_cast<const geometry::Sphere*>(&obstacles[j])) {
+      terms_[j].centre = sphere->center();
+      terms_[j].radius = sphere->radius();
+      cx_.push_back(sphere->center().x());
+      cy_.push_back(sphere->center().y());
+      cz_.push_back(sphere->center().z());
+      radius_.push_back(sphere->radius());
+    } else {
+      terms_[j].other = &obstacles[j];
+      others_.push_back(j);
+    }
+  }
+}
+
+// The gradient's sum runs two spheres at a time in Eigen's packets (SSE2 on
+// every x86-64), an odd last one through addSphere. (Folding the two
+// divisions of the gradient into one, 1 / (max(d, eps) |p - c|), measured
+// slower.)
+using Pair = Eigen::Array2d;
+
+double ExactTerms::potentialSum(const Eigen::Vector3d& p, double eps) const {
+  // Term by term in obstacle order, as Obstacle::signedDistance and
+  // barrierPotential sum them: the same bits as before there were arrays, so
+  // the paper method (whose numeric gradient differences this sum) plans
+  // exactly as it always has.
+  double total = 0.0;
+  for (std::size_t j = 0; j < terms_.size(); ++j) total += potential(j, p, eps);
+  return total;
+}
+
+void ExactTerms::addSum(const Eigen::Vector3d& p, double eps, double fd_step,
+                        PointPotential& out) const {
+  const std::size_t pairs = radius_.size() / 2 * 2;
+  const double inv_eps = 1.0 / eps;
+  const double near_base = inv_eps * inv_eps, near_slope = 2.0 * inv_eps * inv_eps * inv_eps;
+  Pair value = Pair::Zero(), gx = Pair::Zero(), gy = Pair::Zero(), gz = Pair::Zero();
+  for (std::size_t k = 0; k < pairs; k += 2) {
+    const Pair ox = p.x() - Eigen::Map<const Pair>(&cx_[k]);
+    const Pair oy = p.y() - Eigen::Map<const Pair>(&cy_[k]);
+    const Pair oz = p.z() - Eigen::Map<const Pair>(&cz_[k]);
+    const Pair norm = (ox * ox + oy * oy + oz * oz).sqrt();
+    const Pair d = norm - Eigen::Map<const Pair>(&radius_[k]);
+    // barrier(d), and barrierSlope(d) = -2 / max(d, eps)^3.
+    const Pair inv = d.max(eps).inverse();
+    const Pair inv2 = inv * inv;
+    value += (d >= eps).select(inv2, near_base + near_slope * (eps - d));
+    // At the centre the gradient is zero (so are the central differences,
+    // by symmetry).
+    const Pair s = (norm > 0.0).select(-2.0 * inv2 * inv / norm, 0.0);
+    gx += s * ox;
+    gy += s * oy;
+    gz += s * oz;
+  }
+  out.value += value[0] + value[1];
+  out.gradient += Eigen::Vector3d(gx[0] + gx[1], gy[0] + gy[1], gz[0] + gz[1]);
+  if (pairs < radius_.size()) addSphere(pairs, p, eps, out);
+  for (std::size_t j : others_) add(j, p, eps, fd_step, out);
 }
 
 namespace {
@@ -70,7 +134,7 @@ Fit fittedRadius(const geometry::Obstacle& obstacle, const Eigen::Vector3d& c, d
 }  // namespace
 
 FarField::FarField(const geometry::ObstacleSet& obstacles, double opening, double eps)
-    : obstacles_(obstacles), opening_(opening), eps_(eps) {
+    : obstacles_(obstacles), exact_(obstacles), opening_(opening), eps_(eps) {
   const std::size_t n = obstacles.size();
   std::vector<geometry::Aabb> boxes(n);
   std::vector<Eigen::Vector3d> centres(n);
@@ -236,8 +300,7 @@ void FarField::walk(Far&& far, Leaf&& leaf) const {
 
 double FarField::potential(const Eigen::Vector3d& p) const {
   double value = 0.0;
-  for (std::uint32_t j : unbounded_)
-    value += barrierPotential(obstacles_[j].signedDistance(p), eps_);
+  for (std::uint32_t j : unbounded_) value += exact_.potential(j, p, eps_);
   walk(
       [&](std::uint32_t index) {
         double term;
@@ -247,7 +310,7 @@ double FarField::potential(const Eigen::Vector3d& p) const {
       },
       [&](const Node& n) {
         for (std::uint32_t k = n.first; k < n.first + n.size; ++k)
-          value += barrierPotential(obstacles_[order_[k]].signedDistance(p), eps_);
+          value += exact_.potential(order_[k], p, eps_);
       });
   return value;
 }
@@ -267,7 +330,7 @@ double FarField::errorBound(const Eigen::Vector3d& p) const {
 
 PointPotential FarField::potentialAndGradient(const Eigen::Vector3d& p, double fd_step) const {
   PointPotential out;
-  for (std::uint32_t j : unbounded_) addExactPotential(obstacles_[j], p, eps_, fd_step, out);
+  for (std::uint32_t j : unbounded_) exact_.add(j, p, eps_, fd_step, out);
   walk(
       [&](std::uint32_t index) {
         double term;
@@ -279,7 +342,7 @@ PointPotential FarField::potentialAndGradient(const Eigen::Vector3d& p, double f
       },
       [&](const Node& n) {
         for (std::uint32_t k = n.first; k < n.first + n.size; ++k)
-          addExactPotential(obstacles_[order_[k]], p, eps_, fd_step, out);
+          exact_.add(order_[k], p, eps_, fd_step, out);
       });
   return out;
 }

@@ -16,11 +16,96 @@ struct PointPotential {
   Eigen::Vector3d gradient = Eigen::Vector3d::Zero();
 };
 
+/// barrierPotential and barrierDerivative (cost.h), inline for the loops
+/// over sample points and obstacles.
+inline double barrier(double d, double eps) {
+  if (d >= eps) return 1.0 / (d * d);
+  const double inv = 1.0 / eps;
+  return inv * inv + 2.0 * (eps - d) * inv * inv * inv;
+}
+inline double barrierSlope(double d, double eps) {
+  const double x = d >= eps ? d : eps;
+  return -2.0 / (x * x * x);
+}
+
 /// Adds obstacle's exact barrierPotential(d(p)) to out, and its gradient in p
 /// (from Obstacle::distance(), or central differences of step fd_step of
 /// signedDistance() where the obstacle answers a zero gradient).
 void addExactPotential(const geometry::Obstacle& obstacle, const Eigen::Vector3d& p, double eps,
                        double fd_step, PointPotential& out);
+
+/// The exact terms of the cost's sum over obstacles, obstacle by obstacle.
+/// Spheres (the regression suites' only obstacles, and most of an
+/// evaluation's time there) are evaluated inline, without a virtual call or
+/// a nearest point and with two divisions instead of five (the same numbers
+/// to rounding); every other obstacle goes through
+/// addExactPotential / signedDistance. Immutable, thread safe; holds
+/// pointers to the obstacles.
+class ExactTerms {
+ public:
+  ExactTerms() = default;
+  explicit ExactTerms(const geometry::ObstacleSet& obstacles);
+
+  std::size_t size() const { return terms_.size(); }
+
+  /// The sum over all terms of barrierPotential(d_j(p), eps), in order
+  /// (to the bit what Obstacle::signedDistance and barrierPotential give).
+  double potentialSum(const Eigen::Vector3d& p, double eps) const;
+  /// The sum over all terms and its gradient in p, added to out. The spheres
+  /// go first, two at a time from arrays in SIMD packets, then the rest in
+  /// order: the same sum as add() over j, to rounding.
+  void addSum(const Eigen::Vector3d& p, double eps, double fd_step, PointPotential& out) const;
+  /// barrierPotential(d_j(p), eps).
+  double potential(std::size_t j, const Eigen::Vector3d& p, double eps) const {
+    const Term& t = terms_[j];
+    if (t.other != nullptr) return barrier(t.other->signedDistance(p), eps);
+    return barrier((p - t.centre).norm() - t.radius, eps);
+  }
+  /// Adds term j and its gradient in p to out (as addExactPotential).
+  void add(std::size_t j, const Eigen::Vector3d& p, double eps, double fd_step,
+           PointPotential& out) const {
+    const Term& t = terms_[j];
+    if (t.other != nullptr) return addExactPotential(*t.other, p, eps, fd_step, out);
+    addSphere(t.centre, t.radius, p, eps, out);
+  }
+
+ private:
+  // The sphere (centre, radius)'s term and gradient, added to out.
+  static void addSphere(const Eigen::Vector3d& centre, double radius, const Eigen::Vector3d& p,
+                        double eps, PointPotential& out) {
+    const Eigen::Vector3d offset = p - centre;
+    const double norm = offset.norm();
+    const double d = norm - radius;
+    // barrier(d) and barrierSlope(d) from one reciprocal where d >= eps.
+    double slope;
+    if (d >= eps) {
+      const double inv = 1.0 / d;
+      const double inv2 = inv * inv;
+      out.value += inv2;
+      slope = -2.0 * inv2 * inv;
+    } else {
+      out.value += barrier(d, eps);
+      slope = barrierSlope(d, eps);
+    }
+    // At the centre the sphere's gradient is zero (so are its central
+    // differences, by symmetry): nothing to add.
+    if (norm > 0.0) out.gradient += (slope / norm) * offset;
+  }
+  // The same for the arrays' sphere k.
+  void addSphere(std::size_t k, const Eigen::Vector3d& p, double eps, PointPotential& out) const {
+    addSphere(Eigen::Vector3d(cx_[k], cy_[k], cz_[k]), radius_[k], p, eps, out);
+  }
+
+  struct Term {
+    Eigen::Vector3d centre = Eigen::Vector3d::Zero();  // a sphere's (other null)
+    double radius = 0.0;
+    const geometry::Obstacle* other = nullptr;  // not a sphere: asked in full
+  };
+  std::vector<Term> terms_;
+  // The spheres again, as arrays for the sums, and the other terms' indices.
+  std::vector<double> cx_, cy_, cz_, radius_;
+  std::vector<std::size_t> others_;
+};
 
 /// A bounding-volume hierarchy over the obstacles' bounds() whose nodes also
 /// hold a far-field expansion of their obstacles' terms. Obstacle j is seen
@@ -93,6 +178,7 @@ class FarField {
   void walk(Far&& far, Leaf&& leaf) const;
 
   const geometry::ObstacleSet& obstacles_;
+  ExactTerms exact_;  // leaves' and unbounded obstacles' exact terms
   double opening_;
   double eps_;
   std::vector<Node> nodes_;

@@ -33,11 +33,17 @@ void BackboneJacobian::assign(const Backbone& backbone) {
   tip_ = backbone.tip();
   arcs_.clear();
   arcs_.reserve(backbone.arcs().size());
-  for (const Arc& arc : backbone.arcs()) {
+  // The arcs chain (CircularArcModel::backbone): arc i ends where arc i + 1
+  // starts, with its tangent (Rz keeps the z axis), and the last at the tip.
+  // Those are the same numbers arc.point(length) and arc.frame(length)
+  // gave when the backbone was built, read back without their sines.
+  const std::vector<Arc>& arcs = backbone.arcs();
+  for (std::size_t i = 0; i < arcs.size(); ++i) {
     ArcFrames f;
-    f.arc = arc;
-    f.e = arc.point(arc.length);
-    f.t = arc.frame(arc.length).col(2);
+    f.arc = arcs[i];
+    const bool last = i + 1 == arcs.size();
+    f.e = last ? backbone.tip() : arcs[i + 1].p_WS;
+    f.t = last ? backbone.tipFrame().col(2) : arcs[i + 1].R_WS.col(2);
     arcs_.push_back(f);
   }
 }

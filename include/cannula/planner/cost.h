@@ -25,7 +25,8 @@ double barrierDerivative(double d, double eps);
 
 namespace detail {
 class FarField;
-}
+class ExactTerms;
+}  // namespace detail
 
 /// The optimiser's far-field approximation of the cost, Barnes-Hut style
 /// (off by default: the cost is then exact). A bounding-volume hierarchy
@@ -153,6 +154,7 @@ class CostFunction {
   double spacing_;
   double barrier_distance_;
   std::shared_ptr<const detail::FarField> far_field_;  // null: exact
+  std::shared_ptr<const detail::ExactTerms> exact_;    // the exact terms, spheres inline
 };
 
 }  // namespace cannula::planner
