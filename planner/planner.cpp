@@ -203,9 +203,14 @@ const kinematics::KinematicModel& modelOf(const Search& search, const Attempt& a
   return attempt.model != nullptr ? *attempt.model : search.model;
 }
 
+// The random stream of restart r: the seeded restarts come first, in
+// addition to the random ones, so restart seeds.size() + k is exactly the
+// search without a global stage's restart k.
+int streamOf(const Search& search, int r) { return r - static_cast<int>(search.seeds.size()); }
+
 Eigen::VectorXd startOf(const Search& search, int r) {
   if (r < static_cast<int>(search.seeds.size())) return search.seeds[static_cast<std::size_t>(r)];
-  return initialConfiguration(search.model, search.options, r);
+  return initialConfiguration(search.model, search.options, streamOf(search, r));
 }
 
 // Local solves a free entry's restart spends moving the entry (see
@@ -241,7 +246,7 @@ Trial solveAt(const Search& search, const EntryPose& pose, Eigen::VectorXd q0, i
     const std::vector<Eigen::VectorXd> starts = search.global_starts_for(cost);
     if (!starts.empty()) q0 = starts.front();
   }
-  if (q0.size() == 0) q0 = initialConfiguration(*model, search.options, r);
+  if (q0.size() == 0) q0 = initialConfiguration(*model, search.options, streamOf(search, r));
   detail::SolveOutcome solved =
       (search.paper ? &detail::paperSolve : &detail::sqpSolve)(context, std::move(q0));
   Trial t;
@@ -490,10 +495,13 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   search.certify = search.full;
   search.certify.certify_only = true;
 
-  // Restarts [0, restarts) always count; the paper method, the reference,
-  // never stops early (patience 0) and validates every restart in full.
-  // The global stage's restarts are the first of `restarts` (and of the cap).
-  detail::RestartSchedule schedule(options_.restarts, options_.restartCap(),
+  // Restarts [0, seeds + restarts) always count; the paper method, the
+  // reference, never stops early (patience 0) and validates every restart
+  // in full. The global stage's restarts come first, in addition to the
+  // `restarts` random ones; the cap counts them all.
+  const int seeded = static_cast<int>(search.seeds.size());
+  detail::RestartSchedule schedule(seeded + options_.restarts,
+                                   std::max(options_.restartCap(), seeded + options_.restarts),
                                    paper ? 0 : options_.patience);
   std::vector<Slot> slots = runRestarts(search, schedule);
   Selection selection = selectPlan(search, slots, schedule.end(), result);

@@ -60,9 +60,10 @@ def test_overrides_equal_a_scene_with_them(cannula_exe, example_path, tmp_path):
 
 def test_overrides_change_the_plan(example_path):
     scene = cannula.load_scene(example_path)
-    a, _ = cannula.plan(scene, restarts=3, max_restarts=3, patience=0)
-    assert a["restarts"] == 3
-    b, _ = cannula.plan(scene, restarts=5, max_restarts=5, patience=0)
+    # The global stage's starts come first, in addition to the random ones.
+    a, _ = cannula.plan(scene, restarts=3, global_starts=1)
+    assert a["restarts"] == 1 + 3
+    b, _ = cannula.plan(scene, restarts=5, global_starts=0)
     assert b["restarts"] == 5
 
 

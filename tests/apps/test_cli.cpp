@@ -219,7 +219,8 @@ TEST(Cli, PlanAndBatchAgreeOnAMeshSceneWithADistanceField) {
   for (const char* step :
        {"\rcannula: loading 1 obstacle ...", "\rcannula: distance field of box (0 of 1 done) ...",
         "\rcannula: distance fields: 1 of 1 done ...", "\rcannula: planning ...",
-        "\rcannula: planning (sqp method): restart 1 of 4 ..."})
+        // 6 restarts: the global stage's 2 and the scene's 4 random ones.
+        "\rcannula: planning (sqp method): restart 1 of 6 ..."})
     EXPECT_NE(seen.find(step), std::string::npos) << step << "\n" << seen;
   // Cleared before the summary.
   EXPECT_NE(seen.find("\r\033[Kcannula: mesh: success"), std::string::npos) << seen;

@@ -121,7 +121,8 @@ TEST(Restarts, SameResultWhateverTheThreadCount) {
 }
 
 // A target no tube set reaches runs to the cap: 100 by default without a
-// time limit, max_restarts when given; never fewer than `restarts`.
+// time limit, max_restarts when given (restarts in all, the global stage's
+// included); never fewer than global_starts + `restarts`.
 TEST(Restarts, AnUnreachableTargetRunsToTheCap) {
   const auto problem = loadProblem(kExample);
   const Eigen::Vector3d far(10.0, 10.0, 500.0);
@@ -131,11 +132,12 @@ TEST(Restarts, AnUnreachableTargetRunsToTheCap) {
   PlanResult plan = problem->plannerWith(o).plan(far);
   EXPECT_FALSE(plan.success());
   EXPECT_EQ(plan.restarts, 7);
-  EXPECT_NE(plan.reason.find("no valid plan in 7 restarts (none of the first 2 valid)"),
+  ASSERT_EQ(o.global_starts, 2);  // seeds from the two sampled tips nearest `far`
+  EXPECT_NE(plan.reason.find("no valid plan in 7 restarts (none of the first 4 valid)"),
             std::string::npos)
       << plan.reason;
   o.max_restarts = 1;  // below the minimum: the minimum
-  EXPECT_EQ(problem->plannerWith(o).plan(far).restarts, 2);
+  EXPECT_EQ(problem->plannerWith(o).plan(far).restarts, 4);
   o.max_restarts = 0;
   EXPECT_EQ(o.restartCap(), 100);
   o.time_limit = 5.0;
@@ -175,7 +177,8 @@ TEST(Restarts, ATimeLimitIsUsedWhenNoPlanIsFound) {
   EXPECT_FALSE(plan.success());
   EXPECT_TRUE(plan.timed_out);
   EXPECT_NE(plan.reason.find("time limit of 1 s reached after " + std::to_string(plan.restarts) +
-                             " restarts (none of the first 10 valid)"),
+                             " restarts (none of the first " +
+                             std::to_string(o.global_starts + o.restarts) + " valid)"),
             std::string::npos)
       << plan.reason;
   EXPECT_GE(plan.time_s, 1.0);

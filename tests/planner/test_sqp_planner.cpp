@@ -111,7 +111,8 @@ TEST(SqpPlanner, PatienceZeroRunsEveryRestart) {
   PlannerOptions o = sqpOptions(*problem);
   o.patience = 0;
   const Planner planner(problem->model, problem->obstacles, problem->scene.clearance, o);
-  EXPECT_EQ(planner.plan(*problem->scene.target).restarts, o.restarts);
+  // The global stage's starts come in addition to the random restarts.
+  EXPECT_EQ(planner.plan(*problem->scene.target).restarts, o.global_starts + o.restarts);
 }
 
 TEST(SqpPlanner, PaperMethodIgnoresPatience) {

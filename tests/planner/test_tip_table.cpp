@@ -304,5 +304,43 @@ TEST(GlobalStage, ASeededRestartPlansMoreTargetsThanARandomOne) {
   EXPECT_GT(seeded_ok, random_ok);
 }
 
+// The stage's starts come in addition to the random restarts, which run
+// unchanged after them (patience 0, the default): restart global_starts + k
+// is the search without the stage's restart k, configuration for
+// configuration, so the plan is never worse than that search's (the bench's
+// "exhaustive" reference, which runs exactly `restarts`) and valid whenever
+// that one is.
+TEST(GlobalStage, SeededRestartsComeInAdditionSoThePlanIsNeverWorse) {
+  const auto problem = evaluation::loadProblem(kExample);
+  PlannerOptions seeded = problem->scene.planner;
+  seeded.method = Method::kSqp;
+  ASSERT_EQ(seeded.patience, 0);
+  ASSERT_GT(seeded.global_starts, 0);
+  seeded.restarts = 2;
+  seeded.max_restarts = 2;  // as the reference: no extension past the minimum
+  PlannerOptions random = seeded;
+  random.global_starts = 0;
+  const Planner a = problem->plannerWith(random), b = problem->plannerWith(seeded);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int cheaper = 0;
+  for (int k = 0; k < 20; ++k) {
+    const Eigen::Vector3d t(10.0 + 6.0 * u(rng), 10.0 + 6.0 * u(rng), 9.0 + 6.0 * u(rng));
+    const PlanResult r = a.plan(t), s = b.plan(t);
+    ASSERT_EQ(r.restarts, random.restarts);
+    ASSERT_EQ(s.restarts, seeded.global_starts + random.restarts);
+    for (int i = 0; i < r.restarts; ++i)
+      EXPECT_EQ(s.outcomes[static_cast<std::size_t>(seeded.global_starts + i)].q,
+                r.outcomes[static_cast<std::size_t>(i)].q)
+          << "target " << k << ", random restart " << i;
+    if (!r.success()) continue;
+    ASSERT_TRUE(s.success()) << "target " << k << ": " << s.reason;
+    EXPECT_LE(s.cost, r.cost) << "target " << k;
+    cheaper += s.cost < r.cost * (1.0 - 1e-9) ? 1 : 0;
+  }
+  // The stage must also find something the random restarts miss.
+  EXPECT_GT(cheaper, 0);
+}
+
 }  // namespace
 }  // namespace cannula::planner

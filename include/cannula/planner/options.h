@@ -153,21 +153,25 @@ struct PlannerOptions {
   /// Restarts stop early once a valid plan exists and this many further
   /// restarts in a row did not lower the best valid cost by more than a
   /// relative 1e-6 ("sqp" only; the paper method always runs every
-  /// restart). 0: never stop early.
-  int patience = 3;
+  /// restart). 0 (the default): never stop early, so every one of the
+  /// `restarts` random restarts runs and the plan is never worse than the
+  /// same search without the global stage (the bench's "exhaustive"
+  /// reference); a patience trades that bound for time.
+  int patience = 0;
 
   // --- Global stage ("sqp" only) ---
-  /// A target's first `global_starts` restarts (of `restarts`, and of the
-  /// cap) start from sampled configurations of the robot (a TipTable of
-  /// `global_samples` configurations, built once per robot): of the
-  /// `global_candidates` samples whose tips lie nearest the target, the ones
-  /// of lowest cost c(q), lowest first. The random restarts follow (restart
-  /// k >= global_starts draws initialConfiguration's stream k, as without
-  /// the stage). The paper method, the reference, has none.
+  /// A target's first `global_starts` restarts start from sampled
+  /// configurations of the robot (a TipTable of `global_samples`
+  /// configurations, built once per robot): of the `global_candidates`
+  /// samples whose tips lie nearest the target, the ones of lowest cost
+  /// c(q), lowest first. They come in addition to the `restarts` random
+  /// restarts (and to the cap), which follow: restart global_starts + k
+  /// draws initialConfiguration's stream k, exactly the search without the
+  /// stage's restart k. The paper method, the reference, has none.
   /// global_samples or global_starts 0: no global stage.
   int global_samples = 16384;
   int global_candidates = 64;
-  int global_starts = 4;
+  int global_starts = 2;
   /// The table to seed from, when the caller has one for this robot (read
   /// from a cache, shared by many planners); empty, or one of another
   /// robot or sampling (TipTable::key() differs): the planner builds its
