@@ -54,6 +54,7 @@ PLANNER = {"tolerance": 1.0, "spacing": 2.0, "restarts": 10, "seed": 1}
 # cones (degrees) of the entry regions.
 BRAIN_DISC_MM, BRAIN_CONE_DEG = 10.0, 20.0
 SKULL_DISC_MM, SKULL_CONE_DEG = 4.0, 15.0
+NASAL_CONE_DEG = 15.0  # the transnasal scene's cone (its disc is sized from the CT)
 
 
 def log(msg):
@@ -596,6 +597,145 @@ def build_skull(out, scenes_dir, summary):
     write_json(os.path.join(scenes_dir, "skull-ct-free-entry.json"),
                free_entry_variant(skull_scene, region, SKULL_CONE_DEG))
     summary["skull-ct-free-entry"] = {"region": region, "direction_cone": SKULL_CONE_DEG}
+
+    build_transnasal(out, scenes_dir, summary, vol, X, skin, mid_x)
+
+
+# ------------------------------------------- transnasal, same CT (mm)
+
+# Thin tubes for a transnasal approach (endonasal instruments are 1-3 mm
+# across): a straight outer cannula from the nostril along the nasal cavity,
+# two pre-curved tubes for the last few centimetres.
+NASAL_TUBES = [
+    {"name": "outer", "max_length": 80.0, "outer_diameter": 1.6},
+    {"name": "middle", "radius_of_curvature": 50.0, "max_length": 30.0, "outer_diameter": 1.2},
+    {"name": "inner", "radius_of_curvature": 20.0, "max_length": 25.0, "outer_diameter": 0.8},
+]
+NASAL_CLEARANCE = 0.3  # mm beyond each tube's radius, as the lumen scene
+AIR_HU = -400          # air below: halfway between air (-1000) and fat (about -100)
+
+
+def segment_clearance(dist, inv_affine, a, points, step=0.5):
+    """For each of `points`, the smallest value of the distance map `dist`
+    (trilinear) along the segment from `a` to it, sampled every `step` mm."""
+    out = np.empty(len(points))
+    for n, p in enumerate(points):
+        k = max(2, int(np.ceil(np.linalg.norm(p - a) / step)) + 1)
+        seg = a + np.outer(np.linspace(0.0, 1.0, k), p - a)
+        idx = inv_affine[:3, :3] @ seg.T + inv_affine[:3, 3:4]
+        out[n] = ndimage.map_coordinates(dist, idx, order=1, mode="nearest").min()
+    return out
+
+
+def build_transnasal(out, scenes_dir, summary, vol, X, skin, mid_x):
+    """A transnasal scene on the skull CT: entry disc in a nostril, targets
+    in the posterior nasal cavity / sphenoid sinus seen in a straight line
+    from it, the bone of the nose and skull base as the obstacle."""
+    sx, sy, sz = X[0, 2], -X[1, 1], X[2, 0]
+    spacing = (sz, sy, sx)
+    Xi = np.linalg.inv(X)
+    air = vol < AIR_HU
+    # The head: the skin mask closed by a 4-voxel ball (bridges the nostrils'
+    # openings), holes filled per axial slice; air inside it is the airway
+    # and sinuses, the rest is the air around the head.
+    head = ndimage.binary_closing(skin, structure=morphology.ball(4)) | skin
+    for k in range(vol.shape[0]):
+        head[k] = ndimage.binary_fill_holes(head[k])
+    inner_air = air & head
+    air_depth = ndimage.distance_transform_edt(inner_air, sampling=spacing)
+
+    # Nose tip: the most anterior skin voxel (largest row: y grows posteriorly).
+    sk = np.argwhere(skin)
+    tk, tr, tc = sk[np.argmax(sk[:, 1])]
+    # Nostril: the deepest air (largest distance to non-air) of the nasal
+    # vestibule, i.e. the head's air within 20 mm behind the nose tip,
+    # 15 voxels to either side of it and 12 slices above or below it.
+    box = np.zeros_like(inner_air)
+    box[max(tk - 12, 0):tk + 13, tr - int(round(20.0 / sy)):tr + 1, max(tc - 15, 0):tc + 16] = True
+    vest = np.argwhere(inner_air & box)
+    naris_ijk = vest[np.argmax(air_depth[tuple(vest.T)])]
+    naris = vox_to_world(X, naris_ijk.astype(float))
+    naris_depth = float(air_depth[tuple(naris_ijk)])
+    outer_need = 0.5 * NASAL_TUBES[0]["outer_diameter"] + NASAL_CLEARANCE
+    # disc radius: what the air leaves around the outer tube, in 0.5 mm steps
+    disc_mm = float(np.floor((naris_depth - outer_need) / 0.5) * 0.5)
+    if disc_mm < 0.5:
+        sys.exit("build_scenes.py: the nostril found is too narrow (%.2f mm deep)" % naris_depth)
+    log("nose tip voxel %s; nostril %s, %.2f mm of air around it -> disc %.1f mm"
+        % ((tk, tr, tc), naris.round(2), naris_depth, disc_mm))
+
+    # Targets: the air of the posterior nasal cavity and sphenoid sinus
+    # (chosen on the midsagittal slice: 55-80 mm behind the nostril, 5-35 mm
+    # above it, within 10 mm of the midline), >= 2 mm from bone, and in a
+    # straight line of sight from the nostril (the segment clears bone by the
+    # outer tube's radius, the clearance and 0.5 mm): what an endoscope in
+    # that nostril sees.
+    lo = naris + np.array([mid_x - naris[0] - 40.0, -30.0, -20.0])
+    hi = naris + np.array([mid_x - naris[0] + 40.0, 105.0, 60.0])
+    corners = np.array([[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1]) for c in (lo[2], hi[2])])
+    ijk = corners @ Xi[:3, :3].T + Xi[:3, 3]
+    i0 = np.maximum(np.floor(ijk.min(0)).astype(int), 0)
+    i1 = np.minimum(np.ceil(ijk.max(0)).astype(int) + 1, np.array(vol.shape))
+    crop = tuple(slice(a, b) for a, b in zip(i0, i1))
+    Xc = X.copy()
+    Xc[:3, 3] = vox_to_world(X, i0.astype(float))
+    # Bone: CT >= 226 HU (as the skull) in the box, every connected part of
+    # >= 10 voxels (the thin septum and turbinate bones are parts of their
+    # own at this threshold; smaller ones are noise), enclosed voids filled.
+    raw = vol[crop] >= 226
+    lab, n = ndimage.label(raw)
+    sizes = ndimage.sum(raw, lab, index=np.arange(1, n + 1))
+    bone = np.isin(lab, 1 + np.flatnonzero(sizes >= 10))
+    filled = ndimage.binary_fill_holes(bone)
+    log("nasal bone: %d voxels in %d parts of >= 10 (of %d), %d void voxels filled"
+        % (bone.sum(), int((sizes >= 10).sum()), n, (filled & ~bone).sum()))
+    bone_dist = ndimage.distance_transform_edt(~filled, sampling=spacing)
+    v, f, volume = surface(smooth(filled, 0.5), 0.5, Xc, 0.0)
+    bone_path = os.path.join(out, "nasal_bone.stl")
+    write_stl(bone_path, v, f)
+    log("nasal bone: %d triangles, %.1f cm^3" % (len(f), volume / 1000))
+
+    Xci = np.linalg.inv(Xc)
+    cand_ijk = np.argwhere(inner_air[crop] & (bone_dist >= 2.0))
+    cand = vox_to_world(Xc, cand_ijk.astype(float))
+    d = cand - naris
+    sel = ((d[:, 1] >= 55.0) & (d[:, 1] <= 80.0) & (d[:, 2] >= 5.0) & (d[:, 2] <= 35.0)
+           & (np.abs(cand[:, 0] - mid_x) <= 10.0))
+    cand = cand[sel]
+    sight = segment_clearance(bone_dist, Xci, naris, cand)
+    seen = cand[sight >= outer_need + 0.5]
+    log("transnasal: %d candidate air voxels, %d in sight of the nostril" % (len(cand), len(seen)))
+    direction = seen.mean(0) - naris
+    direction /= np.linalg.norm(direction)
+    rng = np.random.default_rng(SEED + 4)
+    targets, _ = sample_targets(rng, [("posterior nasal cavity / sphenoid", seen)], 8)
+
+    summary["nasal_bone.stl"] = {
+        "triangles": int(len(f)), "volume_mm3": round(volume, 1), "bone_voxels": int(filled.sum()),
+        "probes": probe_points(np.random.default_rng(SEED + 5), filled, Xc, spacing, depth=1.5)}
+    region = disc_region(naris, direction, disc_mm)
+    summary["skull-ct-transnasal"] = {
+        "nose_tip_voxel": [int(tk), int(tr), int(tc)], "nostril_voxel": [int(c) for c in naris_ijk],
+        "nostril_air_depth_mm": round(naris_depth, 3), "start": naris.round(3).tolist(),
+        "direction": direction.round(6).tolist(), "candidates": int(len(cand)),
+        "in_sight": int(len(seen)), "targets": targets, "region": region,
+        "direction_cone": NASAL_CONE_DEG}
+    log("skull-ct-transnasal: start %s, direction %s, %d targets"
+        % (naris.round(1), direction.round(3), len(targets)))
+
+    startj = {"position": [round(float(c), 3) for c in naris],
+              "direction": [round(float(c), 6) for c in direction],
+              "reference": [1.0, 0.0, 0.0]}
+    fixed = scene_json("skull-ct-transnasal-fixed", startj,
+                       [{"type": "mesh", "file": rel(bone_path, scenes_dir), "name": "nasal and skull-base bone"}],
+                       targets)
+    fixed["robot"] = {"tubes": NASAL_TUBES}
+    fixed["clearance"] = NASAL_CLEARANCE
+    fixed["planner"] = dict(PLANNER, spacing=1.0)
+    write_json(os.path.join(scenes_dir, "skull-ct-transnasal-fixed.json"), fixed)
+    free = free_entry_variant(fixed, region, NASAL_CONE_DEG)
+    free["name"] = "skull-ct-transnasal"
+    write_json(os.path.join(scenes_dir, "skull-ct-transnasal.json"), free)
 
 
 def main():
