@@ -710,9 +710,17 @@ def build_transnasal(out, scenes_dir, summary, vol, X, skin, mid_x):
     rng = np.random.default_rng(SEED + 4)
     targets, _ = sample_targets(rng, [("posterior nasal cavity / sphenoid", seen)], 8)
 
+    # Probe points away from the box's faces, where the mask is cut (the
+    # mesh's cap there is half a voxel outside the cut, so depth in the cut
+    # mask is not depth in the mesh): inside points in the mask without its
+    # outer 3 voxels, outside points 6 voxels or more inside the box.
+    core, deep = np.zeros_like(filled), np.zeros_like(filled)
+    core[3:-3, 3:-3, 3:-3] = True
+    deep[6:-6, 6:-6, 6:-6] = True
     summary["nasal_bone.stl"] = {
         "triangles": int(len(f)), "volume_mm3": round(volume, 1), "bone_voxels": int(filled.sum()),
-        "probes": probe_points(np.random.default_rng(SEED + 5), filled, Xc, spacing, depth=1.5)}
+        "probes": probe_points(np.random.default_rng(SEED + 5), filled & core, Xc, spacing, depth=1.5,
+                               outside_in=deep)}
     region = disc_region(naris, direction, disc_mm)
     summary["skull-ct-transnasal"] = {
         "nose_tip_voxel": [int(tk), int(tr), int(tc)], "nostril_voxel": [int(c) for c in naris_ijk],

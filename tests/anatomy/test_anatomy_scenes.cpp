@@ -44,6 +44,10 @@ const std::vector<SceneCase>& sceneCases() {
       {"skull-ct.json", {"mesh"}, {"generated/skull.stl"}, 12},
       // The ventricles as a lumen (free_inside): the same mesh, entered from inside.
       {"ventricles-lumen.json", {"mesh"}, {"generated/ventricles.stl"}, 12},
+      // Transnasal: a nostril disc on the same CT (the free-entry scene) and
+      // its fixed twin; bone of the nose and skull base, cropped.
+      {"skull-ct-transnasal.json", {"mesh"}, {"generated/nasal_bone.stl"}, 8},
+      {"skull-ct-transnasal-fixed.json", {"mesh"}, {"generated/nasal_bone.stl"}, 8},
   };
   return cases;
 }
@@ -67,6 +71,11 @@ std::string missingGenerated(const io::Scene& scene) {
 
 nlohmann::json readSummary() {
   std::ifstream in(kAnatomyDir + "/generated/summary.json");
+  return nlohmann::json::parse(in);
+}
+
+nlohmann::json readJson(const std::string& path) {
+  std::ifstream in(path);
   return nlohmann::json::parse(in);
 }
 
@@ -103,6 +112,26 @@ TEST(AnatomyScenes, SceneFilesParseWithTheExpectedContent) {
     for (const auto& t : scene.targets) {
       EXPECT_LT((t - start).norm(), reach);
       EXPECT_GT((t - start).dot(dir), 0.0);
+    }
+    // The transnasal scene's entry is a disc in the nostril with a cone; its
+    // fixed twin has neither.
+    const nlohmann::json start_json = readJson(kAnatomyDir + "/" + c.file).at("start");
+    const bool transnasal_free = c.file == "skull-ct-transnasal.json";
+    EXPECT_EQ(scene.planner.entry != nullptr,
+              transnasal_free || c.file.find("free-entry") != std::string::npos);
+    if (transnasal_free) {
+      const nlohmann::json& region = start_json.at("region");
+      EXPECT_EQ(region.at("type"), "disc");
+      EXPECT_EQ(vec(region.at("center")), start);
+      EXPECT_NEAR((vec(region.at("normal")).normalized() - dir).norm(), 0.0, 1e-5);
+      // A few mm: inside the nostril, the outer tube fits around its rim.
+      EXPECT_GE(region.at("radius").get<double>(), 0.5);
+      EXPECT_LE(region.at("radius").get<double>(), 4.0);
+      EXPECT_GE(start_json.at("direction_cone").get<double>(), 10.0);
+      EXPECT_LE(start_json.at("direction_cone").get<double>(), 20.0);
+    } else {
+      EXPECT_FALSE(start_json.contains("region"));
+      EXPECT_FALSE(start_json.contains("direction_cone"));
     }
   }
 }
@@ -167,6 +196,20 @@ TEST(AnatomyScenes, GeneratedObstaclesAgreeWithTheirSourceMasks) {
         EXPECT_GT(obstacles[0].signedDistance(vec(p)), 5.0) << p;
       EXPECT_GE(summary.at("skull.stl").at("triangles").get<int>(), 100000);
     }
+    if (c.file.rfind("skull-ct-transnasal", 0) == 0) {
+      // The nominal entry is the deepest air of the nostril: the whole disc,
+      // with the outer tube around it, is clear of bone; every target is
+      // clear by the outer tube's radius (not just the inner one's).
+      const nlohmann::json& tn = summary.at("skull-ct-transnasal");
+      const nlohmann::json& region = tn.at("region");
+      const double outer_need = 0.5 * scene.tubes.front().outer_diameter + scene.clearance;
+      EXPECT_GT(obstacles[0].signedDistance(scene.base.p_WB),
+                region.at("radius").get<double>() + outer_need);
+      for (const auto& t : scene.targets)
+        EXPECT_GT(obstacles[0].signedDistance(t), outer_need) << t.transpose();
+      EXPECT_GE(tn.at("nostril_air_depth_mm").get<double>(),
+                region.at("radius").get<double>() + outer_need);
+    }
   }
 }
 
@@ -181,13 +224,9 @@ const std::vector<FreeCase>& freeCases() {
   static const std::vector<FreeCase> cases = {
       {"skull-ct.json", "skull-ct-free-entry.json"},
       {"brain-deep-targets.json", "brain-deep-targets-free-entry.json"},
+      {"skull-ct-transnasal-fixed.json", "skull-ct-transnasal.json"},
   };
   return cases;
-}
-
-nlohmann::json readJson(const std::string& path) {
-  std::ifstream in(path);
-  return nlohmann::json::parse(in);
 }
 
 TEST(AnatomyScenes, FreeEntryVariantsMatchTheirFixedScenes) {
