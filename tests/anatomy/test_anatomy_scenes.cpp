@@ -117,8 +117,7 @@ TEST(AnatomyScenes, SceneFilesParseWithTheExpectedContent) {
     // fixed twin has neither.
     const nlohmann::json start_json = readJson(kAnatomyDir + "/" + c.file).at("start");
     const bool transnasal_free = c.file == "skull-ct-transnasal.json";
-    EXPECT_EQ(scene.planner.entry != nullptr,
-              transnasal_free || c.file.find("free-entry") != std::string::npos);
+    EXPECT_EQ(scene.planner.entry != nullptr, transnasal_free);
     if (transnasal_free) {
       const nlohmann::json& region = start_json.at("region");
       EXPECT_EQ(region.at("type"), "disc");
