@@ -14,6 +14,7 @@
 #include "cannula/io/scene.h"
 #include "cannula/planner/entry_space.h"
 #include "cannula/planner/validation.h"
+#include "free_entry_test_util.h"
 #include "geometry/mesh_test_util.h"
 #include "test_util.h"
 
@@ -22,7 +23,7 @@ namespace {
 
 using nlohmann::json;
 
-const std::string kWall = std::string(CANNULA_ASSETS_DIR) + "/free_entry/wall.json";
+const std::string& kWall = test::kFreeEntryWall;
 
 double angleBetween(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::atan2(a.normalized().cross(b.normalized()).norm(),
@@ -176,36 +177,10 @@ std::string fixedVariant(const test::TempDir& dir) {
   return dir.write("wall-fixed.json", j.dump());
 }
 
-std::unique_ptr<evaluation::Problem> load(const std::string& path, Method method) {
-  auto scene = io::loadScene(path);
-  scene.planner.method = method;
-  // The paper's method is slow (numeric gradients): fewer restarts.
-  if (method == Method::kPaper) scene.planner.restarts = 4;
-  evaluation::ProblemOptions options;
-  options.field_cache = false;
-  return std::make_unique<evaluation::Problem>(std::move(scene), options);
-}
+using test::expectValidAtItsPose;
 
-// Checks a plan as validation sees it, independently of the planner: at
-// the pose it reports, in region and cone, CONTRACT section 2.
-void expectValidAtItsPose(const evaluation::Problem& problem, const PlanResult& plan) {
-  const EntrySpace* entry = problem.scene.planner.entry.get();
-  ASSERT_NE(entry, nullptr);
-  ASSERT_TRUE(plan.start_position && plan.start_direction);
-  std::string why;
-  EXPECT_TRUE(entry->contains({*plan.start_position, *plan.start_direction}, &why)) << why;
-  const auto moved = modelAtPlanEntry(problem.model, entry, plan);
-  ASSERT_NE(moved, nullptr);
-  ValidationOptions v;
-  v.tolerance = problem.scene.planner.tolerance;
-  v.clearance = problem.scene.clearance;
-  v.entry = entry;
-  const ValidationReport report = validate(*moved, problem.obstacles, plan.q, plan.target, v);
-  EXPECT_TRUE(report.valid) << report.reason;
-  EXPECT_NEAR(report.tip_error, plan.tip_error, 1e-9);
-  EXPECT_GT(report.min_clearance, 0.0);
-  // The backbone starts at the entry: its clearance counts.
-  EXPECT_GT(problem.obstacles.size(), 0u);
+std::unique_ptr<evaluation::Problem> load(const std::string& path, Method method) {
+  return test::loadForMethod(path, method);
 }
 
 class FreeEntryWall : public ::testing::TestWithParam<Method> {};
