@@ -71,6 +71,7 @@ cannula_add_test(test_planner
           planner/test_physical_planning.cpp
           planner/test_lumen_plans.cpp
           planner/test_free_entry.cpp
+          planner/test_free_entry_obstacles.cpp
   LIBS cannula_evaluation)
 # The stopping rule's private header (planner/restart_schedule.h).
 target_include_directories(test_planner PRIVATE ${PROJECT_SOURCE_DIR}/planner)
@@ -97,6 +98,8 @@ target_compile_definitions(test_labelmap PRIVATE
 add_dependencies(test_labelmap cannula)
 endif()
 target_compile_definitions(test_anatomy PRIVATE CANNULA_WITH_ITK=$<BOOL:${CANNULA_WITH_ITK}>)
+# The free-entry obstacle tests skip the labelmap without ITK.
+target_compile_definitions(test_planner PRIVATE CANNULA_WITH_ITK=$<BOOL:${CANNULA_WITH_ITK}>)
 # Hostile and malformed files (issue 10): regular files only, header counts,
 # the isolated assimp import (its private header), overflow-safe parsing.
 cannula_add_test(test_malformed

@@ -69,12 +69,13 @@ json labelmapWall(const test::TempDir& dir) {
   for (int z = 0; z < size.z(); ++z)
     for (int y = 0; y < size.y(); ++y)
       for (int x = 0; x < size.x(); ++x) {
-        const bool border = x == 0 || y == 0 || z == 0 || x == size.x() - 1 ||
-                            y == size.y() - 1 || z == size.z() - 1;
+        const bool border = x == 0 || y == 0 || z == 0 || x == size.x() - 1 || y == size.y() - 1 ||
+                            z == size.z() - 1;
         out << static_cast<char>(border ? 0 : 1);
       }
   dir.write("wall.mha", out.str());
-  return {{"type", "labelmap"}, {"file", "wall.mha"}, {"labels", json::array({1})}, {"name", "wall"}};
+  return {
+      {"type", "labelmap"}, {"file", "wall.mha"}, {"labels", json::array({1})}, {"name", "wall"}};
 }
 
 // Balls of radius 2 mm on a 2 mm grid in z = 20: a wall 4 mm thick at the
@@ -115,9 +116,7 @@ struct ObstacleCase {
   double length;
 };
 
-std::string caseName(const ::testing::TestParamInfo<ObstacleCase>& info) {
-  return info.param.name;
-}
+std::string caseName(const ::testing::TestParamInfo<ObstacleCase>& info) { return info.param.name; }
 
 // 0.1 mm under the wall's top face (and the top of the ball at (0, 0, 20)).
 const Vec3 kTop(0, 0, 21.9), kUp(0, 0, 1);
@@ -187,15 +186,14 @@ TEST_P(FreeEntryObstacles, AnEntryInsideTheObstacleIsInvalid) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Types, FreeEntryObstacles,
-                         ::testing::Values(ObstacleCase{"TetMesh", tetmeshWall, true, kTop, kUp, 10},
-                                           ObstacleCase{"Octomap", octomapWall, true, kTop, kUp, 10},
-                                           ObstacleCase{"Labelmap", labelmapWall, true, kTop, kUp, 10},
-                                           ObstacleCase{"PointCloud", pointCloudWall, false, kTop,
-                                                        kUp, 10},
-                                           ObstacleCase{"Lumen", lumen, false, Vec3(0, 0, 5.1),
-                                                        -kUp, 9.8}),
-                         caseName);
+INSTANTIATE_TEST_SUITE_P(
+    Types, FreeEntryObstacles,
+    ::testing::Values(ObstacleCase{"TetMesh", tetmeshWall, true, kTop, kUp, 10},
+                      ObstacleCase{"Octomap", octomapWall, true, kTop, kUp, 10},
+                      ObstacleCase{"Labelmap", labelmapWall, true, kTop, kUp, 10},
+                      ObstacleCase{"PointCloud", pointCloudWall, false, kTop, kUp, 10},
+                      ObstacleCase{"Lumen", lumen, false, Vec3(0, 0, 5.1), -kUp, 9.8}),
+    caseName);
 
 // The wall scene with a cosserat robot (torsionally compliant tubes, mm,
 // Pa): a straight outer tube and a precurved inner one. The fixed entry
