@@ -111,7 +111,7 @@ cannula_add_test(test_cli_malformed
   LIBS cannula_io nlohmann_json::nlohmann_json)
 add_dependencies(test_cli_malformed cannula)
 cannula_add_test(test_cli
-  SOURCES apps/test_cli.cpp apps/test_cli_numbers.cpp
+  SOURCES apps/test_cli.cpp apps/test_cli_numbers.cpp apps/test_cli_free_entry.cpp
   LIBS cannula_io nlohmann_json::nlohmann_json)
 add_dependencies(test_cli cannula)
 # visual: mesh export read back by our own readers and by assimp; the SVG
