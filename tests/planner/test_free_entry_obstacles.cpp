@@ -116,6 +116,9 @@ struct ObstacleCase {
   double length;
 };
 
+// ctest's names show the case, not its bytes.
+void PrintTo(const ObstacleCase& c, std::ostream* out) { *out << c.name; }
+
 std::string caseName(const ::testing::TestParamInfo<ObstacleCase>& info) { return info.param.name; }
 
 // 0.1 mm under the wall's top face (and the top of the ball at (0, 0, 20)).
