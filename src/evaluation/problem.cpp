@@ -8,6 +8,7 @@
 
 #include "cannula/core/error.h"
 #include "cannula/geometry/loader.h"
+#include "cannula/planner/entry_space.h"
 #include "cannula/planner/tip_table.h"
 
 namespace cannula::evaluation {
@@ -19,6 +20,18 @@ bool buildsFields(const io::Scene& scene, const ProblemOptions& options) {
   return o.method != planner::Method::kPaper && o.distance_fields && options.distance_fields;
 }
 
+// The restarts' entries a free entry's lumen check tries (EntrySpace::pose
+// of restarts 1, 2, ...: spread over the region, a point list's points in
+// farthest-point order).
+constexpr int kLumenEntryProbes = 256;
+
+bool someEntryInside(const planner::EntrySpace& space, std::uint64_t seed,
+                     const geometry::Obstacle& lumen) {
+  for (int r = 1; r <= kLumenEntryProbes; ++r)
+    if (lumen.signedDistance(space.pose(seed, r).position) > 0.0) return true;
+  return false;
+}
+
 geometry::ObstacleSet exactObstacles(const io::Scene& scene, const ProblemOptions& options) {
   const DiskCache cache = problemCache(scene, options);
   if (options.progress && !scene.obstacles.empty())
@@ -27,17 +40,25 @@ geometry::ObstacleSet exactObstacles(const io::Scene& scene, const ProblemOption
   geometry::ObstacleSet obstacles = geometry::loadObstacles(scene.obstacles, &cache);
   // A lumen (free_inside) is entered from inside: an entry outside it, or on
   // its wall, is a mistake in the scene (a sign or a file the wrong way
-  // round), not a planning problem.
+  // round), not a planning problem. With a free entry (CONTRACT section 7)
+  // the planner chooses the entry in start.region: the nominal one may lie
+  // outside as long as some entry the restarts start from lies inside.
   const Eigen::Vector3d& entry = scene.base.p_WB;
+  const planner::EntrySpace* space = scene.planner.entry.get();
+  const bool region = space != nullptr && space->region().has_value();
   for (std::size_t j = 0; j < obstacles.size() && j < scene.obstacles.size(); ++j) {
     const geometry::FileSource* file = scene.obstacles[j].file();
     if (file == nullptr || !file->free_inside) continue;
     const double d = obstacles[j].signedDistance(entry);
     if (d > 0.0) continue;
+    if (region && someEntryInside(*space, scene.planner.seed, obstacles[j])) continue;
     std::ostringstream what;
     what << "the entry is not inside the lumen \"" << scene.obstacles[j].name
          << "\" (free_inside): it lies " << -d << " " << scene.units
          << " outside its surface; the cannula must start inside it";
+    if (region)
+      what << " (and none of the first " << kLumenEntryProbes
+           << " entries the planner would try in start.region is inside it)";
     throwInputError(scene.file, "start.position", what.str());
   }
   return obstacles;

@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "cannula/core/error.h"
 #include "cannula/geometry/mesh_obstacle.h"
 #include "cannula/geometry/tetmesh_file.h"
 #include "free_entry_test_util.h"
@@ -93,17 +94,19 @@ json pointCloudWall(const test::TempDir& dir) {
 // the target. From the nominal entry the cannula leaves the chamber's
 // ceiling before it is over the chimney; an entry under the chimney goes
 // straight up.
-json lumen(const test::TempDir& dir) {
+json lumenCubes(const test::TempDir& dir, bool chamber) {
   std::vector<Eigen::Vector3i> cells;
   for (int x = -2; x <= 3; ++x)
     for (int y = -1; y <= 0; ++y)
       for (int z = -1; z <= 9; ++z)
-        if (z <= 0 || x >= 2) cells.push_back({x, y, z});
+        if ((chamber && z <= 0) || x >= 2) cells.push_back({x, y, z});
   const geometry::TriangleMesh surface =
       geometry::tetMeshBoundary(test::cubeCellsTetrahedra(cells, 5.0));
   test::writeStl(dir.file("lumen.stl"), surface, true);
   return {{"type", "mesh"}, {"file", "lumen.stl"}, {"free_inside", true}, {"name", "lumen"}};
 }
+
+json lumen(const test::TempDir& dir) { return lumenCubes(dir, true); }
 
 struct ObstacleCase {
   const char* name;
@@ -197,6 +200,44 @@ INSTANTIATE_TEST_SUITE_P(
                       ObstacleCase{"PointCloud", pointCloudWall, false, kTop, kUp, 10},
                       ObstacleCase{"Lumen", lumen, false, Vec3(0, 0, 5.1), -kUp, 9.8}),
     caseName);
+
+// A lumen the nominal entry lies outside of, the chimney alone: the scene
+// is refused for a fixed entry (the check for a lumen given the wrong way
+// round), but a free entry whose region reaches into the lumen is a
+// planning problem, and plans from inside it. A region wholly outside the
+// lumen is still refused, naming start.region.
+TEST(FreeEntryLumen, TheNominalEntryMayLieOutsideWhenTheRegionReachesIn) {
+  test::TempDir dir;
+  json j = json::parse(test::readText(test::kFreeEntryWall));
+  j["obstacles"] = {lumenCubes(dir, false)};
+  const auto error = [&](const json& scene, const std::string& name) -> std::string {
+    try {
+      test::loadForMethod(dir.write(name, scene.dump()), Method::kSqp);
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "";
+  };
+  EXPECT_EQ(error(j, "free.json"), "");
+  const auto free = test::loadForMethod(dir.file("free.json"), Method::kSqp);
+  const PlanResult p = free->planner.plan(*free->scene.target);
+  ASSERT_TRUE(p.success()) << p.reason;
+  test::expectValidAtItsPose(*free, p);
+  EXPECT_GT(free->obstacles[0].signedDistance(*p.start_position), 0.0);
+
+  json fixed = j;
+  fixed["start"].erase("region");
+  fixed["start"].erase("direction_cone");
+  const std::string f = error(fixed, "fixed.json");
+  EXPECT_NE(f.find("start.position"), std::string::npos) << f;
+  EXPECT_NE(f.find("not inside the lumen"), std::string::npos) << f;
+
+  json outside = j;  // a disc of 5 mm about the nominal entry: 5 mm short of the lumen
+  outside["start"]["region"]["radius"] = 5.0;
+  const std::string o = error(outside, "outside.json");
+  EXPECT_NE(o.find("not inside the lumen"), std::string::npos) << o;
+  EXPECT_NE(o.find("start.region"), std::string::npos) << o;
+}
 
 // The wall scene with a cosserat robot (torsionally compliant tubes, mm,
 // Pa): a straight outer tube and a precurved inner one. The fixed entry
