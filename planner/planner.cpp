@@ -226,7 +226,11 @@ struct Trial {
   bool timed_out = false;
 };
 
-Trial solveAt(const Search& search, const EntryPose& pose, Eigen::VectorXd q0, int r) {
+// `incumbent`: the best trial so far (null for the first). A trial that
+// costs no less than a valid incumbent cannot replace it (betterTrial), so
+// it is not validated (left invalid, its report empty).
+Trial solveAt(const Search& search, const EntryPose& pose, Eigen::VectorXd q0, int r,
+              const Attempt* incumbent = nullptr) {
   std::shared_ptr<const kinematics::KinematicModel> model =
       search.model.withBase(search.entry->base(pose));
   if (model == nullptr)
@@ -254,7 +258,8 @@ Trial solveAt(const Search& search, const EntryPose& pose, Eigen::VectorXd q0, i
   t.timed_out = solved.timed_out || context.pastDeadline();
   t.attempt.q = std::move(solved.q);
   t.attempt.cost = cost.cost(t.attempt.q);
-  t.attempt.report = validate(*model, search.obstacles, t.attempt.q, search.target, search.full);
+  if (incumbent == nullptr || !incumbent->report.valid || t.attempt.cost < incumbent->cost)
+    t.attempt.report = validate(*model, search.obstacles, t.attempt.q, search.target, search.full);
   t.attempt.pose = pose;
   t.attempt.model = std::move(model);
   return t;
@@ -293,7 +298,7 @@ void freeEntryRestart(const Search& search, int r, Slot& slot) {
         if ((next.position - at.position).norm() <= entry.positionTolerance() &&
             (next.direction - at.direction).norm() <= EntrySpace::kAngleTolerance)
           continue;  // the projection left it where it was
-        Trial trial = solveAt(search, next, best.attempt.q, r);
+        Trial trial = solveAt(search, next, best.attempt.q, r, &best.attempt);
         ++solves;
         evaluations += trial.evaluations;
         timed_out = timed_out || trial.timed_out;
