@@ -23,6 +23,7 @@ struct EntriesArgs {
   double time_limit = -1.0;
   int restarts = -1;
   int max_restarts = -1;
+  int patience = -1;
   long long seed = -1;
   bool resume = false;
   bool quiet = false;
@@ -44,6 +45,7 @@ int runEntriesCommand(const EntriesArgs& args) {
   if (args.seed >= 0) options.seed = static_cast<std::uint64_t>(args.seed);
   if (args.restarts >= 0) options.restarts = args.restarts;
   if (args.max_restarts >= 0) options.max_restarts = args.max_restarts;
+  if (args.patience >= 0) options.patience = args.patience;
   {
     const io::Scene scene = io::loadScene(args.scene);  // no region: fail before the obstacles
     if (scene.planner.entry == nullptr || !scene.planner.entry->region())
@@ -99,6 +101,10 @@ void addEntriesCommand(CLI::App& app, Run& run) {
   cmd->add_option("--max-restarts", args->max_restarts,
                   "Most restarts per candidate when the first --restarts find no valid plan "
                   "(default: --restarts, no escalation; 0: 100)")
+      ->check(CLI::Range(0, 1000000));
+  cmd->add_option("--patience", args->patience,
+                  "A candidate stops once this many restarts in a row did not improve its best "
+                  "valid plan, replacing planner.patience (default 3; 0: every restart)")
       ->check(CLI::Range(0, 1000000));
   cmd->add_flag("--resume", args->resume,
                 "Keep the rows of MAP.jsonl and MAP.jsonl.partial and plan only the missing "

@@ -594,6 +594,7 @@ EntryMapSummary runEntryMap(const Problem& problem, const EntryMapOptions& optio
   if (options.time_limit) base.time_limit = *options.time_limit;
   if (options.seed) base.seed = *options.seed;
   if (options.restarts) base.restarts = *options.restarts;
+  base.patience = options.patience ? *options.patience : EntryMapOptions::kPatience;
   // No escalation by default: every candidate gets the same budget (a
   // failing one would otherwise run up to 100 restarts).
   base.max_restarts = options.max_restarts ? *options.max_restarts : base.restarts;

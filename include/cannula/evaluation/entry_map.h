@@ -77,6 +77,11 @@ struct EntryMapOptions {
   /// every candidate the same budget).
   std::optional<int> max_restarts;
   std::optional<int> restarts;  ///< replaces planner.restarts
+  /// Replaces planner.patience; default kPatience: a map compares many
+  /// candidates, so each stops once that many restarts in a row did not
+  /// improve its best valid plan (0: every restart, as a single plan runs).
+  std::optional<int> patience;
+  static constexpr int kPatience = 3;
 };
 
 struct EntryMapSummary {
