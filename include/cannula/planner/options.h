@@ -98,15 +98,17 @@ struct PlannerOptions {
   // --- Restarts ---
   /// Restarts every target gets (the paper's 10): the minimum.
   int restarts = 10;
-  /// When no valid plan exists after `restarts`, restarting goes on (restart
-  /// k >= restarts draws from its own seed, every other one from a wider
-  /// length range, see initialConfiguration) until a valid plan is found and
-  /// `patience` further restarts did not improve it, the time limit runs out,
-  /// or this many restarts have run in all. 0 (the default): 100 without a
+  /// When no valid plan exists after the global stage's starts and
+  /// `restarts`, restarting goes on (random stream k >= restarts draws from
+  /// its own seed, every other one from a wider length range, see
+  /// initialConfiguration) until a valid plan is found and `patience`
+  /// further restarts did not improve it, the time limit runs out, or this
+  /// many restarts have run in all (the stage's included; never fewer than
+  /// global_starts + restarts). 0 (the default): 100 without a
   /// time limit (so an unreachable target costs at most ~10x a reachable
   /// one), 1'000'000 with one (the limit decides); for the "paper" method,
   /// the reference, `restarts` (it runs as published unless max_restarts is
-  /// given). Set it to `restarts` for exactly `restarts` restarts.
+  /// given). Set it to `restarts` for exactly `restarts` random restarts.
   int max_restarts = 0;
   std::uint64_t seed = 1;
   /// Initial length range of a straight tube without max_length (cm): the
