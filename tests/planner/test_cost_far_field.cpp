@@ -55,6 +55,50 @@ Eigen::Vector3d randomPoint(std::mt19937_64& rng) {
   return {u(rng), u(rng), u(rng)};
 }
 
+// The exact terms (detail::ExactTerms: spheres inline, two at a time in the
+// gradient's sum) against Obstacle::distance and barrierPotential /
+// barrierDerivative obstacle by obstacle: an odd and an even number of
+// spheres, with a lumen (a complement obstacle, not a sphere) among them,
+// at random points, inside spheres (within eps of their surface and deep)
+// and at a centre, where the gradient is zero.
+TEST(ExactTerms, MatchTheObstaclesOneByOne) {
+  for (int n : {1, 2, 5, 6}) {
+    ObstacleSet spheres = randomSpheres(n, 40 + static_cast<std::uint64_t>(n));
+    std::vector<std::shared_ptr<const geometry::Obstacle>> all = spheres.obstacles();
+    all.insert(all.begin() + 1, std::make_shared<geometry::ComplementObstacle>(
+                                    std::make_shared<Sphere>(Eigen::Vector3d(10, 10, 10), 30.0)));
+    const ObstacleSet obstacles(std::move(all));
+    const detail::ExactTerms terms(obstacles);
+    ASSERT_EQ(terms.size(), obstacles.size());
+    const auto& first = dynamic_cast<const Sphere&>(obstacles[0]);
+    std::mt19937_64 rng(7);
+    std::vector<Eigen::Vector3d> points;
+    for (int k = 0; k < 200; ++k) points.push_back(randomPoint(rng));
+    points.push_back(first.center());  // the centre: d = -r, no gradient from it
+    points.push_back(first.center() + Eigen::Vector3d(first.radius() - 0.5 * kEps, 0, 0));
+    points.push_back(first.center() + Eigen::Vector3d(0, first.radius() + 2.0 * kEps, 0));
+    for (const Eigen::Vector3d& p : points) {
+      double value = 0.0;
+      Eigen::Vector3d gradient = Eigen::Vector3d::Zero();
+      for (std::size_t j = 0; j < obstacles.size(); ++j) {
+        const geometry::DistanceResult r = obstacles[j].distance(p);
+        value += barrierPotential(r.distance, kEps);
+        gradient += barrierDerivative(r.distance, kEps) * r.gradient_W;
+      }
+      // The sum without the gradient is the obstacle-order sum to the bit.
+      EXPECT_EQ(terms.potentialSum(p, kEps), exactPotential(obstacles, p)) << n;
+      detail::PointPotential summed;
+      terms.addSum(p, kEps, 1e-6, summed);
+      EXPECT_NEAR(summed.value, value, 1e-12 * std::abs(value)) << n;
+      EXPECT_LE((summed.gradient - gradient).norm(), 1e-12 * (1.0 + gradient.norm())) << n;
+      detail::PointPotential one_by_one;
+      for (std::size_t j = 0; j < terms.size(); ++j) terms.add(j, p, kEps, 1e-6, one_by_one);
+      EXPECT_NEAR(one_by_one.value, value, 1e-12 * std::abs(value)) << n;
+      EXPECT_LE((one_by_one.gradient - gradient).norm(), 1e-12 * (1.0 + gradient.norm())) << n;
+    }
+  }
+}
+
 // A lumen (free_inside) fills all space outside its box, so it is never
 // taken from far: among 200 spheres it is summed exactly, and the sum stays
 // within the spheres' bound of the exact one (far outside the lumen's box
