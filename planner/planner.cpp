@@ -278,10 +278,13 @@ bool betterTrial(const Attempt& a, const Attempt& b) {
 // re-solved from the best configuration so far at the moved pose, the
 // first better trial taken; a sweep without one halves the steps. At most
 // kEntryMoveSolves further solves, stopped by the deadline. Deterministic:
-// a function of the seed and r.
+// a function of the seed and r. A seeded restart r starts at pose r, a
+// random one at the pose of its stream (streamOf), so random restart
+// seeds + k is the search without the global stage's restart k.
 void freeEntryRestart(const Search& search, int r, Slot& slot) {
   const EntrySpace& entry = *search.entry;
-  Trial best = solveAt(search, entry.pose(search.options.seed, r), Eigen::VectorXd(), r);
+  const int pose = r < static_cast<int>(search.seeds.size()) ? r : streamOf(search, r);
+  Trial best = solveAt(search, entry.pose(search.options.seed, pose), Eigen::VectorXd(), r);
   long evaluations = best.evaluations;
   bool timed_out = best.timed_out;
   const int moves = entry.moveCount();

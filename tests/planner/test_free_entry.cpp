@@ -229,6 +229,34 @@ TEST(FreeEntry, DeterministicPerSeedAndThreadCount) {
   }
 }
 
+// As with a fixed entry (GlobalStage.SeededRestartsComeInAdditionSoThePlanIsNeverWorse),
+// the global stage's restarts come in addition: random restart
+// global_starts + k starts at the pose and from the configuration of the
+// search without the stage's restart k, so it ends at the same pose and
+// configuration.
+TEST(FreeEntry, RandomRestartsAreThoseOfTheSearchWithoutTheGlobalStage) {
+  const auto problem = load(kWall, Method::kSqp);
+  PlannerOptions seeded = problem->scene.planner;
+  seeded.restarts = 3;
+  seeded.max_restarts = 3;
+  ASSERT_GT(seeded.global_starts, 0);
+  PlannerOptions random = seeded;
+  random.global_starts = 0;
+  const PlanResult s = problem->plannerWith(seeded).plan(*problem->scene.target);
+  const PlanResult r = problem->plannerWith(random).plan(*problem->scene.target);
+  ASSERT_EQ(r.restarts, 3);
+  ASSERT_EQ(s.restarts, seeded.global_starts + 3);
+  for (int k = 0; k < 3; ++k) {
+    const auto& a = s.outcomes[static_cast<std::size_t>(seeded.global_starts + k)];
+    const auto& b = r.outcomes[static_cast<std::size_t>(k)];
+    EXPECT_EQ(a.q, b.q) << "random restart " << k;
+    EXPECT_EQ(a.cost, b.cost) << "random restart " << k;
+  }
+  ASSERT_TRUE(r.success()) << r.reason;
+  ASSERT_TRUE(s.success()) << s.reason;
+  EXPECT_LE(s.cost, r.cost);
+}
+
 // Every region type and the cone alone, planned: each returned plan's pose
 // lies in the region and the cone, and a success is valid at that pose.
 TEST(FreeEntry, EveryRegionTypePlansInsideIt) {
