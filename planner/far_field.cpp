@@ -32,8 +32,7 @@ ExactTerms::ExactTerms(const geometry::ObstacleSet& obstacles) {
   terms_.resize(obstacles.size());
   for (std::size_t j = 0; j < obstacles.size(); ++j) {
     if (const auto* sphere = dynamic_cast<const geometry::Sphere*>(&obstacles[j])) {
-      terms_[j].centre = sphere->center();
-      terms_[j].radius = sphere->radius();
+      terms_[j].sphere = radius_.size();
       cx_.push_back(sphere->center().x());
       cy_.push_back(sphere->center().y());
       cz_.push_back(sphere->center().z());

@@ -59,23 +59,23 @@ class ExactTerms {
   double potential(std::size_t j, const Eigen::Vector3d& p, double eps) const {
     const Term& t = terms_[j];
     if (t.other != nullptr) return barrier(t.other->signedDistance(p), eps);
-    return barrier((p - t.centre).norm() - t.radius, eps);
+    return barrier((p - centre(t.sphere)).norm() - radius_[t.sphere], eps);
   }
   /// Adds term j and its gradient in p to out (as addExactPotential).
   void add(std::size_t j, const Eigen::Vector3d& p, double eps, double fd_step,
            PointPotential& out) const {
     const Term& t = terms_[j];
     if (t.other != nullptr) return addExactPotential(*t.other, p, eps, fd_step, out);
-    addSphere(t.centre, t.radius, p, eps, out);
+    addSphere(t.sphere, p, eps, out);
   }
 
  private:
-  // The sphere (centre, radius)'s term and gradient, added to out.
-  static void addSphere(const Eigen::Vector3d& centre, double radius, const Eigen::Vector3d& p,
-                        double eps, PointPotential& out) {
-    const Eigen::Vector3d offset = p - centre;
+  Eigen::Vector3d centre(std::size_t k) const { return {cx_[k], cy_[k], cz_[k]}; }
+  // Sphere k's term and gradient, added to out.
+  void addSphere(std::size_t k, const Eigen::Vector3d& p, double eps, PointPotential& out) const {
+    const Eigen::Vector3d offset = p - centre(k);
     const double norm = offset.norm();
-    const double d = norm - radius;
+    const double d = norm - radius_[k];
     // barrier(d) and barrierSlope(d) from one reciprocal where d >= eps.
     double slope;
     if (d >= eps) {
@@ -91,18 +91,13 @@ class ExactTerms {
     // differences, by symmetry): nothing to add.
     if (norm > 0.0) out.gradient += (slope / norm) * offset;
   }
-  // The same for the arrays' sphere k.
-  void addSphere(std::size_t k, const Eigen::Vector3d& p, double eps, PointPotential& out) const {
-    addSphere(Eigen::Vector3d(cx_[k], cy_[k], cz_[k]), radius_[k], p, eps, out);
-  }
 
   struct Term {
-    Eigen::Vector3d centre = Eigen::Vector3d::Zero();  // a sphere's (other null)
-    double radius = 0.0;
+    std::size_t sphere = 0;                     // index into the arrays (other null)
     const geometry::Obstacle* other = nullptr;  // not a sphere: asked in full
   };
-  std::vector<Term> terms_;
-  // The spheres again, as arrays for the sums, and the other terms' indices.
+  std::vector<Term> terms_;  // one per obstacle, in order
+  // The spheres' centres and radii as arrays, and the other terms' indices.
   std::vector<double> cx_, cy_, cz_, radius_;
   std::vector<std::size_t> others_;
 };

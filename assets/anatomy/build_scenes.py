@@ -247,6 +247,14 @@ def scene_json(name, start, obstacles, targets):
     }
 
 
+def start_pose(position, direction):
+    """A scene's `start`: the entry point (mm, 3 decimals) and direction (6),
+    world x as the reference."""
+    return {"position": [round(float(c), 3) for c in position],
+            "direction": [round(float(c), 6) for c in direction],
+            "reference": [1.0, 0.0, 0.0]}
+
+
 def free_entry_variant(scene, region, cone_deg):
     """A copy of `scene` whose entry the planner may choose (CONTRACT section
     7): `region` for the entry point, `cone_deg` for the direction; the
@@ -394,9 +402,7 @@ def build_brain(out, scenes_dir, summary):
         {"type": "tetmesh", "file": rel(base + ".ele", scenes_dir), "name": "right pallidum"},
         {"type": "octomap", "file": rel(hip_path, scenes_dir), "name": "hippocampi"},
     ]
-    startj = {"position": [round(float(c), 3) for c in start],
-              "direction": [round(float(c), 6) for c in direction],
-              "reference": [1.0, 0.0, 0.0]}
+    startj = start_pose(start, direction)
     brain_scene = scene_json("brain-deep-targets", startj, obstacles, targets)
     write_json(os.path.join(scenes_dir, "brain-deep-targets.json"), brain_scene)
 
@@ -470,9 +476,7 @@ def build_lumen(out, scenes_dir, summary):
     log("ventricles lumen: start %s, direction %s, %d targets"
         % (entry.round(1), direction.round(3), len(targets)))
     scene = scene_json("ventricles-lumen",
-                       {"position": [round(float(c), 3) for c in entry],
-                        "direction": [round(float(c), 6) for c in direction],
-                        "reference": [1.0, 0.0, 0.0]},
+                       start_pose(entry, direction),
                        [{"type": "mesh", "file": rel(os.path.join(out, "ventricles.stl"), scenes_dir),
                          "name": "lateral ventricles", "free_inside": True}],
                        targets)
@@ -581,9 +585,7 @@ def build_skull(out, scenes_dir, summary):
     log("skull-ct: start %s, direction %s, %d targets" % (start.round(1), direction.round(3), len(targets)))
 
     obstacles = [{"type": "mesh", "file": rel(skull_path, scenes_dir), "name": "skull"}]
-    startj = {"position": [round(float(c), 3) for c in start],
-              "direction": [round(float(c), 6) for c in direction],
-              "reference": [1.0, 0.0, 0.0]}
+    startj = start_pose(start, direction)
     skull_scene = scene_json("skull-ct", startj, obstacles, targets)
     write_json(os.path.join(scenes_dir, "skull-ct.json"), skull_scene)
 
@@ -731,9 +733,7 @@ def build_transnasal(out, scenes_dir, summary, vol, X, skin, mid_x):
     log("skull-ct-transnasal: start %s, direction %s, %d targets"
         % (naris.round(1), direction.round(3), len(targets)))
 
-    startj = {"position": [round(float(c), 3) for c in naris],
-              "direction": [round(float(c), 6) for c in direction],
-              "reference": [1.0, 0.0, 0.0]}
+    startj = start_pose(naris, direction)
     fixed = scene_json("skull-ct-transnasal-fixed", startj,
                        [{"type": "mesh", "file": rel(bone_path, scenes_dir), "name": "nasal and skull-base bone"}],
                        targets)
