@@ -156,6 +156,23 @@ TipTable TipTable::build(const kinematics::KinematicModel& model, const TipTable
     pool.emplace_back(work, n * w / workers, n * (w + 1) / workers);
   work(0, n / workers);
   for (std::thread& t : pool) t.join();
+  // Samples the model could not solve (a NaN tip: a cosserat shooting that
+  // did not converge) are left out, in order: no target is near them, the
+  // k-d tree cannot order them, and the cache refuses non-finite numbers.
+  std::size_t kept = 0;
+  for (std::size_t k = 0; k < n; ++k) {
+    const double* tip = impl->tips.data() + 3 * k;
+    if (!(std::isfinite(tip[0]) && std::isfinite(tip[1]) && std::isfinite(tip[2]))) continue;
+    if (kept != k) {
+      std::copy(tip, tip + 3, impl->tips.begin() + static_cast<long>(3 * kept));
+      std::copy(impl->q.begin() + static_cast<long>(k * impl->dof),
+                impl->q.begin() + static_cast<long>((k + 1) * impl->dof),
+                impl->q.begin() + static_cast<long>(kept * impl->dof));
+    }
+    ++kept;
+  }
+  impl->tips.resize(3 * kept);
+  impl->q.resize(kept * impl->dof);
   impl->index();
   return TipTable(std::move(impl));
 }

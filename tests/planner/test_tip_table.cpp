@@ -124,6 +124,55 @@ TEST(TipTable, DoesNotDependOnTheThreadCountAndRoundTripsThroughItsBytes) {
   EXPECT_EQ(back->size(), one.size());
 }
 
+// The circular model, but without an answer (NaN tip) wherever the inner
+// tube is rotated into [0, 1) rad: a model that cannot solve some
+// configurations, as the cosserat shooting cannot.
+class PartlyUnsolvable final : public kinematics::KinematicModel {
+ public:
+  explicit PartlyUnsolvable(kinematics::CircularArcModel inner) : inner_(std::move(inner)) {}
+  std::size_t tubeCount() const override { return inner_.tubeCount(); }
+  const kinematics::Tube& tube(std::size_t i) const override { return inner_.tube(i); }
+  const kinematics::BasePose& base() const override { return inner_.base(); }
+  static bool unsolvable(const kinematics::Configuration& q) {
+    const double a = kinematics::rotation(q, 2);
+    return a >= 0.0 && a < 1.0;
+  }
+  kinematics::Backbone backbone(const kinematics::Configuration& q) const override {
+    kinematics::Backbone b = inner_.backbone(q);
+    if (unsolvable(q)) b.setTip(b.tipFrame(), Eigen::Vector3d::Constant(std::nan("")));
+    return b;
+  }
+
+ private:
+  kinematics::CircularArcModel inner_;
+};
+
+TEST(TipTable, LeavesOutConfigurationsTheModelCannotSolveAndStillCaches) {
+  const PartlyUnsolvable model(paperRobot());
+  const TipTable table = TipTable::build(model, smallTable(3000), 2);
+  const TipTable all = TipTable::build(paperRobot(), smallTable(3000), 2);
+  // About 1 / (2 pi) of the samples are left out; the rest keep their order.
+  std::size_t expected = 0;
+  for (std::size_t i = 0; i < all.size(); ++i)
+    if (!PartlyUnsolvable::unsolvable(all.configuration(i))) {
+      ASSERT_LT(expected, table.size());
+      EXPECT_EQ(table.configuration(expected), all.configuration(i));
+      EXPECT_EQ(table.tip_B(expected), all.tip_B(i));
+      ++expected;
+    }
+  EXPECT_EQ(table.size(), expected);
+  EXPECT_GT(all.size() - table.size(), 300u);
+  EXPECT_LT(all.size() - table.size(), 700u);
+  std::vector<std::size_t> near;
+  table.nearest(Eigen::Vector3d(2.0, 1.0, 15.0), 50, near);
+  ASSERT_EQ(near.size(), 50u);
+  for (std::size_t i : near) EXPECT_TRUE(table.tip_B(i).allFinite());
+  // Its bytes hold finite numbers only, so a cache can keep it.
+  const std::optional<TipTable> back = TipTable::deserialize(table.serialize(), table.key());
+  ASSERT_TRUE(back.has_value());
+  EXPECT_EQ(back->size(), table.size());
+}
+
 TEST(TipTable, RefusesStaleCorruptOrTruncatedBytes) {
   const kinematics::CircularArcModel model = paperRobot();
   const TipTable table = TipTable::build(model, smallTable(300));

@@ -46,6 +46,8 @@ class TipTable {
   /// tube. Its rotation uniform
   /// in [0, 2 pi); sample k draws from its own stream (seed, k), so the table
   /// does not depend on `threads`, which only share the tip evaluations.
+  /// Samples whose tip is not finite (configurations the model cannot
+  /// solve) are left out, so size() may be less than options.samples.
   static TipTable build(const kinematics::KinematicModel& model, const TipTableOptions& options,
                         int threads = 1);
 
