@@ -75,6 +75,7 @@ double CostFunction::costOf(const kinematics::Configuration& q, double bound, Wo
   kinematics::checkConfigurationSize(q, model_.tubeCount(), caller);
   checkWorkspace(workspace);
   workspace.derivatives_ = nullptr;
+  workspace.tip_jacobian_valid_ = false;
   model_.backbone(q, *workspace.model_workspace_, workspace.backbone_);
   if (obstacles_.empty()) return 0.0 <= bound ? 0.0 : std::numeric_limits<double>::infinity();
   workspace.backbone_.sample(spacing_, workspace.points_);
@@ -117,6 +118,17 @@ namespace {
 
 using detail::PointPotential;
 
+// c(q) and f(q) together, as central differences take them: the quotient
+// of each is the one it would be alone.
+struct CostAndTip {
+  double cost;
+  Eigen::Vector3d tip;
+};
+CostAndTip operator-(const CostAndTip& a, const CostAndTip& b) {
+  return {a.cost - b.cost, a.tip - b.tip};
+}
+CostAndTip operator/(const CostAndTip& a, double d) { return {a.cost / d, a.tip / d}; }
+
 // Sum over obstacles of barrierPotential(d(p)) and its gradient in p: exact,
 // or through the far field when there is one.
 PointPotential pointPotential(const detail::FarField* far_field, const detail::ExactTerms& exact,
@@ -135,11 +147,23 @@ double CostFunction::evaluate(const kinematics::Configuration& q, Eigen::VectorX
 
 double CostFunction::numericGradient(const kinematics::Configuration& q, Eigen::VectorXd& gradient,
                                      Workspace& workspace) const {
-  // No closed-form derivatives from the model: central differences of c(q).
+  // No closed-form derivatives from the model: central differences of c(q),
+  // and of the tip f(q) from the same backbones (the tip constraint's
+  // Jacobian, differencedTipJacobian()).
+  workspace.tip_jacobian_.resize(3, q.size());
   kinematics::centralDifferences(
-      q, spacing_, workspace.x_, [&](const Eigen::VectorXd& at) { return cost(at, workspace); },
-      [&](Eigen::Index i, double d) { gradient[i] = d; });
-  return cost(q, workspace);
+      q, spacing_, workspace.x_,
+      [&](const Eigen::VectorXd& at) {
+        const double c = cost(at, workspace);
+        return CostAndTip{c, workspace.backbone_.tip()};
+      },
+      [&](Eigen::Index i, const CostAndTip& d) {
+        gradient[i] = d.cost;
+        workspace.tip_jacobian_.col(i) = d.tip;
+      });
+  const double c = cost(q, workspace);
+  workspace.tip_jacobian_valid_ = true;
+  return c;
 }
 
 double CostFunction::evaluate(const kinematics::Configuration& q, Eigen::VectorXd* gradient,
@@ -147,10 +171,15 @@ double CostFunction::evaluate(const kinematics::Configuration& q, Eigen::VectorX
   kinematics::checkConfigurationSize(q, model_.tubeCount(), "CostFunction::evaluate");
   checkWorkspace(workspace);
   workspace.derivatives_ = nullptr;
+  workspace.tip_jacobian_valid_ = false;
   if (gradient == nullptr) return cost(q, workspace);
   const auto n = static_cast<Eigen::Index>(model_.dof());
   gradient->setZero(n);
-  if (obstacles_.empty()) return 0.0;
+  if (obstacles_.empty()) {
+    // No cost, but the backbone of q all the same (Workspace::backbone()).
+    model_.backbone(q, *workspace.model_workspace_, workspace.backbone_);
+    return 0.0;
+  }
   if (!model_.hasAnalyticJacobian()) return numericGradient(q, *gradient, workspace);
 
   kinematics::KinematicModel::Workspace& model_workspace = *workspace.model_workspace_;

@@ -30,6 +30,7 @@ struct SqpData {
   Eigen::VectorXd tip_x;
   Eigen::Vector3d tip;
   kinematics::PointJacobian J;
+  bool have_jacobian = false;  // J holds the tip's Jacobian at tip_x
   CostFunction::Workspace cost;
   std::unique_ptr<kinematics::KinematicModel::Workspace> model;
 };
@@ -69,20 +70,34 @@ double sqpObjective(unsigned n, const double* x, double* grad, void* raw) {
 
 void sqpTip(unsigned m, double* result, unsigned n, const double* x, double* grad, void* raw) {
   auto* d = static_cast<SqpData*>(raw);
-  if (!sameX(d->tip_x, n, x)) {
-    d->tip_x = Eigen::Map<const Eigen::VectorXd>(x, n);
+  const bool kept = sameX(d->tip_x, n, x);
+  if (!kept || (grad != nullptr && !d->have_jacobian)) {
+    if (!kept) d->tip_x = Eigen::Map<const Eigen::VectorXd>(x, n);
+    const SolveContext& c = *d->context;
+    // The objective was just evaluated here (NLopt asks for it first): its
+    // backbone gives the tip, and its derivatives (closed form, or the
+    // central differences its gradient took) the Jacobian.
+    const bool objective_here = sameX(d->cost_x, n, x) && &c.cost.model() == &c.model &&
+                                c.cost.spacing() == c.options.spacing;
     const kinematics::BackboneDerivatives* derivatives = d->cost.derivatives();
-    if (derivatives != nullptr && sameX(d->cost_x, n, x) &&
-        &d->context->cost.model() == &d->context->model) {
-      // The objective was just evaluated here (NLopt asks for it first): its
-      // backbone and derivatives give the tip and its Jacobian.
+    const kinematics::PointJacobian* differenced = d->cost.differencedTipJacobian();
+    if (objective_here && (derivatives != nullptr || differenced != nullptr)) {
       d->tip = d->cost.backbone().tip();
-      d->J = derivatives->tip();
+      if (derivatives != nullptr) {
+        d->J = derivatives->tip();
+      } else {
+        d->J = *differenced;
+      }
+      d->have_jacobian = true;
+    } else if (objective_here && grad == nullptr) {
+      // The tip alone: no Jacobian until a call asks for one.
+      d->tip = d->cost.backbone().tip();
+      d->have_jacobian = false;
     } else {
       // Lengths are differenced (when the model has no closed form) with
       // step 1e-4 * spacing.
-      d->context->model.tipAndJacobian(d->tip_x, d->context->options.spacing, *d->model, d->tip,
-                                       d->J);
+      c.model.tipAndJacobian(d->tip_x, c.options.spacing, *d->model, d->tip, d->J);
+      d->have_jacobian = true;
     }
   }
   for (unsigned r = 0; r < m; ++r) {

@@ -236,6 +236,46 @@ TEST(CostGradient, WorkspaceKeepsTheLastGradientEvaluationsDerivatives) {
   EXPECT_EQ(numeric_workspace.derivatives(), nullptr);
 }
 
+// Without closed-form derivatives, the gradient's central differences give
+// the tip's Jacobian too: the very numbers of the model's tipAndJacobian
+// (whose differences the tip constraint would otherwise take again), at the
+// configuration whose backbone the workspace holds.
+TEST(CostGradient, DifferencedGradientsGiveTheTipJacobianOfTheSameBackbones) {
+  const CircularArcModel model({curved(10), curved(5), curved(2)}, upright());
+  const OpaqueModel opaque(model);
+  const ObstacleSet obstacles = paperLikeSpheres();
+  const CostFunction cost(opaque, obstacles, kSpacing, kEps);
+  CostFunction::Workspace workspace = cost.makeWorkspace();
+  EXPECT_EQ(workspace.differencedTipJacobian(), nullptr);
+  std::mt19937_64 rng(6);
+  Eigen::VectorXd g;
+  for (int k = 0; k < 20; ++k) {
+    const Configuration q = randomConfiguration(3, rng, 0.05, 12.0);
+    cost.evaluate(q, &g, workspace);
+    ASSERT_NE(workspace.differencedTipJacobian(), nullptr);
+    EXPECT_EQ(workspace.derivatives(), nullptr);
+    EXPECT_EQ(workspace.backbone().tip(), opaque.tip(q));
+    EXPECT_EQ(*workspace.differencedTipJacobian(), opaque.tipJacobian(q, kSpacing));
+    // And close to the closed form.
+    EXPECT_LT((*workspace.differencedTipJacobian() - model.tipJacobian(q, kSpacing)).norm(), 1e-6);
+    cost.cost(q, workspace);
+    EXPECT_EQ(workspace.differencedTipJacobian(), nullptr);
+    cost.evaluate(q, &g, workspace);
+    cost.evaluate(q, nullptr, workspace);
+    EXPECT_EQ(workspace.differencedTipJacobian(), nullptr);
+    EXPECT_EQ(workspace.backbone().tip(), opaque.tip(q));
+  }
+  // Without obstacles the cost is 0 and takes no differences, but the
+  // workspace still holds the backbone of q.
+  const ObstacleSet none;
+  const CostFunction empty(opaque, none, kSpacing, kEps);
+  CostFunction::Workspace empty_workspace = empty.makeWorkspace();
+  const Configuration q = randomConfiguration(3, rng, 0.05, 12.0);
+  EXPECT_EQ(empty.evaluate(q, &g, empty_workspace), 0.0);
+  EXPECT_EQ(empty_workspace.differencedTipJacobian(), nullptr);
+  EXPECT_EQ(empty_workspace.backbone().tip(), opaque.tip(q));
+}
+
 // costAtMost is cost() to the bit when the cost is at most the bound, and
 // infinity above it (used to rank the global stage's candidates).
 TEST(CostGradient, CostAtMostIsTheCostOrInfinity) {

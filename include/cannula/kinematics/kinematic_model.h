@@ -38,12 +38,17 @@ inline double& rotation(Configuration& q, std::size_t tube) { return q[rotationI
 /// 1e-4 * length_scale (scene units), rotations 1e-6 rad. Calls
 /// column(i, (f(q + h e_i) - f(q - h e_i)) / (2 h)) for each i; `x` is
 /// scratch (left equal to q), so a caller can reuse it without allocating.
+/// The step of coordinate i in centralDifferences.
+inline double differenceStep(Eigen::Index i, double length_scale) {
+  return i % 2 == 0 ? 1e-4 * length_scale : 1e-6;
+}
+
 template <typename F, typename Column>
 void centralDifferences(const Configuration& q, double length_scale, Configuration& x, F&& f,
                         Column&& column) {
   x = q;
   for (Eigen::Index i = 0; i < q.size(); ++i) {
-    const double h = i % 2 == 0 ? 1e-4 * length_scale : 1e-6;
+    const double h = differenceStep(i, length_scale);
     x[i] = q[i] + h;
     const auto hi = f(x);
     x[i] = q[i] - h;

@@ -76,13 +76,24 @@ class CostFunction {
     Workspace& operator=(Workspace&&) noexcept;
     ~Workspace();
 
-    /// The backbone of the last evaluate() with a gradient through this
-    /// workspace, and the model's derivatives of it (so a caller that needs
-    /// the tip's Jacobian at the same q need not compute the backbone again).
-    /// derivatives() is null when that evaluate() used none (no obstacles, or
-    /// a model without closed-form derivatives), and after any other call.
+    /// The backbone of the configuration of the last cost(q, workspace),
+    /// costAtMost() or evaluate() through this workspace, and the model's
+    /// derivatives of it (so a caller that needs the tip or its Jacobian at
+    /// the same q need not compute the backbone again). derivatives() is
+    /// null unless that call was an evaluate() with a gradient that used
+    /// closed-form derivatives.
     const kinematics::Backbone& backbone() const { return backbone_; }
     const kinematics::BackboneDerivatives* derivatives() const { return derivatives_; }
+    /// d f / d q at that configuration when the last call was an evaluate()
+    /// with a gradient by central differences (a model without closed-form
+    /// derivatives): the differences of the tips of the very backbones the
+    /// gradient took, with KinematicModel::centralDifferences' steps and
+    /// spacing() as the length scale, so the numbers of
+    /// KinematicModel::tipAndJacobian(q, spacing(), ...) without its second
+    /// pass. Null otherwise (derivatives()->tip() is the closed form).
+    const kinematics::PointJacobian* differencedTipJacobian() const {
+      return tip_jacobian_valid_ ? &tip_jacobian_ : nullptr;
+    }
 
    private:
     friend class CostFunction;
@@ -97,6 +108,8 @@ class CostFunction {
     std::vector<detail::PointPotential> potentials_;  // and the sum's terms there
     std::vector<double> values_;                      // the sum at cost()'s points
     Eigen::VectorXd x_;
+    kinematics::PointJacobian tip_jacobian_;
+    bool tip_jacobian_valid_ = false;
   };
 
   /// `spacing`: largest distance between sample points (scene units);
