@@ -71,12 +71,15 @@ double CostFunction::costAtMost(const kinematics::Configuration& q, double bound
 }
 
 double CostFunction::costOf(const kinematics::Configuration& q, double bound, Workspace& workspace,
-                            const char* caller) const {
+                            const char* caller, const kinematics::Configuration* near) const {
   kinematics::checkConfigurationSize(q, model_.tubeCount(), caller);
   checkWorkspace(workspace);
   workspace.derivatives_ = nullptr;
   workspace.tip_jacobian_valid_ = false;
-  model_.backbone(q, *workspace.model_workspace_, workspace.backbone_);
+  if (near != nullptr)
+    model_.backboneNear(q, *near, *workspace.model_workspace_, workspace.backbone_);
+  else
+    model_.backbone(q, *workspace.model_workspace_, workspace.backbone_);
   if (obstacles_.empty()) return 0.0 <= bound ? 0.0 : std::numeric_limits<double>::infinity();
   workspace.backbone_.sample(spacing_, workspace.points_);
   return costOfPoints(workspace.points_, &workspace, bound);
@@ -149,19 +152,24 @@ double CostFunction::numericGradient(const kinematics::Configuration& q, Eigen::
                                      Workspace& workspace) const {
   // No closed-form derivatives from the model: central differences of c(q),
   // and of the tip f(q) from the same backbones (the tip constraint's
-  // Jacobian, differencedTipJacobian()).
+  // Jacobian, differencedTipJacobian()). q first, so the model may solve
+  // the points about it from q's solution (KinematicModel::backboneNear);
+  // its backbone is kept aside meanwhile, for Workspace::backbone().
+  const double inf = std::numeric_limits<double>::infinity();
+  const double c = costOf(q, inf, workspace, "CostFunction::evaluate");
+  std::swap(workspace.backbone_, workspace.centre_);
   workspace.tip_jacobian_.resize(3, q.size());
   kinematics::centralDifferences(
       q, spacing_, workspace.x_,
       [&](const Eigen::VectorXd& at) {
-        const double c = cost(at, workspace);
-        return CostAndTip{c, workspace.backbone_.tip()};
+        const double c_at = costOf(at, inf, workspace, "CostFunction::evaluate", &q);
+        return CostAndTip{c_at, workspace.backbone_.tip()};
       },
       [&](Eigen::Index i, const CostAndTip& d) {
         gradient[i] = d.cost;
         workspace.tip_jacobian_.col(i) = d.tip;
       });
-  const double c = cost(q, workspace);
+  std::swap(workspace.backbone_, workspace.centre_);
   workspace.tip_jacobian_valid_ = true;
   return c;
 }

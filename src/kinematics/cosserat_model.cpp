@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 #include <Eigen/LU>
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -161,9 +162,9 @@ class TwistOde {
   double compliance_ = 1.0;
 };
 
-// Dormand-Prince 5(4), error controlled on psi and w (not on the
-// sensitivities): psi absolutely in radians, w scaled by `w_scale` to
-// radians and relative to its size.
+// Dormand-Prince 5(4), error controlled on psi and w and (when stepped) the
+// sensitivities: psi absolutely in radians, w scaled by `w_scale` to radians
+// and relative to its size, the sensitivities relative to theirs.
 struct Stepper {
   double tolerance;
   double w_scale;
@@ -173,10 +174,8 @@ struct Stepper {
 
   // One attempted step of size h from y; returns the error ratio (<= 1: accept).
   // k[0] must hold f(y) when `have_k0` (first same as last: after an accepted
-  // step it is the last step's k[6], after a rejected one still f(y)). The
-  // error control does not look at the sensitivities, so they are stepped
-  // only when the step is accepted, from the stages' psi (the same numbers
-  // as stepping everything at once).
+  // step it is the last step's k[6], after a rejected one still f(y)). With
+  // `sens`, the error control covers the sensitivities too.
   double step(const TwistOde& f, const Eigen::VectorXd& y, double h, bool sens,
               Eigen::VectorXd& out, Eigen::VectorXd k[8], bool have_k0) {
     switch (n) {
@@ -260,19 +259,11 @@ struct Stepper {
     f.template evalStateN<NC>(t, k5, st + 5 * ss);
     s6(0, m);
     f.template evalStateN<NC>(o, k6, st + 6 * ss);
-    double ratio = 0.0;
-    for (std::size_t i = 0; i < m; ++i) {
-      const double scale = i < nn ? 1.0 : w_scale;
-      const double e =
-          h * (e1 * k0[i] + e3 * k2[i] + e4 * k3[i] + e5 * k4[i] + e6 * k5[i] + e7 * k6[i]);
-      // Angles absolutely (so turning every tube alike changes no step),
-      // rates relative to their size.
-      const double size_i = i < nn ? 0.0 : scale * std::max(std::abs(Y[i]), std::abs(o[i]));
-      const double bound = tolerance * (1.0 + size_i);
-      ratio = std::max(ratio, std::abs(e) * scale / bound);
-    }
-    if (!std::isfinite(ratio)) return std::numeric_limits<double>::infinity();
-    if (sens && ratio <= 1.0) {
+    if (sens) {
+      // The sensitivities under the same error control: the Jacobian of
+      // the shooting and the stability determinant are built from them, and
+      // steps sized for (psi, w) alone can leave them wrong enough to flip
+      // the determinant's sign.
       s1(m, size);
       f.template evalSensitivitiesN<NC>(st + ss, t + m, k1 + m);
       s2(m, size);
@@ -286,6 +277,29 @@ struct Stepper {
       s6(m, size);
       f.template evalSensitivitiesN<NC>(st + 6 * ss, o + m, k6 + m);
     }
+    double ratio = 0.0;
+    for (std::size_t i = 0; i < m; ++i) {
+      const double scale = i < nn ? 1.0 : w_scale;
+      const double e =
+          h * (e1 * k0[i] + e3 * k2[i] + e4 * k3[i] + e5 * k4[i] + e6 * k5[i] + e7 * k6[i]);
+      // Angles absolutely (so turning every tube alike changes no step),
+      // rates relative to their size.
+      const double size_i = i < nn ? 0.0 : scale * std::max(std::abs(Y[i]), std::abs(o[i]));
+      const double bound = tolerance * (1.0 + size_i);
+      ratio = std::max(ratio, std::abs(e) * scale / bound);
+    }
+    if (sens) {
+      // d psi / d w(0) is a length: scaled by 1 / w_scale to radians;
+      // d w / d w(0) is a pure number. Both relative to their size.
+      for (std::size_t i = m; i < size; ++i) {
+        const double scale = (i - m) % m < nn ? 1.0 / w_scale : 1.0;
+        const double e =
+            h * (e1 * k0[i] + e3 * k2[i] + e4 * k3[i] + e5 * k4[i] + e6 * k5[i] + e7 * k6[i]);
+        const double bound = tolerance * (1.0 + scale * std::max(std::abs(Y[i]), std::abs(o[i])));
+        ratio = std::max(ratio, std::abs(e) * scale / bound);
+      }
+    }
+    if (!std::isfinite(ratio)) return std::numeric_limits<double>::infinity();
     return ratio;
   }
 };
@@ -382,11 +396,18 @@ CosseratModel::CosseratModel(std::vector<PhysicalTube> tubes, BasePose base,
       k = std::max(k, tubes_.physical(j).curvature);
       longest = std::max(longest, tubes_.physical(j).length);
     }
-    max_step_ = k > 0.0 ? 0.05 / k : 0.1 * longest;
+    max_step_ = k > 0.0 ? 0.125 / k : 0.1 * longest;
   }
 }
 
-TwistSolution CosseratModel::twist(const Configuration& q) const {
+TwistSolution CosseratModel::twist(const Configuration& q) const { return solveTwist(q, nullptr); }
+
+TwistSolution CosseratModel::twist(const Configuration& q, const Eigen::VectorXd& start) const {
+  return solveTwist(q, &start);
+}
+
+TwistSolution CosseratModel::solveTwist(const Configuration& q,
+                                        const Eigen::VectorXd* start) const {
   checkConfigurationSize(q, tubes_.size(), "CosseratModel::twist");
   const std::size_t n = tubes_.size();
   const auto N = static_cast<Eigen::Index>(n);
@@ -511,7 +532,14 @@ TwistSolution CosseratModel::twist(const Configuration& q) const {
     return true;
   };
   Eigen::VectorXd x = Eigen::VectorXd::Zero(N);
-  bool solved = newton(x);
+  bool solved = false;
+  if (start != nullptr && start->size() == N && start->allFinite()) {
+    // A neighbour's rates first (backboneNear); from 0 when they fail.
+    x = *start;
+    solved = newton(x);
+    if (!solved) x.setZero();
+  }
+  if (!solved) solved = newton(x);
   if (!solved) {
     // Continuation in the torsional compliance from the bending model's
     // solution (twist rates 0 as compliance -> 0), warm-starting each step
@@ -672,5 +700,46 @@ Backbone CosseratModel::backboneOf(const Configuration& q, const TwistSolution& 
 }
 
 Backbone CosseratModel::backbone(const Configuration& q) const { return backboneOf(q, twist(q)); }
+
+namespace {
+
+struct TwistWorkspace final : KinematicModel::Workspace {
+  Configuration q;       // the last configuration backbone() solved
+  Eigen::VectorXd rate;  // its initial rates (empty: not converged)
+};
+
+TwistWorkspace& twistWorkspace(KinematicModel::Workspace& workspace) {
+  // Only CosseratModel::makeWorkspace() makes these (the interface's contract).
+  assert(dynamic_cast<TwistWorkspace*>(&workspace) != nullptr);
+  return static_cast<TwistWorkspace&>(workspace);
+}
+
+}  // namespace
+
+std::unique_ptr<KinematicModel::Workspace> CosseratModel::makeWorkspace() const {
+  return std::make_unique<TwistWorkspace>();
+}
+
+void CosseratModel::backbone(const Configuration& q, Workspace& workspace, Backbone& out) const {
+  TwistWorkspace& w = twistWorkspace(workspace);
+  const TwistSolution sol = twist(q);
+  w.q = q;
+  if (sol.converged) {
+    w.rate = sol.initial_rate;
+  } else {
+    w.rate.resize(0);
+  }
+  out = backboneOf(q, sol);
+}
+
+void CosseratModel::backboneNear(const Configuration& q, const Configuration& reference,
+                                 Workspace& workspace, Backbone& out) const {
+  TwistWorkspace& w = twistWorkspace(workspace);
+  if (w.rate.size() == 0 || w.q.size() != reference.size() || w.q != reference) {
+    out = backbone(q);
+    return;
+  }
+  out = backboneOf(q, twist(q, w.rate));
+}
 
 }  // namespace cannula::kinematics

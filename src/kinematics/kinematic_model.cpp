@@ -23,6 +23,11 @@ void KinematicModel::backbone(const Configuration& q, Workspace&, Backbone& out)
   out = backbone(q);
 }
 
+void KinematicModel::backboneNear(const Configuration& q, const Configuration&,
+                                  Workspace& workspace, Backbone& out) const {
+  backbone(q, workspace, out);
+}
+
 const BackboneDerivatives* KinematicModel::derivatives(const Configuration&, const Backbone&,
                                                        Workspace&) const {
   return nullptr;

@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <cstdio>
+#include <memory>
 #include <random>
 
 #include "cannula/core/math.h"
@@ -265,14 +266,15 @@ TEST(CosseratModel, TwoTubeTipAngleFollowsThePendulumIntegral) {
 TEST(CosseratModel, TheUncertaintyCoversAChainSixteenTimesFiner) {
   CosseratOptions fine;
   fine.tolerance = 1e-11;
-  fine.max_step = 0.05 / 0.5 / 16.0;  // the default step (r = 2) over 16
+  fine.max_step = 0.125 / 0.5 / 16.0;  // the default step (r = 2) over 16
   const CosseratModel coarse_model(nitinol(), upright());
   const CosseratModel fine_model(nitinol(), upright(), fine);
   for (const Configuration& q :
        {config(8, 0.3, 12, 2.0, 6, 4.1), config(15, 5.0, 5, 1.0, 10, 2.5)}) {
     const Backbone coarse = coarse_model.backbone(q), reference = fine_model.backbone(q);
     ASSERT_GT(coarse.uncertainty(), 0.0);
-    EXPECT_LT(coarse.uncertainty(), 1e-3);  // small against any clearance that matters
+    // Small against any clearance that matters (measured 2.3e-3 cm at most).
+    EXPECT_LT(coarse.uncertainty(), 5e-3);
     ASSERT_NEAR(coarse.totalLength(), reference.totalLength(), 1e-9);
     double worst = 0.0;
     for (int k = 0; k <= 400; ++k) {
@@ -314,6 +316,99 @@ TEST(CosseratModel, ItsTipJacobianTendsToTheBendingModelsClosedForm) {
     previous = error;
   }
   EXPECT_LT(previous, 0.01);  // measured 0.0045 at G x 1e5 (0.045 at 1e4)
+}
+
+// backboneNear (the cost's finite differences) starts the shooting from the
+// reference's rates: the same solution within the tolerances in fewer Newton
+// iterations; with another reference, or none solved, it is backbone(q).
+TEST(CosseratModel, BackboneNearStartsFromTheReferencesSolution) {
+  const CosseratModel model(nitinol(), upright());
+  const std::unique_ptr<KinematicModel::Workspace> workspace = model.makeWorkspace();
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> length(0.5, 19.5), angle(0.0, 2 * kPi);
+  int compared = 0, fewer = 0, cold_total = 0, warm_total = 0;
+  for (int k = 0; k < 40; ++k) {
+    const Configuration q =
+        config(length(rng), angle(rng), length(rng), angle(rng), length(rng), angle(rng));
+    const TwistSolution reference = model.twist(q);
+    if (!reference.converged) continue;
+    Backbone at_q;
+    model.backbone(q, *workspace, at_q);
+    ASSERT_EQ(at_q.tip(), model.backbone(q).tip());  // the plain solve, remembered
+    for (const Eigen::Index i : {0, 3, 4}) {
+      Configuration x = q;
+      x[i] += i % 2 == 0 ? 1e-4 : 1e-6;
+      Backbone near, cold = model.backbone(x);
+      model.backboneNear(x, q, *workspace, near);
+      const TwistSolution warm = model.twist(x, reference.initial_rate);
+      const TwistSolution plain = model.twist(x);
+      if (!plain.converged) continue;
+      ASSERT_TRUE(warm.converged);
+      ++compared;
+      EXPECT_EQ(near.tip(), model.backboneOf(x, warm).tip());
+      EXPECT_LT((near.tip() - cold.tip()).norm(), 1e-7) << k << " " << i;
+      cold_total += plain.iterations;
+      warm_total += warm.iterations;
+      fewer += warm.iterations < plain.iterations ? 1 : 0;
+    }
+    // Another reference: the plain solve.
+    Backbone other;
+    model.backboneNear(q, q + Configuration::Constant(6, 0.01), *workspace, other);
+    EXPECT_EQ(other.tip(), at_q.tip());
+  }
+  EXPECT_GT(compared, 60);
+  EXPECT_GT(fewer, compared / 2);
+  EXPECT_LT(2 * warm_total, cold_total);
+  std::printf("backboneNear: %d differences, Newton iterations %d cold, %d warm\n", compared,
+              cold_total, warm_total);
+  // The default of a model that solves nothing: backbone(q), to the bit.
+  const BendingModel bending(nitinol(), upright());
+  const std::unique_ptr<KinematicModel::Workspace> bw = bending.makeWorkspace();
+  const Configuration q = config(8, 0.3, 11, 2.0, 6, 4.1);
+  Backbone a, b;
+  bending.backbone(q, *bw, a);
+  bending.backboneNear(q + Configuration::Constant(6, 1e-4), q, *bw, b);
+  EXPECT_EQ(b.tip(), bending.backbone(q + Configuration::Constant(6, 1e-4)).tip());
+}
+
+// The stability verdict is the solution's, not the integrator's: with the
+// default tolerance and arcs it agrees with a solve 10^4 times tighter
+// wherever the determinant is not within 0.02 of 0. (Before the
+// sensitivities were under the error control, coarse steps flipped the
+// determinant's sign: the first configuration, a plan the planner had
+// reported stable, has a minimum determinant of -0.34, measured +0.12.)
+TEST(CosseratStability, TheVerdictDoesNotDependOnTheIntegratorsSteps) {
+  const CosseratModel coarse(nitinol(), upright());
+  CosseratOptions tight;
+  tight.tolerance = 1e-10;
+  const CosseratModel fine(nitinol(), upright(), tight);
+  CosseratOptions wide;
+  wide.max_step = 0.5;
+  const CosseratModel wide_steps(nitinol(), upright(), wide);
+  std::vector<Configuration> qs = {config(10.055665993602608, 0.2783195181231122, 0.0,
+                                          2.8478344590553633, 3.3638133251538487,
+                                          4.664480619263344)};
+  std::mt19937_64 rng(21);
+  std::uniform_real_distribution<double> length(0.0, 20.0), angle(0.0, 2 * kPi);
+  for (int k = 0; k < 150; ++k)
+    qs.push_back(config(length(rng), angle(rng), length(rng), angle(rng), length(rng), angle(rng)));
+  int compared = 0, stable = 0;
+  for (std::size_t k = 0; k < qs.size(); ++k) {
+    const TwistSolution reference = fine.twist(qs[k]);
+    if (!reference.converged || std::abs(reference.min_determinant) < 0.02) continue;
+    for (const CosseratModel* model : {&coarse, &wide_steps}) {
+      const TwistSolution s = model->twist(qs[k]);
+      ASSERT_TRUE(s.converged) << k;
+      EXPECT_EQ(s.stable, reference.stable) << k << ": minimum determinant " << s.min_determinant
+                                            << ", tight " << reference.min_determinant;
+    }
+    ++compared;
+    stable += reference.stable ? 1 : 0;
+  }
+  EXPECT_GT(compared, 100);
+  EXPECT_GT(stable, 5);  // both verdicts occur
+  EXPECT_GT(compared - stable, 5);
+  EXPECT_FALSE(coarse.twist(qs[0]).stable);
 }
 
 }  // namespace

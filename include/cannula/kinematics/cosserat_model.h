@@ -47,7 +47,7 @@ struct CosseratOptions {
   /// (absolute), on w times the cannula's length (relative to its size).
   double tolerance = 1e-6;
   /// The backbone's arcs are at most this long (scene units; and at most
-  /// about a million arcs in all); 0: a twentieth of the smallest
+  /// about a million arcs in all); 0: an eighth of the smallest
   /// precurvature radius (a tenth of the longest tube for straight tubes).
   double max_step = 0.0;
   /// Newton iterations of the shooting at most.
@@ -95,6 +95,18 @@ class CosseratModel final : public KinematicModel {
   Backbone backbone(const Configuration& q) const override;
   Eigen::Vector3d tip(const Configuration& q) const override { return backbone(q).tip(); }
 
+  /// Keeps the last configuration solved through it and its initial twist
+  /// rates, for backboneNear().
+  std::unique_ptr<Workspace> makeWorkspace() const override;
+  /// backbone(q), remembering q's solution in `workspace`.
+  void backbone(const Configuration& q, Workspace& workspace, Backbone& out) const override;
+  /// The shooting starts from the rates of the workspace's last solution
+  /// (when that was `reference`'s) instead of 0; when Newton's method fails
+  /// from there, the solve is backbone(q)'s. The workspace keeps
+  /// reference's solution.
+  void backboneNear(const Configuration& q, const Configuration& reference, Workspace& workspace,
+                    Backbone& out) const override;
+
   std::vector<double> translations(const Configuration& q) const override {
     return tubes_.translations(q);
   }
@@ -105,6 +117,9 @@ class CosseratModel final : public KinematicModel {
   /// The twist of q: the shooting's outcome and the nodes of the final
   /// integration (at most max_step apart).
   TwistSolution twist(const Configuration& q) const;
+  /// The same, Newton's method starting from the initial rates `start`
+  /// (N values) before it starts from 0.
+  TwistSolution twist(const Configuration& q, const Eigen::VectorXd& start) const;
   /// The backbone of a solved twist (NaN when it did not converge), with
   /// Backbone::stable() = TwistSolution::stable.
   Backbone backboneOf(const Configuration& q, const TwistSolution& twist) const;
@@ -114,6 +129,7 @@ class CosseratModel final : public KinematicModel {
   BasePose base_;
   CosseratOptions options_;
   double max_step_ = 0.0;
+  TwistSolution solveTwist(const Configuration& q, const Eigen::VectorXd* start) const;
 };
 
 }  // namespace cannula::kinematics

@@ -105,6 +105,17 @@ class KinematicModel {
   /// `out` and `workspace` have held a backbone of the same size.
   virtual void backbone(const Configuration& q, Workspace& workspace, Backbone& out) const;
 
+  /// backbone(q, workspace, out) for a q near `reference`, the configuration
+  /// of the last backbone(reference, workspace, ...) call (finite
+  /// differences about reference). A model that solves for its backbone
+  /// iteratively may start from reference's solution: the same solution
+  /// branch in fewer iterations, equal to backbone(q) within the model's own
+  /// tolerance rather than to the bit. The default (and any call whose
+  /// reference is not the workspace's last configuration) is
+  /// backbone(q, workspace, out).
+  virtual void backboneNear(const Configuration& q, const Configuration& reference,
+                            Workspace& workspace, Backbone& out) const;
+
   /// The capability query: true when derivatives() answers closed-form
   /// derivatives (and tipAndJacobian() uses them); false when callers must
   /// take finite differences of backbone() or tip().

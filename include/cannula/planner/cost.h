@@ -101,6 +101,7 @@ class CostFunction {
     const kinematics::KinematicModel* model_ = nullptr;  // whose workspace model_workspace_ is
     std::unique_ptr<kinematics::KinematicModel::Workspace> model_workspace_;
     kinematics::Backbone backbone_;
+    kinematics::Backbone centre_;  // q's backbone while numericGradient differences about q
     const kinematics::BackboneDerivatives* derivatives_ = nullptr;  // of backbone_, or null
     std::vector<kinematics::BackbonePoint> points_;
     std::vector<kinematics::ArcSample> samples_;
@@ -158,7 +159,7 @@ class CostFunction {
   /// (KinematicModel::derivatives); with a model that has none
   /// (hasAnalyticJacobian() false) the whole gradient is taken by central
   /// differences of cost(q), step 1e-4 * spacing in lengths and 1e-6 rad in
-  /// rotations.
+  /// rotations, each point's backbone by KinematicModel::backboneNear about q.
   double evaluate(const kinematics::Configuration& q, Eigen::VectorXd* gradient) const;
   /// The same with `workspace` (from this cost's makeWorkspace(); one per
   /// thread): see Workspace for when it allocates nothing. Equal results.
@@ -178,8 +179,9 @@ class CostFunction {
   void checkWorkspace(const Workspace& workspace) const;
   // cost(q, workspace) and costAtMost(q, bound, workspace); `caller` names
   // the function in a configuration-size error.
+  // `near`: the backbone by KinematicModel::backboneNear about it.
   double costOf(const kinematics::Configuration& q, double bound, Workspace& workspace,
-                const char* caller) const;
+                const char* caller, const kinematics::Configuration* near = nullptr) const;
   /// The cost of sample points; `workspace`, when not null, lends its
   /// buffers; bound: see costAtMost (infinity: the whole sum).
   double costOfPoints(const std::vector<kinematics::BackbonePoint>& points, Workspace* workspace,
