@@ -119,6 +119,8 @@ std::uint64_t TipTable::keyFor(const kinematics::KinematicModel& model,
   h = fnvValue(h, static_cast<std::int64_t>(options.samples));
   h = fnvValue(h, options.seed);
   h = fnvValue(h, options.straight_length);
+  // A table of a model that can snap holds its stable samples only.
+  if (model.reportsStability()) h = fnvValue(h, std::uint8_t{1});
   // The model by what it does: tips of probe configurations in the base
   // frame, rounded to floats so that rounding noise of another base pose
   // does not split one robot's tables (a rare split only costs a rebuild).
@@ -141,10 +143,19 @@ TipTable TipTable::build(const kinematics::KinematicModel& model, const TipTable
   const auto n = static_cast<std::size_t>(options.samples);
   impl->q.resize(n * impl->dof);
   impl->tips.resize(n * 3);
+  const bool snaps = model.reportsStability();
   auto work = [&](std::size_t begin, std::size_t end) {
     for (std::size_t k = begin; k < end; ++k) {
       const kinematics::Configuration q = sampleConfiguration(model, options, k);
-      const Eigen::Vector3d tip = toBase(model.base(), model.tip(q));
+      Eigen::Vector3d tip_W;
+      if (snaps) {
+        // An elastically unstable sample is left out like an unsolved one.
+        const kinematics::Backbone b = model.backbone(q);
+        tip_W = b.stable().value_or(false) ? b.tip() : Eigen::Vector3d::Constant(std::nan(""));
+      } else {
+        tip_W = model.tip(q);
+      }
+      const Eigen::Vector3d tip = toBase(model.base(), tip_W);
       std::copy(q.data(), q.data() + q.size(), impl->q.begin() + static_cast<long>(k * impl->dof));
       for (int a = 0; a < 3; ++a) impl->tips[3 * k + static_cast<std::size_t>(a)] = tip[a];
     }
@@ -159,6 +170,9 @@ TipTable TipTable::build(const kinematics::KinematicModel& model, const TipTable
   // Samples the model could not solve (a NaN tip: a cosserat shooting that
   // did not converge) are left out, in order: no target is near them, the
   // k-d tree cannot order them, and the cache refuses non-finite numbers.
+  // So are the unstable ones of a model that can snap: a seed there starts
+  // the local solve where no plan is valid (unless the planner allows
+  // unstable plans, whose random restarts still go there).
   std::size_t kept = 0;
   for (std::size_t k = 0; k < n; ++k) {
     const double* tip = impl->tips.data() + 3 * k;

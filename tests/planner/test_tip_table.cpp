@@ -12,6 +12,8 @@
 #include "cannula/core/disk_cache.h"
 #include "cannula/evaluation/problem.h"
 #include "cannula/io/scene.h"
+#include "cannula/kinematics/bending_model.h"
+#include "cannula/kinematics/cosserat_model.h"
 #include "cannula/planner/cost.h"
 #include "cannula/planner/planner.h"
 #include "cannula/planner/tip_table.h"
@@ -171,6 +173,30 @@ TEST(TipTable, LeavesOutConfigurationsTheModelCannotSolveAndStillCaches) {
   const std::optional<TipTable> back = TipTable::deserialize(table.serialize(), table.key());
   ASSERT_TRUE(back.has_value());
   EXPECT_EQ(back->size(), table.size());
+}
+
+// A model that can snap keeps its stable samples only: a seed where no
+// plan is valid (without allow_unstable) would waste the restart.
+TEST(TipTable, HoldsOnlyTheStableSamplesOfAModelThatCanSnap) {
+  const std::vector<kinematics::PhysicalTube> tubes = {
+      test::physicalTube(20, 20, 10, 0.239, 0.201, 60e9),
+      test::physicalTube(40, 20, 5, 0.16, 0.127, 60e9),
+      test::physicalTube(60, 20, 2, 0.086, 0.058, 60e9)};
+  const kinematics::CosseratModel model(tubes, kinematics::BasePose{});
+  ASSERT_TRUE(model.reportsStability());
+  const TipTable table = TipTable::build(model, smallTable(400), 2);
+  EXPECT_GT(table.size(), 20u);
+  EXPECT_LT(table.size(), 360u);  // the nitinol set snaps in most of its space
+  for (std::size_t i = 0; i < table.size(); ++i) {
+    const kinematics::Backbone b = model.backbone(table.configuration(i));
+    ASSERT_TRUE(b.stable().has_value());
+    EXPECT_TRUE(*b.stable()) << i;
+    EXPECT_LT((b.tip() - table.tip_B(i)).norm(), 1e-12) << i;
+  }
+  // The bending model of the same tubes cannot snap: all its samples stay.
+  const kinematics::BendingModel bending(tubes, kinematics::BasePose{});
+  EXPECT_FALSE(bending.reportsStability());
+  EXPECT_EQ(TipTable::build(bending, smallTable(400), 2).size(), 400u);
 }
 
 TEST(TipTable, RefusesStaleCorruptOrTruncatedBytes) {

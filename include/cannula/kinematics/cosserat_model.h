@@ -89,6 +89,7 @@ class CosseratModel final : public KinematicModel {
   const PhysicalTubeSet& tubes() const { return tubes_; }
   const BasePose& base() const override { return base_; }
   const char* name() const override { return "cosserat"; }
+  bool reportsStability() const override { return true; }
   std::unique_ptr<KinematicModel> withBase(const BasePose& base) const override;
   const CosseratOptions& options() const { return options_; }
 

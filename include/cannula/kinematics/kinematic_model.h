@@ -161,6 +161,9 @@ class KinematicModel {
   /// backbone(q).stable(), true or false; nullopt for models that cannot
   /// (circular, bending).
   std::optional<bool> stable(const Configuration& q) const { return backbone(q).stable(); }
+  /// Whether backbone(q).stable() says true or false (a model that can
+  /// snap) rather than nothing. False by default.
+  virtual bool reportsStability() const { return false; }
 
   /// Moves q's lengths into the feasible set: the box of tube(i)'s
   /// [min_length, max_length] and the linear constraints. The default clamps

@@ -47,7 +47,9 @@ class TipTable {
   /// in [0, 2 pi); sample k draws from its own stream (seed, k), so the table
   /// does not depend on `threads`, which only share the tip evaluations.
   /// Samples whose tip is not finite (configurations the model cannot
-  /// solve) are left out, so size() may be less than options.samples.
+  /// solve) are left out, and so are the elastically unstable ones of a
+  /// model that reportsStability(), so size() may be less than
+  /// options.samples.
   static TipTable build(const kinematics::KinematicModel& model, const TipTableOptions& options,
                         int threads = 1);
 
