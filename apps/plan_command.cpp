@@ -15,6 +15,7 @@
 #include "cannula/core/math.h"
 #include "cannula/evaluation/problem.h"
 #include "cannula/io/plan_io.h"
+#include "cannula/io/scene.h"
 #include "cannula/planner/entry_space.h"
 #include "cannula/visual/figure.h"
 #include "commands.h"
@@ -151,20 +152,23 @@ int runPlan(const PlanArgs& args) {
   if (status.on()) load.progress = [&status](const std::string& step) { status.show(step); };
   const auto load_started = std::chrono::steady_clock::now();
   status.show("reading " + args.scene);
-  problem = evaluation::loadProblem(args.scene, load);
-  const double load_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - load_started).count();
+  io::Scene scene = io::loadScene(args.scene);
+  // The target before the obstacles and tables are built (seconds on big
+  // meshes or a cosserat robot's table).
   if (given) {
     target = *given;
-  } else if (problem->scene.target) {
-    target = *problem->scene.target;
+  } else if (scene.target) {
+    target = *scene.target;
   } else {
     throwInputError(
         args.scene, "target",
-        problem->scene.targets.empty()
+        scene.targets.empty()
             ? "missing (give `target` in the scene or --target X,Y,Z)"
             : "missing (the scene lists `targets`: use `cannula batch`, or --target X,Y,Z)");
   }
+  problem = std::make_unique<evaluation::Problem>(std::move(scene), load);
+  const double load_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - load_started).count();
   planner::PlannerOptions options = problem->planner.options();
   if (args.seed >= 0) {
     options.seed = static_cast<std::uint64_t>(args.seed);

@@ -94,6 +94,30 @@ TEST(Cli, BadInputIsOneLineExitTwoAndNoOutput) {
   expectBadInput("frobnicate", "frobnicate");
 }
 
+// A scene that lists targets but gives none to `plan` is refused before the
+// planner's set-up: no global-stage table is built (or written to the cache).
+TEST(Cli, PlanWithoutATargetIsRefusedBeforeTheSetUp) {
+  cannula::test::TempDir dir;
+  const std::string out = dir.file("plan.json");
+  auto scene = nlohmann::json::parse(cannula::test::readText(kExample));
+  const nlohmann::json target = scene.contains("target") ? scene["target"] : scene["targets"][0];
+  scene.erase("target");
+  scene["targets"] = nlohmann::json::array({target});
+  const std::string listed = dir.write("listed.json", scene.dump());
+  const std::string cache = dir.file("cache");
+  std::filesystem::create_directories(cache);
+  ::setenv("CANNULA_FIELD_CACHE", cache.c_str(), 1);
+  expectBadInput("plan " + listed + " -o " + out, listed + ": target: missing (the scene lists",
+                 out);
+  EXPECT_TRUE(std::filesystem::is_empty(cache));
+  // The same scene with --target plans, and its table goes to the cache.
+  const Outcome ok = runCli("plan " + listed + " --target " + target[0].dump() + "," +
+                            target[1].dump() + "," + target[2].dump() + " -q -o " + out);
+  ::unsetenv("CANNULA_FIELD_CACHE");
+  EXPECT_EQ(ok.code, 0) << ok.err;
+  EXPECT_FALSE(std::filesystem::is_empty(cache));
+}
+
 TEST(Cli, MissingOrCorruptOctomapIsOneLineExitTwo) {
   cannula::test::TempDir dir;
   const std::string out = dir.file("plan.json");
