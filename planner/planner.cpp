@@ -133,7 +133,8 @@ std::vector<Eigen::VectorXd> Planner::globalStarts(const Eigen::Vector3d& target
 }
 
 std::vector<Eigen::VectorXd> Planner::globalStarts(const Eigen::Vector3d& target_W,
-                                                   const CostFunction& cost) const {
+                                                   const CostFunction& cost,
+                                                   std::vector<Eigen::VectorXd>* rest) const {
   std::vector<Eigen::VectorXd> starts;
   if (tip_table_ == nullptr || !target_W.allFinite()) return starts;
   // The cost's model: the planner's, or one based at a free entry's pose.
@@ -162,6 +163,12 @@ std::vector<Eigen::VectorXd> Planner::globalStarts(const Eigen::Vector3d& target
   }
   std::sort(ranked.begin(), ranked.end());
   for (std::size_t k = 0; k < n; ++k) starts.push_back(tip_table_->configuration(ranked[k].second));
+  if (rest != nullptr) {
+    std::vector<char> kept(tip_table_->size(), 0);
+    for (std::size_t k = 0; k < n; ++k) kept[ranked[k].second] = 1;
+    for (const std::size_t i : near)
+      if (!kept[i]) rest->push_back(tip_table_->configuration(i));
+  }
   return starts;
 }
 
@@ -200,6 +207,9 @@ struct Search {
   // Restarts [0, seeds.size()) start from these (the global stage), restart
   // r past them from initialConfiguration's stream r.
   std::vector<Eigen::VectorXd> seeds;
+  // The global stage's other candidates, for restarts past the minimum
+  // (startOf).
+  std::vector<Eigen::VectorXd> later_seeds;
   // A free entry (null: fixed). Restart r then runs at entry->pose(seed, r),
   // on a model based there, its global start ranked by globalStartsFor.
   const EntrySpace* entry = nullptr;
@@ -216,9 +226,21 @@ const kinematics::KinematicModel& modelOf(const Search& search, const Attempt& a
 // search without a global stage's restart k.
 int streamOf(const Search& search, int r) { return r - static_cast<int>(search.seeds.size()); }
 
+// Restarts past the minimum (no valid plan among the first seeds +
+// restarts) take the global stage's other candidates and random streams in
+// turn (detail::extendedStart). Of a model that can snap, the candidates
+// are stable configurations near the target, where random ones mostly snap.
 Eigen::VectorXd startOf(const Search& search, int r) {
-  if (r < static_cast<int>(search.seeds.size())) return search.seeds[static_cast<std::size_t>(r)];
-  return initialConfiguration(search.model, search.options, streamOf(search, r));
+  const int seeded = static_cast<int>(search.seeds.size());
+  if (r < seeded) return search.seeds[static_cast<std::size_t>(r)];
+  const int minimum = seeded + search.options.restarts;
+  const int later = static_cast<int>(search.later_seeds.size());
+  if (r < minimum || later == 0)
+    return initialConfiguration(search.model, search.options, streamOf(search, r));
+  const detail::ExtendedStart start =
+      detail::extendedStart(r - minimum, later, search.options.restarts);
+  if (start.candidate >= 0) return search.later_seeds[static_cast<std::size_t>(start.candidate)];
+  return initialConfiguration(search.model, search.options, start.stream);
 }
 
 // Local solves a free entry's restart spends moving the entry (see
@@ -491,9 +513,10 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   const Bounds bounds = detail::configurationBounds(model_);
   detail::SolveContext context{model_, cost, bounds, target_W, options_, now, std::nullopt};
   if (options_.hasTimeLimit()) context.deadline = started + options_.time_limit;
-  Search search{model_, obstacles_, target_W, options_, cost, context, {},
-                {},     paper,      {},       nullptr,  {},   {}};
-  if (!paper && tip_table_ != nullptr) search.seeds = globalStarts(target_W, cost);
+  Search search{model_, obstacles_, target_W, options_, cost,    context, {},
+                {},     paper,      {},       {},       nullptr, {},      {}};
+  if (!paper && tip_table_ != nullptr)
+    search.seeds = globalStarts(target_W, cost, &search.later_seeds);
   search.full.tolerance = options_.tolerance;
   search.full.clearance = clearance_;
   search.full.accuracy = options_.validation_tolerance;

@@ -54,4 +54,20 @@ class RestartSchedule {
   int since_improvement_ = 0;
 };
 
+/// Where extended restart e (0 for the first restart past the minimum)
+/// starts, given `candidates` further candidates of the global stage: at
+/// candidate e / 2 when e is even and candidates are left (candidate >= 0),
+/// else at random stream `stream` (candidate -1). The random restarts keep
+/// their order: the first extended one takes stream `first_stream`, the
+/// next first_stream + 1, and so on.
+struct ExtendedStart {
+  int candidate = -1;
+  int stream = 0;
+};
+inline ExtendedStart extendedStart(int e, int candidates, int first_stream) {
+  if (e % 2 == 0 && e / 2 < candidates) return {e / 2, 0};
+  const int taken = (e + 1) / 2 < candidates ? (e + 1) / 2 : candidates;  // before e
+  return {-1, first_stream + e - taken};
+}
+
 }  // namespace cannula::planner::detail

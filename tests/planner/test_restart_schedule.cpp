@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <stdexcept>
+#include <utility>
 #include <vector>
 
 #include "restart_schedule.h"
@@ -83,6 +84,24 @@ TEST(RestartSchedule, ArgumentsAreClampedToASensibleRun) {
   RestartSchedule s(0, -5, -1);  // at least one restart, cap >= minimum, no patience
   EXPECT_EQ(s.end(), 1);
   EXPECT_EQ(run(s, {{false, 1}, {false, 1}}), 1);
+}
+
+// Extended restarts alternate the global stage's further candidates with
+// random streams, which keep their order, until the candidates run out.
+TEST(RestartSchedule, ExtendedRestartsAlternateCandidatesAndStreamsInOrder) {
+  std::vector<std::pair<int, int>> got;
+  for (int e = 0; e < 9; ++e) {
+    const ExtendedStart s = extendedStart(e, 3, 10);
+    got.emplace_back(s.candidate, s.candidate >= 0 ? 0 : s.stream);
+  }
+  const std::vector<std::pair<int, int>> expected = {{0, 0},   {-1, 10}, {1, 0},   {-1, 11}, {2, 0},
+                                                     {-1, 12}, {-1, 13}, {-1, 14}, {-1, 15}};
+  EXPECT_EQ(got, expected);
+  // Without candidates: the streams from first_stream on, as before.
+  for (int e = 0; e < 5; ++e) {
+    EXPECT_EQ(extendedStart(e, 0, 10).candidate, -1);
+    EXPECT_EQ(extendedStart(e, 0, 10).stream, 10 + e);
+  }
 }
 
 }  // namespace

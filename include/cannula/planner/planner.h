@@ -52,9 +52,11 @@ class Planner {
  private:
   // The far-field approximation the optimizer's cost uses (none for "paper").
   FarFieldApproximation farField() const;
-  // globalStarts ranking the candidates by `cost` (the optimizer's).
+  // globalStarts ranking the candidates by `cost` (the optimizer's); the
+  // candidates it does not keep go to `rest` (when given), nearest first.
   std::vector<Eigen::VectorXd> globalStarts(const Eigen::Vector3d& target_W,
-                                            const CostFunction& cost) const;
+                                            const CostFunction& cost,
+                                            std::vector<Eigen::VectorXd>* rest = nullptr) const;
 
   const kinematics::KinematicModel& model_;
   const geometry::ObstacleSet& obstacles_;
