@@ -101,7 +101,8 @@ struct PlannerOptions {
   /// When no valid plan exists after the global stage's starts and
   /// `restarts`, restarting goes on (random stream k >= restarts draws from
   /// its own seed, every other one from a wider length range, see
-  /// initialConfiguration) until a valid plan is found and `patience`
+  /// initialConfiguration; with a global stage, in turn with its further
+  /// candidates near the target) until a valid plan is found and `patience`
   /// further restarts did not improve it, the time limit runs out, or this
   /// many restarts have run in all (the stage's included; never fewer than
   /// global_starts + restarts). 0 (the default): 100 without a
