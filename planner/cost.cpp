@@ -121,17 +121,6 @@ namespace {
 
 using detail::PointPotential;
 
-// c(q) and f(q) together, as central differences take them: the quotient
-// of each is the one it would be alone.
-struct CostAndTip {
-  double cost;
-  Eigen::Vector3d tip;
-};
-CostAndTip operator-(const CostAndTip& a, const CostAndTip& b) {
-  return {a.cost - b.cost, a.tip - b.tip};
-}
-CostAndTip operator/(const CostAndTip& a, double d) { return {a.cost / d, a.tip / d}; }
-
 // Sum over obstacles of barrierPotential(d(p)) and its gradient in p: exact,
 // or through the far field when there is one.
 PointPotential pointPotential(const detail::FarField* far_field, const detail::ExactTerms& exact,
@@ -150,25 +139,28 @@ double CostFunction::evaluate(const kinematics::Configuration& q, Eigen::VectorX
 
 double CostFunction::numericGradient(const kinematics::Configuration& q, Eigen::VectorXd& gradient,
                                      Workspace& workspace) const {
-  // No closed-form derivatives from the model: central differences of c(q),
+  // No closed-form derivatives from the model: forward differences of c(q),
   // and of the tip f(q) from the same backbones (the tip constraint's
-  // Jacobian, differencedTipJacobian()). q first, so the model may solve
+  // Jacobian, differencedTipJacobian()). One solve per coordinate beyond q's
+  // own, where central differences take two: on a model that solves for its
+  // backbone (cosserat) that is most of the planner's time, and the model's
+  // own tolerance bounds either's accuracy. q first, so the model may solve
   // the points about it from q's solution (KinematicModel::backboneNear);
   // its backbone is kept aside meanwhile, for Workspace::backbone().
   const double inf = std::numeric_limits<double>::infinity();
   const double c = costOf(q, inf, workspace, "CostFunction::evaluate");
   std::swap(workspace.backbone_, workspace.centre_);
+  const Eigen::Vector3d tip = workspace.centre_.tip();
   workspace.tip_jacobian_.resize(3, q.size());
-  kinematics::centralDifferences(
-      q, spacing_, workspace.x_,
-      [&](const Eigen::VectorXd& at) {
-        const double c_at = costOf(at, inf, workspace, "CostFunction::evaluate", &q);
-        return CostAndTip{c_at, workspace.backbone_.tip()};
-      },
-      [&](Eigen::Index i, const CostAndTip& d) {
-        gradient[i] = d.cost;
-        workspace.tip_jacobian_.col(i) = d.tip;
-      });
+  workspace.x_ = q;
+  for (Eigen::Index i = 0; i < q.size(); ++i) {
+    const double h = kinematics::differenceStep(i, spacing_);
+    workspace.x_[i] = q[i] + h;
+    const double c_at = costOf(workspace.x_, inf, workspace, "CostFunction::evaluate", &q);
+    workspace.x_[i] = q[i];
+    gradient[i] = (c_at - c) / h;
+    workspace.tip_jacobian_.col(i) = (workspace.backbone_.tip() - tip) / h;
+  }
   std::swap(workspace.backbone_, workspace.centre_);
   workspace.tip_jacobian_valid_ = true;
   return c;

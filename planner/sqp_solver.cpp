@@ -42,7 +42,7 @@ struct SqpData {
 // the gradient call at that point copies it instead of evaluating again.
 // (That gradient pass costs less than a second pass, as the backbone and the
 // obstacles' terms are shared; where the line search rejects a point it is
-// wasted. A gradient by central differences costs a dozen passes, so there
+// wasted. A gradient by finite differences costs a pass per coordinate, so there
 // the cost alone stays alone.) The tip and its Jacobian are kept the same
 // way.
 bool sameX(const Eigen::VectorXd& kept, unsigned n, const double* x) {
@@ -76,7 +76,7 @@ void sqpTip(unsigned m, double* result, unsigned n, const double* x, double* gra
     const SolveContext& c = *d->context;
     // The objective was just evaluated here (NLopt asks for it first): its
     // backbone gives the tip, and its derivatives (closed form, or the
-    // central differences its gradient took) the Jacobian.
+    // forward differences its gradient took) the Jacobian.
     const bool objective_here = sameX(d->cost_x, n, x) && &c.cost.model() == &c.model &&
                                 c.cost.spacing() == c.options.spacing;
     const kinematics::BackboneDerivatives* derivatives = d->cost.derivatives();

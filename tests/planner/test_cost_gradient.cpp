@@ -236,10 +236,10 @@ TEST(CostGradient, WorkspaceKeepsTheLastGradientEvaluationsDerivatives) {
   EXPECT_EQ(numeric_workspace.derivatives(), nullptr);
 }
 
-// Without closed-form derivatives, the gradient's central differences give
-// the tip's Jacobian too: the very numbers of the model's tipAndJacobian
-// (whose differences the tip constraint would otherwise take again), at the
-// configuration whose backbone the workspace holds.
+// Without closed-form derivatives, the gradient's forward differences give
+// the tip's Jacobian too (which the tip constraint would otherwise take
+// again), from the same backbones, at the configuration whose backbone the
+// workspace holds; both near the closed forms.
 TEST(CostGradient, DifferencedGradientsGiveTheTipJacobianOfTheSameBackbones) {
   const CircularArcModel model({curved(10), curved(5), curved(2)}, upright());
   const OpaqueModel opaque(model);
@@ -255,9 +255,19 @@ TEST(CostGradient, DifferencedGradientsGiveTheTipJacobianOfTheSameBackbones) {
     ASSERT_NE(workspace.differencedTipJacobian(), nullptr);
     EXPECT_EQ(workspace.derivatives(), nullptr);
     EXPECT_EQ(workspace.backbone().tip(), opaque.tip(q));
-    EXPECT_EQ(*workspace.differencedTipJacobian(), opaque.tipJacobian(q, kSpacing));
-    // And close to the closed form.
-    EXPECT_LT((*workspace.differencedTipJacobian() - model.tipJacobian(q, kSpacing)).norm(), 1e-6);
+    kinematics::PointJacobian forward(3, 6);
+    for (Eigen::Index i = 0; i < 6; ++i) {
+      Configuration x = q;
+      const double h = kinematics::differenceStep(i, kSpacing);
+      x[i] += h;
+      forward.col(i) = (opaque.tip(x) - opaque.tip(q)) / h;
+    }
+    EXPECT_EQ(*workspace.differencedTipJacobian(), forward);
+    EXPECT_LT((*workspace.differencedTipJacobian() - model.tipJacobian(q, kSpacing)).norm(), 1e-3);
+    Eigen::VectorXd closed;
+    const CostFunction exact(model, obstacles, kSpacing, kEps);
+    exact.evaluate(q, &closed);
+    EXPECT_LT((g - closed).norm(), 1e-3 * (1.0 + closed.norm())) << k;
     cost.cost(q, workspace);
     EXPECT_EQ(workspace.differencedTipJacobian(), nullptr);
     cost.evaluate(q, &g, workspace);

@@ -85,12 +85,11 @@ class CostFunction {
     const kinematics::Backbone& backbone() const { return backbone_; }
     const kinematics::BackboneDerivatives* derivatives() const { return derivatives_; }
     /// d f / d q at that configuration when the last call was an evaluate()
-    /// with a gradient by central differences (a model without closed-form
-    /// derivatives): the differences of the tips of the very backbones the
-    /// gradient took, with KinematicModel::centralDifferences' steps and
-    /// spacing() as the length scale, so the numbers of
-    /// KinematicModel::tipAndJacobian(q, spacing(), ...) without its second
-    /// pass. Null otherwise (derivatives()->tip() is the closed form).
+    /// with a gradient by finite differences (a model without closed-form
+    /// derivatives): the forward differences of the tips of the very
+    /// backbones the gradient took, with kinematics::differenceStep's steps
+    /// and spacing() as the length scale. Null otherwise
+    /// (derivatives()->tip() is the closed form).
     const kinematics::PointJacobian* differencedTipJacobian() const {
       return tip_jacobian_valid_ ? &tip_jacobian_ : nullptr;
     }
@@ -157,7 +156,7 @@ class CostFunction {
   /// differences of signedDistance() with step 1e-3 * spacing. The motion
   /// of the samples comes from the model's closed-form derivatives
   /// (KinematicModel::derivatives); with a model that has none
-  /// (hasAnalyticJacobian() false) the whole gradient is taken by central
+  /// (hasAnalyticJacobian() false) the whole gradient is taken by forward
   /// differences of cost(q), step 1e-4 * spacing in lengths and 1e-6 rad in
   /// rotations, each point's backbone by KinematicModel::backboneNear about q.
   double evaluate(const kinematics::Configuration& q, Eigen::VectorXd* gradient) const;
