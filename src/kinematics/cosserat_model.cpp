@@ -403,7 +403,10 @@ CosseratModel::CosseratModel(std::vector<PhysicalTube> tubes, BasePose base,
 TwistSolution CosseratModel::twist(const Configuration& q) const { return solveTwist(q, nullptr); }
 
 TwistSolution CosseratModel::twist(const Configuration& q, const Eigen::VectorXd& start) const {
-  return solveTwist(q, &start);
+  TwistSolution warm = solveTwist(q, &start);
+  // From the neighbour's rates or, failing that, exactly twist(q)'s solve
+  // (with its own budget of integrations).
+  return warm.converged ? warm : solveTwist(q, nullptr);
 }
 
 TwistSolution CosseratModel::solveTwist(const Configuration& q,
@@ -532,15 +535,10 @@ TwistSolution CosseratModel::solveTwist(const Configuration& q,
     return true;
   };
   Eigen::VectorXd x = Eigen::VectorXd::Zero(N);
-  bool solved = false;
-  if (start != nullptr && start->size() == N && start->allFinite()) {
-    // A neighbour's rates first (backboneNear); from 0 when they fail.
-    x = *start;
-    solved = newton(x);
-    if (!solved) x.setZero();
-  }
-  if (!solved) solved = newton(x);
-  if (!solved) {
+  const bool warm = start != nullptr && start->size() == N && start->allFinite();
+  if (warm) x = *start;  // a neighbour's rates (twist(q, start)): Newton alone
+  bool solved = newton(x);
+  if (!solved && !warm) {
     // Continuation in the torsional compliance from the bending model's
     // solution (twist rates 0 as compliance -> 0), warm-starting each step
     // from the last with rates scaled like the compliance.

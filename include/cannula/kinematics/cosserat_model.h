@@ -119,7 +119,7 @@ class CosseratModel final : public KinematicModel {
   /// integration (at most max_step apart).
   TwistSolution twist(const Configuration& q) const;
   /// The same, Newton's method starting from the initial rates `start`
-  /// (N values) before it starts from 0.
+  /// (N values); when it fails from there, twist(q).
   TwistSolution twist(const Configuration& q, const Eigen::VectorXd& start) const;
   /// The backbone of a solved twist (NaN when it did not converge), with
   /// Backbone::stable() = TwistSolution::stable.
