@@ -134,7 +134,7 @@ std::vector<Eigen::VectorXd> Planner::globalStarts(const Eigen::Vector3d& target
 
 std::vector<Eigen::VectorXd> Planner::globalStarts(const Eigen::Vector3d& target_W,
                                                    const CostFunction& cost,
-                                                   std::vector<Eigen::VectorXd>* rest) const {
+                                                   std::vector<std::size_t>* rest) const {
   std::vector<Eigen::VectorXd> starts;
   if (tip_table_ == nullptr || !target_W.allFinite()) return starts;
   // The cost's model: the planner's, or one based at a free entry's pose.
@@ -164,10 +164,12 @@ std::vector<Eigen::VectorXd> Planner::globalStarts(const Eigen::Vector3d& target
   std::sort(ranked.begin(), ranked.end());
   for (std::size_t k = 0; k < n; ++k) starts.push_back(tip_table_->configuration(ranked[k].second));
   if (rest != nullptr) {
-    std::vector<char> kept(tip_table_->size(), 0);
-    for (std::size_t k = 0; k < n; ++k) kept[ranked[k].second] = 1;
+    const auto kept = [&](std::size_t i) {
+      return std::any_of(ranked.begin(), ranked.begin() + static_cast<long>(n),
+                         [i](const std::pair<double, std::size_t>& r) { return r.second == i; });
+    };
     for (const std::size_t i : near)
-      if (!kept[i]) rest->push_back(tip_table_->configuration(i));
+      if (!kept(i)) rest->push_back(i);
   }
   return starts;
 }
@@ -207,9 +209,10 @@ struct Search {
   // Restarts [0, seeds.size()) start from these (the global stage), restart
   // r past them from initialConfiguration's stream r.
   std::vector<Eigen::VectorXd> seeds;
-  // The global stage's other candidates, for restarts past the minimum
-  // (startOf).
-  std::vector<Eigen::VectorXd> later_seeds;
+  // The global stage's table and the indices of its other candidates, for
+  // restarts past the minimum (startOf).
+  const TipTable* table = nullptr;
+  std::vector<std::size_t> later;
   // A free entry (null: fixed). Restart r then runs at entry->pose(seed, r),
   // on a model based there, its global start ranked by globalStartsFor.
   const EntrySpace* entry = nullptr;
@@ -234,12 +237,13 @@ Eigen::VectorXd startOf(const Search& search, int r) {
   const int seeded = static_cast<int>(search.seeds.size());
   if (r < seeded) return search.seeds[static_cast<std::size_t>(r)];
   const int minimum = seeded + search.options.restarts;
-  const int later = static_cast<int>(search.later_seeds.size());
+  const int later = static_cast<int>(search.later.size());
   if (r < minimum || later == 0)
     return initialConfiguration(search.model, search.options, streamOf(search, r));
   const detail::ExtendedStart start =
       detail::extendedStart(r - minimum, later, search.options.restarts);
-  if (start.candidate >= 0) return search.later_seeds[static_cast<std::size_t>(start.candidate)];
+  if (start.candidate >= 0)
+    return search.table->configuration(search.later[static_cast<std::size_t>(start.candidate)]);
   return initialConfiguration(search.model, search.options, start.stream);
 }
 
@@ -513,10 +517,12 @@ PlanResult Planner::plan(const Eigen::Vector3d& target_W) const {
   const Bounds bounds = detail::configurationBounds(model_);
   detail::SolveContext context{model_, cost, bounds, target_W, options_, now, std::nullopt};
   if (options_.hasTimeLimit()) context.deadline = started + options_.time_limit;
-  Search search{model_, obstacles_, target_W, options_, cost,    context, {},
-                {},     paper,      {},       {},       nullptr, {},      {}};
-  if (!paper && tip_table_ != nullptr)
-    search.seeds = globalStarts(target_W, cost, &search.later_seeds);
+  Search search{model_, obstacles_, target_W, options_, cost,    context, {}, {},
+                paper,  {},         nullptr,  {},       nullptr, {},      {}};
+  if (!paper && tip_table_ != nullptr) {
+    search.seeds = globalStarts(target_W, cost, &search.later);
+    search.table = tip_table_.get();
+  }
   search.full.tolerance = options_.tolerance;
   search.full.clearance = clearance_;
   search.full.accuracy = options_.validation_tolerance;

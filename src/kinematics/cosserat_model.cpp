@@ -277,11 +277,14 @@ struct Stepper {
       s6(m, size);
       f.template evalSensitivitiesN<NC>(st + 6 * ss, o + m, k6 + m);
     }
+    // The embedded error estimate of component i.
+    const auto error = [&](std::size_t i) {
+      return h * (e1 * k0[i] + e3 * k2[i] + e4 * k3[i] + e5 * k4[i] + e6 * k5[i] + e7 * k6[i]);
+    };
     double ratio = 0.0;
     for (std::size_t i = 0; i < m; ++i) {
       const double scale = i < nn ? 1.0 : w_scale;
-      const double e =
-          h * (e1 * k0[i] + e3 * k2[i] + e4 * k3[i] + e5 * k4[i] + e6 * k5[i] + e7 * k6[i]);
+      const double e = error(i);
       // Angles absolutely (so turning every tube alike changes no step),
       // rates relative to their size.
       const double size_i = i < nn ? 0.0 : scale * std::max(std::abs(Y[i]), std::abs(o[i]));
@@ -293,8 +296,7 @@ struct Stepper {
       // d w / d w(0) is a pure number. Both relative to their size.
       for (std::size_t i = m; i < size; ++i) {
         const double scale = (i - m) % m < nn ? 1.0 / w_scale : 1.0;
-        const double e =
-            h * (e1 * k0[i] + e3 * k2[i] + e4 * k3[i] + e5 * k4[i] + e6 * k5[i] + e7 * k6[i]);
+        const double e = error(i);
         const double bound = tolerance * (1.0 + scale * std::max(std::abs(Y[i]), std::abs(o[i])));
         ratio = std::max(ratio, std::abs(e) * scale / bound);
       }

@@ -53,10 +53,11 @@ class Planner {
   // The far-field approximation the optimizer's cost uses (none for "paper").
   FarFieldApproximation farField() const;
   // globalStarts ranking the candidates by `cost` (the optimizer's); the
-  // candidates it does not keep go to `rest` (when given), nearest first.
+  // table indices of the candidates it does not keep go to `rest` (when
+  // given), nearest first.
   std::vector<Eigen::VectorXd> globalStarts(const Eigen::Vector3d& target_W,
                                             const CostFunction& cost,
-                                            std::vector<Eigen::VectorXd>* rest = nullptr) const;
+                                            std::vector<std::size_t>* rest = nullptr) const;
 
   const kinematics::KinematicModel& model_;
   const geometry::ObstacleSet& obstacles_;
